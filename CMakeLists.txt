@@ -1,0 +1,86 @@
+cmake_minimum_required(VERSION 3.22)
+project(carf VERSION 0.1.0 LANGUAGES CXX)
+
+# ---------------------------------------------------------------------------
+# Options
+option(CARF_BUILD_TESTS "Build the GoogleTest suite" ON)
+set(CARF_WITH_CUDA "AUTO" CACHE STRING "Build the CUDA backend: AUTO (when nvcc is found), ON or OFF")
+set_property(CACHE CARF_WITH_CUDA PROPERTY STRINGS AUTO ON OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# ---------------------------------------------------------------------------
+# CUDA (optional): compiled whenever nvcc is present, used at run time only
+# when a device exists.
+set(CARF_CUDA_ENABLED OFF)
+if(NOT CARF_WITH_CUDA STREQUAL "OFF")
+  include(CheckLanguage)
+  if(NOT DEFINED CMAKE_CUDA_COMPILER AND EXISTS /usr/local/cuda/bin/nvcc)
+    set(CMAKE_CUDA_COMPILER /usr/local/cuda/bin/nvcc)
+  endif()
+  check_language(CUDA)
+  if(CMAKE_CUDA_COMPILER)
+    if(NOT DEFINED CMAKE_CUDA_ARCHITECTURES)
+      set(CMAKE_CUDA_ARCHITECTURES 80 90)
+    endif()
+    enable_language(CUDA)
+    set(CMAKE_CUDA_STANDARD 17)
+    set(CMAKE_CUDA_STANDARD_REQUIRED ON)
+    find_package(CUDAToolkit REQUIRED)
+    set(CARF_CUDA_ENABLED ON)
+  elseif(CARF_WITH_CUDA STREQUAL "ON")
+    message(FATAL_ERROR "CARF_WITH_CUDA=ON but no CUDA compiler was found")
+  endif()
+endif()
+message(STATUS "CaRF CUDA backend: ${CARF_CUDA_ENABLED}")
+
+# ---------------------------------------------------------------------------
+# Dependencies (Debian 12 packages, installed by scripts/setup.sh)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc calib3d)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(fmt REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(Threads REQUIRED)
+
+include(cmake/CarfHelpers.cmake)
+
+# Developer aid: folder names under libs/, apps/ and tests/ to leave out of the
+# build (e.g. -DCARF_EXCLUDE="text;carf_embed" while a library is half-written).
+set(CARF_EXCLUDE "" CACHE STRING "Folders of libs/, apps/, tests/ to skip")
+
+# ---------------------------------------------------------------------------
+# Libraries, apps, pipelines. Each folder with a CMakeLists.txt is picked up so
+# that adding a library never needs an edit here; libraries come first because
+# apps and tests link them.
+set(CARF_LIB_ORDER core colmap)
+foreach(lib ${CARF_LIB_ORDER})
+  add_subdirectory(libs/${lib})
+endforeach()
+file(GLOB carf_lib_dirs RELATIVE ${CMAKE_SOURCE_DIR}/libs ${CMAKE_SOURCE_DIR}/libs/*)
+list(SORT carf_lib_dirs)
+foreach(lib ${carf_lib_dirs})
+  if(NOT lib IN_LIST CARF_LIB_ORDER AND NOT lib IN_LIST CARF_EXCLUDE AND EXISTS ${CMAKE_SOURCE_DIR}/libs/${lib}/CMakeLists.txt)
+    add_subdirectory(libs/${lib})
+  endif()
+endforeach()
+if(EXISTS ${CMAKE_SOURCE_DIR}/pipelines/CMakeLists.txt)
+  add_subdirectory(pipelines)
+endif()
+add_subdirectory(apps)
+
+if(CARF_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

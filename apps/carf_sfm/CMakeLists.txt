@@ -1,0 +1,1 @@
+carf_add_app(NAME carf_sfm SOURCES main.cc DEPS carf::colmap)

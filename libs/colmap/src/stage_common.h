@@ -1,0 +1,32 @@
+// Helpers shared by the SfM and import paths of the sfm stage (internal).
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "carf/colmap/colmap_cli.h"
+#include "carf/colmap/reconstruction.h"
+#include "carf/colmap/sfm_stage.h"
+
+namespace carf::colmap::internal {
+
+namespace fs = std::filesystem;
+
+// Runs `colmap <command>` with a progress bar fed from COLMAP's progress lines.
+void RunWithProgress(const ColmapCli& cli, const std::string& label, const std::string& command,
+                     const std::vector<std::string>& args, int expected_total);
+
+// Runs image_undistorter on `model_dir` into `output_dir` (PINHOLE model in
+// output_dir/sparse, images in output_dir/images) and checks the result.
+void UndistortWithColmap(const ColmapCli& cli, const fs::path& images_dir, const fs::path& model_dir,
+                         const fs::path& output_dir, int max_image_size, int num_images);
+
+// Writes an undistorted copy without resampling, for models whose cameras are
+// already SIMPLE_PINHOLE/PINHOLE: cameras become PINHOLE, images are linked.
+void WritePinholeCopy(const Reconstruction& rec, const fs::path& images_dir, const fs::path& output_dir);
+
+// Fills the statistics of `summary` from a model.
+void Summarise(const Reconstruction& rec, SfmSummary* summary);
+
+}  // namespace carf::colmap::internal

@@ -1,0 +1,148 @@
+#include "carf/core/files.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cerrno>
+#include <cstring>
+#include <random>
+#include <sstream>
+
+#include "carf/core/error.h"
+
+namespace carf {
+namespace {
+
+void FsyncPath(const fs::path& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY);
+  if (fd >= 0) {
+    ::fsync(fd);
+    ::close(fd);
+  }
+}
+
+}  // namespace
+
+fs::path TempSiblingPath(const fs::path& path) {
+  static std::atomic<uint64_t> counter{0};
+  static const uint64_t salt = std::random_device{}();
+  return path.parent_path() /
+         fmt::format(".{}.tmp.{}.{:x}.{}", path.filename().string(), ::getpid(), salt,
+                     counter.fetch_add(1));
+}
+
+AtomicOutputFile::AtomicOutputFile(fs::path path, bool binary)
+    : path_(std::move(path)), temp_path_(TempSiblingPath(path_)) {
+  std::error_code ec;
+  if (!path_.parent_path().empty()) fs::create_directories(path_.parent_path(), ec);
+  stream_.open(temp_path_, binary ? std::ios::binary | std::ios::out : std::ios::out);
+  if (!stream_) ThrowError("cannot write {}: {}", path_.string(), std::strerror(errno));
+}
+
+AtomicOutputFile::~AtomicOutputFile() {
+  if (!committed_) {
+    stream_.close();
+    std::error_code ec;
+    fs::remove(temp_path_, ec);
+  }
+}
+
+void AtomicOutputFile::Commit() {
+  if (committed_) return;
+  stream_.flush();
+  const bool ok = static_cast<bool>(stream_);
+  stream_.close();
+  if (!ok) {
+    std::error_code ec;
+    fs::remove(temp_path_, ec);
+    ThrowError("failed writing {} (disk full?)", path_.string());
+  }
+  FsyncPath(temp_path_);
+  std::error_code ec;
+  fs::rename(temp_path_, path_, ec);
+  if (ec) {
+    fs::remove(temp_path_, ec);
+    ThrowError("cannot move {} into place: {}", path_.string(), ec.message());
+  }
+  committed_ = true;
+}
+
+void WriteFileAtomic(const fs::path& path, std::string_view data) {
+  AtomicOutputFile file(path);
+  file.stream().write(data.data(), static_cast<std::streamsize>(data.size()));
+  file.Commit();
+}
+
+std::string ReadFile(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) ThrowInput("cannot read {}: {}", path.string(), std::strerror(errno));
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  if (in.bad()) ThrowInput("cannot read {}", path.string());
+  return ss.str();
+}
+
+void ReplaceDirectory(const fs::path& staged, const fs::path& target) {
+  std::error_code ec;
+  if (!target.parent_path().empty()) fs::create_directories(target.parent_path(), ec);
+  fs::path aside;
+  if (fs::exists(fs::symlink_status(target))) {
+    aside = TempSiblingPath(target);
+    fs::rename(target, aside, ec);
+    if (ec) ThrowError("cannot move aside {}: {}", target.string(), ec.message());
+  }
+  fs::rename(staged, target, ec);
+  if (ec) {
+    if (!aside.empty()) fs::rename(aside, target);  // restore the previous state
+    ThrowError("cannot move {} into place: {}", target.string(), ec.message());
+  }
+  if (!aside.empty()) fs::remove_all(aside, ec);
+}
+
+void LinkOrCopyFile(const fs::path& src, const fs::path& dst) {
+  std::error_code ec;
+  fs::create_directories(dst.parent_path(), ec);
+  fs::create_hard_link(src, dst, ec);
+  if (!ec) return;
+  fs::copy_file(src, dst, fs::copy_options::overwrite_existing, ec);
+  if (ec) ThrowError("cannot copy {} to {}: {}", src.string(), dst.string(), ec.message());
+  // Copies of read-only inputs should stay writable for later clean-up.
+  fs::permissions(dst, fs::perms::owner_read | fs::perms::owner_write, fs::perm_options::add, ec);
+}
+
+std::string LowerExtension(const fs::path& path) {
+  std::string ext = path.extension().string();
+  if (!ext.empty() && ext[0] == '.') ext.erase(0, 1);
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return ext;
+}
+
+bool HasImageExtension(const fs::path& path) {
+  static const char* kExts[] = {"jpg", "jpeg", "png", "tif", "tiff", "bmp", "ppm", "pgm"};
+  const std::string ext = LowerExtension(path);
+  return std::any_of(std::begin(kExts), std::end(kExts), [&](const char* e) { return ext == e; });
+}
+
+std::vector<fs::path> ListImageFiles(const fs::path& dir) {
+  std::vector<fs::path> files;
+  std::error_code ec;
+  for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::recursive_directory_iterator();
+       it.increment(ec)) {
+    const fs::path name = it->path().filename();
+    if (!name.empty() && name.string()[0] == '.') {
+      if (it->is_directory()) it.disable_recursion_pending();
+      continue;
+    }
+    if (it->is_regular_file() && HasImageExtension(it->path())) {
+      files.push_back(fs::relative(it->path(), dir));
+    }
+  }
+  if (ec) ThrowInput("cannot list {}: {}", dir.string(), ec.message());
+  std::sort(files.begin(), files.end());
+  return files;
+}
+
+}  // namespace carf

@@ -1,0 +1,209 @@
+#include "carf/core/workspace.h"
+
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cstring>
+#include <ctime>
+
+#include "carf/core/error.h"
+#include "carf/core/files.h"
+#include "carf/core/log.h"
+
+namespace carf {
+namespace {
+
+constexpr const char* kManifestName = "workspace.json";
+constexpr const char* kLockName = ".carf.lock";
+constexpr const char* kStagingName = ".staging";
+
+StageStatus StatusFromName(const std::string& s) {
+  if (s == "done") return StageStatus::kDone;
+  if (s == "failed") return StageStatus::kFailed;
+  return StageStatus::kNone;
+}
+
+nlohmann::json NewManifest() {
+  return {{"format", "carf-workspace"},
+          {"version", kWorkspaceFormatVersion},
+          {"created_at", UtcNowIso8601()},
+          {"stages", nlohmann::json::object()}};
+}
+
+nlohmann::json LoadManifest(const fs::path& path) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(ReadFile(path));
+  } catch (const nlohmann::json::exception& e) {
+    ThrowInput("{} is not valid JSON: {}", path.string(), e.what());
+  }
+  if (!j.is_object() || j.value("format", "") != "carf-workspace") {
+    ThrowInput("{} is not a CaRF workspace manifest", path.string());
+  }
+  const int version = j.value("version", 0);
+  if (version > kWorkspaceFormatVersion) {
+    ThrowInput("{} has format version {}, newer than this toolkit's {}", path.string(), version,
+               kWorkspaceFormatVersion);
+  }
+  if (!j.contains("stages") || !j["stages"].is_object()) j["stages"] = nlohmann::json::object();
+  return j;
+}
+
+}  // namespace
+
+std::string UtcNowIso8601() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof(buf), "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+std::string StageStatusName(StageStatus s) {
+  switch (s) {
+    case StageStatus::kDone: return "done";
+    case StageStatus::kFailed: return "failed";
+    case StageStatus::kNone: break;
+  }
+  return "none";
+}
+
+FileLock::FileLock(const fs::path& path) {
+  fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd_ < 0) ThrowInput("cannot open lock file {}: {}", path.string(), std::strerror(errno));
+  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+    std::string holder;
+    char buf[64] = {0};
+    if (::pread(fd_, buf, sizeof(buf) - 1, 0) > 0) holder = buf;
+    ::close(fd_);
+    fd_ = -1;
+    while (!holder.empty() && (holder.back() == '\n' || holder.back() == ' ')) holder.pop_back();
+    ThrowInput("workspace {} is in use by another stage{}", path.parent_path().string(),
+               holder.empty() ? "" : " (pid " + holder + ")");
+  }
+  const std::string pid = std::to_string(::getpid()) + "\n";
+  if (::ftruncate(fd_, 0) == 0) {
+    [[maybe_unused]] ssize_t n = ::pwrite(fd_, pid.data(), pid.size(), 0);
+  }
+}
+
+FileLock::~FileLock() {
+  if (fd_ >= 0) {
+    [[maybe_unused]] int r = ::ftruncate(fd_, 0);
+    ::flock(fd_, LOCK_UN);
+    ::close(fd_);
+  }
+}
+
+Workspace Workspace::Open(const fs::path& root_in, Mode mode) {
+  Workspace ws;
+  std::error_code ec;
+  ws.root_ = fs::absolute(root_in, ec).lexically_normal();
+  if (ws.root_.has_filename() == false) ws.root_ = ws.root_.parent_path();
+  const fs::path manifest_path = ws.root_ / kManifestName;
+  const bool exists = fs::exists(ws.root_);
+  if (exists && !fs::is_directory(ws.root_)) ThrowInput("workspace {} is not a folder", ws.root_.string());
+  if (fs::exists(manifest_path)) {
+    ws.manifest_ = LoadManifest(manifest_path);
+  } else {
+    if (mode != Mode::kCreate) ThrowInput("{} is not a CaRF workspace (no {})", ws.root_.string(), kManifestName);
+    if (exists && !fs::is_empty(ws.root_)) {
+      ThrowInput("{} is not empty and not a CaRF workspace; refusing to write into it",
+                 ws.root_.string());
+    }
+    fs::create_directories(ws.root_, ec);
+    if (ec) ThrowInput("cannot create workspace {}: {}", ws.root_.string(), ec.message());
+    ws.manifest_ = NewManifest();
+  }
+  if (mode == Mode::kReadOnly) return ws;
+  ws.lock_ = std::make_unique<FileLock>(ws.root_ / kLockName);
+  // Leftovers of a killed stage: staging folders are scratch by definition.
+  fs::remove_all(ws.root_ / kStagingName, ec);
+  if (!fs::exists(manifest_path)) ws.SaveManifest();
+  return ws;
+}
+
+Workspace::Workspace(Workspace&&) noexcept = default;
+Workspace& Workspace::operator=(Workspace&&) noexcept = default;
+Workspace::~Workspace() = default;
+
+void Workspace::RequireWritable() const {
+  if (!lock_) throw InternalError("workspace " + root_.string() + " was opened read-only");
+}
+
+StageRecord Workspace::Stage(const std::string& stage) const {
+  StageRecord r;
+  const auto& stages = manifest_["stages"];
+  if (!stages.contains(stage)) return r;
+  const auto& j = stages[stage];
+  r.status = StatusFromName(j.value("status", ""));
+  if (j.contains("flags")) r.flags = j["flags"];
+  if (j.contains("inputs")) r.inputs = j["inputs"];
+  if (j.contains("results")) r.results = j["results"];
+  r.seconds = j.value("seconds", 0.0);
+  r.finished_at = j.value("finished_at", "");
+  return r;
+}
+
+bool Workspace::IsUpToDate(const std::string& stage, const nlohmann::json& inputs,
+                           const nlohmann::json& flags) const {
+  const StageRecord r = Stage(stage);
+  return r.status == StageStatus::kDone && r.inputs == inputs && r.flags == flags;
+}
+
+Workspace::Staging::Staging(fs::path dir) : dir_(std::move(dir)) {}
+Workspace::Staging::Staging(Staging&& other) noexcept : dir_(std::move(other.dir_)) { other.dir_.clear(); }
+Workspace::Staging::~Staging() {
+  if (dir_.empty()) return;
+  std::error_code ec;
+  fs::remove_all(dir_, ec);
+}
+
+Workspace::Staging Workspace::MakeStaging(const std::string& stage) {
+  RequireWritable();
+  static std::atomic<int> counter{0};
+  const fs::path dir = root_ / kStagingName / fmt::format("{}-{}-{}", stage, ::getpid(), counter++);
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) ThrowError("cannot create staging folder {}: {}", dir.string(), ec.message());
+  return Staging(dir);
+}
+
+void Workspace::Commit(const Staging& staging, const fs::path& relative) {
+  RequireWritable();
+  const fs::path src = staging.Path(relative);
+  if (!fs::exists(src)) throw InternalError("nothing staged at " + src.string());
+  ReplaceDirectory(src, Path(relative));
+}
+
+void Workspace::RecordSuccess(const std::string& stage, const StageRecord& record) {
+  RequireWritable();
+  nlohmann::json j = {{"status", "done"},
+                      {"finished_at", record.finished_at.empty() ? UtcNowIso8601() : record.finished_at},
+                      {"seconds", record.seconds},
+                      {"flags", record.flags},
+                      {"inputs", record.inputs},
+                      {"results", record.results}};
+  manifest_["stages"][stage] = std::move(j);
+  SaveManifest();
+}
+
+void Workspace::RecordFailure(const std::string& stage, const std::string& message) {
+  RequireWritable();
+  auto& j = manifest_["stages"][stage];
+  if (!j.is_object()) j = {{"status", "failed"}};
+  j["last_failure"] = {{"at", UtcNowIso8601()}, {"message", message}};
+  SaveManifest();
+}
+
+void Workspace::SaveManifest() {
+  RequireWritable();
+  manifest_["updated_at"] = UtcNowIso8601();
+  WriteFileAtomic(root_ / kManifestName, manifest_.dump(2) + "\n");
+}
+
+}  // namespace carf
