@@ -129,7 +129,11 @@ Workspace Workspace::Open(const fs::path& root_in, Mode mode) {
 
 Workspace::Workspace(Workspace&&) noexcept = default;
 Workspace& Workspace::operator=(Workspace&&) noexcept = default;
-Workspace::~Workspace() = default;
+Workspace::~Workspace() {
+  if (!lock_) return;
+  std::error_code ec;
+  fs::remove(root_ / kStagingName, ec);  // only succeeds when empty
+}
 
 void Workspace::RequireWritable() const {
   if (!lock_) throw InternalError("workspace " + root_.string() + " was opened read-only");

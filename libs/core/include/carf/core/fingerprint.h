@@ -20,7 +20,7 @@ class Fnv1a64 {
   std::string Hex() const;
 
  private:
-  uint64_t hash_ = 1469598103934665603ull;
+  uint64_t hash_ = 14695981039346656037ull;  // FNV-1a 64-bit offset basis
 };
 
 // Fingerprint of one file's bytes.

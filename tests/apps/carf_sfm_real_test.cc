@@ -1,0 +1,194 @@
+// carf_sfm on real photo sets (skipped when ../shared/data/real is absent).
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <fstream>
+#include <sstream>
+
+#include "carf/colmap/colmap_cli.h"
+#include "carf/colmap/database.h"
+#include "carf/colmap/reconstruction_io.h"
+#include "carf/core/workspace.h"
+#include "sfm_test_util.h"
+
+namespace carf::testing {
+namespace {
+
+class SceauxCastle : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    data_ = RealDataDir("sceaux_castle");
+    if (data_.empty()) return;
+    tmp_ = new TempDir();
+    result_ = RunCommand(CarfSfm() + " -q --images " + Quote(data_ / "images") + " --workspace " + Quote(ws()));
+  }
+  static void TearDownTestSuite() {
+    delete tmp_;
+    tmp_ = nullptr;
+  }
+  void SetUp() override {
+    if (data_.empty()) GTEST_SKIP() << "shared/data/real/sceaux_castle not available";
+  }
+  static fs::path ws() { return tmp_->path() / "ws"; }
+  static inline fs::path data_;
+  static inline TempDir* tmp_ = nullptr;
+  static inline CommandResult result_;
+};
+
+TEST_F(SceauxCastle, AllElevenImagesRegister) {
+  ASSERT_EQ(result_.exit_code, 0) << result_.output;
+  EXPECT_NE(result_.output.find("sfm: 11/11 images registered"), std::string::npos) << result_.output;
+  const auto rec = colmap::ReadReconstruction(ws() / "colmap" / "sparse" / "0");
+  EXPECT_EQ(rec.images.size(), 11u);
+  EXPECT_GT(rec.points3D.size(), 2000u);
+  const auto workspace = Workspace::Open(ws(), Workspace::Mode::kReadOnly);
+  const auto stage = workspace.Stage("sfm");
+  EXPECT_EQ(stage.results["num_registered_images"], 11);
+  const double err = stage.results["mean_reprojection_error_px"];
+  EXPECT_GT(err, 0.05);
+  EXPECT_LT(err, 1.0);
+  EXPECT_NEAR(err, rec.MeanReprojectionError(), 1e-9);
+  EXPECT_FALSE(stage.inputs["images"].get<std::string>().empty());
+}
+
+TEST_F(SceauxCastle, UndistortedModelIsPinholeWithImages) {
+  ASSERT_EQ(result_.exit_code, 0);
+  const auto und = colmap::ReadReconstruction(ws() / "colmap" / "undistorted" / "sparse");
+  EXPECT_EQ(und.images.size(), 11u);
+  for (const auto& [id, cam] : und.cameras) EXPECT_EQ(cam.model_id, colmap::CameraModelId::kPinhole);
+  for (const auto& [id, im] : und.images) {
+    const auto info = cv::imread((ws() / "colmap" / "undistorted" / "images" / im.name).string());
+    ASSERT_FALSE(info.empty()) << im.name;
+    EXPECT_EQ(static_cast<uint64_t>(info.cols), und.cameras.at(im.camera_id).width);
+    EXPECT_EQ(static_cast<uint64_t>(info.rows), und.cameras.at(im.camera_id).height);
+  }
+}
+
+TEST_F(SceauxCastle, DatabaseWrittenByColmapReads) {
+  ASSERT_EQ(result_.exit_code, 0);
+  colmap::Database db(ws() / "colmap" / "database.db", colmap::Database::Mode::kReadOnly);
+  const auto images = db.ReadImages();
+  ASSERT_EQ(images.size(), 11u);
+  const auto rec = colmap::ReadReconstruction(ws() / "colmap" / "sparse" / "0");
+  for (const auto& im : images) {
+    const colmap::Image* reg = rec.FindImageByName(im.name);
+    ASSERT_NE(reg, nullptr) << im.name;
+    EXPECT_EQ(reg->image_id, im.image_id);
+    EXPECT_EQ(static_cast<int>(reg->points2D.size()), db.NumKeypoints(im.image_id)) << im.name;
+  }
+  EXPECT_EQ(db.ReadCameras().size(), 11u);  // one camera per image by default
+  const auto tvg = db.ReadTwoViewGeometries();
+  EXPECT_GE(tvg.size(), 10u);
+  int verified = 0;
+  for (const auto& g : tvg) {
+    EXPECT_LT(g.image_id1, g.image_id2);
+    if (g.num_inliers >= 15) ++verified;
+  }
+  EXPECT_GE(verified, 10);
+}
+
+TEST_F(SceauxCastle, ColmapModelConverterAgreesWithOurReader) {
+  ASSERT_EQ(result_.exit_code, 0);
+  const fs::path txt = tmp_->path() / "as_txt";
+  fs::create_directories(txt);
+  colmap::ColmapCli().RunChecked("model_converter", {"--input_path", (ws() / "colmap" / "sparse" / "0").string(),
+                                                     "--output_path", txt.string(), "--output_type", "TXT"});
+  const auto from_bin = colmap::ReadReconstruction(ws() / "colmap" / "sparse" / "0");
+  const auto from_txt = colmap::ReadReconstruction(txt);
+  ASSERT_EQ(from_bin.images.size(), from_txt.images.size());
+  ASSERT_EQ(from_bin.points3D.size(), from_txt.points3D.size());
+  for (const auto& [id, p] : from_bin.points3D) {
+    const auto& q = from_txt.points3D.at(id);
+    EXPECT_LT((p.xyz - q.xyz).norm(), 1e-9 * (1 + p.xyz.norm()));
+    ASSERT_EQ(p.track.size(), q.track.size());
+  }
+  EXPECT_NEAR(from_bin.MeanReprojectionError(), from_txt.MeanReprojectionError(), 1e-9);
+}
+
+TEST_F(SceauxCastle, ImportOfTheResultingColmapProject) {
+  ASSERT_EQ(result_.exit_code, 0);
+  const fs::path ws2 = tmp_->path() / "ws_import";
+  const auto r = RunCommand(CarfSfm() + " -q --colmap-workspace " + Quote(ws() / "colmap") + " --colmap-images " +
+                            Quote(ws() / "images") + " --workspace " + Quote(ws2));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("import: 11/11 images registered"), std::string::npos) << r.output;
+  EXPECT_TRUE(fs::exists(ws2 / "colmap" / "database.db"));
+  const auto und = colmap::ReadReconstruction(ws2 / "colmap" / "undistorted" / "sparse");
+  EXPECT_EQ(und.images.size(), 11u);
+}
+
+// Ground-truth camera centres of the Middlebury templeRing frames.
+std::map<std::string, Eigen::Vector3d> ReadTempleCentres(const fs::path& par) {
+  std::ifstream in(par);
+  int n = 0;
+  in >> n;
+  std::map<std::string, Eigen::Vector3d> centres;
+  for (int i = 0; i < n; ++i) {
+    std::string name;
+    double k[9], r[9], t[3];
+    in >> name;
+    for (double& v : k) in >> v;
+    for (double& v : r) in >> v;
+    for (double& v : t) in >> v;
+    Eigen::Matrix3d R;
+    R << r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8];
+    centres[name] = -R.transpose() * Eigen::Vector3d(t[0], t[1], t[2]);
+  }
+  return centres;
+}
+
+TEST(TempleRing, CameraCentresMatchGroundTruthAfterSimilarity) {
+  const fs::path data = RealDataDir("temple_ring");
+  if (data.empty()) GTEST_SKIP() << "shared/data/real/temple_ring not available";
+  TempDir tmp;
+  const auto r = RunCommand(CarfSfm() + " -q --single-camera --images " + Quote(data / "images") + " --workspace " +
+                            Quote(tmp / "ws"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto rec = colmap::ReadReconstruction(tmp / "ws" / "colmap" / "sparse" / "0");
+  const auto gt = ReadTempleCentres(data / "templeR_par.txt");
+  ASSERT_EQ(rec.images.size(), 19u);
+  Eigen::Matrix3Xd src(3, rec.images.size()), dst(3, rec.images.size());
+  int k = 0;
+  for (const auto& [id, im] : rec.images) {
+    ASSERT_TRUE(gt.count(im.name)) << im.name;
+    src.col(k) = im.ProjectionCenter();
+    dst.col(k) = gt.at(im.name);
+    ++k;
+  }
+  const Eigen::Matrix4d sim = Eigen::umeyama(src, dst, true);
+  const double scale = sim.block<3, 3>(0, 0).col(0).norm();
+  double worst = 0;
+  for (int i = 0; i < k; ++i) {
+    for (int j = i + 1; j < k; ++j) {
+      const double d_gt = (dst.col(i) - dst.col(j)).norm();
+      const double d_rec = scale * (src.col(i) - src.col(j)).norm();
+      worst = std::max(worst, std::abs(d_rec - d_gt) / d_gt);
+    }
+  }
+  RecordProperty("worst_relative_distance_error", std::to_string(worst));
+  EXPECT_LT(worst, 0.02);
+}
+
+TEST(LundStreet, MapperThatRegistersNothingExitsOneAndKeepsWorkspace) {
+  const fs::path data = RealDataDir("lund_street");
+  if (data.empty()) GTEST_SKIP() << "shared/data/real/lund_street not available";
+  TempDir tmp;
+  MakeExistingWorkspace(tmp / "ws");
+  const auto before = Snapshot(tmp / "ws");
+  const auto r = RunCommand(CarfSfm() + " -q --max-image-size 800 --images " + Quote(data / "images") +
+                            " --workspace " + Quote(tmp / "ws"));
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("registered no images"), std::string::npos) << r.output;
+  // Only workspace.json may change (it records the failed attempt); results stay.
+  auto after = Snapshot(tmp / "ws");
+  after.erase("workspace.json");
+  auto expected = before;
+  expected.erase("workspace.json");
+  EXPECT_EQ(after, expected);
+  const auto ws = Workspace::Open(tmp / "ws", Workspace::Mode::kReadOnly);
+  EXPECT_EQ(ws.Stage("sfm").status, StageStatus::kDone);
+  EXPECT_TRUE(ws.manifest()["stages"]["sfm"].contains("last_failure"));
+}
+
+}  // namespace
+}  // namespace carf::testing

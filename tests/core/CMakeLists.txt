@@ -1,0 +1,4 @@
+carf_add_test(NAME core
+  SOURCES files_test.cc fingerprint_test.cc image_io_test.cc progress_test.cc thread_pool_test.cc
+          workspace_test.cc
+  DEPS carf::core)

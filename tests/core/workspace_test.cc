@@ -1,0 +1,113 @@
+#include "carf/core/workspace.h"
+
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "carf/core/error.h"
+#include "carf/core/files.h"
+#include "testing/test_util.h"
+
+namespace carf {
+namespace {
+
+TEST(Workspace, CreateWritesManifestAndReopens) {
+  testing::TempDir tmp;
+  const fs::path root = tmp / "ws";
+  {
+    Workspace ws = Workspace::Open(root, Workspace::Mode::kCreate);
+    EXPECT_TRUE(fs::exists(root / "workspace.json"));
+    StageRecord r;
+    r.flags = {{"a", 1}};
+    r.inputs = {{"images", "fnv1a64:0"}};
+    r.results = {{"n", 3}};
+    ws.RecordSuccess("sfm", r);
+  }
+  Workspace ws = Workspace::Open(root, Workspace::Mode::kReadOnly);
+  const StageRecord r = ws.Stage("sfm");
+  EXPECT_EQ(r.status, StageStatus::kDone);
+  EXPECT_EQ(r.results["n"], 3);
+  EXPECT_TRUE(ws.IsUpToDate("sfm", {{"images", "fnv1a64:0"}}, {{"a", 1}}));
+  EXPECT_FALSE(ws.IsUpToDate("sfm", {{"images", "fnv1a64:1"}}, {{"a", 1}}));
+  EXPECT_FALSE(ws.IsUpToDate("sfm", {{"images", "fnv1a64:0"}}, {{"a", 2}}));
+  EXPECT_FALSE(ws.IsUpToDate("pretrain", {}, {}));
+}
+
+TEST(Workspace, FailureKeepsLastSuccess) {
+  testing::TempDir tmp;
+  Workspace ws = Workspace::Open(tmp / "ws", Workspace::Mode::kCreate);
+  StageRecord r;
+  r.results = {{"n", 1}};
+  ws.RecordSuccess("sfm", r);
+  ws.RecordFailure("sfm", "mapper failed");
+  EXPECT_EQ(ws.Stage("sfm").status, StageStatus::kDone);
+  EXPECT_EQ(ws.manifest()["stages"]["sfm"]["last_failure"]["message"], "mapper failed");
+}
+
+TEST(Workspace, RefusesNonEmptyForeignFolderAndMissingWorkspace) {
+  testing::TempDir tmp;
+  WriteFileAtomic(tmp / "user" / "thesis.tex", "precious");
+  EXPECT_THROW(Workspace::Open(tmp / "user", Workspace::Mode::kCreate), InputError);
+  EXPECT_EQ(ReadFile(tmp / "user" / "thesis.tex"), "precious");
+  EXPECT_THROW(Workspace::Open(tmp / "nothing", Workspace::Mode::kExisting), InputError);
+  EXPECT_FALSE(fs::exists(tmp / "nothing"));
+}
+
+TEST(Workspace, CorruptManifestIsInputError) {
+  testing::TempDir tmp;
+  WriteFileAtomic(tmp / "ws" / "workspace.json", "{ not json");
+  EXPECT_THROW(Workspace::Open(tmp / "ws", Workspace::Mode::kExisting), InputError);
+}
+
+TEST(Workspace, SecondWriterIsRefusedWhileLocked) {
+  testing::TempDir tmp;
+  const fs::path root = tmp / "ws";
+  Workspace ws = Workspace::Open(root, Workspace::Mode::kCreate);
+  // Another process (flock locks are per open file description, so a child
+  // opening the file itself is a real second writer).
+  const pid_t pid = fork();
+  if (pid == 0) {
+    try {
+      Workspace other = Workspace::Open(root, Workspace::Mode::kExisting);
+      _exit(0);  // should not get here
+    } catch (const InputError& e) {
+      _exit(std::string(e.what()).find("in use") != std::string::npos ? 3 : 4);
+    } catch (...) {
+      _exit(5);
+    }
+  }
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 3);
+  // Read-only access does not need the lock.
+  EXPECT_NO_THROW(Workspace::Open(root, Workspace::Mode::kReadOnly));
+}
+
+TEST(Workspace, LockIsReleasedWhenHolderCloses) {
+  testing::TempDir tmp;
+  { Workspace ws = Workspace::Open(tmp / "ws", Workspace::Mode::kCreate); }
+  EXPECT_NO_THROW(Workspace::Open(tmp / "ws", Workspace::Mode::kExisting));
+}
+
+TEST(Workspace, StagingIsRemovedUnlessCommitted) {
+  testing::TempDir tmp;
+  Workspace ws = Workspace::Open(tmp / "ws", Workspace::Mode::kCreate);
+  fs::path staged_dir;
+  {
+    auto staging = ws.MakeStaging("sfm");
+    staged_dir = staging.dir();
+    WriteFileAtomic(staging.Path("colmap/x.txt"), "x");
+  }
+  EXPECT_FALSE(fs::exists(staged_dir));
+  EXPECT_FALSE(fs::exists(tmp / "ws" / "colmap"));
+  {
+    auto staging = ws.MakeStaging("sfm");
+    WriteFileAtomic(staging.Path("colmap/x.txt"), "new");
+    ws.Commit(staging, "colmap");
+  }
+  EXPECT_EQ(ReadFile(tmp / "ws" / "colmap" / "x.txt"), "new");
+}
+
+}  // namespace
+}  // namespace carf
