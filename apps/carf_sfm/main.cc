@@ -43,6 +43,8 @@ int main(int argc, char** argv) {
         ->capture_default_str();
     app.add_option("--threads", sfm.num_threads, "COLMAP threads (-1 = all cores)")->capture_default_str();
     app.add_option("--colmap", sfm.colmap_binary, "COLMAP executable (default: $CARF_COLMAP or colmap on PATH)");
+    bool force = false;
+    app.add_flag("--force", force, "Rerun even when the workspace already holds results for these inputs and flags");
     common.Add(app);
     int exit_code = 0;
     if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;
@@ -54,17 +56,19 @@ int main(int argc, char** argv) {
     carf::colmap::SfmSummary summary;
     if (!images.empty()) {
       sfm.images_dir = images;
+      sfm.force = force;
       if (max_image_size > 0) sfm.max_image_size = max_image_size;
       summary = carf::colmap::RunSfm(sfm, workspace);
     } else {
       import.colmap_dir = colmap_project;
       import.images_dir = import_images;
+      import.force = force;
       import.colmap_binary = sfm.colmap_binary;
       if (max_image_size > 0) import.max_image_size = max_image_size;
       summary = carf::colmap::ImportColmapProject(import, workspace);
     }
-    fmt::print("{}: {}/{} images registered, {} points, mean reprojection error {:.3f} px, {:.1f} s\n",
-               summary.mode, summary.num_registered_images, summary.num_input_images, summary.num_points3D,
+    fmt::print("{}{}: {}/{} images registered, {} points, mean reprojection error {:.3f} px, {:.1f} s\n",
+               summary.mode, summary.up_to_date ? " (up to date)" : "", summary.num_registered_images, summary.num_input_images, summary.num_points3D,
                summary.mean_reprojection_error_px, summary.seconds);
     return 0;
   });

@@ -211,6 +211,22 @@ TEST(SfmImport, ModelFolderGivenDirectlyWithSeparateImages) {
   EXPECT_EQ(ReadWs(tmp / "ws", "colmap/sparse/0").images.size(), 3u);
 }
 
+TEST(SfmImport, SecondRunIsUpToDateUnlessForced) {
+  TempDir tmp;
+  MakeProject(tmp / "a", CameraModelId::kPinhole, {100, 100, 80, 60}, ModelFormat::kBinary, "sparse/0", 3);
+  const std::string cmd = CarfSfm() + " -q --colmap-workspace " + Quote(tmp / "a") + " -w " + Quote(tmp / "ws");
+  ASSERT_EQ(RunCommand(cmd).exit_code, 0);
+  const auto again = RunCommand(cmd);
+  EXPECT_EQ(again.exit_code, 0);
+  EXPECT_NE(again.output.find("import (up to date): 3/3"), std::string::npos) << again.output;
+  const auto forced = RunCommand(cmd + " --force");
+  EXPECT_EQ(forced.exit_code, 0);
+  EXPECT_NE(forced.output.find("import: 3/3"), std::string::npos) << forced.output;
+  // A changed input image invalidates the record.
+  WriteNoiseImage(tmp / "a" / "images" / "img_0.png", 160, 120, 999);
+  EXPECT_NE(RunCommand(cmd).output.find("import: 3/3"), std::string::npos);
+}
+
 TEST(SfmImport, ReimportReplacesPreviousResults) {
   TempDir tmp;
   MakeProject(tmp / "a", CameraModelId::kPinhole, {100, 100, 80, 60}, ModelFormat::kBinary, "sparse/0", 3);

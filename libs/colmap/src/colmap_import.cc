@@ -87,10 +87,16 @@ SfmSummary ImportColmapProject(const ImportOptions& options, const fs::path& wor
   std::vector<fs::path> names;
   for (const Image* im : images) names.emplace_back(im->name);
   nlohmann::json inputs = {{"images", FingerprintFiles(images_dir, names)}};
+  const std::string ext = DetectModelFormat(model_dir) == ModelFormat::kBinary ? ".bin" : ".txt";
   for (const char* f : {"cameras", "images", "points3D"}) {
-    const fs::path p = model_dir / (std::string(f) + (IsModelDirectory(model_dir) &&
-                                                              fs::exists(model_dir / "cameras.bin") ? ".bin" : ".txt"));
-    inputs[std::string("model_") + f] = FingerprintFile(p);
+    inputs[std::string("model_") + f] = FingerprintFile(model_dir / (std::string(f) + ext));
+  }
+
+  if (!options.force && ws.IsUpToDate("sfm", inputs, options.ToJson())) {
+    log::Info("sfm: workspace is up to date (same project and flags); use --force to re-import");
+    SfmSummary done = SfmSummary::FromJson(ws.Stage("sfm").results);
+    done.up_to_date = true;
+    return done;
   }
 
   SfmSummary summary;

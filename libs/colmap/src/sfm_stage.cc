@@ -127,6 +127,19 @@ nlohmann::json SfmOptions::ToJson() const {
           {"sequential_overlap", sequential_overlap}, {"vocab_tree", vocab_tree.string()}};
 }
 
+SfmSummary SfmSummary::FromJson(const nlohmann::json& j) {
+  SfmSummary s;
+  s.mode = j.value("mode", "");
+  s.num_input_images = j.value("num_input_images", 0);
+  s.num_registered_images = j.value("num_registered_images", 0);
+  s.num_points3D = j.value("num_points3D", 0);
+  s.num_models = j.value("num_models", 0);
+  s.mean_reprojection_error_px = j.value("mean_reprojection_error_px", 0.0);
+  s.mean_track_length = j.value("mean_track_length", 0.0);
+  s.undistorted_by_colmap = j.value("undistorted_by_colmap", false);
+  return s;
+}
+
 nlohmann::json SfmSummary::ToJson() const {
   return {{"mode", mode},
           {"num_input_images", num_input_images},
@@ -152,6 +165,12 @@ SfmSummary RunSfm(const SfmOptions& options, const fs::path& workspace_dir) {
   Workspace ws = Workspace::Open(workspace_dir, Workspace::Mode::kCreate);
   const nlohmann::json inputs = {{"images", FingerprintFiles(options.images_dir, names)}};
   const nlohmann::json flags = options.ToJson();
+  if (!options.force && ws.IsUpToDate("sfm", inputs, flags)) {
+    log::Info("sfm: workspace is up to date (same images and flags); use --force to rerun");
+    SfmSummary done = SfmSummary::FromJson(ws.Stage("sfm").results);
+    done.up_to_date = true;
+    return done;
+  }
 
   SfmSummary summary;
   summary.mode = "sfm";

@@ -35,6 +35,7 @@ struct SfmOptions {
   fs::path vocab_tree;                        // vocab_tree matcher: user-supplied tree file
   int num_threads = -1;                       // COLMAP threads (-1 = all)
   std::string colmap_binary;                  // "" = $CARF_COLMAP or colmap on PATH
+  bool force = false;                         // rerun even when the workspace is up to date
 
   // Throws InputError on invalid combinations.
   void Check() const;
@@ -46,6 +47,7 @@ struct ImportOptions {
   fs::path images_dir;       // "" = <colmap_dir>/images
   int max_image_size = -1;   // downscale undistorted images (longest side); -1 keeps the size
   std::string colmap_binary;
+  bool force = false;        // re-import even when the workspace is up to date
   void Check() const;
   nlohmann::json ToJson() const;
 };
@@ -60,7 +62,9 @@ struct SfmSummary {
   double mean_track_length = 0.0;
   bool undistorted_by_colmap = false;
   double seconds = 0.0;
+  bool up_to_date = false;           // nothing was run: the workspace already had these results
   nlohmann::json ToJson() const;
+  static SfmSummary FromJson(const nlohmann::json& j);
 };
 
 // Runs feature extraction, matching, mapping and undistortion. Throws

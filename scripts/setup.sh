@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Installs every Debian package that the build, the tests and the stages need.
+# Idempotent; run as root (or with sudo) on Debian 12.
+set -euo pipefail
+
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+
+PACKAGES=(
+  # toolchain
+  build-essential cmake ninja-build pkg-config git
+  # SfM
+  colmap
+  # libraries
+  libeigen3-dev libopencv-dev libceres-dev libflann-dev libsqlite3-dev sqlite3
+  libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
+  # tests and benchmarks
+  libgtest-dev libgmock-dev libbenchmark-dev python3
+)
+
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${PACKAGES[@]}" > /dev/null
+
+# Extra setup steps of individual libraries (each idempotent).
+for step in "$(dirname "$0")"/setup.d/*.sh; do
+  [ -e "$step" ] || continue
+  echo "setup: $(basename "$step")"
+  bash "$step"
+done
+echo "setup: done"
