@@ -30,7 +30,7 @@ src, dst, loads = sys.argv[1], sys.argv[2], [float(x) for x in sys.argv[3:]]
 run = json.load(open(src))
 rows = [{"tokens": len(q["ids"]), "wall_ms": round(q["mean_ms"], 2), "cpu_ms": round(q["cpu_ms"], 2)}
         for q in run["queries"]]
-result = {"benchmark": "text_encoder", "model": run["model"], "layers": run["layers"],
+result = {"benchmark": "text_encoder", "model": run["model"].rstrip("/").split("/")[-1], "layers": run["layers"],
           "hidden_size": run["hidden_size"], "machine": platform.processor() or platform.machine(),
           "load_seconds_min": round(min(loads), 4), "load_seconds_all": loads, "queries": rows}
 json.dump(result, open(dst, "w"), indent=2)

@@ -1,0 +1,1 @@
+carf_add_app(NAME carf_embed SOURCES main.cc DEPS carf::text)
