@@ -148,6 +148,30 @@ TEST(SfmCli, RefusesALockedWorkspace) {
   EXPECT_FALSE(fs::exists(tmp / "ws" / "colmap"));
 }
 
+// Photos of unrelated random noise: SIFT finds features but no pair verifies,
+// so the mapper cannot initialise. Deterministic, and fast at this size.
+TEST(SfmCli, MapperThatRegistersNothingExitsOne) {
+  TempDir tmp;
+  for (int i = 0; i < 3; ++i) WriteNoiseImage(tmp / "noise" / ("n" + std::to_string(i) + ".png"), 160, 120, 40 + i);
+  MakeExistingWorkspace(tmp / "ws");
+  auto before = Snapshot(tmp / "ws");
+  const auto r = RunCommand(CarfSfm() + " -q --images " + Quote(tmp / "noise") + " --workspace " + Quote(tmp / "ws"));
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("carf_sfm: error: COLMAP's mapper registered no images of 3"), std::string::npos) << r.output;
+  // The previous results are intact; only the manifest records the failed attempt.
+  auto after = Snapshot(tmp / "ws");
+  for (auto* m : {&before, &after}) {
+    m->erase("workspace.json");
+    m->erase(".carf.lock");
+  }
+  EXPECT_EQ(after, before);
+  EXPECT_FALSE(fs::exists(tmp / "ws" / ".staging"));
+  const auto ws = Workspace::Open(tmp / "ws", Workspace::Mode::kReadOnly);
+  EXPECT_EQ(ws.Stage("sfm").status, StageStatus::kDone);
+  EXPECT_NE(ws.manifest()["stages"]["sfm"]["last_failure"]["message"].get<std::string>().find("registered no images"),
+            std::string::npos);
+}
+
 TEST(SfmCli, HelpExitsZero) {
   const auto r = RunCommand(CarfSfm() + " --help");
   EXPECT_EQ(r.exit_code, 0);

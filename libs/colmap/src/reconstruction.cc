@@ -1,5 +1,6 @@
 #include "carf/colmap/reconstruction.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -39,6 +40,11 @@ void Reconstruction::Check() const {
     if (id != camera.camera_id) throw InternalError("camera map key differs from camera_id");
     camera.Check();
   }
+  // Point ids in a sorted contiguous array: one binary search per observation
+  // is several times faster than map lookups on models with millions of points.
+  std::vector<point3D_t> point_ids;
+  point_ids.reserve(points3D.size());
+  for (const auto& [id, point] : points3D) point_ids.push_back(id);  // std::map: already sorted
   for (const auto& [id, image] : images) {
     if (!cameras.count(image.camera_id)) {
       ThrowInput("image {} ('{}') references camera {}, which is not in the model", id, image.name,
@@ -49,7 +55,7 @@ void Reconstruction::Check() const {
     }
     for (size_t k = 0; k < image.points2D.size(); ++k) {
       const auto& p = image.points2D[k];
-      if (p.HasPoint3D() && !points3D.count(p.point3D_id)) {
+      if (p.HasPoint3D() && !std::binary_search(point_ids.begin(), point_ids.end(), p.point3D_id)) {
         ThrowInput("image {} ('{}') point {} references 3D point {}, which is not in the model", id,
                    image.name, k, p.point3D_id);
       }
