@@ -92,14 +92,8 @@ SfmSummary ImportColmapProject(const ImportOptions& options, const fs::path& wor
     inputs[std::string("model_") + f] = FingerprintFile(model_dir / (std::string(f) + ext));
   }
 
-  if (!options.force && ws.IsUpToDate("sfm", inputs, options.ToJson())) {
-    log::Info("sfm: workspace is up to date (same project and flags); use --force to re-import");
-    SfmSummary done = SfmSummary::FromJson(ws.Stage("sfm").results);
-    done.up_to_date = true;
-    return done;
-  }
-
   SfmSummary summary;
+  if (internal::RecordedUpToDate(ws, inputs, options.ToJson(), options.force, &summary)) return summary;
   summary.mode = "import";
   summary.num_input_images = static_cast<int>(images.size());
   try {
@@ -126,12 +120,7 @@ SfmSummary ImportColmapProject(const ImportOptions& options, const fs::path& wor
     throw;
   }
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  StageRecord record;
-  record.flags = options.ToJson();
-  record.inputs = inputs;
-  record.results = summary.ToJson();
-  record.seconds = summary.seconds;
-  ws.RecordSuccess("sfm", record);
+  internal::RecordSfmSuccess(ws, options.ToJson(), inputs, summary);
   return summary;
 }
 

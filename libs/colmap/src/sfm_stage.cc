@@ -62,6 +62,25 @@ void WritePinholeCopy(const Reconstruction& rec, const fs::path& images_dir, con
   }
 }
 
+bool RecordedUpToDate(const Workspace& ws, const nlohmann::json& inputs, const nlohmann::json& flags, bool force,
+                      SfmSummary* summary) {
+  if (force || !ws.IsUpToDate("sfm", inputs, flags)) return false;
+  log::Info("sfm: workspace is up to date (same inputs and flags); use --force to rerun");
+  *summary = SfmSummary::FromJson(ws.Stage("sfm").results);
+  summary->up_to_date = true;
+  return true;
+}
+
+void RecordSfmSuccess(Workspace& ws, const nlohmann::json& flags, const nlohmann::json& inputs,
+                      const SfmSummary& summary) {
+  StageRecord record;
+  record.flags = flags;
+  record.inputs = inputs;
+  record.results = summary.ToJson();
+  record.seconds = summary.seconds;
+  ws.RecordSuccess("sfm", record);
+}
+
 void Summarise(const Reconstruction& rec, SfmSummary* s) {
   s->num_registered_images = static_cast<int>(rec.images.size());
   s->num_points3D = static_cast<int>(rec.points3D.size());
@@ -165,14 +184,8 @@ SfmSummary RunSfm(const SfmOptions& options, const fs::path& workspace_dir) {
   Workspace ws = Workspace::Open(workspace_dir, Workspace::Mode::kCreate);
   const nlohmann::json inputs = {{"images", FingerprintFiles(options.images_dir, names)}};
   const nlohmann::json flags = options.ToJson();
-  if (!options.force && ws.IsUpToDate("sfm", inputs, flags)) {
-    log::Info("sfm: workspace is up to date (same images and flags); use --force to rerun");
-    SfmSummary done = SfmSummary::FromJson(ws.Stage("sfm").results);
-    done.up_to_date = true;
-    return done;
-  }
-
   SfmSummary summary;
+  if (internal::RecordedUpToDate(ws, inputs, flags, options.force, &summary)) return summary;
   summary.mode = "sfm";
   summary.num_input_images = static_cast<int>(images.size());
   try {
@@ -269,12 +282,7 @@ SfmSummary RunSfm(const SfmOptions& options, const fs::path& workspace_dir) {
   }
 
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  StageRecord record;
-  record.flags = flags;
-  record.inputs = inputs;
-  record.results = summary.ToJson();
-  record.seconds = summary.seconds;
-  ws.RecordSuccess("sfm", record);
+  internal::RecordSfmSuccess(ws, flags, inputs, summary);
   return summary;
 }
 

@@ -26,6 +26,15 @@ void UndistortWithColmap(const ColmapCli& cli, const fs::path& images_dir, const
 // already SIMPLE_PINHOLE/PINHOLE: cameras become PINHOLE, images are linked.
 void WritePinholeCopy(const Reconstruction& rec, const fs::path& images_dir, const fs::path& output_dir);
 
+// True when the workspace's sfm record has these inputs and flags (and not
+// `force`); *summary is then the recorded one, marked up_to_date.
+bool RecordedUpToDate(const Workspace& ws, const nlohmann::json& inputs, const nlohmann::json& flags, bool force,
+                      SfmSummary* summary);
+
+// Writes the successful sfm record into the manifest.
+void RecordSfmSuccess(Workspace& ws, const nlohmann::json& flags, const nlohmann::json& inputs,
+                      const SfmSummary& summary);
+
 // Fills the statistics of `summary` from a model.
 void Summarise(const Reconstruction& rec, SfmSummary* summary);
 
