@@ -34,7 +34,8 @@ int RunSynth(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--p-holes", o.masks.hole_probability, "probability of holes in a pseudo mask")->capture_default_str();
   app.add_option("--p-missed", o.masks.missed_part_probability, "probability of a missed part")->capture_default_str();
-  app.parse(argc, argv);
+  int exit_code = 0;
+  if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;
   common.Apply();
 
   o.command = "carf_synth";

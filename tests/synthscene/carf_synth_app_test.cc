@@ -264,6 +264,13 @@ TEST_F(CarfSynthApp, PseudoMasksAreNoisyAndOnlyOnTrainingViews) {
   EXPECT_LT(exact, target_masks / 2);
 }
 
+TEST(CarfSynthCli, HelpListsFlagsAndExitsZero) {
+  const auto r = RunCommand(Synth() + " --help");
+  EXPECT_EQ(r.exit_code, 0);
+  EXPECT_NE(r.output.find("--seed"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--candidates"), std::string::npos) << r.output;
+}
+
 TEST_F(CarfSynthApp, DeterministicBySeed) {
   const auto first = Snapshot(Scene());
   // Same flags again over the same folder: byte-identical.
