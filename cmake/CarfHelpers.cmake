@@ -31,25 +31,42 @@ function(carf_add_app)
   target_compile_options(${ARG_NAME} PRIVATE ${CARF_WARNINGS})
 endfunction()
 
-# carf_add_test(NAME <name> SOURCES ... DEPS ... [LABELS ...] [TIMEOUT s])
-#   One GoogleTest executable registered as one ctest entry; tests read
-#   CARF_BIN_DIR / CARF_SOURCE_DIR / CARF_SHARED_DATA from the environment.
+# carf_add_test(NAME <name> SOURCES ... DEPS ... [LABELS ...] [TIMEOUT s]
+#               [CASES suffix=GtestFilter ...])
+#   One GoogleTest executable test_<name>, registered as one ctest entry, or,
+#   with CASES, as one entry <name>_<suffix> per gtest filter (long suites get
+#   their own timeouts and progress lines). Tests read CARF_BIN_DIR /
+#   CARF_SOURCE_DIR / CARF_DEFAULT_SHARED_DATA from the environment.
 function(carf_add_test)
-  cmake_parse_arguments(ARG "" "NAME;TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "" "NAME;TIMEOUT" "SOURCES;DEPS;LABELS;CASES" ${ARGN})
   set(target test_${ARG_NAME})
   add_executable(${target} ${ARG_SOURCES})
   target_link_libraries(${target} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
   target_compile_options(${target} PRIVATE ${CARF_WARNINGS})
   target_include_directories(${target} PRIVATE ${CMAKE_SOURCE_DIR}/tests)
-  add_test(NAME ${ARG_NAME} COMMAND ${target})
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()
   get_filename_component(shared_data ${CMAKE_SOURCE_DIR}/../shared/data ABSOLUTE)
-  set_tests_properties(${ARG_NAME} PROPERTIES
-    TIMEOUT ${ARG_TIMEOUT}
-    ENVIRONMENT "CARF_BIN_DIR=${CMAKE_BINARY_DIR}/bin;CARF_SOURCE_DIR=${CMAKE_SOURCE_DIR};CARF_DEFAULT_SHARED_DATA=${shared_data}")
-  if(ARG_LABELS)
-    set_tests_properties(${ARG_NAME} PROPERTIES LABELS "${ARG_LABELS}")
+  set(names "")
+  if(ARG_CASES)
+    foreach(case ${ARG_CASES})
+      string(REPLACE "=" ";" parts "${case}")
+      list(GET parts 0 suffix)
+      list(GET parts 1 filter)
+      add_test(NAME ${ARG_NAME}_${suffix} COMMAND ${target} --gtest_filter=${filter})
+      list(APPEND names ${ARG_NAME}_${suffix})
+    endforeach()
+  else()
+    add_test(NAME ${ARG_NAME} COMMAND ${target})
+    set(names ${ARG_NAME})
   endif()
+  foreach(name ${names})
+    set_tests_properties(${name} PROPERTIES
+      TIMEOUT ${ARG_TIMEOUT}
+      ENVIRONMENT "CARF_BIN_DIR=${CMAKE_BINARY_DIR}/bin;CARF_SOURCE_DIR=${CMAKE_SOURCE_DIR};CARF_DEFAULT_SHARED_DATA=${shared_data}")
+    if(ARG_LABELS)
+      set_tests_properties(${name} PROPERTIES LABELS "${ARG_LABELS}")
+    endif()
+  endforeach()
 endfunction()

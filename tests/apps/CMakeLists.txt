@@ -1,4 +1,5 @@
 # End-to-end tests of the executables (they run the binaries in bin/).
 carf_add_test(NAME carf_sfm_cli SOURCES carf_sfm_cli_test.cc DEPS carf::colmap ${OpenCV_LIBS} TIMEOUT 300)
 carf_add_test(NAME carf_sfm_real SOURCES carf_sfm_real_test.cc DEPS carf::colmap ${OpenCV_LIBS}
-              LABELS integration TIMEOUT 1200)
+              LABELS integration TIMEOUT 1200
+              CASES sceaux=SceauxCastle.* temple=TempleRing.* lund=LundStreet.* sample=SampleScene.*)
