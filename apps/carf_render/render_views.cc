@@ -1,0 +1,95 @@
+#include "render_views.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "carf/colmap/reconstruction_io.h"
+#include "carf/core/error.h"
+#include "carf/core/files.h"
+#include "carf/core/log.h"
+#include "carf/splat/rasterizer.h"
+
+namespace carf::render {
+
+NamedCameras WorkspaceCameras(const fs::path& workspace, const std::vector<std::string>& views) {
+  fs::path model = workspace / "colmap" / "undistorted" / "sparse";
+  if (!colmap::IsModelDirectory(model) && colmap::IsModelDirectory(model / "0")) model /= "0";
+  if (!colmap::IsModelDirectory(model))
+    ThrowInput("{}: no undistorted COLMAP model (run carf_sfm first)", model.string());
+  const colmap::Reconstruction rec = colmap::ReadReconstruction(model);
+  std::map<std::string, const colmap::Image*> by_name;
+  for (const auto& [id, image] : rec.images) by_name[image.name] = &image;
+  std::vector<const colmap::Image*> chosen;
+  if (views.empty()) {
+    for (const auto& [name, image] : by_name) chosen.push_back(image);
+  } else {
+    for (const std::string& v : views) {
+      auto it = by_name.find(v);
+      if (it == by_name.end()) ThrowInput("view '{}' is not an image of {}", v, model.string());
+      chosen.push_back(it->second);
+    }
+  }
+  NamedCameras out;
+  for (const colmap::Image* image : chosen) {
+    const std::string stem = fs::path(image->name).replace_extension().generic_string();
+    out.emplace_back(stem, splat::RasterCameraFromColmap(rec.cameras.at(image->camera_id), *image));
+  }
+  return out;
+}
+
+namespace {
+
+void WritePng(const fs::path& path, const cv::Mat& image) {
+  std::vector<uchar> bytes;
+  if (!cv::imencode(".png", image, bytes)) ThrowError("{}: PNG encoding failed", path.string());
+  fs::create_directories(path.parent_path());
+  WriteFileAtomic(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+}
+
+}  // namespace
+
+int RenderViews(const splat::GaussianSet& gaussians, const NamedCameras& cameras, const RenderViewsOptions& options) {
+  const splat::RasterInputs<float> inputs = splat::ShInputs(gaussians);
+  splat::RasterOptions raster;
+  raster.background = options.background;
+  splat::RasterContext<float> ctx;  // reused across views
+  splat::RasterOutput<float> out;
+  int written = 0;
+  for (const auto& [name, camera] : cameras) {
+    splat::RasterizeForward(inputs, camera, raster, &ctx, &out);
+    const int W = out.width, H = out.height;
+    const size_t plane = static_cast<size_t>(W) * H;
+    cv::Mat bgr(H, W, CV_8UC3);
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        for (int c = 0; c < 3; ++c) {
+          const float v = out.image[c * plane + static_cast<size_t>(y) * W + x];
+          bgr.at<cv::Vec3b>(y, x)[2 - c] = static_cast<uchar>(std::lround(std::clamp(v, 0.0f, 1.0f) * 255.0f));
+        }
+    WritePng(options.out_dir / (name + ".png"), bgr);
+    if (options.write_alpha) {
+      cv::Mat a(H, W, CV_8UC1);
+      for (size_t p = 0; p < plane; ++p)
+        a.data[p] = static_cast<uchar>(std::lround(std::clamp(out.alpha[p], 0.0f, 1.0f) * 255.0f));
+      WritePng(options.out_dir / (name + ".alpha.png"), a);
+    }
+    if (options.write_depth) {
+      cv::Mat d(H, W, CV_16UC1);
+      for (size_t p = 0; p < plane; ++p) {
+        const float a = out.alpha[p];
+        const double mm = a > 1e-3f ? 1000.0 * out.depth[p] / a : 0.0;
+        reinterpret_cast<uint16_t*>(d.data)[p] = static_cast<uint16_t>(std::clamp(std::lround(mm), 0L, 65535L));
+      }
+      WritePng(options.out_dir / (name + ".depth.png"), d);
+    }
+    ++written;
+    log::Info("rendered {} ({}x{})", name, W, H);
+  }
+  return written;
+}
+
+}  // namespace carf::render

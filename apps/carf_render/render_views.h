@@ -1,0 +1,36 @@
+// What carf_render does, apart from flag parsing: render a PLY for a list of
+// cameras and write the images (PNG) to a folder.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "carf/splat/gaussians.h"
+#include "carf/splat/raster_camera.h"
+
+namespace carf::render {
+
+namespace fs = std::filesystem;
+
+struct RenderViewsOptions {
+  fs::path out_dir;
+  std::vector<double> background = {0, 0, 0};  // RGB in [0, 1]
+  bool write_depth = false;  // <name>.depth.png: 16-bit, mean depth (depth/alpha) in millimetres, 0 = empty
+  bool write_alpha = false;  // <name>.alpha.png: 8-bit accumulated alpha
+};
+
+// (output name without extension, camera) pairs.
+using NamedCameras = std::vector<std::pair<std::string, splat::RasterCamera>>;
+
+// The workspace's undistorted cameras (ws/colmap/undistorted/sparse[/0]),
+// restricted to `views` (image names) when not empty; InputError for
+// unknown names or a missing model.
+NamedCameras WorkspaceCameras(const fs::path& workspace, const std::vector<std::string>& views);
+
+// Renders every camera and writes <out_dir>/<name>.png (+ depth/alpha);
+// returns the number of images written.
+int RenderViews(const splat::GaussianSet& gaussians, const NamedCameras& cameras, const RenderViewsOptions& options);
+
+}  // namespace carf::render

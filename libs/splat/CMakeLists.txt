@@ -1,0 +1,22 @@
+carf_add_library(NAME splat
+  SOURCES src/gaussians.cc src/ply_io.cc src/raster_camera.cc src/rasterizer.cc
+          src/cpu/preprocess.cc src/cpu/binning.cc src/cpu/tiles.cc
+          src/cpu/preprocess_backward.cc
+  DEPS carf::core carf::colmap Eigen3::Eigen)
+
+# Benchmark of the rasterizer (scripts/bench_raster.sh runs it).
+carf_add_app(NAME carf_bench_raster SOURCES bench/bench_raster.cc DEPS carf::splat CLI11::CLI11 nlohmann_json::nlohmann_json)
+# The naive reference rasterizer of the tests is the yardstick.
+target_include_directories(carf_bench_raster PRIVATE ${CMAKE_SOURCE_DIR}/tests/splat)
+
+# The tile loops are written branch-free; GCC if-converts (and so vectorises)
+# their float selects only when it may assume that comparisons do not trap.
+# Results are unchanged: the toolkit never enables floating-point traps.
+# On x86-64 the same kernels are also compiled for AVX2 and chosen at run
+# time; -ffp-contract=off keeps both builds' results bit-identical.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_sources(carf_splat PRIVATE src/cpu/tiles_avx2.cc)
+  target_compile_definitions(carf_splat PRIVATE CARF_SPLAT_HAVE_AVX2=1)
+  set_source_files_properties(src/cpu/tiles_avx2.cc PROPERTIES COMPILE_OPTIONS "-fno-trapping-math;-mavx2;-ffp-contract=off")
+endif()
+set_source_files_properties(src/cpu/tiles.cc PROPERTIES COMPILE_OPTIONS "-fno-trapping-math;-ffp-contract=off")

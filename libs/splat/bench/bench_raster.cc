@@ -1,0 +1,220 @@
+// Benchmark of the CPU rasterizer (scripts/bench_raster.sh runs it): forward
+// and forward+backward times on seeded scenes, and the naive per-pixel
+// reference of the tests on the smallest case, side by side in one run.
+//
+// Scene (issue 4): means uniform in a box in front of the camera, scales such
+// that the median Gaussian's 1-sigma ellipse covers about 30 px^2 at 512x512
+// (the same world scene is rendered at every size), opacities uniform in
+// 0.05..0.95, SH degree 3 for RGB, one feature channel for C = 1.
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "carf/core/app.h"
+#include "carf/core/error.h"
+#include "carf/core/files.h"
+#include "carf/core/thread_pool.h"
+#include "carf/splat/rasterizer.h"
+#include "reference_rasterizer.h"
+
+namespace {
+
+using namespace carf::splat;
+
+std::vector<int> ParseList(const std::string& s) {
+  std::vector<int> v;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) v.push_back(std::stoi(item));
+  return v;
+}
+
+RasterCamera BenchCamera(int size) {
+  RasterCamera c;
+  c.width = c.height = size;
+  c.fx = c.fy = 0.8 * size;  // about 64 degrees field of view
+  c.cx = c.cy = 0.5 * size;
+  return c;
+}
+
+// footprint_sigma: the 30 px^2 is the area of the k-sigma ellipse (1 = the
+// issue's reading used for the main table; 3 = the splat's drawn extent).
+GaussianSet BenchScene(int n, unsigned seed, double footprint_sigma = 1.0) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  GaussianSet g;
+  g.sh_degree = 3;
+  g.num_extra = 1;
+  g.Resize(n);
+  // Box: z in [3, 8], |x|, |y| <= 0.55 z_min (inside the view at every depth).
+  // At 512 px, f = 409.6: a Gaussian with sigma s at depth z covers
+  // pi (f s / z)^2 px^2 at 1 sigma; median depth 5.5 -> s = 0.0413 for 30 px^2.
+  const float s_median = std::sqrt(30.0f / 3.14159265f) * 5.5f / 409.6f / static_cast<float>(footprint_sigma);
+  for (int i = 0; i < n; ++i) {
+    g.means[i * 3 + 0] = (u(rng) * 2 - 1) * 1.65f;
+    g.means[i * 3 + 1] = (u(rng) * 2 - 1) * 1.65f;
+    g.means[i * 3 + 2] = 3.0f + 5.0f * u(rng);
+    // Anisotropic: per-axis factors around the median, geometric mean 1.
+    const float a = std::exp(0.4f * normal(rng)), b = std::exp(0.4f * normal(rng));
+    g.log_scales[i * 3 + 0] = std::log(s_median * a);
+    g.log_scales[i * 3 + 1] = std::log(s_median * b);
+    g.log_scales[i * 3 + 2] = std::log(s_median / std::sqrt(a * b));
+    float q[4], n2 = 0;
+    for (float& v : q) {
+      v = normal(rng);
+      n2 += v * v;
+    }
+    for (int k = 0; k < 4; ++k) g.rotations[i * 4 + k] = q[k] / std::sqrt(n2);
+    const float op = 0.05f + 0.9f * u(rng);
+    g.logit_opacities[i] = std::log(op / (1 - op));
+    for (int k = 0; k < 48; ++k) g.sh[i * 48 + k] = (k < 3 ? 1.0f : 0.2f) * (u(rng) * 2 - 1);
+    g.extra[i] = u(rng) * 4 - 2;
+  }
+  return g;
+}
+
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+struct Result {
+  int gaussians = 0, size = 0, channels = 0, runs = 0;
+  double forward_ms = 0, forward_backward_ms = 0;
+  size_t visible = 0, tile_pairs = 0;
+};
+
+Result Measure(const GaussianSet& g, int size, int C, int runs) {
+  const RasterCamera cam = BenchCamera(size);
+  const RasterInputs<float> in = C == 3 ? ShInputs(g) : ExtraInputs(g);
+  RasterOptions opt;
+  if (C == 3) opt.background = {0, 0, 0};
+  RasterContext<float> ctx;
+  RasterOutput<float> out;
+  RasterGradients<float> grads;
+  std::vector<float> dimage(static_cast<size_t>(C) * size * size);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-1, 1);
+  for (float& v : dimage) v = u(rng);
+  using Clock = std::chrono::steady_clock;
+  auto ms = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
+  std::vector<double> fwd, both;
+  for (int r = 0; r <= runs; ++r) {  // run 0 warms up the buffers
+    const auto t0 = Clock::now();
+    RasterizeForward(in, cam, opt, &ctx, &out);
+    const auto t1 = Clock::now();
+    RasterizeBackward(in, cam, opt, {dimage.data(), nullptr, nullptr}, &ctx, &grads);
+    const auto t2 = Clock::now();
+    if (r > 0) {
+      fwd.push_back(ms(t0, t1));
+      both.push_back(ms(t0, t2));
+    }
+  }
+  Result res;
+  res.gaussians = static_cast<int>(g.size());
+  res.size = size;
+  res.channels = C;
+  res.runs = runs;
+  res.forward_ms = Median(fwd);
+  res.forward_backward_ms = Median(both);
+  res.visible = std::count_if(out.radii.begin(), out.radii.end(), [](int r) { return r > 0; });
+  res.tile_pairs = ctx.tile_lists.size();
+  return res;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return carf::RunApp("carf_bench_raster", [&]() -> int {
+    CLI::App app{"Benchmark of the CPU Gaussian rasterizer", "carf_bench_raster"};
+    std::string gaussians = "10000,100000,1000000", sizes = "256,512,1024", channels = "1,3", json;
+    int runs = 5;
+    bool skip_slow = false, reference = true;
+    app.add_option("--gaussians", gaussians, "Comma-separated scene sizes")->capture_default_str();
+    app.add_option("--sizes", sizes, "Comma-separated square image sizes")->capture_default_str();
+    app.add_option("--channels", channels, "Comma-separated channel counts (3 = RGB from SH)")->capture_default_str();
+    app.add_option("--runs", runs, "Timed runs per case (median reported)")->capture_default_str();
+    app.add_flag("--skip-slow", skip_slow, "Skip 1M Gaussians at 1024 and fewer runs for 1M");
+    app.add_flag("!--no-reference", reference, "Do not time the naive reference");
+    app.add_option("--json", json, "Write results as JSON here");
+    int exit_code = 0;
+    if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;
+    const std::vector<int> ns = ParseList(gaussians), ss = ParseList(sizes), cs = ParseList(channels);
+    nlohmann::json j;
+    j["threads"] = carf::ThreadPool::Global().num_threads();
+    {
+      // Shared machines: record how busy this one was when the run started.
+      std::ifstream loadavg("/proc/loadavg");
+      std::string load;
+      if (loadavg && std::getline(loadavg, load)) j["loadavg_at_start"] = load;
+    }
+    j["scene"] = "box z 3..8, median 1-sigma footprint 30 px^2 at 512, opacity 0.05..0.95, SH degree 3";
+    j["results"] = nlohmann::json::array();
+    fmt::print("threads: {}\n", carf::ThreadPool::Global().num_threads());
+    fmt::print("{:>9} {:>6} {:>3} {:>9} {:>10} {:>12} {:>15}\n", "gaussians", "size", "C", "visible", "forward_ms",
+               "fwd+bwd_ms", "tile_pairs");
+    for (int n : ns) {
+      const GaussianSet g = BenchScene(n, 42);
+      for (int s : ss) {
+        if (skip_slow && n >= 1000000 && s >= 1024) continue;
+        for (int c : cs) {
+          const int r = (skip_slow && n >= 1000000) ? std::max(1, runs / 3) : runs;
+          const Result res = Measure(g, s, c, r);
+          fmt::print("{:>9} {:>6} {:>3} {:>9} {:>10.1f} {:>12.1f} {:>15}\n", res.gaussians, res.size, res.channels,
+                     res.visible, res.forward_ms, res.forward_backward_ms, res.tile_pairs);
+          std::fflush(stdout);
+          j["results"].push_back({{"gaussians", res.gaussians}, {"width", s}, {"height", s}, {"channels", c},
+                                  {"runs", res.runs}, {"forward_ms", res.forward_ms},
+                                  {"forward_backward_ms", res.forward_backward_ms}, {"visible", res.visible},
+                                  {"tile_pairs", res.tile_pairs}});
+        }
+      }
+    }
+    {
+      // The same targets on a scene whose drawn (3-sigma) footprints cover 30 px^2.
+      const GaussianSet g = BenchScene(100000, 42, 3.0);
+      j["alternate_scene"] = nlohmann::json::array();
+      for (int c : {1, 3}) {
+        const Result res = Measure(g, 512, c, runs);
+        fmt::print("3-sigma footprint 30 px^2: 100000 Gaussians 512 C={}: forward {:.1f} ms, fwd+bwd {:.1f} ms\n", c,
+                   res.forward_ms, res.forward_backward_ms);
+        j["alternate_scene"].push_back({{"footprint_sigma", 3}, {"gaussians", 100000}, {"width", 512}, {"height", 512},
+                                        {"channels", c}, {"forward_ms", res.forward_ms},
+                                        {"forward_backward_ms", res.forward_backward_ms}});
+      }
+    }
+    if (reference && !ns.empty() && !ss.empty()) {
+      // The naive per-pixel reference (forward only) on the smallest case.
+      const int n = *std::min_element(ns.begin(), ns.end()), s = *std::min_element(ss.begin(), ss.end());
+      const GaussianSet g = BenchScene(n, 42);
+      const RasterCamera cam = BenchCamera(s);
+      const auto t0 = std::chrono::steady_clock::now();
+      const auto ref = testing::ReferenceRasterize(ShInputs(g), cam, {0, 0, 0});
+      const double ref_ms =
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      const Result fast = Measure(g, s, 3, runs);
+      RasterContext<float> ctx;
+      RasterOutput<float> out;
+      RasterizeForward(ShInputs(g), cam, {}, &ctx, &out);
+      double max_err = 0;
+      for (size_t i = 0; i < out.image.size(); ++i) max_err = std::max(max_err, double(std::abs(out.image[i] - ref.image[i])));
+      fmt::print("naive reference, {} Gaussians at {}x{} RGB: forward {:.1f} ms vs {:.1f} ms tiled ({:.0f}x), max abs diff {:.2e}\n",
+                 n, s, s, ref_ms, fast.forward_ms, ref_ms / fast.forward_ms, max_err);
+      j["reference"] = {{"gaussians", n}, {"width", s}, {"height", s}, {"channels", 3}, {"naive_forward_ms", ref_ms},
+                        {"tiled_forward_ms", fast.forward_ms}, {"speedup", ref_ms / fast.forward_ms},
+                        {"max_abs_diff", max_err}};
+    }
+    if (!json.empty()) carf::WriteFileAtomic(json, j.dump(2) + "\n");
+    return 0;
+  });
+}

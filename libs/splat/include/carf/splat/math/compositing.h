@@ -1,0 +1,61 @@
+// Front-to-back alpha compositing constants and the per-(pixel, Gaussian)
+// weight, with the conventions of the Inria reference rasterizer
+// (docs/rasterizer.md):
+//   power = -1/2 (A dx^2 + C dy^2) - B dx dy,   d = pixel - mean2d
+//   skip when power > 0 (numerical guard of the reference)
+//   alpha = min(0.99, opacity * exp(power)); skip when alpha < 1/255
+//   stop the pixel (without compositing this Gaussian) when T (1 - alpha) < 1e-4
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+
+#include "carf/splat/math/host_device.h"
+
+namespace carf::splat {
+
+inline constexpr int kTileSize = 16;  // 16x16 pixel tiles
+inline constexpr double kMaxAlpha = 0.99;
+inline constexpr double kMinAlpha = 1.0 / 255.0;
+inline constexpr double kMinTransmittance = 1e-4;
+
+// exp(x) for the Gaussian falloff. float: a branch-free Cephes-style
+// polynomial (about 2 ulp on [-87, 0]) that vectorises without -ffast-math;
+// double: std::exp (used by the finite-difference tests). Inputs above 0 are
+// clamped to 0 (those pixels are skipped anyway), inputs below -87 to -87.
+template <typename T>
+CARF_HOST_DEVICE inline T GaussianExp(T x) {
+  return std::exp(x);
+}
+
+template <>
+CARF_HOST_DEVICE inline float GaussianExp<float>(float x) {
+  x = x > 0.0f ? 0.0f : x;
+  x = x < -87.0f ? -87.0f : x;
+  // n = round(x / ln 2) via the 1.5 * 2^23 trick (exact for |n| < 2^22).
+  const float fx = x * 1.44269504088896341f;
+  const float n = (fx + 12582912.0f) - 12582912.0f;
+  float r = x - n * 0.693359375f;
+  r = r - n * -2.12194440e-4f;
+  float y = 1.9875691500e-4f;
+  y = y * r + 1.3981999507e-3f;
+  y = y * r + 8.3334519073e-3f;
+  y = y * r + 4.1665795894e-2f;
+  y = y * r + 1.6666665459e-1f;
+  y = y * r + 5.0000001201e-1f;
+  y = y * r * r + r + 1.0f;
+  const int32_t bits = (static_cast<int32_t>(n) + 127) << 23;
+  float scale;
+  std::memcpy(&scale, &bits, sizeof(scale));
+  return y * scale;
+}
+
+// The exponent of the 2D Gaussian at offset (dx, dy) = pixel - mean for the
+// conic (A, B, C) = inverse 2D covariance [[A, B], [B, C]].
+template <typename T>
+CARF_HOST_DEVICE inline T GaussianPower(const T conic[3], T dx, T dy) {
+  return T(-0.5) * (conic[0] * dx * dx + conic[2] * dy * dy) - conic[1] * dx * dy;
+}
+
+}  // namespace carf::splat

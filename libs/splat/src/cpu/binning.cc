@@ -1,0 +1,104 @@
+// Tile binning. Visible Gaussians are sorted once by camera depth (a stable
+// LSD radix sort on the float bits, so ties keep index order as in the
+// reference's (tile, depth) radix sort), then scattered in that order into
+// per-tile lists with a counting pass: every tile list comes out depth-sorted.
+// Lists hold depth ranks (positions in sorted_ids), not Gaussian indices.
+// Single-threaded: O(N + pairs) and small next to compositing.
+#include <algorithm>
+#include <cstring>
+
+#include "carf/splat/math/compositing.h"
+#include "cpu/cpu_rasterizer.h"
+
+namespace carf::splat::cpu {
+namespace {
+
+// Sorts `ids` by `keys` (stable); `tmp_*` are scratch of the same size.
+void RadixSortByKey(std::vector<uint32_t>& keys, std::vector<uint32_t>& ids, std::vector<uint32_t>& tmp_keys,
+                    std::vector<uint32_t>& tmp_ids) {
+  const size_t n = keys.size();
+  tmp_keys.resize(n);
+  tmp_ids.resize(n);
+  for (int shift = 0; shift < 32; shift += 8) {
+    size_t count[257] = {0};
+    for (size_t i = 0; i < n; ++i) ++count[((keys[i] >> shift) & 0xFF) + 1];
+    bool trivial = false;
+    for (int b = 0; b < 256; ++b) trivial |= count[b + 1] == n;
+    if (trivial) continue;  // every key has the same byte here
+    for (int b = 0; b < 256; ++b) count[b + 1] += count[b];
+    for (size_t i = 0; i < n; ++i) {
+      const size_t dst = count[(keys[i] >> shift) & 0xFF]++;
+      tmp_keys[dst] = keys[i];
+      tmp_ids[dst] = ids[i];
+    }
+    keys.swap(tmp_keys);
+    ids.swap(tmp_ids);
+  }
+}
+
+}  // namespace
+
+template <typename T>
+void BinGaussiansCpu(RasterContext<T>* ctx) {
+  const size_t n = ctx->num_gaussians;
+  const int num_tiles = ctx->tiles_x * ctx->tiles_y;
+  std::vector<uint32_t> ids, keys, tmp_keys, tmp_ids;
+  ids.reserve(n);
+  for (size_t i = 0; i < n; ++i)
+    if (ctx->radii[i] > 0) ids.push_back(static_cast<uint32_t>(i));
+  if constexpr (sizeof(T) == 4) {
+    keys.resize(ids.size());
+    // Depths are > 0.2, so their IEEE bits order like the values.
+    for (size_t k = 0; k < ids.size(); ++k) std::memcpy(&keys[k], &ctx->depths[ids[k]], 4);
+    RadixSortByKey(keys, ids, tmp_keys, tmp_ids);
+  } else {
+    std::stable_sort(ids.begin(), ids.end(),
+                     [&](uint32_t a, uint32_t b) { return ctx->depths[a] < ctx->depths[b]; });
+  }
+  // Tiles of the reference rectangle that meet the pixel footprint.
+  std::vector<int>& bins = ctx->bin_rects;
+  bins.resize(n * 4);
+  size_t kept = 0;
+  for (uint32_t id : ids) {
+    const int* r = &ctx->rects[id * 4];
+    const int* f = &ctx->footprints[id * 4];
+    int* b = &bins[id * 4];
+    if (f[2] <= f[0] || f[3] <= f[1]) {
+      b[0] = b[1] = b[2] = b[3] = 0;
+      continue;
+    }
+    b[0] = std::max(r[0], f[0] / kTileSize);
+    b[1] = std::max(r[1], f[1] / kTileSize);
+    b[2] = std::min(r[2], (f[2] - 1) / kTileSize + 1);
+    b[3] = std::min(r[3], (f[3] - 1) / kTileSize + 1);
+    if (b[2] <= b[0] || b[3] <= b[1]) {
+      b[0] = b[1] = b[2] = b[3] = 0;
+      continue;
+    }
+    ids[kept++] = id;
+  }
+  ids.resize(kept);
+  ctx->rank_of.assign(n, UINT32_MAX);
+  for (size_t r = 0; r < ids.size(); ++r) ctx->rank_of[ids[r]] = static_cast<uint32_t>(r);
+  std::vector<uint32_t>& ranges = ctx->tile_ranges;
+  ranges.assign(num_tiles + 1, 0);
+  for (uint32_t id : ids) {
+    const int* r = &bins[id * 4];
+    for (int ty = r[1]; ty < r[3]; ++ty)
+      for (int tx = r[0]; tx < r[2]; ++tx) ++ranges[ty * ctx->tiles_x + tx + 1];
+  }
+  for (int t = 0; t < num_tiles; ++t) ranges[t + 1] += ranges[t];
+  ctx->tile_lists.resize(ranges[num_tiles]);
+  ctx->tile_cursor.assign(ranges.begin(), ranges.end() - 1);
+  for (uint32_t rank = 0; rank < ids.size(); ++rank) {
+    const int* r = &bins[ids[rank] * 4];
+    for (int ty = r[1]; ty < r[3]; ++ty)
+      for (int tx = r[0]; tx < r[2]; ++tx) ctx->tile_lists[ctx->tile_cursor[ty * ctx->tiles_x + tx]++] = rank;
+  }
+  ctx->sorted_ids = std::move(ids);
+}
+
+template void BinGaussiansCpu<float>(RasterContext<float>*);
+template void BinGaussiansCpu<double>(RasterContext<double>*);
+
+}  // namespace carf::splat::cpu

@@ -1,0 +1,469 @@
+// The per-tile compositing kernels, forward and backward (internal; included
+// by tiles.cc for the baseline ISA and by tiles_avx2.cc compiled for AVX2,
+// each inside its own namespace, so that one source serves both).
+//
+// Work mapping: one call handles one 16x16 tile on one thread. A tile is 32
+// segments of 8 pixels (half rows). For each Gaussian of the tile's list the
+// kernel computes, per row, the exact pixel span of the ellipse where alpha
+// can reach 1/255 (plus a margin), and runs a fixed 8-wide, branch-free loop
+// over each segment that the span meets and that still has live pixels.
+// Everything else is skipped: those pixels would skip this Gaussian anyway
+// (alpha < 1/255, or the pixel has stopped), so each pixel still sees exactly
+// the reference's sequence of Gaussians. Per-pixel state lives in a
+// thread-local scratch; tiles write disjoint pixels (forward) or their own
+// slot's gradient records (backward): no hazards.
+//
+// Requires: CARF_TILE_NAMESPACE defined to the namespace to put these in.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include "carf/splat/math/compositing.h"
+#include "cpu/cpu_rasterizer.h"
+
+namespace carf::splat::cpu::CARF_TILE_NAMESPACE {
+
+constexpr int kTilePixels = kTileSize * kTileSize;
+constexpr int kSegment = 8;
+constexpr int kSegments = kTilePixels / kSegment;
+constexpr int kMaxBackwardChannels = kMaxChannels + 2;  // + depth + alpha
+static_assert(kTileSize == 2 * kSegment, "two segments per tile row");
+
+// Per-Gaussian record of the compositing stage, in depth-rank order so that a
+// tile's list walks memory forwards (RasterContext::packed, kPackStride T per
+// rank; the pixel box is stored as exact small integers).
+constexpr int kPackMean = 0, kPackConic = 2, kPackOpacity = 5, kPackDepth = 6, kPackShape = 7, kPackBox = 10;
+static_assert(kPackBox + 4 <= kPackStride, "pack layout");
+
+// Columns [lo, hi] (inclusive, tile-local, may be empty) of row `py` where
+// A dx^2 + 2B dx dy + C dy^2 <= level (dx = mx - px, dy = my - py).
+// `shape` holds the per-Gaussian constants (A level, AC - B^2, 1/A).
+template <typename T>
+inline void RowSpan(const T conic[3], const T shape[3], T mx, T my, T py, int x0, int* lo, int* hi) {
+  const T dy = my - py;
+  const T disc = shape[0] - dy * dy * shape[1];
+  if (!(disc >= T(0))) {
+    *lo = 1;
+    *hi = 0;
+    return;
+  }
+  const T root = std::sqrt(disc);
+  const T a = (conic[1] * dy - root) * shape[2], b = (conic[1] * dy + root) * shape[2];
+  const T l = std::ceil(mx + a - T(x0) - T(1e-3)), h = std::floor(mx + b - T(x0) + T(1e-3));
+  *lo = l < T(0) ? 0 : (l > T(kTileSize) ? kTileSize : static_cast<int>(l));
+  *hi = h > T(kTileSize - 1) ? kTileSize - 1 : (h < T(-1) ? -1 : static_cast<int>(h));
+}
+
+// The quadratic-form level of the 1/255 cut-off with a safety margin.
+template <typename T>
+inline T CutoffLevel(T opacity) {
+  return T(2) * std::log(opacity * T(255)) + T(0.05);
+}
+
+template <typename T>
+inline void SpanShape(const T conic[3], T opacity, T shape[3]) {
+  shape[0] = conic[0] * CutoffLevel(opacity);
+  shape[1] = conic[0] * conic[2] - conic[1] * conic[1];
+  shape[2] = T(1) / conic[0];
+}
+
+template <typename T>
+struct ForwardScratch {
+  alignas(64) T px[kTilePixels];
+  alignas(64) T py[kTilePixels];
+  alignas(64) T trans[kTilePixels];
+  alignas(64) T active[kTilePixels];
+  alignas(64) T weight_alpha[kTilePixels];  // alpha where this Gaussian contributes, else 0
+  alignas(64) T trans_before[kTilePixels];
+  alignas(64) T acc_depth[kTilePixels];
+  alignas(64) uint32_t last[kTilePixels];
+  alignas(64) T acc[kMaxChannels][kTilePixels];
+  int seg_active[kSegments];
+  int touched[kSegments];
+};
+
+// acc += value * w * t over one segment (restrict: the arrays never overlap).
+template <typename T>
+inline void AccumulateSegment(T* __restrict acc, const T* __restrict w, const T* __restrict t, T value) {
+  for (int l = 0; l < kSegment; ++l) acc[l] += value * w[l] * t[l];
+}
+
+template <typename T, int kC>
+void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, RasterContext<T>* ctx,
+                 RasterOutput<T>* out) {
+  const int C = kC > 0 ? kC : runtime_c;
+  thread_local ForwardScratch<T> s;
+  const int W = ctx->width, H = ctx->height;
+  const int x0 = (tile % ctx->tiles_x) * kTileSize, y0 = (tile / ctx->tiles_x) * kTileSize;
+  int live_segments = 0;
+  for (int seg = 0; seg < kSegments; ++seg) s.seg_active[seg] = 0;
+  for (int p = 0; p < kTilePixels; ++p) {
+    const int x = x0 + (p % kTileSize), y = y0 + (p / kTileSize);
+    s.px[p] = T(x);
+    s.py[p] = T(y);
+    const bool inside = x < W && y < H;
+    s.active[p] = inside ? T(1) : T(0);
+    s.seg_active[p / kSegment] += inside ? 1 : 0;
+    s.trans[p] = T(1);
+    s.acc_depth[p] = T(0);
+    s.last[p] = 0;
+  }
+  for (int seg = 0; seg < kSegments; ++seg) live_segments += s.seg_active[seg] > 0;
+  for (int c = 0; c < C; ++c) std::fill(s.acc[c], s.acc[c] + kTilePixels, T(0));
+
+  const uint32_t begin = ctx->tile_ranges[tile], end = ctx->tile_ranges[tile + 1];
+  const T max_alpha = T(kMaxAlpha), min_alpha = T(kMinAlpha), min_trans = T(kMinTransmittance);
+  for (uint32_t k = begin; k < end && live_segments > 0; ++k) {
+    const uint32_t g = ctx->tile_lists[k];  // depth rank: records are read in increasing order
+    const T* P = ctx->packed.data() + static_cast<size_t>(g) * kPackStride;
+    const int ly0 = std::max(static_cast<int>(P[kPackBox + 1]) - y0, 0);
+    const int ly1 = std::min(static_cast<int>(P[kPackBox + 3]) - y0, kTileSize);
+    const T mx = P[kPackMean], my = P[kPackMean + 1];
+    const T conic[3] = {P[kPackConic], P[kPackConic + 1], P[kPackConic + 2]};
+    const T opacity = P[kPackOpacity];
+    const T shape[3] = {P[kPackShape], P[kPackShape + 1], P[kPackShape + 2]};
+    const uint32_t index = k - begin + 1;
+    const T* col = colors + static_cast<size_t>(g) * C;
+    const T z = P[kPackDepth];
+    T colv[kC > 0 ? kC : 1];
+    for (int c = 0; c < (kC > 0 ? kC : 1); ++c) colv[c] = kC > 0 ? col[c] : T(0);
+    (void)colv;
+    int num_touched = 0;
+    for (int ly = ly0; ly < ly1; ++ly) {
+      int lo, hi;
+      RowSpan(conic, shape, mx, my, T(y0 + ly), x0, &lo, &hi);
+      for (int half = 0; half < 2; ++half) {
+        const int seg = ly * 2 + half;
+        if (hi < half * kSegment || lo >= (half + 1) * kSegment || s.seg_active[seg] == 0) continue;
+        const int p0 = seg * kSegment;
+        // Integer counts: an int reduction vectorises, a float one would not
+        // (it may not be reassociated).
+        int stops = 0, contribs = 0;
+        for (int l = 0; l < kSegment; ++l) {
+          const int p = p0 + l;
+          const T dx = mx - s.px[p], dy = my - s.py[p];
+          const T power = GaussianPower(conic, dx, dy);
+          T alpha = opacity * GaussianExp(power);
+          alpha = alpha < max_alpha ? alpha : max_alpha;
+          // Masks as 0/1 values and selects only, so the loop has no
+          // branches: ok = may composite, stop = ends the pixel (the
+          // Gaussian is not composited), contrib = ok and not stop.
+          const T ok = s.active[p] * (power <= T(0) ? T(1) : T(0)) * (alpha >= min_alpha ? T(1) : T(0));
+          const T test_t = s.trans[p] * (T(1) - alpha);
+          const T stop = test_t < min_trans ? ok : T(0);
+          const T contrib = ok - stop;
+          const T weight = contrib * alpha, trans_before = s.trans[p];
+          if constexpr (kC == 0) {  // kept for the second pass of the generic width
+            s.weight_alpha[p] = weight;
+            s.trans_before[p] = trans_before;
+          }
+          s.trans[p] = contrib != T(0) ? test_t : s.trans[p];
+          s.active[p] = s.active[p] - stop;
+          // Indices only grow along the list: the last contributor is a running max.
+          const uint32_t mine = static_cast<uint32_t>(contrib) * index;
+          s.last[p] = s.last[p] > mine ? s.last[p] : mine;
+          stops += stop != T(0) ? 1 : 0;
+          contribs += contrib != T(0) ? 1 : 0;
+          if constexpr (kC > 0) {  // fused for the common widths
+            for (int c = 0; c < kC; ++c) s.acc[c][p] += colv[c] * weight * trans_before;
+            s.acc_depth[p] += z * weight * trans_before;
+          }
+        }
+        if (stops != 0) {
+          s.seg_active[seg] -= stops;
+          if (s.seg_active[seg] == 0) --live_segments;
+        }
+        if (contribs != 0) s.touched[num_touched++] = seg;
+      }
+    }
+    if constexpr (kC == 0) {  // any width: a second pass over the touched segments
+      for (int t = 0; t < num_touched; ++t) {
+        const int p0 = s.touched[t] * kSegment;
+        for (int c = 0; c < C; ++c) AccumulateSegment(s.acc[c] + p0, s.weight_alpha + p0, s.trans_before + p0, col[c]);
+        AccumulateSegment(s.acc_depth + p0, s.weight_alpha + p0, s.trans_before + p0, z);
+      }
+    }
+  }
+
+  const size_t plane = static_cast<size_t>(W) * H;
+  for (int p = 0; p < kTilePixels; ++p) {
+    const int x = x0 + (p % kTileSize), y = y0 + (p / kTileSize);
+    if (x >= W || y >= H) continue;
+    const size_t pix = static_cast<size_t>(y) * W + x;
+    for (int c = 0; c < C; ++c) out->image[c * plane + pix] = s.acc[c][p] + s.trans[p] * background[c];
+    out->depth[pix] = s.acc_depth[p];
+    out->alpha[pix] = T(1) - s.trans[p];
+    ctx->final_transmittance[pix] = s.trans[p];
+    ctx->num_contrib[pix] = s.last[p];
+  }
+}
+
+template <typename T>
+struct BackwardScratch {
+  alignas(64) T px[kTilePixels];
+  alignas(64) T py[kTilePixels];
+  alignas(64) T trans[kTilePixels];
+  alignas(64) T final_trans[kTilePixels];
+  alignas(64) T bg_dot[kTilePixels];
+  alignas(64) T last_alpha[kTilePixels];
+  alignas(64) T ok[kTilePixels];
+  alignas(64) T alpha[kTilePixels];
+  alignas(64) T trans_i[kTilePixels];
+  alignas(64) T gauss[kTilePixels];
+  alignas(64) T dl_dalpha[kTilePixels];  // sum_c (c_i - accum_c) dL/dpix_c
+  alignas(64) uint32_t last[kTilePixels];
+  alignas(64) T dpix[kMaxBackwardChannels][kTilePixels];
+  alignas(64) T accum[kMaxBackwardChannels][kTilePixels];
+  alignas(64) T last_value[kMaxBackwardChannels][kTilePixels];
+  uint32_t seg_last[kSegments];  // max over the segment's pixels of last
+  int touched[kSegments];
+};
+
+template <typename T>
+inline T LaneSum(const T* lanes) {
+  T s = T(0);
+  for (int l = 0; l < kSegment; ++l) s += lanes[l];
+  return s;
+}
+
+// One channel's recursion for Gaussian i: accum = value behind i (normalised
+// by T_{i+1}); returns sum over pixels of w_i dL/dpix (the channel value's
+// gradient). Blends instead of selects keep it branch-free (ok is 0 or 1).
+template <typename T>
+inline void ChannelSegment(T* __restrict acc, T* __restrict lastv, T* __restrict dl_dalpha, T* __restrict lanes,
+                           const T* __restrict dp, const T* __restrict ok, const T* __restrict last_alpha,
+                           const T* __restrict alpha, const T* __restrict trans_i, T value) {
+  for (int l = 0; l < kSegment; ++l) {
+    const T next = last_alpha[l] * lastv[l] + (T(1) - last_alpha[l]) * acc[l];
+    dl_dalpha[l] += ok[l] * ((value - next) * dp[l]);
+    lanes[l] += ok[l] * (alpha[l] * trans_i[l] * dp[l]);
+    acc[l] += ok[l] * (next - acc[l]);
+    lastv[l] += ok[l] * (value - lastv[l]);
+  }
+}
+
+template <typename T>
+inline T ChannelPass(BackwardScratch<T>& s, int num_touched, int c, T value) {
+  alignas(64) T lanes[kSegment] = {};
+  for (int t = 0; t < num_touched; ++t) {
+    const int p0 = s.touched[t] * kSegment;
+    ChannelSegment(s.accum[c] + p0, s.last_value[c] + p0, s.dl_dalpha + p0, lanes, s.dpix[c] + p0, s.ok + p0,
+                   s.last_alpha + p0, s.alpha + p0, s.trans_i + p0, value);
+  }
+  return LaneSum(lanes);
+}
+
+// The backward of one Gaussian over its segments in one fused pass (the
+// common widths C = 1, 3). With kDepthAlpha, depth and alpha ride along as
+// channels C and C + 1 (zero gradients for the one that has no loss).
+template <typename T, int kC, bool kDepthAlpha>
+inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, T mx, T my, const T conic[3],
+                                  T opacity, const T shape[3], uint32_t k, int ly0, int ly1, int y0, int x0, T* rec) {
+  constexpr int kN = kC + (kDepthAlpha ? 2 : 0);
+  T value[kC + 2];
+  for (int c = 0; c < kC; ++c) value[c] = col[c];
+  value[kC] = depth;
+  value[kC + 1] = T(1);
+  const T max_alpha = T(kMaxAlpha), min_alpha = T(kMinAlpha);
+  alignas(64) T l_val[kC + 2][kSegment] = {};
+  alignas(64) T l_mx[kSegment] = {}, l_my[kSegment] = {}, l_a[kSegment] = {}, l_b[kSegment] = {},
+                l_c[kSegment] = {}, l_op[kSegment] = {};
+  for (int ly = ly0; ly < ly1; ++ly) {
+    int lo, hi;
+    RowSpan(conic, shape, mx, my, T(y0 + ly), x0, &lo, &hi);
+    for (int half = 0; half < 2; ++half) {
+      const int seg = ly * 2 + half;
+      if (hi < half * kSegment || lo >= (half + 1) * kSegment || k >= s.seg_last[seg]) continue;
+      const int p0 = seg * kSegment;
+      for (int l = 0; l < kSegment; ++l) {
+        const int p = p0 + l;
+        const T dx = mx - s.px[p], dy = my - s.py[p];
+        const T power = GaussianPower(conic, dx, dy);
+        const T G = GaussianExp(power);
+        T alpha = opacity * G;
+        alpha = alpha < max_alpha ? alpha : max_alpha;
+        const T ok = (k < s.last[p] ? T(1) : T(0)) * (power <= T(0) ? T(1) : T(0)) * (alpha >= min_alpha ? T(1) : T(0));
+        const T inv_one_minus = T(1) / (T(1) - alpha);  // one division for both uses
+        const T trans_i = s.trans[p] * inv_one_minus;
+        const T la = s.last_alpha[p];
+        T dla = T(0);
+        for (int c = 0; c < kN; ++c) {
+          const T next = la * s.last_value[c][p] + (T(1) - la) * s.accum[c][p];
+          dla += ok * ((value[c] - next) * s.dpix[c][p]);
+          l_val[c][l] += ok * (alpha * trans_i * s.dpix[c][p]);
+          s.accum[c][p] += ok * (next - s.accum[c][p]);
+          s.last_value[c][p] += ok * (value[c] - s.last_value[c][p]);
+        }
+        const T dl_da = dla * trans_i - s.final_trans[p] * inv_one_minus * s.bg_dot[p];
+        const T live = opacity * G < max_alpha ? ok : T(0);
+        const T gg = live * (opacity * dl_da) * G;  // dL/dpower
+        l_op[l] += live * (G * dl_da);
+        l_mx[l] += gg * (-conic[0] * dx - conic[1] * dy);
+        l_my[l] += gg * (-conic[2] * dy - conic[1] * dx);
+        l_a[l] += gg * T(-0.5) * dx * dx;
+        l_b[l] += gg * (-dx * dy);
+        l_c[l] += gg * T(-0.5) * dy * dy;
+        s.trans[p] = ok != T(0) ? trans_i : s.trans[p];
+        s.last_alpha[p] += ok * (alpha - la);
+      }
+    }
+  }
+  for (int c = 0; c < kC; ++c) rec[kGColor + c] += LaneSum(l_val[c]);
+  if constexpr (kDepthAlpha) rec[kGDepth] += LaneSum(l_val[kC]);
+  rec[kGMeanX] += LaneSum(l_mx);
+  rec[kGMeanY] += LaneSum(l_my);
+  rec[kGConicA] += LaneSum(l_a);
+  rec[kGConicB] += LaneSum(l_b);
+  rec[kGConicC] += LaneSum(l_c);
+  rec[kGOpacity] += LaneSum(l_op);
+}
+
+// Back-to-front over the tile's list from its last contributor, in three
+// passes per Gaussian over the segments it touches: masks and weights (T_i
+// recovered as T_{i+1} / (1 - alpha), as the reference does), per-channel
+// recursions, then alpha -> opacity, conic and mean2d. Sums over pixels go
+// into 8 lanes in a fixed order (deterministic), then into slot[g].
+template <typename T, int kC>
+void BackwardTile(int tile, int runtime_c, const T* colors, const T* background, const RasterOutputGrads<T>& og,
+                  RasterContext<T>* ctx, T* slot) {
+  const int C = kC > 0 ? kC : runtime_c;
+  const int record = kGColor + C;
+  thread_local BackwardScratch<T> s;
+  const int W = ctx->width, H = ctx->height;
+  const size_t plane = static_cast<size_t>(W) * H;
+  const int x0 = (tile % ctx->tiles_x) * kTileSize, y0 = (tile / ctx->tiles_x) * kTileSize;
+  // The fused path (kC > 0) carries depth and alpha as channels C and C + 1
+  // when either has a loss (zero gradients for the other); the generic path
+  // carries each only when present.
+  const bool depth_alpha = og.depth || og.alpha;
+  const int depth_ch = kC > 0 ? (depth_alpha ? C : -1) : (og.depth ? C : -1);
+  const int alpha_ch = kC > 0 ? (depth_alpha ? C + 1 : -1) : (og.alpha ? C + (og.depth ? 1 : 0) : -1);
+  const int num_ch = kC > 0 ? C + (depth_alpha ? 2 : 0) : C + (og.depth ? 1 : 0) + (og.alpha ? 1 : 0);
+  uint32_t max_last = 0;
+  for (int seg = 0; seg < kSegments; ++seg) s.seg_last[seg] = 0;
+  for (int p = 0; p < kTilePixels; ++p) {
+    const int x = x0 + (p % kTileSize), y = y0 + (p / kTileSize);
+    const bool inside = x < W && y < H;
+    const size_t pix = inside ? static_cast<size_t>(y) * W + x : 0;
+    s.px[p] = T(x);
+    s.py[p] = T(y);
+    s.last[p] = inside ? ctx->num_contrib[pix] : 0;
+    max_last = std::max(max_last, s.last[p]);
+    s.seg_last[p / kSegment] = std::max(s.seg_last[p / kSegment], s.last[p]);
+    s.trans[p] = inside ? ctx->final_transmittance[pix] : T(1);
+    s.final_trans[p] = s.trans[p];
+    s.last_alpha[p] = T(0);
+    T bg_dot = T(0);
+    for (int c = 0; c < C; ++c) {
+      s.dpix[c][p] = inside ? og.image[c * plane + pix] : T(0);
+      bg_dot += background[c] * s.dpix[c][p];
+    }
+    s.bg_dot[p] = bg_dot;
+    if (depth_ch >= 0) s.dpix[depth_ch][p] = inside && og.depth ? og.depth[pix] : T(0);
+    if (alpha_ch >= 0) s.dpix[alpha_ch][p] = inside && og.alpha ? og.alpha[pix] : T(0);
+  }
+  for (int c = 0; c < num_ch; ++c) {
+    std::fill(s.accum[c], s.accum[c] + kTilePixels, T(0));
+    std::fill(s.last_value[c], s.last_value[c] + kTilePixels, T(0));
+  }
+
+  const uint32_t begin = ctx->tile_ranges[tile];
+  const T max_alpha = T(kMaxAlpha), min_alpha = T(kMinAlpha);
+  for (uint32_t k = max_last; k-- > 0;) {
+    const uint32_t g = ctx->tile_lists[begin + k];  // depth rank: records are read in increasing order
+    const T* P = ctx->packed.data() + static_cast<size_t>(g) * kPackStride;
+    const int ly0 = std::max(static_cast<int>(P[kPackBox + 1]) - y0, 0);
+    const int ly1 = std::min(static_cast<int>(P[kPackBox + 3]) - y0, kTileSize);
+    const T mx = P[kPackMean], my = P[kPackMean + 1];
+    const T conic[3] = {P[kPackConic], P[kPackConic + 1], P[kPackConic + 2]};
+    const T opacity = P[kPackOpacity];
+    const T shape[3] = {P[kPackShape], P[kPackShape + 1], P[kPackShape + 2]};
+    T* rec = slot + static_cast<size_t>(g) * record;
+    if constexpr (kC > 0) {
+      const T* col = colors + static_cast<size_t>(g) * kC;
+      if (depth_alpha) {
+        BackwardGaussianFused<T, kC, true>(s, col, P[kPackDepth], mx, my, conic, opacity, shape, k, ly0, ly1, y0, x0,
+                                           rec);
+      } else {
+        BackwardGaussianFused<T, kC, false>(s, col, P[kPackDepth], mx, my, conic, opacity, shape, k, ly0, ly1, y0,
+                                            x0, rec);
+      }
+      continue;
+    }
+    // Generic width: three passes over the touched segments.
+    // Pass 1: which pixels this Gaussian contributed to, and with what weight.
+    int num_touched = 0;
+    for (int ly = ly0; ly < ly1; ++ly) {
+      int lo, hi;
+      RowSpan(conic, shape, mx, my, T(y0 + ly), x0, &lo, &hi);
+      for (int half = 0; half < 2; ++half) {
+        const int seg = ly * 2 + half;
+        if (hi < half * kSegment || lo >= (half + 1) * kSegment || k >= s.seg_last[seg]) continue;
+        const int p0 = seg * kSegment;
+        int any = 0;
+        for (int l = 0; l < kSegment; ++l) {
+          const int p = p0 + l;
+          const T dx = mx - s.px[p], dy = my - s.py[p];
+          const T power = GaussianPower(conic, dx, dy);
+          const T G = GaussianExp(power);
+          T alpha = opacity * G;
+          alpha = alpha < max_alpha ? alpha : max_alpha;
+          s.ok[p] = (k < s.last[p] ? T(1) : T(0)) * (power <= T(0) ? T(1) : T(0)) * (alpha >= min_alpha ? T(1) : T(0));
+          s.gauss[p] = G;
+          s.alpha[p] = alpha;
+          s.trans_i[p] = s.trans[p] / (T(1) - alpha);
+          s.dl_dalpha[p] = T(0);
+          any += s.ok[p] != T(0) ? 1 : 0;
+        }
+        if (any != 0) s.touched[num_touched++] = seg;
+      }
+    }
+    if (num_touched == 0) continue;
+    // Pass 2: per-channel recursions.
+    const T* col = colors + static_cast<size_t>(g) * C;
+    for (int c = 0; c < C; ++c) rec[kGColor + c] += ChannelPass(s, num_touched, c, col[c]);
+    if (depth_ch >= 0) rec[kGDepth] += ChannelPass(s, num_touched, depth_ch, P[kPackDepth]);
+    if (alpha_ch >= 0) ChannelPass(s, num_touched, alpha_ch, T(1));
+    // Pass 3: alpha -> opacity, conic, mean2d; advance the recursion state.
+    alignas(64) T l_mx[kSegment] = {}, l_my[kSegment] = {}, l_a[kSegment] = {}, l_b[kSegment] = {},
+                  l_c[kSegment] = {}, l_op[kSegment] = {};
+    for (int t = 0; t < num_touched; ++t) {
+      const int p0 = s.touched[t] * kSegment;
+      for (int l = 0; l < kSegment; ++l) {
+        const int q = p0 + l;
+        const T ok = s.ok[q];
+        const T one_minus = T(1) - s.alpha[q];
+        const T dl_da = s.dl_dalpha[q] * s.trans_i[q] - s.final_trans[q] / one_minus * s.bg_dot[q];
+        // alpha = min(0.99, opacity G): no gradient through the clamp.
+        const T live = opacity * s.gauss[q] < max_alpha ? ok : T(0);
+        const T G = s.gauss[q];
+        const T dl_dg = live * (opacity * dl_da);
+        l_op[l] += live * (G * dl_da);
+        const T dx = mx - s.px[q], dy = my - s.py[q];
+        const T gg = dl_dg * G;  // dL/dpower
+        l_mx[l] += gg * (-conic[0] * dx - conic[1] * dy);
+        l_my[l] += gg * (-conic[2] * dy - conic[1] * dx);
+        l_a[l] += gg * T(-0.5) * dx * dx;
+        l_b[l] += gg * (-dx * dy);
+        l_c[l] += gg * T(-0.5) * dy * dy;
+        s.trans[q] = ok != T(0) ? s.trans_i[q] : s.trans[q];
+        s.last_alpha[q] += ok * (s.alpha[q] - s.last_alpha[q]);
+      }
+    }
+    rec[kGMeanX] += LaneSum(l_mx);
+    rec[kGMeanY] += LaneSum(l_my);
+    rec[kGConicA] += LaneSum(l_a);
+    rec[kGConicB] += LaneSum(l_b);
+    rec[kGConicC] += LaneSum(l_c);
+    rec[kGOpacity] += LaneSum(l_op);
+  }
+}
+
+// Entry points of this ISA: all tiles of one call.
+template <typename T>
+void ForwardAllTiles(const T* colors, const T* background, RasterContext<T>* ctx, RasterOutput<T>* out);
+template <typename T>
+void BackwardAllTiles(const T* colors, const T* background, const RasterOutputGrads<T>& og, RasterContext<T>* ctx);
+
+}  // namespace carf::splat::cpu::CARF_TILE_NAMESPACE

@@ -1,0 +1,95 @@
+// Compositing stages of the CPU backend: buffer setup and the choice of the
+// tile kernels' ISA (AVX2 when this build has it and the CPU supports it).
+#define CARF_TILE_NAMESPACE baseline
+#include "cpu/tile_kernels.h"
+#include "cpu/tile_dispatch.h"
+
+namespace carf::splat::cpu {
+
+#if defined(CARF_SPLAT_HAVE_AVX2)
+namespace avx2 {
+template <typename T>
+void ForwardAllTiles(const T* colors, const T* background, RasterContext<T>* ctx, RasterOutput<T>* out);
+template <typename T>
+void BackwardAllTiles(const T* colors, const T* background, const RasterOutputGrads<T>& og, RasterContext<T>* ctx);
+}  // namespace avx2
+#endif
+
+namespace {
+
+// Copies the compositing inputs of every binned Gaussian into rank order.
+template <typename T>
+void PackRecords(const T* colors, RasterContext<T>* ctx) {
+  const size_t ranks = ctx->sorted_ids.size();
+  const int C = ctx->channels;
+  ctx->packed.resize(ranks * kPackStride);
+  ctx->packed_colors.resize(ranks * C);
+  ThreadPool::Global().ParallelForChunks(0, static_cast<std::ptrdiff_t>(ranks), [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
+    for (std::ptrdiff_t r = b; r < e; ++r) {
+      const size_t g = ctx->sorted_ids[r];
+      T* P = ctx->packed.data() + r * kPackStride;
+      P[baseline::kPackMean] = ctx->mean2d[g * 2];
+      P[baseline::kPackMean + 1] = ctx->mean2d[g * 2 + 1];
+      const T* co = &ctx->conic_opacity[g * 4];
+      for (int i = 0; i < 3; ++i) P[baseline::kPackConic + i] = co[i];
+      P[baseline::kPackOpacity] = co[3];
+      P[baseline::kPackDepth] = ctx->depths[g];
+      baseline::SpanShape(co, co[3], P + baseline::kPackShape);
+      for (int i = 0; i < 4; ++i) P[baseline::kPackBox + i] = T(ctx->footprints[g * 4 + i]);
+      for (int i = baseline::kPackBox + 4; i < kPackStride; ++i) P[i] = T(0);
+      for (int c = 0; c < C; ++c) ctx->packed_colors[r * C + c] = colors[g * C + c];
+    }
+  }, 1024);
+}
+
+bool UseAvx2() {
+#if defined(CARF_SPLAT_HAVE_AVX2)
+  static const bool has = __builtin_cpu_supports("avx2");
+  return has;
+#else
+  return false;
+#endif
+}
+}  // namespace
+
+template <typename T>
+void RenderTilesCpu(const T* colors, const T* background, RasterContext<T>* ctx, RasterOutput<T>* out) {
+  const int C = ctx->channels;
+  const size_t plane = static_cast<size_t>(ctx->width) * ctx->height;
+  out->width = ctx->width;
+  out->height = ctx->height;
+  out->channels = C;
+  out->image.resize(plane * C);
+  out->depth.resize(plane);
+  out->alpha.resize(plane);
+  ctx->final_transmittance.resize(plane);
+  ctx->num_contrib.resize(plane);
+  PackRecords(colors, ctx);
+  const T* packed_colors = ctx->packed_colors.data();
+#if defined(CARF_SPLAT_HAVE_AVX2)
+  if (UseAvx2()) return avx2::ForwardAllTiles(packed_colors, background, ctx, out);
+#endif
+  baseline::ForwardAllTiles(packed_colors, background, ctx, out);
+}
+
+template <typename T>
+void RenderTilesBackwardCpu(const T* colors, const T* background, const RasterOutputGrads<T>& og,
+                            RasterContext<T>* ctx) {
+  (void)colors;  // the forward packed them in rank order
+  const int slots = ThreadPool::Global().num_threads();
+  ctx->slot_grads.assign(ctx->sorted_ids.size() * static_cast<size_t>(kGColor + ctx->channels) * slots, T(0));
+  const T* packed_colors = ctx->packed_colors.data();
+#if defined(CARF_SPLAT_HAVE_AVX2)
+  if (UseAvx2()) return avx2::BackwardAllTiles(packed_colors, background, og, ctx);
+#endif
+  baseline::BackwardAllTiles(packed_colors, background, og, ctx);
+}
+
+template void RenderTilesCpu<float>(const float*, const float*, RasterContext<float>*, RasterOutput<float>*);
+template void RenderTilesCpu<double>(const double*, const double*, RasterContext<double>*, RasterOutput<double>*);
+template void RenderTilesBackwardCpu<float>(const float*, const float*, const RasterOutputGrads<float>&,
+                                            RasterContext<float>*);
+template void RenderTilesBackwardCpu<double>(const double*, const double*, const RasterOutputGrads<double>&,
+                                             RasterContext<double>*);
+
+}  // namespace carf::splat::cpu

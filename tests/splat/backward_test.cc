@@ -1,0 +1,227 @@
+// The backward pass against finite differences in double precision, for
+// every input of every Gaussian, and the float path against the double path.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "carf/splat/rasterizer.h"
+#include "cpu/cpu_rasterizer.h"
+#include "gradient_check.h"
+#include "test_scenes.h"
+
+namespace carf::splat {
+namespace {
+
+using testing::AllIndices;
+using testing::CheckParameter;
+using testing::CheckStats;
+using testing::DoubleScene;
+using testing::LossWeights;
+using testing::MaxAbs;
+using testing::RandomScene;
+using testing::SceneOptions;
+using testing::TestCamera;
+using testing::WorldFromCamera;
+
+// Opacities <= 0.3 keep alpha below 1/255 at the 3-sigma tile cut-off, so
+// moving a rectangle's edge changes nothing (no discontinuity there).
+SceneOptions SmoothScene(int num) {
+  SceneOptions o;
+  o.num = num;
+  o.min_depth = 2.0;
+  o.max_depth = 4.0;
+  o.min_log_scale = -2.6;
+  o.max_log_scale = -1.6;
+  o.min_opacity = 0.05;
+  o.max_opacity = 0.3;
+  o.sh_rest = 0.2;
+  return o;
+}
+
+// Checks every parameter array of `scene` and returns the statistics.
+CheckStats CheckAll(DoubleScene& scene, bool use_sh, const RasterCamera& cam, const RasterOptions& opt,
+                    const LossWeights& w) {
+  RasterContext<double> ctx;
+  RasterOutput<double> out;
+  RasterGradients<double> grads;
+  const RasterInputs<double> in = scene.Inputs(use_sh);
+  RasterizeForward(in, cam, opt, &ctx, &out);
+  RasterizeBackward(in, cam, opt, w.Grads(), &ctx, &grads);
+  auto loss = [&]() { return testing::Loss(scene.Inputs(use_sh), cam, opt, w); };
+  double scale = std::max({MaxAbs(grads.means), MaxAbs(grads.log_scales), MaxAbs(grads.rotations),
+                           MaxAbs(grads.logit_opacities), MaxAbs(grads.sh), MaxAbs(grads.features)});
+  EXPECT_GT(scale, 0.0);
+  const double floor = 1e-6 * scale;
+  CheckStats stats;
+  CheckParameter("means", &scene.means, grads.means, AllIndices(scene.means.size()), loss, floor, &stats);
+  CheckParameter("log_scales", &scene.log_scales, grads.log_scales, AllIndices(scene.log_scales.size()), loss, floor,
+                 &stats);
+  CheckParameter("rotations", &scene.rotations, grads.rotations, AllIndices(scene.rotations.size()), loss, floor,
+                 &stats);
+  CheckParameter("logit_opacities", &scene.logit_opacities, grads.logit_opacities,
+                 AllIndices(scene.logit_opacities.size()), loss, floor, &stats);
+  if (use_sh) {
+    CheckParameter("sh", &scene.sh, grads.sh, AllIndices(scene.sh.size()), loss, floor, &stats);
+  } else {
+    CheckParameter("features", &scene.features, grads.features, AllIndices(scene.features.size()), loss, floor,
+                   &stats);
+  }
+  EXPECT_GT(stats.compared, 0);
+  ::testing::Test::RecordProperty("fd_compared", stats.compared);
+  ::testing::Test::RecordProperty("fd_skipped", stats.skipped);
+  // Discontinuities are rare: a handful of parameters at most.
+  EXPECT_LE(stats.skipped, stats.compared / 50 + 2) << stats.skipped << " skipped of " << stats.compared;
+  return stats;
+}
+
+TEST(RasterBackward, RgbShDegree3MatchesFiniteDifferences) {
+  const RasterCamera cam = TestCamera(52, 44, 45);
+  GaussianSet g = RandomScene(cam, SmoothScene(20), 5);
+  // Unnormalised quaternions: the gradient is for the raw values.
+  for (size_t i = 0; i < g.size(); ++i)
+    for (int a = 0; a < 4; ++a) g.rotations[i * 4 + a] *= 0.5f + 0.1f * (i % 7);
+  DoubleScene scene(g);
+  RasterOptions opt;
+  opt.background = {0.3, 0.6, 0.1};
+  const LossWeights w(3, cam.width, cam.height, 11);
+  const CheckStats s = CheckAll(scene, true, cam, opt, w);
+  EXPECT_EQ(s.failed, 0);
+}
+
+TEST(RasterBackward, LowerShDegreesMatchFiniteDifferences) {
+  const RasterCamera cam = TestCamera(40, 36, 40);
+  for (int degree : {0, 1, 2}) {
+    SceneOptions o = SmoothScene(10);
+    o.sh_degree = degree;
+    DoubleScene scene(RandomScene(cam, o, 30 + degree));
+    // Degree 1 runs without depth and alpha losses (the fused kernel without them).
+    const LossWeights w(3, cam.width, cam.height, 12 + degree, false, degree != 1);
+    SCOPED_TRACE(degree);
+    EXPECT_EQ(CheckAll(scene, true, cam, {}, w).failed, 0);
+  }
+}
+
+TEST(RasterBackward, FeatureChannelsMatchFiniteDifferences) {
+  const RasterCamera cam = TestCamera(40, 36, 40);
+  for (int C : {1, 5}) {  // the templated and the runtime-C path
+    SceneOptions o = SmoothScene(12);
+    o.num_extra = C;
+    DoubleScene scene(RandomScene(cam, o, 40 + C));
+    const LossWeights w(C, cam.width, cam.height, 20 + C, C == 1, false);
+    SCOPED_TRACE(C);
+    EXPECT_EQ(CheckAll(scene, false, cam, {}, w).failed, 0);
+  }
+}
+
+TEST(RasterBackward, ClampedEwaJacobianMatchesFiniteDifferences) {
+  // Large Gaussians beyond 1.3x the half field of view: the Jacobian's ratios
+  // are clamped, yet their splats reach into the image.
+  const RasterCamera cam = TestCamera(40, 40, 40);
+  SceneOptions o = SmoothScene(8);
+  o.spread = 1.6;
+  o.min_log_scale = -0.6;
+  o.max_log_scale = -0.2;
+  GaussianSet g = RandomScene(cam, o, 77);
+  // Ratios beyond the limits (about 0.65 here) on both sides of both axes.
+  const double placed[4][3] = {{0.8 * 3, 0.1 * 3, 3}, {-0.85 * 3, -0.2 * 3, 3.2}, {0.05 * 3, 0.75 * 3, 2.8},
+                               {-0.1 * 3, -0.8 * 3, 3.1}};
+  for (int i = 0; i < 4; ++i) WorldFromCamera(cam, placed[i], &g.means[i * 3]);
+  DoubleScene scene(g);
+  RasterContext<double> ctx;
+  RasterOutput<double> out;
+  RasterizeForward(scene.Inputs(true), cam, {}, &ctx, &out);
+  int clamped_x = 0, clamped_y = 0;
+  for (size_t i = 0; i < g.size(); ++i) {
+    double tc[3];
+    TransformToCamera(ctx.view, &scene.means[i * 3], tc);
+    if (ctx.radii[i] > 0 && std::abs(tc[0] / tc[2]) > ctx.view.limit_x) ++clamped_x;
+    if (ctx.radii[i] > 0 && std::abs(tc[1] / tc[2]) > ctx.view.limit_y) ++clamped_y;
+  }
+  ASSERT_GE(clamped_x, 2);
+  ASSERT_GE(clamped_y, 2);
+  const LossWeights w(3, cam.width, cam.height, 78);
+  EXPECT_EQ(CheckAll(scene, true, cam, {}, w).failed, 0);
+}
+
+TEST(RasterBackward, ScreenSpaceMeanGradientMatchesFiniteDifferences) {
+  // dL/dmean2d is checked by moving the projected means themselves (tile
+  // rectangles fixed), through the backend's stages.
+  const RasterCamera cam = TestCamera(48, 40, 45);
+  DoubleScene scene(RandomScene(cam, SmoothScene(15), 9));
+  const RasterInputs<double> in = scene.Inputs(true);
+  const LossWeights w(3, cam.width, cam.height, 3);
+  RasterContext<double> ctx;
+  RasterOutput<double> out;
+  RasterGradients<double> grads;
+  RasterizeForward(in, cam, {}, &ctx, &out);
+  RasterizeBackward(in, cam, {}, w.Grads(), &ctx, &grads);
+  const std::vector<double> bg(3, 0.0);
+  auto loss = [&]() {
+    RasterOutput<double> o;
+    RasterContext<double> c = ctx;
+    cpu::RenderTilesCpu(c.colors.data(), bg.data(), &c, &o);
+    return testing::Dot(o.image, w.image) + testing::Dot(o.depth, w.depth) + testing::Dot(o.alpha, w.alpha);
+  };
+  CheckStats stats;
+  CheckParameter("means2d", &ctx.mean2d, grads.means2d, AllIndices(ctx.mean2d.size()), loss,
+                 1e-6 * MaxAbs(grads.means2d), &stats);
+  EXPECT_EQ(stats.failed, 0);
+  EXPECT_GT(stats.compared, 20);
+}
+
+TEST(RasterBackward, FloatPathAgreesWithDoublePath) {
+  const RasterCamera cam = TestCamera(96, 80);
+  SceneOptions o;
+  o.num = 300;
+  const GaussianSet g = RandomScene(cam, o, 123);
+  DoubleScene scene(g);
+  RasterOptions opt;
+  opt.background = {0.1, 0.2, 0.3};
+  const LossWeights w(3, cam.width, cam.height, 4);
+  RasterContext<double> cd;
+  RasterOutput<double> od;
+  RasterGradients<double> gd;
+  RasterizeForward(scene.Inputs(true), cam, opt, &cd, &od);
+  RasterizeBackward(scene.Inputs(true), cam, opt, w.Grads(), &cd, &gd);
+  const std::vector<float> wi(w.image.begin(), w.image.end()), wdep(w.depth.begin(), w.depth.end()),
+      wa(w.alpha.begin(), w.alpha.end());
+  RasterContext<float> cf;
+  RasterOutput<float> of;
+  RasterGradients<float> gf;
+  RasterizeForward(ShInputs(g), cam, opt, &cf, &of);
+  RasterizeBackward(ShInputs(g), cam, opt, {wi.data(), wdep.data(), wa.data()}, &cf, &gf);
+  auto compare = [](const char* name, const std::vector<float>& f, const std::vector<double>& d) {
+    ASSERT_EQ(f.size(), d.size());
+    const double scale = MaxAbs(d);
+    ASSERT_GT(scale, 0) << name;
+    double worst = 0;
+    for (size_t i = 0; i < f.size(); ++i) worst = std::max(worst, std::abs(f[i] - d[i]) / scale);
+    EXPECT_LT(worst, 2e-3) << name;
+  };
+  compare("means", gf.means, gd.means);
+  compare("means2d", gf.means2d, gd.means2d);
+  compare("log_scales", gf.log_scales, gd.log_scales);
+  compare("rotations", gf.rotations, gd.rotations);
+  compare("logit_opacities", gf.logit_opacities, gd.logit_opacities);
+  compare("sh", gf.sh, gd.sh);
+}
+
+TEST(RasterBackward, ResultDoesNotDependOnThreadScheduling) {
+  const RasterCamera cam = TestCamera(128, 96);
+  SceneOptions o;
+  o.num = 2000;
+  const GaussianSet g = RandomScene(cam, o, 8);
+  std::vector<float> wi(3 * cam.width * cam.height, 0.5f);
+  RasterContext<float> ctx;
+  RasterOutput<float> out;
+  RasterGradients<float> a, b;
+  RasterizeForward(ShInputs(g), cam, {}, &ctx, &out);
+  RasterizeBackward(ShInputs(g), cam, {}, {wi.data(), nullptr, nullptr}, &ctx, &a);
+  RasterizeBackward(ShInputs(g), cam, {}, {wi.data(), nullptr, nullptr}, &ctx, &b);
+  // Different tile-to-slot assignment may change the summation order of the
+  // slots only; per-slot sums are exact repeats, so results agree closely.
+  for (size_t i = 0; i < a.means.size(); ++i) EXPECT_NEAR(a.means[i], b.means[i], 1e-4 * (1 + std::abs(a.means[i])));
+}
+
+}  // namespace
+}  // namespace carf::splat
