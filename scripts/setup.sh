@@ -12,7 +12,7 @@ PACKAGES=(
   # SfM
   colmap
   # libraries
-  libeigen3-dev libopencv-dev libceres-dev libflann-dev libsqlite3-dev sqlite3
+  libeigen3-dev libopencv-dev libceres-dev libflann-dev liblz4-dev libsqlite3-dev sqlite3
   libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev

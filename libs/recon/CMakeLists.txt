@@ -1,0 +1,10 @@
+# FLANN is used header-only (its k-d tree templates); its serialisation code
+# references LZ4, so that library is linked.
+find_path(CARF_FLANN_INCLUDE_DIR flann/flann.hpp REQUIRED)
+find_library(CARF_LZ4_LIBRARY lz4 REQUIRED)
+
+carf_add_library(NAME recon
+  SOURCES src/adam.cc src/image_loss.cc src/training_views.cc src/init_gaussians.cc src/densify.cc
+          src/pretrain_options.cc src/trainer.cc src/checkpoint_io.cc src/pretrain_stage.cc
+  DEPS carf::core carf::colmap carf::splat Eigen3::Eigen ${OpenCV_LIBS} ${CARF_LZ4_LIBRARY})
+target_include_directories(carf_recon SYSTEM PRIVATE ${CARF_FLANN_INCLUDE_DIR})

@@ -1,0 +1,80 @@
+// One RGB 3DGS training step and the state it advances.
+//
+// TrainerState is everything a bit-for-bit resume needs: the parameters, the
+// optimiser's moments and step counts, densification statistics, the random
+// engine and the view order. TrainStep follows the Inria reference's loop
+// (train.py) for one 1-based iteration s = state.step + 1:
+//   1. raise the SH degree when s % sh_degree_interval == 0 (up to the max)
+//   2. render the view, loss (1 - l) L1 + l (1 - SSIM), backward
+//   3. Adam step of every group (position rate decayed for step s)
+//   4. when s < densify_until: gather 2D gradient statistics; when also
+//      s > densify_from and s % densify_interval == 0, densify and prune
+//      (oversized pruning once s > opacity_reset_interval); when
+//      s % opacity_reset_interval == 0, reset opacities
+// (The reference densifies before its optimiser step and leaves the new
+// Gaussians unstepped for that iteration; here the step comes first, so every
+// Gaussian is stepped every iteration.)
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "carf/recon/adam.h"
+#include "carf/recon/densify.h"
+#include "carf/recon/pretrain_options.h"
+#include "carf/recon/random.h"
+#include "carf/recon/training_views.h"
+#include "carf/splat/gaussians.h"
+#include "carf/splat/rasterizer.h"
+
+namespace carf::recon {
+
+struct TrainerState {
+  int64_t step = 0;  // completed iterations
+  splat::GaussianSet gaussians;
+  AdamState adam;
+  DensifyStats stats;
+  Rng rng;
+  std::vector<uint32_t> view_order;  // current permutation of the training views
+  uint64_t view_cursor = 0;          // next position in view_order
+
+  // Sizes the optimiser state and statistics to the Gaussians (fresh).
+  void Initialise(splat::GaussianSet initial, uint64_t seed);
+};
+
+// Scratch reused across steps (no state that matters for resuming).
+struct TrainScratch {
+  splat::RasterContext<float> context;
+  splat::RasterOutput<float> output;
+  splat::RasterGradients<float> grads;
+  std::vector<float> image_grad;
+  splat::RasterOptions raster;
+};
+
+struct StepReport {
+  int64_t step = 0;
+  double loss = 0, l1 = 0, ssim = 0, psnr = 0;
+  size_t num_gaussians = 0;
+  bool densified = false;
+  DensifyResult densify;
+  bool opacity_reset = false;
+};
+
+// The next training view (an index into [0, num_views)): the views in a
+// random order, reshuffled after each pass, as the reference's camera stack.
+size_t NextTrainView(size_t num_views, TrainerState* state);
+
+// One iteration on `target` seen by `camera`. Throws carf::Error naming the
+// step when the loss or a gradient is NaN/inf (parameters are then not updated).
+StepReport TrainStep(const TrainOptions& options, double scene_extent, const splat::RasterCamera& camera,
+                     const ViewImage& target, TrainerState* state, TrainScratch* scratch);
+
+struct ViewEvaluation {
+  double psnr = 0, ssim = 0;
+  std::vector<float> image;  // 3 x H x W, clamped to [0, 1]
+};
+ViewEvaluation EvaluateView(const splat::GaussianSet& gaussians, const splat::RasterCamera& camera,
+                            const ViewImage& target, const splat::RasterOptions& raster);
+
+}  // namespace carf::recon

@@ -1,0 +1,296 @@
+#include "carf/recon/pretrain_stage.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "carf/colmap/reconstruction_io.h"
+#include "carf/core/error.h"
+#include "carf/core/files.h"
+#include "carf/core/fingerprint.h"
+#include "carf/core/log.h"
+#include "carf/core/workspace.h"
+#include "carf/recon/checkpoint_io.h"
+#include "carf/recon/init_gaussians.h"
+#include "carf/splat/ply_io.h"
+
+namespace carf::recon {
+
+namespace {
+
+using nlohmann::json;
+
+constexpr const char* kImagesDir = "colmap/undistorted/images";
+constexpr const char* kModelDir = "colmap/undistorted/sparse";
+constexpr const char* kCheckpointFile = "gaussians/checkpoint/state.bin";
+constexpr const char* kCheckpointLog = "gaussians/checkpoint/log.csv";
+constexpr const char* kLogHeader = "step,loss,l1,ssim,psnr,num_gaussians,seconds\n";
+
+std::string ModelFingerprint(const fs::path& dir) {
+  const bool binary = colmap::DetectModelFormat(dir) == colmap::ModelFormat::kBinary;
+  const std::string ext = binary ? ".bin" : ".txt";
+  return FingerprintFiles(dir, {fs::path("cameras" + ext), fs::path("images" + ext), fs::path("points3D" + ext)});
+}
+
+std::string TrainViewsKey(const ViewSet& views) {
+  std::string key;
+  for (size_t i : views.TrainIndices()) {
+    const TrainingView& v = views.views()[i];
+    key += fmt::format("{} {}x{};", v.name, v.camera.width, v.camera.height);
+  }
+  return FingerprintString(key);
+}
+
+void WriteRender(const fs::path& path, const std::vector<float>& rgb, int width, int height) {
+  cv::Mat bgr(height, width, CV_8UC3);
+  const size_t plane = static_cast<size_t>(width) * height;
+  for (int y = 0; y < height; ++y) {
+    cv::Vec3b* row = bgr.ptr<cv::Vec3b>(y);
+    for (int x = 0; x < width; ++x) {
+      const size_t p = static_cast<size_t>(y) * width + x;
+      for (int c = 0; c < 3; ++c) {
+        row[x][2 - c] = static_cast<uint8_t>(std::lround(std::clamp(rgb[c * plane + p], 0.0f, 1.0f) * 255.0f));
+      }
+    }
+  }
+  std::vector<uchar> png;
+  if (!cv::imencode(".png", bgr, png)) ThrowError("{}: PNG encoding failed", path.string());
+  WriteFileAtomic(path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
+}
+
+struct Evaluation {
+  int64_t step = 0;
+  std::vector<ViewMetric> views;
+  double mean_psnr = 0, mean_ssim = 0;
+};
+
+Evaluation Evaluate(const ViewSet& views, const TrainerState& state, const splat::RasterOptions& raster,
+                    const fs::path* render_dir) {
+  Evaluation ev;
+  ev.step = state.step;
+  const std::vector<size_t> test = views.TestIndices();
+  for (size_t i : test) {
+    const TrainingView& v = views.views()[i];
+    const auto target = views.Image(i);
+    const ViewEvaluation e = EvaluateView(state.gaussians, v.camera, *target, raster);
+    ev.views.push_back({v.name, e.psnr, e.ssim});
+    ev.mean_psnr += e.psnr;
+    ev.mean_ssim += e.ssim;
+    if (render_dir) {
+      fs::path name = fs::path(v.name);
+      name.replace_extension(".png");
+      const fs::path out = *render_dir / name;
+      fs::create_directories(out.parent_path());
+      WriteRender(out, e.image, v.camera.width, v.camera.height);
+    }
+  }
+  if (!test.empty()) {
+    ev.mean_psnr /= static_cast<double>(test.size());
+    ev.mean_ssim /= static_cast<double>(test.size());
+  }
+  return ev;
+}
+
+json EvaluationJson(const Evaluation& ev) {
+  json views = json::array();
+  for (const ViewMetric& m : ev.views) views.push_back({{"name", m.name}, {"psnr", m.psnr}, {"ssim", m.ssim}});
+  return {{"step", ev.step}, {"mean_psnr", ev.mean_psnr}, {"mean_ssim", ev.mean_ssim}, {"views", views}};
+}
+
+}  // namespace
+
+PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+  const PretrainOptions& po = options.pretrain;
+  po.Check();
+  Workspace ws = Workspace::Open(options.workspace, Workspace::Mode::kExisting);
+  const fs::path model_dir = ws.Path(kModelDir);
+  if (!colmap::IsModelDirectory(model_dir)) {
+    ThrowInput("{}: no undistorted sparse model in {}; run carf_sfm first", ws.root().string(), kModelDir);
+  }
+  const ViewSet views = ViewSet::Load(ws.Path(kImagesDir), model_dir, po.views);
+  const std::vector<size_t> train = views.TrainIndices();
+  if (train.empty()) ThrowInput("no training view: all {} images are held out (--test-every)", views.views().size());
+
+  PretrainStageResult result;
+  result.num_train_views = train.size();
+  result.num_test_views = views.TestIndices().size();
+  result.checkpoint_path = ws.Path(kCheckpointFile);
+
+  json flags = po.ToJson();
+  const json inputs = {{"model", kModelDir}, {"model_fingerprint", ModelFingerprint(model_dir)},
+                       {"train_views", TrainViewsKey(views)}};
+  if (!options.force && !options.resume && ws.IsUpToDate(kPretrainStageName, inputs, flags) &&
+      fs::is_regular_file(ws.Path("gaussians/point_cloud.ply"))) {
+    result.skipped_up_to_date = true;
+    const StageRecord rec = ws.Stage(kPretrainStageName);
+    result.final_step = rec.results.value("steps", int64_t{0});
+    result.num_gaussians = rec.results.value("num_gaussians", size_t{0});
+    result.mean_psnr = rec.results.value("mean_psnr", 0.0);
+    result.mean_ssim = rec.results.value("mean_ssim", 0.0);
+    return result;
+  }
+
+  // The checkpoint records the options and views it was trained with; a
+  // resume must match them (the step count may grow).
+  json ckpt_options = flags;
+  ckpt_options.erase("steps");
+  ckpt_options["train_views"] = inputs["train_views"];
+  TrainerState state;
+  std::string log_rows;
+  const double extent = views.SceneExtent();
+  if (options.resume) {
+    if (!fs::is_regular_file(result.checkpoint_path)) {
+      ThrowInput("--resume: no checkpoint at {}", result.checkpoint_path.string());
+    }
+    Checkpoint ckpt = ReadCheckpoint(result.checkpoint_path);
+    if (ckpt.options != ckpt_options) {
+      ThrowInput("--resume: {} was written with other options or views; rerun without --resume or with the same flags",
+                 result.checkpoint_path.string());
+    }
+    state = std::move(ckpt.state);
+    if (fs::is_regular_file(ws.Path(kCheckpointLog))) {
+      log_rows = ReadFile(ws.Path(kCheckpointLog));
+      if (log_rows.rfind(kLogHeader, 0) == 0) log_rows.erase(0, std::string(kLogHeader).size());
+    }
+    log::Info("resuming from step {} ({} Gaussians)", state.step, state.gaussians.size());
+  } else {
+    Eigen::Vector3d center = Eigen::Vector3d::Zero();
+    for (size_t i : train) center += views.views()[i].center;
+    center /= static_cast<double>(train.size());
+    Rng init_rng(po.train.seed ^ 0x9e3779b97f4a7c15ULL);
+    bool random = false;
+    splat::GaussianSet initial = InitialGaussians(views.model(), center, extent, po.train.init, &init_rng, &random);
+    result.random_init = random;
+    if (random) {
+      log::Warn("the sparse model has {} points (< {}); starting from a random cloud of {}",
+                views.model().points3D.size(), po.train.init.min_points, initial.size());
+    }
+    state.Initialise(std::move(initial), po.train.seed);
+  }
+  result.start_step = state.step;
+
+  TrainScratch scratch;
+  scratch.raster.device = options.device;
+  splat::RasterOptions eval_raster;
+  eval_raster.device = options.device;
+  eval_raster.background = po.train.background;
+  auto save_checkpoint = [&] {
+    WriteCheckpoint(state, ckpt_options, result.checkpoint_path);
+    WriteFileAtomic(ws.Path(kCheckpointLog), std::string(kLogHeader) + log_rows);
+  };
+  std::vector<Evaluation> evaluations;
+  while (state.step < po.train.steps) {
+    if (options.stop_requested && options.stop_requested->load()) {
+      save_checkpoint();
+      result.interrupted = true;
+      break;
+    }
+    const size_t view = train[NextTrainView(train.size(), &state)];
+    const TrainingView& tv = views.views()[view];
+    StepReport report;
+    try {
+      report = TrainStep(po.train, extent, tv.camera, *views.Image(view), &state, &scratch);
+    } catch (const InputError&) {
+      throw;
+    } catch (const Error& e) {
+      const std::string message =
+          fmt::format("{}; the last good checkpoint is kept at {}", e.what(), result.checkpoint_path.string());
+      ws.RecordFailure(kPretrainStageName, message);
+      throw Error(message);
+    }
+    if (report.step % po.log_every == 0 || report.step == po.train.steps) {
+      log_rows += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.4f},{},{:.3f}\n", report.step, report.loss, report.l1,
+                              report.ssim, report.psnr, report.num_gaussians, elapsed());
+    }
+    if (options.on_step) options.on_step(report, elapsed());
+    if (std::find(po.eval_steps.begin(), po.eval_steps.end(), state.step) != po.eval_steps.end() &&
+        state.step < po.train.steps) {
+      evaluations.push_back(Evaluate(views, state, eval_raster, nullptr));
+      log::Info("step {}: held-out PSNR {:.2f} dB, SSIM {:.4f}", state.step, evaluations.back().mean_psnr,
+                evaluations.back().mean_ssim);
+    }
+    if (po.checkpoint_every > 0 && state.step % po.checkpoint_every == 0 && state.step < po.train.steps) {
+      save_checkpoint();
+    }
+  }
+  result.final_step = state.step;
+  result.num_gaussians = state.gaussians.size();
+  if (result.interrupted) {
+    result.seconds = elapsed();
+    return result;
+  }
+
+  // Outputs, staged and swapped in as one folder.
+  Workspace::Staging staging = ws.MakeStaging(kPretrainStageName);
+  const fs::path out_dir = staging.Path("gaussians");
+  fs::create_directories(out_dir / "checkpoint");
+  const fs::path render_dir = out_dir / "renders";
+  const Evaluation final_eval = Evaluate(views, state, eval_raster, po.save_test_renders ? &render_dir : nullptr);
+  evaluations.push_back(final_eval);
+  splat::WriteGaussiansPly(state.gaussians, out_dir / "point_cloud.ply");
+  WriteCheckpoint(state, ckpt_options, out_dir / "checkpoint" / "state.bin");
+  WriteFileAtomic(out_dir / "checkpoint" / "log.csv", std::string(kLogHeader) + log_rows);
+  WriteFileAtomic(out_dir / "log.csv", std::string(kLogHeader) + log_rows);
+  json evals = json::array();
+  for (const Evaluation& ev : evaluations) evals.push_back(EvaluationJson(ev));
+  const json metrics = {{"step", state.step},
+                        {"num_gaussians", state.gaussians.size()},
+                        {"num_train_views", train.size()},
+                        {"num_test_views", result.num_test_views},
+                        {"lpips", nullptr},
+                        {"final", EvaluationJson(final_eval)},
+                        {"evaluations", evals}};
+  WriteFileAtomic(out_dir / "metrics.json", metrics.dump(2) + "\n");
+  ws.Commit(staging, "gaussians");
+
+  result.test_metrics = final_eval.views;
+  result.mean_psnr = final_eval.mean_psnr;
+  result.mean_ssim = final_eval.mean_ssim;
+  result.seconds = elapsed();
+  StageRecord record;
+  record.status = StageStatus::kDone;
+  record.flags = flags;
+  record.inputs = inputs;
+  record.seconds = result.seconds;
+  record.results = {{"steps", state.step},
+                    {"num_gaussians", state.gaussians.size()},
+                    {"mean_psnr", final_eval.mean_psnr},
+                    {"mean_ssim", final_eval.mean_ssim},
+                    {"random_init", result.random_init},
+                    {"resumed_from", result.start_step}};
+  ws.RecordSuccess(kPretrainStageName, record);
+  return result;
+}
+
+std::string FormatPretrainSummary(const PretrainStageResult& r) {
+  std::ostringstream out;
+  if (r.skipped_up_to_date) {
+    out << fmt::format("pretrain: up to date ({} steps, {} Gaussians, held-out PSNR {:.2f} dB)\n", r.final_step,
+                       r.num_gaussians, r.mean_psnr);
+    return out.str();
+  }
+  if (r.interrupted) {
+    out << fmt::format("pretrain: interrupted at step {}; checkpoint saved to {} (continue with --resume)\n",
+                       r.final_step, r.checkpoint_path.string());
+    return out.str();
+  }
+  out << fmt::format("pretrain: {} steps (from {}), {} Gaussians, {} train / {} test views, {:.1f} s\n",
+                     r.final_step, r.start_step, r.num_gaussians, r.num_train_views, r.num_test_views, r.seconds);
+  for (const ViewMetric& m : r.test_metrics) {
+    out << fmt::format("  {}  PSNR {:.2f} dB  SSIM {:.4f}\n", m.name, m.psnr, m.ssim);
+  }
+  if (!r.test_metrics.empty()) {
+    out << fmt::format("  mean  PSNR {:.2f} dB  SSIM {:.4f}\n", r.mean_psnr, r.mean_ssim);
+  }
+  return out.str();
+}
+
+}  // namespace carf::recon

@@ -1,0 +1,92 @@
+#!/usr/bin/env bash
+# Benchmark of RGB 3DGS pretraining (carf_pretrain, docs/recon.md): the
+# --quick preset on sample_data/tabletop and on the fern scene, optionally the
+# full 30k-step schedule on fern (held-out PSNR at 7k and 30k). Prints a table
+# and writes docs/bench/pretrain.json: per scene steps, seconds, steps/s, peak
+# RSS, number of Gaussians, held-out PSNR/SSIM.
+#
+#   scripts/bench_pretrain.sh [BUILD_DIR]        (default: build)
+#   SCENES=tabletop,fern FULL=0 THREADS=2 SHARED_DATA=../shared/data WORK=/tmp/x CARF_SFM=build/bin/carf_sfm \
+#     scripts/bench_pretrain.sh build-recon
+#
+# Targets (issue 8, 2 cores): fern --quick held-out PSNR >= 25 dB in under
+# 5 minutes; tabletop --quick under 5 minutes. Both need carf_sfm (COLMAP)
+# first; the script runs it once per work folder (reuse WORK to skip it). Times on shared machines
+# are noisy.
+set -euo pipefail
+
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+build="${1:-$root/build}"
+bin="$build/bin"
+sfm="${CARF_SFM:-$bin/carf_sfm}"
+for exe in "$bin/carf_pretrain" "$sfm"; do
+  if [[ ! -x "$exe" ]]; then
+    echo "bench_pretrain.sh: $exe not found; build it first" >&2
+    exit 2
+  fi
+done
+shared="${SHARED_DATA:-$root/../shared/data}"
+work="${WORK:-$(mktemp -d /tmp/carf_bench_pretrain.XXXXXX)}"
+out="${OUT:-$root/docs/bench/pretrain.json}"
+threads="${THREADS:-2}"
+IFS=',' read -r -a scenes <<< "${SCENES:-tabletop,fern}"
+mkdir -p "$work" "$(dirname "$out")"
+results="$work/results.jsonl"
+: > "$results"
+
+prepare() {  # scene -> workspace with colmap/undistorted
+  local scene="$1" ws="$work/$1"
+  if [[ -d "$ws/colmap/undistorted/sparse" ]]; then return; fi
+  case "$scene" in
+    tabletop)
+      "$sfm" -q -w "$ws" --images "$root/sample_data/tabletop/images" --single-camera --threads "$threads" ;;
+    fern)
+      "$sfm" -q -w "$ws" --images "$shared/real/fern/images" --single-camera --threads "$threads" ;;
+    *) echo "bench_pretrain.sh: unknown scene $scene" >&2; exit 2 ;;
+  esac
+}
+
+run() {  # scene label extra-flags...
+  local scene="$1" label="$2"; shift 2
+  local ws="$work/$scene"
+  local tlog="$work/$scene.$label.time"
+  CARF_NUM_THREADS="$threads" /usr/bin/time -v -o "$tlog" \
+    "$bin/carf_pretrain" -q -w "$ws" --device cpu --force "$@" > "$work/$scene.$label.log"
+  python3 - "$ws" "$tlog" "$scene" "$label" "$threads" "$*" >> "$results" <<'PY'
+import json, re, sys
+ws, tlog, scene, label, threads, flags = sys.argv[1:]
+m = json.load(open(f"{ws}/gaussians/metrics.json"))
+rec = json.load(open(f"{ws}/workspace.json"))["stages"]["pretrain"]
+t = open(tlog).read()
+rss_kb = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", t).group(1))
+steps, secs = m["step"], rec["seconds"]
+evals = {str(e["step"]): {"mean_psnr": e["mean_psnr"], "mean_ssim": e["mean_ssim"]} for e in m["evaluations"]}
+print(json.dumps({"scene": scene, "run": label, "flags": flags, "threads": int(threads), "steps": steps,
+                  "seconds": secs, "steps_per_s": steps / secs if secs > 0 else None,
+                  "peak_rss_mb": rss_kb / 1024.0, "num_gaussians": m["num_gaussians"],
+                  "num_train_views": m["num_train_views"], "num_test_views": m["num_test_views"],
+                  "held_out_psnr": m["final"]["mean_psnr"], "held_out_ssim": m["final"]["mean_ssim"],
+                  "per_view": m["final"]["views"], "evaluations": evals}))
+PY
+}
+
+for scene in "${scenes[@]}"; do
+  prepare "$scene"
+  run "$scene" quick --quick
+  if [[ "${FULL:-0}" == "1" && "$scene" == "fern" ]]; then
+    run "$scene" full --checkpoint-every 5000
+  fi
+done
+
+python3 - "$results" "$out" <<'PY'
+import json, platform, sys, time
+rows = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
+print(f"{'scene':10} {'run':6} {'steps':>6} {'sec':>8} {'steps/s':>8} {'RSS MB':>8} {'#G':>8} {'PSNR':>7} {'SSIM':>7}")
+for r in rows:
+    print(f"{r['scene']:10} {r['run']:6} {r['steps']:6d} {r['seconds']:8.1f} {r['steps_per_s']:8.2f} "
+          f"{r['peak_rss_mb']:8.0f} {r['num_gaussians']:8d} {r['held_out_psnr']:7.2f} {r['held_out_ssim']:7.4f}")
+json.dump({"benchmark": "pretrain", "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+           "machine": platform.processor() or platform.machine(), "results": rows},
+          open(sys.argv[2], "w"), indent=2)
+print(f"wrote {sys.argv[2]}")
+PY

@@ -1,0 +1,116 @@
+#include "carf/recon/image_loss.h"
+
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "carf/core/error.h"
+#include "carf/recon/pretrain_options.h"
+
+namespace carf::recon {
+namespace {
+
+std::vector<double> RandomImage(size_t n, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<double> v(n);
+  for (double& x : v) x = u(rng);
+  return v;
+}
+
+TEST(SsimTest, IdenticalImagesGiveOne) {
+  const PlanarImageShape shape{3, 9, 13};
+  const std::vector<double> a = RandomImage(shape.size(), 1);
+  EXPECT_NEAR(Ssim<double>(shape, a.data(), a.data()), 1.0, 1e-12);
+}
+
+TEST(SsimTest, GradientMatchesFiniteDifferences) {
+  // Smaller than the window so that every pixel sees the zero-padded border.
+  const PlanarImageShape shape{2, 7, 15};
+  std::vector<double> a = RandomImage(shape.size(), 2);
+  const std::vector<double> b = RandomImage(shape.size(), 3);
+  std::vector<double> grad;
+  Ssim<double>(shape, a.data(), b.data(), &grad);
+  ASSERT_EQ(grad.size(), shape.size());
+  const double h = 1e-6;
+  double max_err = 0, max_grad = 0;
+  for (size_t i = 0; i < shape.size(); ++i) {
+    const double saved = a[i];
+    a[i] = saved + h;
+    const double plus = Ssim<double>(shape, a.data(), b.data());
+    a[i] = saved - h;
+    const double minus = Ssim<double>(shape, a.data(), b.data());
+    a[i] = saved;
+    const double fd = (plus - minus) / (2 * h);
+    max_err = std::max(max_err, std::abs(fd - grad[i]));
+    max_grad = std::max(max_grad, std::abs(fd));
+  }
+  EXPECT_GT(max_grad, 1e-4);
+  EXPECT_LT(max_err, 1e-7 + 1e-5 * max_grad);
+}
+
+TEST(SsimTest, FloatAgreesWithDouble) {
+  const PlanarImageShape shape{3, 20, 17};
+  const std::vector<double> a = RandomImage(shape.size(), 4), b = RandomImage(shape.size(), 5);
+  std::vector<float> af(a.begin(), a.end()), bf(b.begin(), b.end());
+  EXPECT_NEAR(Ssim<float>(shape, af.data(), bf.data()), Ssim<double>(shape, a.data(), b.data()), 1e-5);
+}
+
+TEST(L1Test, ValueAndGradient) {
+  const PlanarImageShape shape{1, 1, 4};
+  const std::vector<double> a = {0.0, 0.5, 1.0, 0.25}, b = {0.5, 0.5, 0.0, 0.5};
+  std::vector<double> grad;
+  EXPECT_DOUBLE_EQ(L1<double>(shape, a.data(), b.data(), &grad), (0.5 + 0 + 1 + 0.25) / 4);
+  EXPECT_DOUBLE_EQ(grad[0], -0.25);
+  EXPECT_DOUBLE_EQ(grad[1], 0.0);
+  EXPECT_DOUBLE_EQ(grad[2], 0.25);
+}
+
+TEST(PhotometricLossTest, CombinesL1AndDssim) {
+  const PlanarImageShape shape{3, 12, 12};
+  const std::vector<double> a = RandomImage(shape.size(), 6), b = RandomImage(shape.size(), 7);
+  std::vector<float> af(a.begin(), a.end()), bf(b.begin(), b.end());
+  std::vector<float> grad;
+  const PhotometricLoss loss = PhotometricLossAndGradient(shape, af.data(), bf.data(), 0.2, &grad);
+  EXPECT_NEAR(loss.loss, 0.8 * loss.l1 + 0.2 * (1 - loss.ssim), 1e-9);
+  std::vector<float> g_l1, g_ssim;
+  L1<float>(shape, af.data(), bf.data(), &g_l1);
+  Ssim<float>(shape, af.data(), bf.data(), &g_ssim);
+  for (size_t i = 0; i < grad.size(); i += 37) EXPECT_NEAR(grad[i], 0.8f * g_l1[i] - 0.2f * g_ssim[i], 1e-9);
+}
+
+TEST(PsnrTest, KnownValue) {
+  const PlanarImageShape shape{1, 1, 2};
+  const float a[2] = {0.0f, 0.0f}, b[2] = {0.1f, 0.1f};
+  EXPECT_NEAR(Psnr(shape, a, b), 20.0, 1e-5);
+  EXPECT_TRUE(std::isinf(Psnr(shape, a, a)));
+}
+
+TEST(LearningRatesTest, PositionDecaysExponentially) {
+  LearningRates lr;
+  EXPECT_NEAR(lr.Position(0, 2.0), 3.2e-4, 1e-12);
+  EXPECT_NEAR(lr.Position(30000, 2.0), 3.2e-6, 1e-14);
+  EXPECT_NEAR(lr.Position(15000, 1.0), std::sqrt(1.6e-4 * 1.6e-6), 1e-12);
+  EXPECT_NEAR(lr.Position(90000, 1.0), 1.6e-6, 1e-14);
+}
+
+TEST(PretrainOptionsTest, CheckRejectsBadValues) {
+  PretrainOptions o;
+  EXPECT_NO_THROW(o.Check());
+  EXPECT_NO_THROW(PretrainOptions::Quick().Check());
+  o.train.steps = 0;
+  EXPECT_THROW(o.Check(), InputError);
+  o = PretrainOptions();
+  o.train.ssim_lambda = 1.5;
+  EXPECT_THROW(o.Check(), InputError);
+  o = PretrainOptions();
+  o.views.downscale = 0.5;
+  EXPECT_THROW(o.Check(), InputError);
+  o = PretrainOptions();
+  o.train.max_sh_degree = 4;
+  EXPECT_THROW(o.Check(), InputError);
+}
+
+}  // namespace
+}  // namespace carf::recon
