@@ -257,3 +257,27 @@ TEST(RasterEdgeCases, ClampedShChannelHasNoGradient) {
 
 }  // namespace
 }  // namespace carf::splat
+
+namespace carf::splat {
+namespace {
+
+// The backward accumulates per-Gaussian sums in per-band buffers whose tile
+// assignment is fixed, so repeated runs give bit-identical gradients however
+// the pool schedules the bands (training resume relies on this).
+TEST(RasterDeterminism, RepeatedBackwardIsBitIdentical) {
+  const RasterCamera cam = TestCamera(256, 192);
+  SceneOptions o;
+  o.num = 3000;
+  const GaussianSet g = RandomScene(cam, o, 99);
+  const Rendered first = RenderWithGrads(g, cam, {});
+  for (int run = 0; run < 8; ++run) {
+    const Rendered again = RenderWithGrads(g, cam, {});
+    ASSERT_EQ(again.grads.means, first.grads.means) << "run " << run;
+    ASSERT_EQ(again.grads.sh, first.grads.sh) << "run " << run;
+    ASSERT_EQ(again.grads.logit_opacities, first.grads.logit_opacities) << "run " << run;
+    ASSERT_EQ(again.grads.means2d, first.grads.means2d) << "run " << run;
+  }
+}
+
+}  // namespace
+}  // namespace carf::splat

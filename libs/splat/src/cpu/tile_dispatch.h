@@ -1,5 +1,7 @@
 // Instantiates the tile kernels of tile_kernels.h for one ISA namespace
 // (internal; included once per ISA translation unit after tile_kernels.h).
+#include <algorithm>
+
 #include "carf/core/thread_pool.h"
 
 namespace carf::splat::cpu::CARF_TILE_NAMESPACE {
@@ -25,10 +27,18 @@ void BackwardAllTiles(const T* colors, const T* background, const RasterOutputGr
   const int C = ctx->channels;
   const int num_tiles = ctx->tiles_x * ctx->tiles_y;
   const size_t slot_size = ctx->sorted_ids.size() * static_cast<size_t>(kGColor + C);
+  // Work mapping: tiles are dealt to `bands` (one per pool thread) in a fixed
+  // stride, band k taking tiles k, k + bands, ... in increasing order, and
+  // each band accumulates into its own gradient buffer. Which thread runs a
+  // band does not matter, so the per-Gaussian sums (reduced over bands in
+  // order by the preprocess backward) are bit-identical from run to run: this
+  // is what makes training resumable bit for bit. The stride keeps the load
+  // balanced when the work concentrates in the image centre.
+  const int bands = static_cast<int>(ctx->slot_grads.size() / std::max<size_t>(1, slot_size));
   auto run = [&](auto kernel) {
-    ThreadPool::Global().ParallelForChunks(0, num_tiles, [&](std::ptrdiff_t b, std::ptrdiff_t e, int slot) {
-      T* buf = ctx->slot_grads.data() + slot_size * slot;
-      for (std::ptrdiff_t t = b; t < e; ++t) kernel(static_cast<int>(t), C, colors, background, og, ctx, buf);
+    ThreadPool::Global().ParallelFor(0, bands, [&](std::ptrdiff_t band) {
+      T* buf = ctx->slot_grads.data() + slot_size * band;
+      for (int t = static_cast<int>(band); t < num_tiles; t += bands) kernel(t, C, colors, background, og, ctx, buf);
     });
   };
   switch (C) {
