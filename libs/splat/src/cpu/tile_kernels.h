@@ -68,6 +68,32 @@ inline void SpanShape(const T conic[3], T opacity, T shape[3]) {
   shape[2] = T(1) / conic[0];
 }
 
+// One packed compositing record (PackRecords layout) unpacked for a tile whose
+// first pixel row is y0: [ly0, ly1) are the tile rows its footprint box covers.
+// Shared by the forward and backward kernels so both read the layout one way.
+template <typename T>
+struct TileRecord {
+  int ly0, ly1;
+  T mx, my;
+  T conic[3];
+  T opacity;
+  T shape[3];
+  T depth;
+
+  static TileRecord Load(const T* P, int y0) {
+    TileRecord r;
+    r.ly0 = std::max(static_cast<int>(P[kPackBox + 1]) - y0, 0);
+    r.ly1 = std::min(static_cast<int>(P[kPackBox + 3]) - y0, kTileSize);
+    r.mx = P[kPackMean];
+    r.my = P[kPackMean + 1];
+    for (int i = 0; i < 3; ++i) r.conic[i] = P[kPackConic + i];
+    r.opacity = P[kPackOpacity];
+    for (int i = 0; i < 3; ++i) r.shape[i] = P[kPackShape + i];
+    r.depth = P[kPackDepth];
+    return r;
+  }
+};
+
 template <typename T>
 struct ForwardScratch {
   alignas(64) T px[kTilePixels];
@@ -117,15 +143,15 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
   for (uint32_t k = begin; k < end && live_segments > 0; ++k) {
     const uint32_t g = ctx->tile_lists[k];  // depth rank: records are read in increasing order
     const T* P = ctx->packed.data() + static_cast<size_t>(g) * kPackStride;
-    const int ly0 = std::max(static_cast<int>(P[kPackBox + 1]) - y0, 0);
-    const int ly1 = std::min(static_cast<int>(P[kPackBox + 3]) - y0, kTileSize);
-    const T mx = P[kPackMean], my = P[kPackMean + 1];
-    const T conic[3] = {P[kPackConic], P[kPackConic + 1], P[kPackConic + 2]};
-    const T opacity = P[kPackOpacity];
-    const T shape[3] = {P[kPackShape], P[kPackShape + 1], P[kPackShape + 2]};
+    const TileRecord<T> R = TileRecord<T>::Load(P, y0);
+    const int ly0 = R.ly0, ly1 = R.ly1;
+    const T mx = R.mx, my = R.my;
+    const T* conic = R.conic;
+    const T opacity = R.opacity;
+    const T* shape = R.shape;
     const uint32_t index = k - begin + 1;
     const T* col = colors + static_cast<size_t>(g) * C;
-    const T z = P[kPackDepth];
+    const T z = R.depth;
     T colv[kC > 0 ? kC : 1];
     for (int c = 0; c < (kC > 0 ? kC : 1); ++c) colv[c] = kC > 0 ? col[c] : T(0);
     (void)colv;
@@ -373,20 +399,20 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
   for (uint32_t k = max_last; k-- > 0;) {
     const uint32_t g = ctx->tile_lists[begin + k];  // depth rank: records are read in increasing order
     const T* P = ctx->packed.data() + static_cast<size_t>(g) * kPackStride;
-    const int ly0 = std::max(static_cast<int>(P[kPackBox + 1]) - y0, 0);
-    const int ly1 = std::min(static_cast<int>(P[kPackBox + 3]) - y0, kTileSize);
-    const T mx = P[kPackMean], my = P[kPackMean + 1];
-    const T conic[3] = {P[kPackConic], P[kPackConic + 1], P[kPackConic + 2]};
-    const T opacity = P[kPackOpacity];
-    const T shape[3] = {P[kPackShape], P[kPackShape + 1], P[kPackShape + 2]};
+    const TileRecord<T> R = TileRecord<T>::Load(P, y0);
+    const int ly0 = R.ly0, ly1 = R.ly1;
+    const T mx = R.mx, my = R.my;
+    const T* conic = R.conic;
+    const T opacity = R.opacity;
+    const T* shape = R.shape;
     T* rec = slot + static_cast<size_t>(g) * record;
     if constexpr (kC > 0) {
       const T* col = colors + static_cast<size_t>(g) * kC;
       if (depth_alpha) {
-        BackwardGaussianFused<T, kC, true>(s, col, P[kPackDepth], mx, my, conic, opacity, shape, k, ly0, ly1, y0, x0,
+        BackwardGaussianFused<T, kC, true>(s, col, R.depth, mx, my, conic, opacity, shape, k, ly0, ly1, y0, x0,
                                            rec);
       } else {
-        BackwardGaussianFused<T, kC, false>(s, col, P[kPackDepth], mx, my, conic, opacity, shape, k, ly0, ly1, y0,
+        BackwardGaussianFused<T, kC, false>(s, col, R.depth, mx, my, conic, opacity, shape, k, ly0, ly1, y0,
                                             x0, rec);
       }
       continue;
@@ -423,7 +449,7 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
     // Pass 2: per-channel recursions.
     const T* col = colors + static_cast<size_t>(g) * C;
     for (int c = 0; c < C; ++c) rec[kGColor + c] += ChannelPass(s, num_touched, c, col[c]);
-    if (depth_ch >= 0) rec[kGDepth] += ChannelPass(s, num_touched, depth_ch, P[kPackDepth]);
+    if (depth_ch >= 0) rec[kGDepth] += ChannelPass(s, num_touched, depth_ch, R.depth);
     if (alpha_ch >= 0) ChannelPass(s, num_touched, alpha_ch, T(1));
     // Pass 3: alpha -> opacity, conic, mean2d; advance the recursion state.
     alignas(64) T l_mx[kSegment] = {}, l_my[kSegment] = {}, l_a[kSegment] = {}, l_b[kSegment] = {},
