@@ -15,60 +15,60 @@ namespace {
 // Typed tests over every model of the X-macro list.
 template <typename Model>
 class CameraModelTest : public ::testing::Test {};
-#define CARF_CAMERA_MODEL_CASE(M) M,
-using AllModels = ::testing::Types<CARF_CAMERA_MODELS void>;
-#undef CARF_CAMERA_MODEL_CASE
-// `void` terminates the list above; skip it.
+using AllModels = ::testing::Types<SimplePinholeModel, PinholeModel, SimpleRadialModel, RadialModel, OpenCVModel,
+                                   OpenCVFisheyeModel, FullOpenCVModel, FOVModel, SimpleRadialFisheyeModel,
+                                   RadialFisheyeModel, ThinPrismFisheyeModel>;
 TYPED_TEST_SUITE(CameraModelTest, AllModels);
 
+// The typed list above must name every model of the runtime table.
+template <typename... Ts>
+constexpr size_t TypeCount(::testing::Types<Ts...>*) { return sizeof...(Ts); }
+TEST(CameraModels, TypedListCoversEveryModel) {
+  EXPECT_EQ(TypeCount(static_cast<AllModels*>(nullptr)), AllCameraModelIds().size());
+}
+
 TYPED_TEST(CameraModelTest, UnprojectInvertsProjection) {
-  if constexpr (!std::is_void_v<TypeParam>) {
-    std::mt19937_64 rng(static_cast<uint64_t>(TypeParam::kId) + 1);
-    const auto params = testing::SampleParams(TypeParam::kId, rng);
-    ASSERT_EQ(static_cast<int>(params.size()), TypeParam::kNumParams);
-    for (double u = -0.5; u <= 0.5; u += 0.125) {
-      for (double v = -0.4; v <= 0.4; v += 0.1) {
-        double x, y, u2, v2;
-        TypeParam::ImgFromCam(params.data(), u, v, &x, &y);
-        TypeParam::CamFromImg(params.data(), x, y, &u2, &v2);
-        EXPECT_NEAR(u2, u, 1e-7) << TypeParam::kName << " at " << u << "," << v;
-        EXPECT_NEAR(v2, v, 1e-7) << TypeParam::kName << " at " << u << "," << v;
-      }
+  std::mt19937_64 rng(static_cast<uint64_t>(TypeParam::kId) + 1);
+  const auto params = testing::SampleParams(TypeParam::kId, rng);
+  ASSERT_EQ(static_cast<int>(params.size()), TypeParam::kNumParams);
+  for (double u = -0.5; u <= 0.5; u += 0.125) {
+    for (double v = -0.4; v <= 0.4; v += 0.1) {
+      double x, y, u2, v2;
+      TypeParam::ImgFromCam(params.data(), u, v, &x, &y);
+      TypeParam::CamFromImg(params.data(), x, y, &u2, &v2);
+      EXPECT_NEAR(u2, u, 1e-7) << TypeParam::kName << " at " << u << "," << v;
+      EXPECT_NEAR(v2, v, 1e-7) << TypeParam::kName << " at " << u << "," << v;
     }
   }
 }
 
 TYPED_TEST(CameraModelTest, NameIdAndParamCountAgreeWithRuntimeTables) {
-  if constexpr (!std::is_void_v<TypeParam>) {
-    EXPECT_EQ(CameraModelIdFromName(TypeParam::kName), TypeParam::kId);
-    EXPECT_EQ(CameraModelName(TypeParam::kId), TypeParam::kName);
-    EXPECT_EQ(CameraModelNumParams(TypeParam::kId), TypeParam::kNumParams);
-    // the info string lists exactly kNumParams names
-    const std::string info = TypeParam::kParamsInfo;
-    EXPECT_EQ(std::count(info.begin(), info.end(), ',') + 1, TypeParam::kNumParams);
-  }
+  EXPECT_EQ(CameraModelIdFromName(TypeParam::kName), TypeParam::kId);
+  EXPECT_EQ(CameraModelName(TypeParam::kId), TypeParam::kName);
+  EXPECT_EQ(CameraModelNumParams(TypeParam::kId), TypeParam::kNumParams);
+  // the info string lists exactly kNumParams names
+  const std::string info = TypeParam::kParamsInfo;
+  EXPECT_EQ(std::count(info.begin(), info.end(), ',') + 1, TypeParam::kNumParams);
 }
 
 TYPED_TEST(CameraModelTest, ZeroDistortionEqualsPinhole) {
-  if constexpr (!std::is_void_v<TypeParam>) {
-    if (TypeParam::kId == CameraModelId::kFOV || TypeParam::kId == CameraModelId::kThinPrismFisheye ||
-        TypeParam::kId == CameraModelId::kOpenCVFisheye || TypeParam::kId == CameraModelId::kSimpleRadialFisheye ||
-        TypeParam::kId == CameraModelId::kRadialFisheye) {
-      return;  // fisheye/FOV models are not pinhole at zero coefficients
-    }
-    std::vector<double> p(TypeParam::kNumParams, 0.0);
-    const bool single = TypeParam::kId == CameraModelId::kSimplePinhole ||
-                        TypeParam::kId == CameraModelId::kSimpleRadial || TypeParam::kId == CameraModelId::kRadial;
-    if (single) {
-      p[0] = 500; p[1] = 320; p[2] = 240;
-    } else {
-      p[0] = 500; p[1] = 510; p[2] = 320; p[3] = 240;
-    }
-    double x, y;
-    TypeParam::ImgFromCam(p.data(), 0.2, -0.1, &x, &y);
-    EXPECT_NEAR(x, 500 * 0.2 + 320, 1e-12);
-    EXPECT_NEAR(y, (single ? 500 : 510) * -0.1 + 240, 1e-12);
+  if (TypeParam::kId == CameraModelId::kFOV || TypeParam::kId == CameraModelId::kThinPrismFisheye ||
+      TypeParam::kId == CameraModelId::kOpenCVFisheye || TypeParam::kId == CameraModelId::kSimpleRadialFisheye ||
+      TypeParam::kId == CameraModelId::kRadialFisheye) {
+    return;  // fisheye/FOV models are not pinhole at zero coefficients
   }
+  std::vector<double> p(TypeParam::kNumParams, 0.0);
+  const bool single = TypeParam::kId == CameraModelId::kSimplePinhole ||
+                      TypeParam::kId == CameraModelId::kSimpleRadial || TypeParam::kId == CameraModelId::kRadial;
+  if (single) {
+    p[0] = 500; p[1] = 320; p[2] = 240;
+  } else {
+    p[0] = 500; p[1] = 510; p[2] = 320; p[3] = 240;
+  }
+  double x, y;
+  TypeParam::ImgFromCam(p.data(), 0.2, -0.1, &x, &y);
+  EXPECT_NEAR(x, 500 * 0.2 + 320, 1e-12);
+  EXPECT_NEAR(y, (single ? 500 : 510) * -0.1 + 240, 1e-12);
 }
 
 // Independent reference: OpenCV's own projection for the models it shares.
