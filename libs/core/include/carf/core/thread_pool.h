@@ -38,7 +38,11 @@ class ThreadPool {
 
   // Runs fn(chunk_begin, chunk_end, worker_slot) over contiguous chunks;
   // worker_slot is in [0, num_threads()) and unique among concurrently
-  // running chunks, so callers can keep per-slot scratch buffers.
+  // running chunks, so callers can keep per-slot scratch buffers. The caller
+  // runs as slot 0: call from one controlling thread at a time (or from a
+  // worker, which runs inline under its own slot). Which chunk gets which slot
+  // depends on scheduling, so sums over per-slot buffers are not bit-stable;
+  // index buffers by a fixed partition instead where that matters.
   void ParallelForChunks(std::ptrdiff_t begin, std::ptrdiff_t end,
                          const std::function<void(std::ptrdiff_t, std::ptrdiff_t, int)>& fn,
                          std::ptrdiff_t min_chunk = 1);
