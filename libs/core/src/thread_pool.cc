@@ -113,8 +113,11 @@ void ThreadPool::ParallelForChunks(
       }
     }
   };
+  // Completion count guarded by done_mutex: a helper decrements and notifies
+  // while holding it, so the caller cannot see zero, return and destroy these
+  // locals while a helper is still about to touch them.
   const int helpers = static_cast<int>(workers_.size());
-  std::atomic<int> remaining{helpers};
+  int remaining = helpers;
   std::mutex done_mutex;
   std::condition_variable done_cv;
   {
@@ -122,17 +125,15 @@ void ThreadPool::ParallelForChunks(
     for (int i = 0; i < helpers; ++i) {
       tasks_.push([&](int slot) {
         run(slot);
-        if (remaining.fetch_sub(1) == 1) {
-          std::lock_guard<std::mutex> l(done_mutex);
-          done_cv.notify_one();
-        }
+        std::lock_guard<std::mutex> l(done_mutex);
+        if (--remaining == 0) done_cv.notify_one();
       });
     }
   }
   cv_.notify_all();
   run(0);
   std::unique_lock<std::mutex> lock(done_mutex);
-  done_cv.wait(lock, [&] { return remaining.load() == 0; });
+  done_cv.wait(lock, [&] { return remaining == 0; });
   if (error) std::rethrow_exception(error);
 }
 
