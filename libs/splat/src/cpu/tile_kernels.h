@@ -3,10 +3,13 @@
 // each inside its own namespace, so that one source serves both).
 //
 // Work mapping: one call handles one 16x16 tile on one thread. A tile is 32
-// segments of 8 pixels (half rows). For each Gaussian of the tile's list the
-// kernel computes, per row, the exact pixel span of the ellipse where alpha
-// can reach 1/255 (plus a margin), and runs a fixed 8-wide, branch-free loop
-// over each segment that the span meets and that still has live pixels.
+// segments of 8 pixels (half rows), one bit each in a 32-bit mask. For each
+// Gaussian of the tile's list the kernel intersects the segments of its
+// footprint box with those that still have work (forward: live pixels;
+// backward: pixels whose last contributor comes later) and skips the Gaussian
+// when nothing is left; otherwise it computes, per row, the exact pixel span
+// of the ellipse where alpha can reach 1/255 (plus a margin), and runs a
+// fixed 8-wide, branch-free loop over each remaining segment that a span meets.
 // Everything else is skipped: those pixels would skip this Gaussian anyway
 // (alpha < 1/255, or the pixel has stopped), so each pixel still sees exactly
 // the reference's sequence of Gaussians. Per-pixel state lives in a
@@ -36,25 +39,6 @@ static_assert(kTileSize == 2 * kSegment, "two segments per tile row");
 constexpr int kPackMean = 0, kPackConic = 2, kPackOpacity = 5, kPackDepth = 6, kPackShape = 7, kPackBox = 10;
 static_assert(kPackBox + 4 <= kPackStride, "pack layout");
 
-// Columns [lo, hi] (inclusive, tile-local, may be empty) of row `py` where
-// A dx^2 + 2B dx dy + C dy^2 <= level (dx = mx - px, dy = my - py).
-// `shape` holds the per-Gaussian constants (A level, AC - B^2, 1/A).
-template <typename T>
-inline void RowSpan(const T conic[3], const T shape[3], T mx, T my, T py, int x0, int* lo, int* hi) {
-  const T dy = my - py;
-  const T disc = shape[0] - dy * dy * shape[1];
-  if (!(disc >= T(0))) {
-    *lo = 1;
-    *hi = 0;
-    return;
-  }
-  const T root = std::sqrt(disc);
-  const T a = (conic[1] * dy - root) * shape[2], b = (conic[1] * dy + root) * shape[2];
-  const T l = std::ceil(mx + a - T(x0) - T(1e-3)), h = std::floor(mx + b - T(x0) + T(1e-3));
-  *lo = l < T(0) ? 0 : (l > T(kTileSize) ? kTileSize : static_cast<int>(l));
-  *hi = h > T(kTileSize - 1) ? kTileSize - 1 : (h < T(-1) ? -1 : static_cast<int>(h));
-}
-
 // The quadratic-form level of the 1/255 cut-off with a safety margin.
 template <typename T>
 inline T CutoffLevel(T opacity) {
@@ -68,22 +52,79 @@ inline void SpanShape(const T conic[3], T opacity, T shape[3]) {
   shape[2] = T(1) / conic[0];
 }
 
+// Segment masks: bit 2 * row + half stands for the 8 pixels of tile row
+// `row`, columns [8 half, 8 half + 8). Per Gaussian the kernels intersect the
+// segments of its footprint box with the segments that still have work, and
+// skip the Gaussian (no span arithmetic at all) when nothing is left: behind
+// saturated pixels most of a tile's list costs one AND.
+constexpr uint32_t kAllSegments = 0xFFFFFFFFu;
+static_assert(kSegments == 32, "one bit per segment");
+
+constexpr uint32_t SegmentBit(int seg) { return uint32_t(1) << seg; }
+
+// Segments meeting the tile-local box [lx0, lx1) x [ly0, ly1).
+inline uint32_t BoxSegments(int lx0, int lx1, int ly0, int ly1) {
+  if (lx1 <= lx0 || ly1 <= ly0) return 0;
+  const uint64_t rows = ((uint64_t(1) << (2 * ly1)) - 1) & ~((uint64_t(1) << (2 * ly0)) - 1);
+  uint32_t halves = 0;
+  if (lx0 < kSegment) halves |= 0x55555555u;
+  if (lx1 > kSegment) halves |= 0xAAAAAAAAu;
+  return static_cast<uint32_t>(rows) & halves;
+}
+
+// The segments of the tile that the ellipse A dx^2 + 2B dx dy + C dy^2 <=
+// level (dx = mx - px, dy = my - py) meets, as a SegmentBit mask: per tile
+// row the exact column span [l, h] of the ellipse, widened by 1e-3 px.
+// `shape` holds the per-Gaussian constants (A level, AC - B^2, 1/A).
+// Branch-free over all 16 rows so that it vectorises; rows outside the
+// footprint box are masked out by the caller. Not inlined: inlined, it
+// tipped GCC into leaving the backward's segment loop scalar (4x slower).
+template <typename T>
+__attribute__((noinline)) uint32_t SpanSegments(const T conic[3], const T shape[3], T mx, T my, int x0, int y0) {
+  alignas(64) int32_t bits[kTileSize];
+  for (int ly = 0; ly < kTileSize; ++ly) {
+    const T dy = my - T(y0 + ly);
+    const T disc = shape[0] - dy * dy * shape[1];
+    const T root = std::sqrt(disc > T(0) ? disc : T(0));
+    const T a = (conic[1] * dy - root) * shape[2], b = (conic[1] * dy + root) * shape[2];
+    const T l = std::ceil(mx + a - T(x0) - T(1e-3)), h = std::floor(mx + b - T(x0) + T(1e-3));
+    const int row = disc >= T(0) ? 1 : 0;
+    const int left = l <= T(kSegment - 1) && h >= T(0) ? 1 : 0;
+    const int right = h >= T(kSegment) && l <= T(2 * kSegment - 1) ? 2 : 0;
+    bits[ly] = row * (left | right);
+  }
+  uint32_t mask = 0;
+  for (int ly = 0; ly < kTileSize; ++ly) mask |= static_cast<uint32_t>(bits[ly]) << (2 * ly);
+  return mask;
+}
+
+// The set bits of `mask` in increasing order; returns their number. (A plain
+// list keeps the kernels' segment loops simple enough for the vectoriser.)
+inline int SegmentList(uint32_t mask, int out[kSegments]) {
+  int n = 0;
+  for (; mask != 0; mask &= mask - 1) out[n++] = __builtin_ctz(mask);
+  return n;
+}
+
 // One packed compositing record (PackRecords layout) unpacked for a tile whose
-// first pixel row is y0: [ly0, ly1) are the tile rows its footprint box covers.
+// first pixel column and row are (x0, y0), with the segments its footprint box meets.
 // Shared by the forward and backward kernels so both read the layout one way.
 template <typename T>
 struct TileRecord {
-  int ly0, ly1;
+  uint32_t segs;  // segments of the tile that the footprint box meets (SegmentBit)
   T mx, my;
   T conic[3];
   T opacity;
   T shape[3];
   T depth;
 
-  static TileRecord Load(const T* P, int y0) {
+  static TileRecord Load(const T* P, int x0, int y0) {
     TileRecord r;
-    r.ly0 = std::max(static_cast<int>(P[kPackBox + 1]) - y0, 0);
-    r.ly1 = std::min(static_cast<int>(P[kPackBox + 3]) - y0, kTileSize);
+    const int lx0 = std::max(static_cast<int>(P[kPackBox + 0]) - x0, 0);
+    const int lx1 = std::min(static_cast<int>(P[kPackBox + 2]) - x0, kTileSize);
+    const int ly0 = std::max(static_cast<int>(P[kPackBox + 1]) - y0, 0);
+    const int ly1 = std::min(static_cast<int>(P[kPackBox + 3]) - y0, kTileSize);
+    r.segs = BoxSegments(lx0, lx1, ly0, ly1);
     r.mx = P[kPackMean];
     r.my = P[kPackMean + 1];
     for (int i = 0; i < 3; ++i) r.conic[i] = P[kPackConic + i];
@@ -122,7 +163,6 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
   thread_local ForwardScratch<T> s;
   const int W = ctx->width, H = ctx->height;
   const int x0 = (tile % ctx->tiles_x) * kTileSize, y0 = (tile / ctx->tiles_x) * kTileSize;
-  int live_segments = 0;
   for (int seg = 0; seg < kSegments; ++seg) s.seg_active[seg] = 0;
   for (int p = 0; p < kTilePixels; ++p) {
     const int x = x0 + (p % kTileSize), y = y0 + (p / kTileSize);
@@ -135,16 +175,18 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
     s.acc_depth[p] = T(0);
     s.last[p] = 0;
   }
-  for (int seg = 0; seg < kSegments; ++seg) live_segments += s.seg_active[seg] > 0;
+  uint32_t live = 0;  // segments with live pixels
+  for (int seg = 0; seg < kSegments; ++seg) live |= s.seg_active[seg] > 0 ? SegmentBit(seg) : 0;
   for (int c = 0; c < C; ++c) std::fill(s.acc[c], s.acc[c] + kTilePixels, T(0));
 
   const uint32_t begin = ctx->tile_ranges[tile], end = ctx->tile_ranges[tile + 1];
   const T max_alpha = T(kMaxAlpha), min_alpha = T(kMinAlpha), min_trans = T(kMinTransmittance);
-  for (uint32_t k = begin; k < end && live_segments > 0; ++k) {
+  for (uint32_t k = begin; k < end && live != 0; ++k) {
     const uint32_t g = ctx->tile_lists[k];  // depth rank: records are read in increasing order
     const T* P = ctx->packed.data() + static_cast<size_t>(g) * kPackStride;
-    const TileRecord<T> R = TileRecord<T>::Load(P, y0);
-    const int ly0 = R.ly0, ly1 = R.ly1;
+    const TileRecord<T> R = TileRecord<T>::Load(P, x0, y0);
+    uint32_t todo = R.segs & live;
+    if (todo == 0) continue;
     const T mx = R.mx, my = R.my;
     const T* conic = R.conic;
     const T opacity = R.opacity;
@@ -156,12 +198,8 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
     for (int c = 0; c < (kC > 0 ? kC : 1); ++c) colv[c] = kC > 0 ? col[c] : T(0);
     (void)colv;
     int num_touched = 0;
-    for (int ly = ly0; ly < ly1; ++ly) {
-      int lo, hi;
-      RowSpan(conic, shape, mx, my, T(y0 + ly), x0, &lo, &hi);
-      for (int half = 0; half < 2; ++half) {
-        const int seg = ly * 2 + half;
-        if (hi < half * kSegment || lo >= (half + 1) * kSegment || s.seg_active[seg] == 0) continue;
+    for (uint32_t m = todo & SpanSegments(conic, shape, mx, my, x0, y0); m != 0; m &= m - 1) {
+        const int seg = __builtin_ctz(m);
         const int p0 = seg * kSegment;
         // Integer counts: an int reduction vectorises, a float one would not
         // (it may not be reassociated).
@@ -196,12 +234,15 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
             s.acc_depth[p] += z * weight * trans_before;
           }
         }
-        if (stops != 0) {
-          s.seg_active[seg] -= stops;
-          if (s.seg_active[seg] == 0) --live_segments;
+        // Branch-free bookkeeping: whether a segment stops or is touched is
+        // data-dependent, and mispredicted branches here cost more than the
+        // arithmetic.
+        s.seg_active[seg] -= stops;
+        live &= s.seg_active[seg] == 0 ? ~SegmentBit(seg) : kAllSegments;
+        if constexpr (kC == 0) {
+          s.touched[num_touched] = seg;
+          num_touched += contribs != 0 ? 1 : 0;
         }
-        if (contribs != 0) s.touched[num_touched++] = seg;
-      }
     }
     if constexpr (kC == 0) {  // any width: a second pass over the touched segments
       for (int t = 0; t < num_touched; ++t) {
@@ -285,7 +326,7 @@ inline T ChannelPass(BackwardScratch<T>& s, int num_touched, int c, T value) {
 // channels C and C + 1 (zero gradients for the one that has no loss).
 template <typename T, int kC, bool kDepthAlpha>
 inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, T mx, T my, const T conic[3],
-                                  T opacity, const T shape[3], uint32_t k, int ly0, int ly1, int y0, int x0, T* rec) {
+                                  T opacity, const T shape[3], uint32_t k, uint32_t todo, int y0, int x0, T* rec) {
   constexpr int kN = kC + (kDepthAlpha ? 2 : 0);
   T value[kC + 2];
   for (int c = 0; c < kC; ++c) value[c] = col[c];
@@ -295,13 +336,10 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
   alignas(64) T l_val[kC + 2][kSegment] = {};
   alignas(64) T l_mx[kSegment] = {}, l_my[kSegment] = {}, l_a[kSegment] = {}, l_b[kSegment] = {},
                 l_c[kSegment] = {}, l_op[kSegment] = {};
-  for (int ly = ly0; ly < ly1; ++ly) {
-    int lo, hi;
-    RowSpan(conic, shape, mx, my, T(y0 + ly), x0, &lo, &hi);
-    for (int half = 0; half < 2; ++half) {
-      const int seg = ly * 2 + half;
-      if (hi < half * kSegment || lo >= (half + 1) * kSegment || k >= s.seg_last[seg]) continue;
-      const int p0 = seg * kSegment;
+  int segs[kSegments];
+  const int num_segs = SegmentList(todo & SpanSegments(conic, shape, mx, my, x0, y0), segs);
+  for (int i = 0; i < num_segs; ++i) {
+      const int p0 = segs[i] * kSegment;
       for (int l = 0; l < kSegment; ++l) {
         const int p = p0 + l;
         const T dx = mx - s.px[p], dy = my - s.py[p];
@@ -333,7 +371,6 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
         s.trans[p] = ok != T(0) ? trans_i : s.trans[p];
         s.last_alpha[p] += ok * (alpha - la);
       }
-    }
   }
   for (int c = 0; c < kC; ++c) rec[kGColor + c] += LaneSum(l_val[c]);
   if constexpr (kDepthAlpha) rec[kGDepth] += LaneSum(l_val[kC]);
@@ -394,13 +431,23 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
     std::fill(s.last_value[c], s.last_value[c] + kTilePixels, T(0));
   }
 
+  // Segments open at list position k: some pixel's last contributor is
+  // after k. Walking k down opens segments in decreasing order of seg_last.
+  int order[kSegments];
+  for (int seg = 0; seg < kSegments; ++seg) order[seg] = seg;
+  std::sort(order, order + kSegments, [&](int a, int b) { return s.seg_last[a] > s.seg_last[b]; });
+  uint32_t open = 0;
+  int opened = 0;
+
   const uint32_t begin = ctx->tile_ranges[tile];
   const T max_alpha = T(kMaxAlpha), min_alpha = T(kMinAlpha);
   for (uint32_t k = max_last; k-- > 0;) {
+    while (opened < kSegments && s.seg_last[order[opened]] > k) open |= SegmentBit(order[opened++]);
     const uint32_t g = ctx->tile_lists[begin + k];  // depth rank: records are read in increasing order
     const T* P = ctx->packed.data() + static_cast<size_t>(g) * kPackStride;
-    const TileRecord<T> R = TileRecord<T>::Load(P, y0);
-    const int ly0 = R.ly0, ly1 = R.ly1;
+    const TileRecord<T> R = TileRecord<T>::Load(P, x0, y0);
+    const uint32_t todo = R.segs & open;
+    if (todo == 0) continue;
     const T mx = R.mx, my = R.my;
     const T* conic = R.conic;
     const T opacity = R.opacity;
@@ -409,10 +456,10 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
     if constexpr (kC > 0) {
       const T* col = colors + static_cast<size_t>(g) * kC;
       if (depth_alpha) {
-        BackwardGaussianFused<T, kC, true>(s, col, R.depth, mx, my, conic, opacity, shape, k, ly0, ly1, y0, x0,
+        BackwardGaussianFused<T, kC, true>(s, col, R.depth, mx, my, conic, opacity, shape, k, todo, y0, x0,
                                            rec);
       } else {
-        BackwardGaussianFused<T, kC, false>(s, col, R.depth, mx, my, conic, opacity, shape, k, ly0, ly1, y0,
+        BackwardGaussianFused<T, kC, false>(s, col, R.depth, mx, my, conic, opacity, shape, k, todo, y0,
                                             x0, rec);
       }
       continue;
@@ -420,12 +467,8 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
     // Generic width: three passes over the touched segments.
     // Pass 1: which pixels this Gaussian contributed to, and with what weight.
     int num_touched = 0;
-    for (int ly = ly0; ly < ly1; ++ly) {
-      int lo, hi;
-      RowSpan(conic, shape, mx, my, T(y0 + ly), x0, &lo, &hi);
-      for (int half = 0; half < 2; ++half) {
-        const int seg = ly * 2 + half;
-        if (hi < half * kSegment || lo >= (half + 1) * kSegment || k >= s.seg_last[seg]) continue;
+    for (uint32_t m = todo & SpanSegments(conic, shape, mx, my, x0, y0); m != 0; m &= m - 1) {
+        const int seg = __builtin_ctz(m);
         const int p0 = seg * kSegment;
         int any = 0;
         for (int l = 0; l < kSegment; ++l) {
@@ -443,7 +486,6 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
           any += s.ok[p] != T(0) ? 1 : 0;
         }
         if (any != 0) s.touched[num_touched++] = seg;
-      }
     }
     if (num_touched == 0) continue;
     // Pass 2: per-channel recursions.
