@@ -17,6 +17,6 @@ target_include_directories(carf_bench_raster PRIVATE ${CMAKE_SOURCE_DIR}/tests/s
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_sources(carf_splat PRIVATE src/cpu/tiles_avx2.cc)
   target_compile_definitions(carf_splat PRIVATE CARF_SPLAT_HAVE_AVX2=1)
-  set_source_files_properties(src/cpu/tiles_avx2.cc PROPERTIES COMPILE_OPTIONS "-fno-trapping-math;-fno-math-errno;-mavx2;-ffp-contract=off")
+  set_source_files_properties(src/cpu/tiles_avx2.cc PROPERTIES COMPILE_OPTIONS "-fno-trapping-math;-fno-math-errno;-Wno-psabi;-mavx2;-ffp-contract=off")
 endif()
-set_source_files_properties(src/cpu/tiles.cc PROPERTIES COMPILE_OPTIONS "-fno-trapping-math;-fno-math-errno;-ffp-contract=off")
+set_source_files_properties(src/cpu/tiles.cc PROPERTIES COMPILE_OPTIONS "-fno-trapping-math;-fno-math-errno;-Wno-psabi;-ffp-contract=off")

@@ -24,6 +24,7 @@
 
 #include "carf/splat/math/compositing.h"
 #include "cpu/cpu_rasterizer.h"
+#include "cpu/simd8.h"
 
 namespace carf::splat::cpu::CARF_TILE_NAMESPACE {
 
@@ -135,18 +136,30 @@ struct TileRecord {
   }
 };
 
+// Records of a tile's list are scattered over the rank order, and the work
+// per Gaussian fills the out-of-order window, so the hardware would not start
+// the next record's (cache-missing) loads in time: fetch them a few list
+// entries ahead.
+constexpr uint32_t kPrefetchAhead = 4;
+
+template <typename T>
+inline void PrefetchRecord(const RasterContext<T>* ctx, uint32_t rank, int channels) {
+  __builtin_prefetch(ctx->packed.data() + static_cast<size_t>(rank) * kPackStride);
+  __builtin_prefetch(ctx->packed_colors.data() + static_cast<size_t>(rank) * channels);
+}
+
 template <typename T>
 struct ForwardScratch {
+  using Int = typename Simd8<T>::Int;
   alignas(64) T px[kTilePixels];
   alignas(64) T py[kTilePixels];
   alignas(64) T trans[kTilePixels];
-  alignas(64) T active[kTilePixels];
+  alignas(64) Int active[kTilePixels];      // lane masks: -1 while the pixel composites
+  alignas(64) Int last[kTilePixels];        // 1-based list position of the last contributor
   alignas(64) T weight_alpha[kTilePixels];  // alpha where this Gaussian contributes, else 0
   alignas(64) T trans_before[kTilePixels];
   alignas(64) T acc_depth[kTilePixels];
-  alignas(64) uint32_t last[kTilePixels];
   alignas(64) T acc[kMaxChannels][kTilePixels];
-  int seg_active[kSegments];
   int touched[kSegments];
 };
 
@@ -163,92 +176,80 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
   thread_local ForwardScratch<T> s;
   const int W = ctx->width, H = ctx->height;
   const int x0 = (tile % ctx->tiles_x) * kTileSize, y0 = (tile / ctx->tiles_x) * kTileSize;
-  for (int seg = 0; seg < kSegments; ++seg) s.seg_active[seg] = 0;
+  using V = typename Simd8<T>::V;
+  using M = typename Simd8<T>::M;
+  uint32_t live = 0;  // segments with live pixels
   for (int p = 0; p < kTilePixels; ++p) {
     const int x = x0 + (p % kTileSize), y = y0 + (p / kTileSize);
     s.px[p] = T(x);
     s.py[p] = T(y);
     const bool inside = x < W && y < H;
-    s.active[p] = inside ? T(1) : T(0);
-    s.seg_active[p / kSegment] += inside ? 1 : 0;
+    s.active[p] = inside ? -1 : 0;
+    live |= inside ? SegmentBit(p / kSegment) : 0;
     s.trans[p] = T(1);
     s.acc_depth[p] = T(0);
     s.last[p] = 0;
   }
-  uint32_t live = 0;  // segments with live pixels
-  for (int seg = 0; seg < kSegments; ++seg) live |= s.seg_active[seg] > 0 ? SegmentBit(seg) : 0;
   for (int c = 0; c < C; ++c) std::fill(s.acc[c], s.acc[c] + kTilePixels, T(0));
 
   const uint32_t begin = ctx->tile_ranges[tile], end = ctx->tile_ranges[tile + 1];
-  const T max_alpha = T(kMaxAlpha), min_alpha = T(kMinAlpha), min_trans = T(kMinTransmittance);
+  const V max_alpha = Splat8<V>(T(kMaxAlpha)), min_alpha = Splat8<V>(T(kMinAlpha)),
+          min_trans = Splat8<V>(T(kMinTransmittance)), zero = Splat8<V>(T(0)), one = Splat8<V>(T(1));
   for (uint32_t k = begin; k < end && live != 0; ++k) {
     const uint32_t g = ctx->tile_lists[k];  // depth rank: records are read in increasing order
+    if (k + kPrefetchAhead < end) PrefetchRecord(ctx, ctx->tile_lists[k + kPrefetchAhead], C);
     const T* P = ctx->packed.data() + static_cast<size_t>(g) * kPackStride;
     const TileRecord<T> R = TileRecord<T>::Load(P, x0, y0);
     uint32_t todo = R.segs & live;
     if (todo == 0) continue;
-    const T mx = R.mx, my = R.my;
-    const T* conic = R.conic;
-    const T opacity = R.opacity;
-    const T* shape = R.shape;
-    const uint32_t index = k - begin + 1;
+    todo &= SpanSegments(R.conic, R.shape, R.mx, R.my, x0, y0);
+    const V mx = Splat8<V>(R.mx), my = Splat8<V>(R.my), ca = Splat8<V>(R.conic[0]), cb = Splat8<V>(R.conic[1]),
+            cc = Splat8<V>(R.conic[2]), opacity = Splat8<V>(R.opacity), z = Splat8<V>(R.depth);
+    const M index = Splat8<M>(static_cast<typename Simd8<T>::Int>(k - begin + 1));
     const T* col = colors + static_cast<size_t>(g) * C;
-    const T z = R.depth;
-    T colv[kC > 0 ? kC : 1];
-    for (int c = 0; c < (kC > 0 ? kC : 1); ++c) colv[c] = kC > 0 ? col[c] : T(0);
+    V colv[kC > 0 ? kC : 1];
+    for (int c = 0; c < (kC > 0 ? kC : 1); ++c) colv[c] = Splat8<V>(kC > 0 ? col[c] : T(0));
     (void)colv;
     int num_touched = 0;
-    for (uint32_t m = todo & SpanSegments(conic, shape, mx, my, x0, y0); m != 0; m &= m - 1) {
-        const int seg = __builtin_ctz(m);
-        const int p0 = seg * kSegment;
-        // Integer counts: an int reduction vectorises, a float one would not
-        // (it may not be reassociated).
-        int stops = 0, contribs = 0;
-        for (int l = 0; l < kSegment; ++l) {
-          const int p = p0 + l;
-          const T dx = mx - s.px[p], dy = my - s.py[p];
-          const T power = GaussianPower(conic, dx, dy);
-          T alpha = opacity * GaussianExp(power);
-          alpha = alpha < max_alpha ? alpha : max_alpha;
-          // Masks as 0/1 values and selects only, so the loop has no
-          // branches: ok = may composite, stop = ends the pixel (the
-          // Gaussian is not composited), contrib = ok and not stop.
-          const T ok = s.active[p] * (power <= T(0) ? T(1) : T(0)) * (alpha >= min_alpha ? T(1) : T(0));
-          const T test_t = s.trans[p] * (T(1) - alpha);
-          const T stop = test_t < min_trans ? ok : T(0);
-          const T contrib = ok - stop;
-          const T weight = contrib * alpha, trans_before = s.trans[p];
-          if constexpr (kC == 0) {  // kept for the second pass of the generic width
-            s.weight_alpha[p] = weight;
-            s.trans_before[p] = trans_before;
-          }
-          s.trans[p] = contrib != T(0) ? test_t : s.trans[p];
-          s.active[p] = s.active[p] - stop;
-          // Indices only grow along the list: the last contributor is a running max.
-          const uint32_t mine = static_cast<uint32_t>(contrib) * index;
-          s.last[p] = s.last[p] > mine ? s.last[p] : mine;
-          stops += stop != T(0) ? 1 : 0;
-          contribs += contrib != T(0) ? 1 : 0;
-          if constexpr (kC > 0) {  // fused for the common widths
-            for (int c = 0; c < kC; ++c) s.acc[c][p] += colv[c] * weight * trans_before;
-            s.acc_depth[p] += z * weight * trans_before;
-          }
-        }
-        // Branch-free bookkeeping: whether a segment stops or is touched is
-        // data-dependent, and mispredicted branches here cost more than the
-        // arithmetic.
-        s.seg_active[seg] -= stops;
-        live &= s.seg_active[seg] == 0 ? ~SegmentBit(seg) : kAllSegments;
-        if constexpr (kC == 0) {
-          s.touched[num_touched] = seg;
-          num_touched += contribs != 0 ? 1 : 0;
-        }
+    for (; todo != 0; todo &= todo - 1) {
+      const int seg = __builtin_ctz(todo);
+      const int p0 = seg * kSegment;
+      const V dx = mx - Load8<V>(s.px + p0), dy = my - Load8<V>(s.py + p0);
+      const V power = T(-0.5) * (ca * dx * dx + cc * dy * dy) - cb * dx * dy;  // GaussianPower
+      V alpha = opacity * GaussianExp8(power);
+      alpha = Select8(alpha < max_alpha, alpha, max_alpha);
+      // ok = may composite, stop = ends the pixel (the Gaussian is not
+      // composited), contrib = ok and not stop.
+      const M active = Load8<M>(s.active + p0);
+      const M ok = active & (power <= zero) & (alpha >= min_alpha);
+      const V trans = Load8<V>(s.trans + p0);
+      const V test_t = trans * (one - alpha);
+      const M stop = ok & (test_t < min_trans);
+      const M contrib = ok & ~stop;
+      const V weight = Select8(contrib, alpha, zero);
+      if constexpr (kC == 0) {  // kept for the second pass of the generic width
+        Store8(s.weight_alpha + p0, weight);
+        Store8(s.trans_before + p0, trans);
+      }
+      Store8(s.trans + p0, Select8(contrib, test_t, trans));
+      const M still = active & ~stop;
+      Store8(s.active + p0, still);
+      // Indices only grow along the list: the last contributor is the latest.
+      Store8(s.last + p0, Select8(contrib, index, Load8<M>(s.last + p0)));
+      if constexpr (kC > 0) {  // fused for the common widths
+        for (int c = 0; c < kC; ++c) Store8(s.acc[c] + p0, Load8<V>(s.acc[c] + p0) + colv[c] * weight * trans);
+        Store8(s.acc_depth + p0, Load8<V>(s.acc_depth + p0) + z * weight * trans);
+      } else {
+        s.touched[num_touched] = seg;
+        num_touched += Any8(contrib) ? 1 : 0;
+      }
+      live &= Any8(still) ? kAllSegments : ~SegmentBit(seg);
     }
-    if constexpr (kC == 0) {  // any width: a second pass over the touched segments
+  if constexpr (kC == 0) {  // any width: a second pass over the touched segments
       for (int t = 0; t < num_touched; ++t) {
         const int p0 = s.touched[t] * kSegment;
         for (int c = 0; c < C; ++c) AccumulateSegment(s.acc[c] + p0, s.weight_alpha + p0, s.trans_before + p0, col[c]);
-        AccumulateSegment(s.acc_depth + p0, s.weight_alpha + p0, s.trans_before + p0, z);
+        AccumulateSegment(s.acc_depth + p0, s.weight_alpha + p0, s.trans_before + p0, R.depth);
       }
     }
   }
@@ -262,7 +263,7 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
     out->depth[pix] = s.acc_depth[p];
     out->alpha[pix] = T(1) - s.trans[p];
     ctx->final_transmittance[pix] = s.trans[p];
-    ctx->num_contrib[pix] = s.last[p];
+    ctx->num_contrib[pix] = static_cast<uint32_t>(s.last[p]);
   }
 }
 
@@ -279,7 +280,7 @@ struct BackwardScratch {
   alignas(64) T trans_i[kTilePixels];
   alignas(64) T gauss[kTilePixels];
   alignas(64) T dl_dalpha[kTilePixels];  // sum_c (c_i - accum_c) dL/dpix_c
-  alignas(64) uint32_t last[kTilePixels];
+  alignas(64) typename Simd8<T>::Int last[kTilePixels];
   alignas(64) T dpix[kMaxBackwardChannels][kTilePixels];
   alignas(64) T accum[kMaxBackwardChannels][kTilePixels];
   alignas(64) T last_value[kMaxBackwardChannels][kTilePixels];
@@ -327,59 +328,62 @@ inline T ChannelPass(BackwardScratch<T>& s, int num_touched, int c, T value) {
 template <typename T, int kC, bool kDepthAlpha>
 inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, T mx, T my, const T conic[3],
                                   T opacity, const T shape[3], uint32_t k, uint32_t todo, int y0, int x0, T* rec) {
+  using V = typename Simd8<T>::V;
+  using M = typename Simd8<T>::M;
   constexpr int kN = kC + (kDepthAlpha ? 2 : 0);
-  T value[kC + 2];
-  for (int c = 0; c < kC; ++c) value[c] = col[c];
-  value[kC] = depth;
-  value[kC + 1] = T(1);
-  const T max_alpha = T(kMaxAlpha), min_alpha = T(kMinAlpha);
-  alignas(64) T l_val[kC + 2][kSegment] = {};
-  alignas(64) T l_mx[kSegment] = {}, l_my[kSegment] = {}, l_a[kSegment] = {}, l_b[kSegment] = {},
-                l_c[kSegment] = {}, l_op[kSegment] = {};
-  int segs[kSegments];
-  const int num_segs = SegmentList(todo & SpanSegments(conic, shape, mx, my, x0, y0), segs);
-  for (int i = 0; i < num_segs; ++i) {
-      const int p0 = segs[i] * kSegment;
-      for (int l = 0; l < kSegment; ++l) {
-        const int p = p0 + l;
-        const T dx = mx - s.px[p], dy = my - s.py[p];
-        const T power = GaussianPower(conic, dx, dy);
-        const T G = GaussianExp(power);
-        T alpha = opacity * G;
-        alpha = alpha < max_alpha ? alpha : max_alpha;
-        const T ok = (k < s.last[p] ? T(1) : T(0)) * (power <= T(0) ? T(1) : T(0)) * (alpha >= min_alpha ? T(1) : T(0));
-        const T inv_one_minus = T(1) / (T(1) - alpha);  // one division for both uses
-        const T trans_i = s.trans[p] * inv_one_minus;
-        const T la = s.last_alpha[p];
-        T dla = T(0);
-        for (int c = 0; c < kN; ++c) {
-          const T next = la * s.last_value[c][p] + (T(1) - la) * s.accum[c][p];
-          dla += ok * ((value[c] - next) * s.dpix[c][p]);
-          l_val[c][l] += ok * (alpha * trans_i * s.dpix[c][p]);
-          s.accum[c][p] += ok * (next - s.accum[c][p]);
-          s.last_value[c][p] += ok * (value[c] - s.last_value[c][p]);
-        }
-        const T dl_da = dla * trans_i - s.final_trans[p] * inv_one_minus * s.bg_dot[p];
-        const T live = opacity * G < max_alpha ? ok : T(0);
-        const T gg = live * (opacity * dl_da) * G;  // dL/dpower
-        l_op[l] += live * (G * dl_da);
-        l_mx[l] += gg * (-conic[0] * dx - conic[1] * dy);
-        l_my[l] += gg * (-conic[2] * dy - conic[1] * dx);
-        l_a[l] += gg * T(-0.5) * dx * dx;
-        l_b[l] += gg * (-dx * dy);
-        l_c[l] += gg * T(-0.5) * dy * dy;
-        s.trans[p] = ok != T(0) ? trans_i : s.trans[p];
-        s.last_alpha[p] += ok * (alpha - la);
-      }
+  V value[kC + 2];
+  for (int c = 0; c < kC; ++c) value[c] = Splat8<V>(col[c]);
+  value[kC] = Splat8<V>(depth);
+  value[kC + 1] = Splat8<V>(T(1));
+  const V max_alpha = Splat8<V>(T(kMaxAlpha)), min_alpha = Splat8<V>(T(kMinAlpha)), zero = Splat8<V>(T(0)),
+          one = Splat8<V>(T(1)), half = Splat8<V>(T(-0.5));
+  const V vmx = Splat8<V>(mx), vmy = Splat8<V>(my), ca = Splat8<V>(conic[0]), cb = Splat8<V>(conic[1]),
+          cc = Splat8<V>(conic[2]), op = Splat8<V>(opacity);
+  const M vk = Splat8<M>(static_cast<typename Simd8<T>::Int>(k));
+  V l_val[kC + 2], l_mx = zero, l_my = zero, l_a = zero, l_b = zero, l_c = zero, l_op = zero;
+  for (int c = 0; c < kC + 2; ++c) l_val[c] = zero;
+  for (uint32_t m = todo & SpanSegments(conic, shape, mx, my, x0, y0); m != 0; m &= m - 1) {
+    const int p0 = __builtin_ctz(m) * kSegment;
+    const V dx = vmx - Load8<V>(s.px + p0), dy = vmy - Load8<V>(s.py + p0);
+    const V power = T(-0.5) * (ca * dx * dx + cc * dy * dy) - cb * dx * dy;  // GaussianPower
+    const V G = GaussianExp8(power);
+    const V raw_alpha = op * G;
+    const V alpha = Select8(raw_alpha < max_alpha, raw_alpha, max_alpha);
+    const M ok = (vk < Load8<M>(s.last + p0)) & (power <= zero) & (alpha >= min_alpha);
+    const V inv_one_minus = one / (one - alpha);  // one division for both uses
+    const V trans = Load8<V>(s.trans + p0);
+    const V trans_i = trans * inv_one_minus;
+    const V la = Load8<V>(s.last_alpha + p0);
+    V dla = zero;
+    for (int c = 0; c < kN; ++c) {
+      const V acc = Load8<V>(s.accum[c] + p0), lastv = Load8<V>(s.last_value[c] + p0), dp = Load8<V>(s.dpix[c] + p0);
+      const V next = la * lastv + (one - la) * acc;
+      dla += Select8(ok, (value[c] - next) * dp, zero);
+      l_val[c] += Select8(ok, alpha * trans_i * dp, zero);
+      Store8(s.accum[c] + p0, Select8(ok, next, acc));
+      Store8(s.last_value[c] + p0, Select8(ok, value[c], lastv));
+    }
+    const V dl_da = dla * trans_i - Load8<V>(s.final_trans + p0) * inv_one_minus * Load8<V>(s.bg_dot + p0);
+    // alpha = min(0.99, opacity G): no gradient through the clamp.
+    const M live = ok & (raw_alpha < max_alpha);
+    const V gg = Select8(live, (op * dl_da) * G, zero);  // dL/dpower
+    l_op += Select8(live, G * dl_da, zero);
+    l_mx += gg * (-ca * dx - cb * dy);
+    l_my += gg * (-cc * dy - cb * dx);
+    l_a += gg * half * dx * dx;
+    l_b += gg * (-dx * dy);
+    l_c += gg * half * dy * dy;
+    Store8(s.trans + p0, Select8(ok, trans_i, trans));
+    Store8(s.last_alpha + p0, Select8(ok, alpha, la));
   }
-  for (int c = 0; c < kC; ++c) rec[kGColor + c] += LaneSum(l_val[c]);
-  if constexpr (kDepthAlpha) rec[kGDepth] += LaneSum(l_val[kC]);
-  rec[kGMeanX] += LaneSum(l_mx);
-  rec[kGMeanY] += LaneSum(l_my);
-  rec[kGConicA] += LaneSum(l_a);
-  rec[kGConicB] += LaneSum(l_b);
-  rec[kGConicC] += LaneSum(l_c);
-  rec[kGOpacity] += LaneSum(l_op);
+  for (int c = 0; c < kC; ++c) rec[kGColor + c] += LaneSum8(l_val[c]);
+  if constexpr (kDepthAlpha) rec[kGDepth] += LaneSum8(l_val[kC]);
+  rec[kGMeanX] += LaneSum8(l_mx);
+  rec[kGMeanY] += LaneSum8(l_my);
+  rec[kGConicA] += LaneSum8(l_a);
+  rec[kGConicB] += LaneSum8(l_b);
+  rec[kGConicC] += LaneSum8(l_c);
+  rec[kGOpacity] += LaneSum8(l_op);
 }
 
 // Back-to-front over the tile's list from its last contributor, in three
@@ -411,9 +415,10 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
     const size_t pix = inside ? static_cast<size_t>(y) * W + x : 0;
     s.px[p] = T(x);
     s.py[p] = T(y);
-    s.last[p] = inside ? ctx->num_contrib[pix] : 0;
-    max_last = std::max(max_last, s.last[p]);
-    s.seg_last[p / kSegment] = std::max(s.seg_last[p / kSegment], s.last[p]);
+    const uint32_t last = inside ? ctx->num_contrib[pix] : 0;
+    s.last[p] = static_cast<typename Simd8<T>::Int>(last);
+    max_last = std::max(max_last, last);
+    s.seg_last[p / kSegment] = std::max(s.seg_last[p / kSegment], last);
     s.trans[p] = inside ? ctx->final_transmittance[pix] : T(1);
     s.final_trans[p] = s.trans[p];
     s.last_alpha[p] = T(0);
@@ -443,7 +448,8 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
   const T max_alpha = T(kMaxAlpha), min_alpha = T(kMinAlpha);
   for (uint32_t k = max_last; k-- > 0;) {
     while (opened < kSegments && s.seg_last[order[opened]] > k) open |= SegmentBit(order[opened++]);
-    const uint32_t g = ctx->tile_lists[begin + k];  // depth rank: records are read in increasing order
+    const uint32_t g = ctx->tile_lists[begin + k];  // depth rank: records are read in decreasing order
+    if (k >= kPrefetchAhead) PrefetchRecord(ctx, ctx->tile_lists[begin + k - kPrefetchAhead], C);
     const T* P = ctx->packed.data() + static_cast<size_t>(g) * kPackStride;
     const TileRecord<T> R = TileRecord<T>::Load(P, x0, y0);
     const uint32_t todo = R.segs & open;
@@ -478,7 +484,7 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
           const T G = GaussianExp(power);
           T alpha = opacity * G;
           alpha = alpha < max_alpha ? alpha : max_alpha;
-          s.ok[p] = (k < s.last[p] ? T(1) : T(0)) * (power <= T(0) ? T(1) : T(0)) * (alpha >= min_alpha ? T(1) : T(0));
+          s.ok[p] = (k < static_cast<uint32_t>(s.last[p]) ? T(1) : T(0)) * (power <= T(0) ? T(1) : T(0)) * (alpha >= min_alpha ? T(1) : T(0));
           s.gauss[p] = G;
           s.alpha[p] = alpha;
           s.trans_i[p] = s.trans[p] / (T(1) - alpha);

@@ -1,0 +1,112 @@
+// Eight-lane vectors for the tile kernels (internal), as GCC/Clang vector
+// extensions: one segment of a tile (8 pixels) is one value. The compiler
+// lowers them to the ISA of the translation unit (one 256-bit register per
+// float vector with AVX2, two 128-bit ones with SSE2), so the same kernel
+// source serves every build; comparisons give lane masks (-1 / 0) and
+// selects are explicit, which keeps the loops free of branches without
+// relying on the auto-vectoriser's if-conversion.
+//
+// The arithmetic is the scalar code's, operation for operation (no
+// contraction: the tile units are built with -ffp-contract=off), so results
+// are identical to the scalar formulas in compositing.h.
+//
+// Included by tile_kernels.h only: everything lives in the ISA namespace
+// CARF_TILE_NAMESPACE, so that the AVX2 and baseline units never share an
+// (inline) definition compiled for the other ISA.
+
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+
+#include "carf/splat/math/compositing.h"
+
+namespace carf::splat::cpu::CARF_TILE_NAMESPACE {
+
+template <typename T>
+struct Simd8;
+
+template <>
+struct Simd8<float> {
+  typedef float V __attribute__((vector_size(32)));
+  typedef int32_t M __attribute__((vector_size(32)));
+  using Int = int32_t;
+};
+
+template <>
+struct Simd8<double> {
+  typedef double V __attribute__((vector_size(64)));
+  typedef int64_t M __attribute__((vector_size(64)));
+  using Int = int64_t;
+};
+
+// Loads and stores of 8 consecutive values (the scratch arrays are aligned).
+template <typename V, typename E>
+inline V Load8(const E* p) {
+  V v;
+  std::memcpy(&v, p, sizeof(V));
+  return v;
+}
+
+template <typename V, typename E>
+inline void Store8(E* p, const V& v) {
+  std::memcpy(p, &v, sizeof(V));
+}
+
+template <typename V, typename E>
+inline V Splat8(E x) {
+  return V{} + x;
+}
+
+// Lane select: m ? a : b per lane (m is a -1 / 0 mask).
+template <typename M, typename V>
+inline V Select8(const M& m, const V& a, const V& b) {
+  return m ? a : b;
+}
+
+// True when some lane of the mask is set.
+template <typename M>
+inline bool Any8(const M& m) {
+  auto acc = m[0];
+  for (int l = 1; l < 8; ++l) acc |= m[l];
+  return acc != 0;
+}
+
+// Sum of the 8 lanes in a fixed order (deterministic).
+template <typename V>
+inline auto LaneSum8(const V& v) {
+  auto s = v[0] * 0;
+  for (int l = 0; l < 8; ++l) s += v[l];
+  return s;
+}
+
+// GaussianExp (compositing.h) on 8 lanes: the same polynomial, the same
+// operations, so each lane equals the scalar function's result.
+inline Simd8<float>::V GaussianExp8(Simd8<float>::V x) {
+  using V = Simd8<float>::V;
+  using M = Simd8<float>::M;
+  const V zero = Splat8<V>(0.0f), lo = Splat8<V>(-87.0f);
+  x = x > zero ? zero : x;
+  x = x < lo ? lo : x;
+  const V fx = x * 1.44269504088896341f;
+  const V n = (fx + 12582912.0f) - 12582912.0f;
+  V r = x - n * 0.693359375f;
+  r = r - n * -2.12194440e-4f;
+  V y = Splat8<V>(1.9875691500e-4f);
+  y = y * r + 1.3981999507e-3f;
+  y = y * r + 8.3334519073e-3f;
+  y = y * r + 4.1665795894e-2f;
+  y = y * r + 1.6666665459e-1f;
+  y = y * r + 5.0000001201e-1f;
+  y = y * r * r + r + 1.0f;
+  const M bits = (__builtin_convertvector(n, M) + 127) << 23;
+  V scale;
+  std::memcpy(&scale, &bits, sizeof(scale));
+  return y * scale;
+}
+
+inline Simd8<double>::V GaussianExp8(Simd8<double>::V x) {
+  for (int l = 0; l < 8; ++l) x[l] = GaussianExp(x[l]);
+  return x;
+}
+
+}  // namespace carf::splat::cpu::CARF_TILE_NAMESPACE
