@@ -64,11 +64,12 @@ int RunPretrain(int argc, char** argv) {
   std::string workspace, device = "auto";
   bool quick = false, resume = false, force = false, no_renders = false;
   Override<int64_t> steps, densify_from, densify_until, densify_interval, opacity_reset, sh_interval,
-      checkpoint_every, log_every;
+      checkpoint_every, log_every, resolution_schedule;
   Override<double> images_scale, grad_threshold, prune_opacity, ssim_lambda;
-  Override<int> max_side, test_every, sh_degree;
+  Override<int> max_side, test_every, sh_degree, num_downscales;
   Override<size_t> max_gaussians, max_cached;
   Override<uint64_t> seed;
+  Override<std::vector<int64_t>> eval_at;
   app.add_option("-w,--workspace", workspace, "Workspace folder")->required();
   app.add_flag("--quick", quick,
                "Preset for small scenes and CPUs: 3000 steps, max side 800, densify 200..2000, SH every 500, "
@@ -78,6 +79,10 @@ int RunPretrain(int argc, char** argv) {
   max_side.Add(app, "--max-side", "Longest image side after scaling, 0 = no limit (default 1600; quick 800)");
   test_every.Add(app, "--test-every", "Hold out every n-th image by sorted name, 0 = none (default 8)");
   max_cached.Add(app, "--max-cached-images", "Decoded images kept in memory (default 64)");
+  num_downscales.Add(app, "--num-downscales",
+                     "Coarse-to-fine: start at 1 / 2^N of the resolution, 0 = off (default 0; quick 2)");
+  resolution_schedule.Add(app, "--resolution-schedule",
+                          "Coarse-to-fine: halve the downscale every this many steps (default 250)");
   sh_degree.Add(app, "--sh-degree", "Largest SH degree, 0..3 (default 3)");
   sh_interval.Add(app, "--sh-interval", "Raise the SH degree every this many steps (default 1000)");
   densify_from.Add(app, "--densify-from", "First densification step (default 500)");
@@ -89,6 +94,10 @@ int RunPretrain(int argc, char** argv) {
   opacity_reset.Add(app, "--opacity-reset-interval", "Reset opacities every this many steps (default 3000)");
   ssim_lambda.Add(app, "--ssim-lambda", "Weight of D-SSIM in the loss (default 0.2)");
   seed.Add(app, "--seed", "Random seed (default 0)");
+  eval_at.Add(app, "--eval-at",
+              "Steps at which to evaluate the held-out views, comma-separated (default 7000,30000; quick none); "
+              "always also at the end");
+  eval_at.option->delimiter(',');
   checkpoint_every.Add(app, "--checkpoint-every", "Steps between checkpoints, 0 = only at the end (default 1000)");
   log_every.Add(app, "--log-every", "Steps between rows of gaussians/log.csv (default 10)");
   app.add_flag("--resume", resume, "Continue from WS/gaussians/checkpoint/state.bin (same flags; --steps may grow)");
@@ -121,6 +130,8 @@ int RunPretrain(int argc, char** argv) {
   test_every.ApplyTo(&p.views.test_every);
   max_cached.ApplyTo(&p.views.max_cached_images);
   sh_degree.ApplyTo(&t.max_sh_degree);
+  num_downscales.ApplyTo(&t.num_downscales);
+  resolution_schedule.ApplyTo(&t.resolution_schedule);
   sh_interval.ApplyTo(&t.sh_degree_interval);
   densify_from.ApplyTo(&t.densify_from);
   densify_until.ApplyTo(&t.densify_until);
@@ -133,6 +144,7 @@ int RunPretrain(int argc, char** argv) {
   seed.ApplyTo(&t.seed);
   checkpoint_every.ApplyTo(&p.checkpoint_every);
   log_every.ApplyTo(&p.log_every);
+  eval_at.ApplyTo(&p.eval_steps);
   if (no_renders) p.save_test_renders = false;
   p.Check();
 

@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include "carf/recon/training_views.h"
+
 #include "carf/core/error.h"
 #include "carf/recon/pretrain_options.h"
 
@@ -110,6 +112,70 @@ TEST(PretrainOptionsTest, CheckRejectsBadValues) {
   o = PretrainOptions();
   o.train.max_sh_degree = 4;
   EXPECT_THROW(o.Check(), InputError);
+  o = PretrainOptions();
+  o.train.num_downscales = -1;
+  EXPECT_THROW(o.Check(), InputError);
+  o = PretrainOptions();
+  o.train.resolution_schedule = 0;
+  EXPECT_THROW(o.Check(), InputError);
+  o = PretrainOptions();
+  o.eval_steps = {0};
+  EXPECT_THROW(o.Check(), InputError);
+}
+
+TEST(PretrainOptionsTest, CoarseToFineSchedule) {
+  PretrainOptions o;
+  EXPECT_EQ(o.DownscaleLevel(1), 0);  // off by default, as in the reference
+  o.train.num_downscales = 2;
+  o.train.resolution_schedule = 100;
+  // Steps are 1-based: steps 1..100 at 1/4, 101..200 at 1/2, then full.
+  EXPECT_EQ(o.DownscaleLevel(1), 2);
+  EXPECT_EQ(o.DownscaleLevel(100), 2);
+  EXPECT_EQ(o.DownscaleLevel(101), 1);
+  EXPECT_EQ(o.DownscaleLevel(200), 1);
+  EXPECT_EQ(o.DownscaleLevel(201), 0);
+  EXPECT_EQ(o.DownscaleLevel(100000), 0);
+}
+
+// A coarse pixel must average exactly the fine block whose centre it samples
+// under the rasterizer's convention (pixel (i, j) at mean2d = f x/z + c - 0.5).
+TEST(DownsampleViewTest, AveragesBlocksAndKeepsRaysThroughBlockCentres) {
+  splat::RasterCamera cam;
+  cam.width = 13;  // odd: the last column and row are dropped
+  cam.height = 9;
+  cam.fx = 11.0;
+  cam.fy = 12.5;
+  cam.cx = 6.3;
+  cam.cy = 4.1;
+  ViewImage img;
+  img.width = cam.width;
+  img.height = cam.height;
+  img.rgb.resize(3 * 13 * 9);
+  for (int c = 0; c < 3; ++c)
+    for (int y = 0; y < 9; ++y)
+      for (int x = 0; x < 13; ++x) img.rgb[(c * 9 + y) * 13 + x] = float(x + 100 * y + 10000 * c);
+  for (int level : {0, 1, 2}) {
+    splat::RasterCamera cc;
+    ViewImage ci;
+    DownsampleView(cam, img, level, &cc, &ci);
+    const int f = 1 << level;
+    ASSERT_EQ(cc.width, 13 / f);
+    ASSERT_EQ(cc.height, 9 / f);
+    ASSERT_EQ(ci.width, cc.width);
+    ASSERT_EQ(ci.rgb.size(), size_t(3) * cc.width * cc.height);
+    for (int c = 0; c < 3; ++c) {
+      for (int y = 0; y < cc.height; ++y) {
+        for (int x = 0; x < cc.width; ++x) {
+          // Mean fine pixel index of the block: f x + (f - 1) / 2.
+          const double bx = f * x + (f - 1) / 2.0, by = f * y + (f - 1) / 2.0;
+          EXPECT_NEAR(ci.rgb[(c * cc.height + y) * cc.width + x], bx + 100 * by + 10000 * c, 1e-3);
+          // The ray of coarse pixel (x, y) equals the fine ray through (bx, by).
+          EXPECT_NEAR((x + 0.5 - cc.cx) / cc.fx, (bx + 0.5 - cam.cx) / cam.fx, 1e-12);
+          EXPECT_NEAR((y + 0.5 - cc.cy) / cc.fy, (by + 0.5 - cam.cy) / cam.fy, 1e-12);
+        }
+      }
+    }
+  }
 }
 
 }  // namespace

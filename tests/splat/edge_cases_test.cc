@@ -279,5 +279,36 @@ TEST(RasterDeterminism, RepeatedBackwardIsBitIdentical) {
   }
 }
 
+// Big enough (> 8k binned Gaussians) for the binning to scatter in parallel
+// chunks: every tile list must hold exactly the Gaussians whose bin rectangle
+// covers the tile, in increasing depth rank, and the ranks must sort by depth.
+TEST(RasterBinning, TileListsAreCompleteAndDepthOrdered) {
+  const RasterCamera cam = TestCamera(192, 160);
+  SceneOptions o;
+  o.num = 20000;
+  const GaussianSet g = RandomScene(cam, o, 7);
+  RasterContext<float> ctx;
+  RasterOutput<float> out;
+  RasterOptions opt;
+  opt.background = {0, 0, 0};
+  RasterizeForward(ShInputs(g), cam, opt, &ctx, &out);
+  const size_t ranks = ctx.sorted_ids.size();
+  ASSERT_GT(ranks, 8192u);
+  for (size_t r = 1; r < ranks; ++r) ASSERT_LE(ctx.depths[ctx.sorted_ids[r - 1]], ctx.depths[ctx.sorted_ids[r]]);
+  const int tiles = ctx.tiles_x * ctx.tiles_y;
+  std::vector<std::vector<uint32_t>> expected(tiles);
+  for (uint32_t r = 0; r < ranks; ++r) {
+    const int* b = &ctx.bin_rects[ctx.sorted_ids[r] * 4];
+    for (int ty = b[1]; ty < b[3]; ++ty)
+      for (int tx = b[0]; tx < b[2]; ++tx) expected[ty * ctx.tiles_x + tx].push_back(r);
+  }
+  ASSERT_EQ(ctx.tile_ranges.size(), size_t(tiles) + 1);
+  for (int t = 0; t < tiles; ++t) {
+    const std::vector<uint32_t> got(ctx.tile_lists.begin() + ctx.tile_ranges[t],
+                                    ctx.tile_lists.begin() + ctx.tile_ranges[t + 1]);
+    ASSERT_EQ(got, expected[t]) << "tile " << t;
+  }
+}
+
 }  // namespace
 }  // namespace carf::splat

@@ -1,8 +1,10 @@
 #include "carf/recon/adam.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "carf/core/error.h"
+#include "carf/core/thread_pool.h"
 
 namespace carf::recon {
 
@@ -28,16 +30,25 @@ void AdamUpdate(const AdamOptions& options, double lr, const float* grads, size_
   const double sqrt_c2 = std::sqrt(correction2);
   float* m = moments->m.data();
   float* v = moments->v.data();
-  // One pass, element-wise; n is at most a few million so this stays serial
-  // and bit-reproducible.
-  for (size_t i = 0; i < n; ++i) {
-    const float g = grads[i];
-    m[i] = static_cast<float>(b1 * m[i] + (1.0 - b1) * g);
-    v[i] = static_cast<float>(b2 * v[i] + (1.0 - b2) * static_cast<double>(g) * g);
-    const double rate = (lrs_period > 0) ? lrs[i % lrs_period] : lr;
-    const double denom = std::sqrt(static_cast<double>(v[i])) / sqrt_c2 + options.epsilon;
-    params[i] = static_cast<float>(params[i] - rate / correction1 * m[i] / denom);
-  }
+  // Element-wise, so chunks on the pool give the serial result bit for bit.
+  // Chunks start on multiples of the rate period, so a chunk walks the
+  // per-value rates without a division per element.
+  const size_t period = lrs_period > 0 ? lrs_period : 1;
+  const size_t blocks = (n + period - 1) / period;
+  ThreadPool::Global().ParallelForChunks(0, static_cast<std::ptrdiff_t>(blocks), [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
+    const size_t end = std::min(n, static_cast<size_t>(e) * period);
+    for (size_t base = static_cast<size_t>(b) * period; base < end; base += period) {
+      const size_t stop = std::min(end, base + period);
+      for (size_t i = base; i < stop; ++i) {
+        const float g = grads[i];
+        m[i] = static_cast<float>(b1 * m[i] + (1.0 - b1) * g);
+        v[i] = static_cast<float>(b2 * v[i] + (1.0 - b2) * static_cast<double>(g) * g);
+        const double rate = (lrs_period > 0) ? lrs[i - base] : lr;
+        const double denom = std::sqrt(static_cast<double>(v[i])) / sqrt_c2 + options.epsilon;
+        params[i] = static_cast<float>(params[i] - rate / correction1 * m[i] / denom);
+      }
+    }
+  }, std::max<std::ptrdiff_t>(1, static_cast<std::ptrdiff_t>(16384 / period)));
 }
 
 }  // namespace carf::recon

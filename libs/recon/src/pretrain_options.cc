@@ -1,5 +1,6 @@
 #include "carf/recon/pretrain_options.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "carf/core/error.h"
@@ -14,6 +15,13 @@ double LearningRates::Position(int64_t step, double scene_extent) const {
   return lr * scene_extent;
 }
 
+int PretrainOptions::DownscaleLevel(int64_t step) const {
+  const TrainOptions& t = train;
+  if (t.num_downscales <= 0) return 0;
+  const int64_t done = std::max<int64_t>(step - 1, 0) / t.resolution_schedule;
+  return static_cast<int>(std::max<int64_t>(0, t.num_downscales - done));
+}
+
 void PretrainOptions::Check() const {
   const TrainOptions& t = train;
   auto positive = [](double v) { return std::isfinite(v) && v > 0; };
@@ -22,6 +30,8 @@ void PretrainOptions::Check() const {
   if (t.max_sh_degree < 0 || t.max_sh_degree > 3) ThrowInput("--sh-degree must be in 0..3 (got {})", t.max_sh_degree);
   if (t.sh_degree_interval < 1) ThrowInput("--sh-interval must be >= 1");
   if (t.densify_interval < 1) ThrowInput("--densify-interval must be >= 1");
+  if (t.num_downscales < 0 || t.num_downscales > 4) ThrowInput("--num-downscales must be in 0..4 (got {})", t.num_downscales);
+  if (t.resolution_schedule < 1) ThrowInput("--resolution-schedule must be >= 1 (got {})", t.resolution_schedule);
   if (t.densify_from < 0 || t.densify_until < 0) ThrowInput("--densify-from/--densify-until must be >= 0");
   if (t.opacity_reset_interval < 0) ThrowInput("--opacity-reset-interval must be >= 0");
   if (!(t.opacity_reset_value > 0 && t.opacity_reset_value < 1)) ThrowInput("opacity reset value must be in (0, 1)");
@@ -47,6 +57,9 @@ void PretrainOptions::Check() const {
   if (views.max_cached_images < 1) ThrowInput("--max-cached-images must be >= 1");
   if (checkpoint_every < 0) ThrowInput("--checkpoint-every must be >= 0");
   if (log_every < 1) ThrowInput("--log-every must be >= 1");
+  for (int64_t e : eval_steps) {
+    if (e < 1) ThrowInput("--eval-at steps must be >= 1 (got {})", e);
+  }
 }
 
 nlohmann::json PretrainOptions::ToJson() const {
@@ -63,6 +76,8 @@ nlohmann::json PretrainOptions::ToJson() const {
           {"max_gaussians", t.densify.max_gaussians},
           {"opacity_reset_interval", t.opacity_reset_interval},
           {"seed", t.seed},
+          {"num_downscales", t.num_downscales},
+          {"resolution_schedule", t.resolution_schedule},
           {"lr", {{"position_init", t.lr.position_init}, {"position_final", t.lr.position_final},
                   {"position_decay_steps", t.lr.position_decay_steps}, {"sh_dc", t.lr.sh_dc},
                   {"sh_rest_divisor", t.lr.sh_rest_divisor}, {"opacity", t.lr.opacity},

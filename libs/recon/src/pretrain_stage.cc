@@ -187,6 +187,8 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
     WriteFileAtomic(ws.Path(kCheckpointLog), std::string(kLogHeader) + log_rows);
   };
   std::vector<Evaluation> evaluations;
+  splat::RasterCamera coarse_camera;  // coarse-to-fine: the step's view at its downscale
+  ViewImage coarse_image;
   while (state.step < po.train.steps) {
     if (options.stop_requested && options.stop_requested->load()) {
       save_checkpoint();
@@ -197,7 +199,14 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
     const TrainingView& tv = views.views()[view];
     StepReport report;
     try {
-      report = TrainStep(po.train, extent, tv.camera, *views.Image(view), &state, &scratch);
+      const std::shared_ptr<const ViewImage> image = views.Image(view);
+      const int level = po.DownscaleLevel(state.step + 1);
+      if (level == 0) {
+        report = TrainStep(po.train, extent, tv.camera, *image, &state, &scratch);
+      } else {
+        DownsampleView(tv.camera, *image, level, &coarse_camera, &coarse_image);
+        report = TrainStep(po.train, extent, coarse_camera, coarse_image, &state, &scratch);
+      }
     } catch (const InputError&) {
       throw;
     } catch (const Error& e) {

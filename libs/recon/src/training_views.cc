@@ -156,4 +156,36 @@ double ViewSet::SceneExtent() const {
   return extent > 1e-9 ? extent : 1.0;
 }
 
+void DownsampleView(const splat::RasterCamera& camera, const ViewImage& image, int level,
+                    splat::RasterCamera* out_camera, ViewImage* out_image) {
+  CARF_ASSERT(level >= 0 && image.width == camera.width && image.height == camera.height);
+  const int f = 1 << level;
+  const int w = std::max(1, image.width / f), h = std::max(1, image.height / f);
+  const int fx = std::min(f, image.width), fy = std::min(f, image.height);  // block size (tiny images)
+  *out_camera = camera;
+  out_camera->width = w;
+  out_camera->height = h;
+  out_camera->fx = camera.fx / f;
+  out_camera->fy = camera.fy / f;
+  out_camera->cx = camera.cx / f;
+  out_camera->cy = camera.cy / f;
+  out_image->width = w;
+  out_image->height = h;
+  out_image->rgb.assign(static_cast<size_t>(3) * w * h, 0.0f);
+  const float norm = 1.0f / static_cast<float>(fx * fy);
+  const size_t in_plane = static_cast<size_t>(image.width) * image.height, out_plane = static_cast<size_t>(w) * h;
+  for (int c = 0; c < 3; ++c) {
+    for (int y = 0; y < h; ++y) {
+      for (int x = 0; x < w; ++x) {
+        float sum = 0.0f;
+        for (int dy = 0; dy < fy; ++dy) {
+          const float* row = image.rgb.data() + c * in_plane + static_cast<size_t>(y * fy + dy) * image.width + x * fx;
+          for (int dx = 0; dx < fx; ++dx) sum += row[dx];
+        }
+        out_image->rgb[c * out_plane + static_cast<size_t>(y) * w + x] = sum * norm;
+      }
+    }
+  }
+}
+
 }  // namespace carf::recon

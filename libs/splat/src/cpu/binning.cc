@@ -3,10 +3,11 @@
 // reference's (tile, depth) radix sort), then scattered in that order into
 // per-tile lists with a counting pass: every tile list comes out depth-sorted.
 // Lists hold depth ranks (positions in sorted_ids), not Gaussian indices.
-// Single-threaded: O(N + pairs) and small next to compositing.
+// O(N + pairs) and small next to compositing; the list scatter runs on the pool.
 #include <algorithm>
 #include <cstring>
 
+#include "carf/core/thread_pool.h"
 #include "carf/splat/math/compositing.h"
 #include "cpu/cpu_rasterizer.h"
 
@@ -80,21 +81,44 @@ void BinGaussiansCpu(RasterContext<T>* ctx) {
   ids.resize(kept);
   ctx->rank_of.assign(n, UINT32_MAX);
   for (size_t r = 0; r < ids.size(); ++r) ctx->rank_of[ids[r]] = static_cast<uint32_t>(r);
+  // Per-tile lists by counting sort, in parallel over P contiguous rank
+  // chunks: chunk j's entries of a tile go after those of chunks < j, so each
+  // list is in rank order and the result does not depend on P or scheduling.
   std::vector<uint32_t>& ranges = ctx->tile_ranges;
+  const size_t ranks = ids.size();
+  const int P = static_cast<int>(std::min<size_t>(ThreadPool::Global().num_threads(), std::max<size_t>(1, ranks / 4096)));
+  std::vector<uint32_t>& counts = ctx->tile_cursor;  // P x num_tiles, then the write cursors
+  counts.assign(static_cast<size_t>(P) * num_tiles, 0);
+  auto chunk_begin = [&](int j) { return ranks * static_cast<size_t>(j) / P; };
+  ThreadPool::Global().ParallelFor(0, P, [&](std::ptrdiff_t j) {
+    uint32_t* cnt = counts.data() + static_cast<size_t>(j) * num_tiles;
+    for (size_t rank = chunk_begin(static_cast<int>(j)); rank < chunk_begin(static_cast<int>(j) + 1); ++rank) {
+      const int* r = &bins[ids[rank] * 4];
+      for (int ty = r[1]; ty < r[3]; ++ty)
+        for (int tx = r[0]; tx < r[2]; ++tx) ++cnt[ty * ctx->tiles_x + tx];
+    }
+  });
   ranges.assign(num_tiles + 1, 0);
-  for (uint32_t id : ids) {
-    const int* r = &bins[id * 4];
-    for (int ty = r[1]; ty < r[3]; ++ty)
-      for (int tx = r[0]; tx < r[2]; ++tx) ++ranges[ty * ctx->tiles_x + tx + 1];
+  uint32_t total = 0;
+  for (int t = 0; t < num_tiles; ++t) {
+    ranges[t] = total;
+    for (int j = 0; j < P; ++j) {
+      uint32_t& c = counts[static_cast<size_t>(j) * num_tiles + t];
+      const uint32_t n_here = c;
+      c = total;  // chunk j's write cursor in tile t
+      total += n_here;
+    }
   }
-  for (int t = 0; t < num_tiles; ++t) ranges[t + 1] += ranges[t];
-  ctx->tile_lists.resize(ranges[num_tiles]);
-  ctx->tile_cursor.assign(ranges.begin(), ranges.end() - 1);
-  for (uint32_t rank = 0; rank < ids.size(); ++rank) {
-    const int* r = &bins[ids[rank] * 4];
-    for (int ty = r[1]; ty < r[3]; ++ty)
-      for (int tx = r[0]; tx < r[2]; ++tx) ctx->tile_lists[ctx->tile_cursor[ty * ctx->tiles_x + tx]++] = rank;
-  }
+  ranges[num_tiles] = total;
+  ctx->tile_lists.resize(total);
+  ThreadPool::Global().ParallelFor(0, P, [&](std::ptrdiff_t j) {
+    uint32_t* cursor = counts.data() + static_cast<size_t>(j) * num_tiles;
+    for (size_t rank = chunk_begin(static_cast<int>(j)); rank < chunk_begin(static_cast<int>(j) + 1); ++rank) {
+      const int* r = &bins[ids[rank] * 4];
+      for (int ty = r[1]; ty < r[3]; ++ty)
+        for (int tx = r[0]; tx < r[2]; ++tx) ctx->tile_lists[cursor[ty * ctx->tiles_x + tx]++] = static_cast<uint32_t>(rank);
+    }
+  });
   ctx->sorted_ids = std::move(ids);
 }
 

@@ -1,6 +1,7 @@
 // Per-Gaussian backward of the projection. Work maps to threads as chunks of
 // Gaussians; each reduces its own records over the slot buffers and writes
 // only its own gradient entries: no hazards.
+#include <algorithm>
 #include <cmath>
 
 #include "carf/core/thread_pool.h"
@@ -18,17 +19,23 @@ void PreprocessBackwardCpu(const RasterInputs<T>& in, RasterContext<T>* ctx, Ras
   const size_t slot_size = ctx->sorted_ids.size() * static_cast<size_t>(record);
   const bool sh_mode = in.sh != nullptr;
   const int K = NumShCoeffs(in.sh_degree);
-  grads->means.assign(n * 3, T(0));
-  grads->means2d.assign(n * 2, T(0));
-  grads->log_scales.assign(n * 3, T(0));
-  grads->rotations.assign(n * 4, T(0));
-  grads->logit_opacities.assign(n, T(0));
+  // Every entry is written below (zeros for Gaussians that did not
+  // contribute), in parallel: no serial clearing of the arrays first.
+  grads->means.resize(n * 3);
+  grads->means2d.resize(n * 2);
+  grads->log_scales.resize(n * 3);
+  grads->rotations.resize(n * 4);
+  grads->logit_opacities.resize(n);
+  const int channel_values = sh_mode ? K * 3 : C;
+  T* channel_grads;
   if (sh_mode) {
-    grads->sh.assign(n * K * 3, T(0));
+    grads->sh.resize(n * K * 3);
     grads->features.clear();
+    channel_grads = grads->sh.data();
   } else {
-    grads->features.assign(n * C, T(0));
+    grads->features.resize(n * C);
     grads->sh.clear();
+    channel_grads = grads->features.data();
   }
   const PinholeView<T>& view = ctx->view;
   ThreadPool::Global().ParallelForChunks(0, static_cast<std::ptrdiff_t>(n), [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
@@ -36,7 +43,15 @@ void PreprocessBackwardCpu(const RasterInputs<T>& in, RasterContext<T>* ctx, Ras
     for (std::ptrdiff_t i = b; i < e; ++i) {
       // Gaussians that were not binned (culled, or opacity below 1/255) never contributed.
       const uint32_t rank = ctx->rank_of[i];
-      if (ctx->radii[i] <= 0 || rank == UINT32_MAX) continue;
+      if (ctx->radii[i] <= 0 || rank == UINT32_MAX) {
+        std::fill_n(&grads->means[i * 3], 3, T(0));
+        std::fill_n(&grads->means2d[i * 2], 2, T(0));
+        std::fill_n(&grads->log_scales[i * 3], 3, T(0));
+        std::fill_n(&grads->rotations[i * 4], 4, T(0));
+        grads->logit_opacities[i] = T(0);
+        std::fill_n(channel_grads + i * channel_values, channel_values, T(0));
+        continue;
+      }
       for (int j = 0; j < record; ++j) r[j] = T(0);
       for (int sl = 0; sl < slots; ++sl) {
         const T* src = ctx->slot_grads.data() + sl * slot_size + static_cast<size_t>(rank) * record;

@@ -38,6 +38,7 @@ void BackwardAllTiles(const T* colors, const T* background, const RasterOutputGr
   auto run = [&](auto kernel) {
     ThreadPool::Global().ParallelFor(0, bands, [&](std::ptrdiff_t band) {
       T* buf = ctx->slot_grads.data() + slot_size * band;
+      std::fill_n(buf, slot_size, T(0));
       for (int t = static_cast<int>(band); t < num_tiles; t += bands) kernel(t, C, colors, background, og, ctx, buf);
     });
   };

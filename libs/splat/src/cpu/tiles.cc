@@ -77,7 +77,8 @@ void RenderTilesBackwardCpu(const T* colors, const T* background, const RasterOu
                             RasterContext<T>* ctx) {
   (void)colors;  // the forward packed them in rank order
   const int slots = ThreadPool::Global().num_threads();
-  ctx->slot_grads.assign(ctx->sorted_ids.size() * static_cast<size_t>(kGColor + ctx->channels) * slots, T(0));
+  // Each band clears its own buffer (in parallel) before accumulating.
+  ctx->slot_grads.resize(ctx->sorted_ids.size() * static_cast<size_t>(kGColor + ctx->channels) * slots);
   const T* packed_colors = ctx->packed_colors.data();
 #if defined(CARF_SPLAT_HAVE_AVX2)
   if (UseAvx2()) return avx2::BackwardAllTiles(packed_colors, background, og, ctx);

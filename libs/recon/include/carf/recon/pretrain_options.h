@@ -42,6 +42,12 @@ struct TrainOptions {
   double opacity_reset_value = 0.01;
   std::vector<double> background = {0, 0, 0};  // RGB composited behind the Gaussians
   uint64_t seed = 0;
+  // Coarse-to-fine (OpenSplat's --num-downscales / --resolution-schedule):
+  // train at 1 / 2^d of the training resolution with
+  // d = max(0, num_downscales - step / resolution_schedule). 0 = off (the
+  // reference trains at full resolution throughout).
+  int num_downscales = 0;
+  int64_t resolution_schedule = 250;
   LearningRates lr;
   AdamOptions adam;
   DensifyOptions densify;
@@ -56,15 +62,16 @@ struct PretrainOptions {
   std::vector<int64_t> eval_steps = {7000, 30000};  // held-out evaluation (also always at the end)
   bool save_test_renders = true;
 
+  // The downscale exponent d of TrainOptions' coarse-to-fine schedule at a step (1-based).
+  int DownscaleLevel(int64_t step) const;
+
   // Throws InputError naming the first bad value.
   void Check() const;
   nlohmann::json ToJson() const;
 
   // The Inria defaults (30k steps).
   static PretrainOptions Default() { return PretrainOptions(); }
-  // Small scenes and CPUs: 3000 steps at half resolution (max side 800),
-  // densification from 200 to 2000 every 100, SH degree every 500, opacity
-  // reset at 1500, at most 300k Gaussians.
+  // Small scenes and CPUs: see Quick() in pretrain_options.cc and docs/recon.md.
   static PretrainOptions Quick();
 };
 

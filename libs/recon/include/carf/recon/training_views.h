@@ -49,6 +49,13 @@ struct ViewImage {
   std::vector<float> rgb;
 };
 
+// The view at 1 / 2^level of its resolution, for coarse-to-fine training:
+// each output pixel averages a 2^level x 2^level block (a trailing partial
+// row or column is dropped), and the intrinsics are divided by 2^level, which
+// is exact in COLMAP's pixel frame (pixel centres at +0.5). level 0 copies.
+void DownsampleView(const splat::RasterCamera& camera, const ViewImage& image, int level,
+                    splat::RasterCamera* out_camera, ViewImage* out_image);
+
 class ViewSet {
  public:
   // Reads the model and checks every image (exists, decodes, size equals the
