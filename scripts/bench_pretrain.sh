@@ -61,9 +61,15 @@ t = open(tlog).read()
 rss_kb = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", t).group(1))
 steps, secs = m["step"], rec["seconds"]
 evals = {str(e["step"]): {"mean_psnr": e["mean_psnr"], "mean_ssim": e["mean_ssim"]} for e in m["evaluations"]}
+# Median seconds per step over the second half of the run (log rows every 10 steps).
+rows = [l.split(",") for l in open(f"{ws}/gaussians/checkpoint/log.csv").read().splitlines()[1:] if l]
+pts = [(int(r[0]), float(r[6])) for r in rows]
+half = [(b[1] - a[1]) / (b[0] - a[0]) for a, b in zip(pts, pts[1:]) if a[0] >= steps // 2 and b[0] > a[0]]
+half.sort()
+median_step = half[len(half) // 2] if half else None
 print(json.dumps({"scene": scene, "run": label, "flags": flags, "threads": int(threads), "steps": steps,
                   "seconds": secs, "steps_per_s": steps / secs if secs > 0 else None,
-                  "peak_rss_mb": rss_kb / 1024.0, "num_gaussians": m["num_gaussians"],
+                  "median_step_s_second_half": median_step, "peak_rss_mb": rss_kb / 1024.0, "num_gaussians": m["num_gaussians"],
                   "num_train_views": m["num_train_views"], "num_test_views": m["num_test_views"],
                   "held_out_psnr": m["final"]["mean_psnr"], "held_out_ssim": m["final"]["mean_ssim"],
                   "per_view": m["final"]["views"], "evaluations": evals}))
@@ -73,6 +79,11 @@ PY
 for scene in "${scenes[@]}"; do
   prepare "$scene"
   run "$scene" quick --quick
+  if [[ "$scene" == "fern" ]]; then
+    # A whole training step at 504x378 with about 6k Gaussians, the size of
+    # OpenSplat's default run on fern (median 0.34 s/step on this machine).
+    run "$scene" step6k --quick --steps 600 --max-gaussians 6000 --num-downscales 0 --no-renders
+  fi
   if [[ "${FULL:-0}" == "1" && "$scene" == "fern" ]]; then
     run "$scene" full --checkpoint-every 5000
   fi
@@ -81,10 +92,12 @@ done
 python3 - "$results" "$out" <<'PY'
 import json, platform, sys, time
 rows = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
-print(f"{'scene':10} {'run':6} {'steps':>6} {'sec':>8} {'steps/s':>8} {'RSS MB':>8} {'#G':>8} {'PSNR':>7} {'SSIM':>7}")
+print(f"{'scene':10} {'run':6} {'steps':>6} {'sec':>8} {'steps/s':>8} {'s/step*':>8} {'RSS MB':>8} {'#G':>8} {'PSNR':>7} {'SSIM':>7}")
 for r in rows:
     print(f"{r['scene']:10} {r['run']:6} {r['steps']:6d} {r['seconds']:8.1f} {r['steps_per_s']:8.2f} "
+          f"{r['median_step_s_second_half'] or 0:8.3f} "
           f"{r['peak_rss_mb']:8.0f} {r['num_gaussians']:8d} {r['held_out_psnr']:7.2f} {r['held_out_ssim']:7.4f}")
+print("* median seconds per step over the second half of the run")
 json.dump({"benchmark": "pretrain", "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
            "machine": platform.processor() or platform.machine(), "results": rows},
           open(sys.argv[2], "w"), indent=2)

@@ -72,9 +72,10 @@ int RunPretrain(int argc, char** argv) {
   Override<std::vector<int64_t>> eval_at;
   app.add_option("-w,--workspace", workspace, "Workspace folder")->required();
   app.add_flag("--quick", quick,
-               "Preset for small scenes and CPUs: 3000 steps, max side 800, densify 200..2000, SH every 500, "
-               "opacity reset at 1500, at most 300k Gaussians (explicit flags override it)");
-  steps.Add(app, "--steps", "Training steps (default 30000; quick 3000)");
+               "Preset for small scenes and CPUs: 2000 steps, max side 800, densify 100..1500, SH every 250, "
+               "opacity reset at 1000, coarse-to-fine over the first 400 steps, at most 150k Gaussians "
+               "(explicit flags override it)");
+  steps.Add(app, "--steps", "Training steps (default 30000; quick 2000)");
   images_scale.Add(app, "--images-scale", "Divide image sizes by this (>= 1; default 1)");
   max_side.Add(app, "--max-side", "Longest image side after scaling, 0 = no limit (default 1600; quick 800)");
   test_every.Add(app, "--test-every", "Hold out every n-th image by sorted name, 0 = none (default 8)");
@@ -82,7 +83,7 @@ int RunPretrain(int argc, char** argv) {
   num_downscales.Add(app, "--num-downscales",
                      "Coarse-to-fine: start at 1 / 2^N of the resolution, 0 = off (default 0; quick 2)");
   resolution_schedule.Add(app, "--resolution-schedule",
-                          "Coarse-to-fine: halve the downscale every this many steps (default 250)");
+                          "Coarse-to-fine: halve the downscale every this many steps (default 250; quick 200)");
   sh_degree.Add(app, "--sh-degree", "Largest SH degree, 0..3 (default 3)");
   sh_interval.Add(app, "--sh-interval", "Raise the SH degree every this many steps (default 1000)");
   densify_from.Add(app, "--densify-from", "First densification step (default 500)");
@@ -90,7 +91,7 @@ int RunPretrain(int argc, char** argv) {
   densify_interval.Add(app, "--densify-interval", "Steps between densifications (default 100)");
   grad_threshold.Add(app, "--densify-grad-threshold", "Mean 2D gradient (NDC units) to clone/split (default 2e-4)");
   prune_opacity.Add(app, "--prune-opacity", "Prune below this opacity (default 0.005)");
-  max_gaussians.Add(app, "--max-gaussians", "Cap on the number of Gaussians, 0 = none (default 0; quick 300000)");
+  max_gaussians.Add(app, "--max-gaussians", "Cap on the number of Gaussians, 0 = none (default 0; quick 150000)");
   opacity_reset.Add(app, "--opacity-reset-interval", "Reset opacities every this many steps (default 3000)");
   ssim_lambda.Add(app, "--ssim-lambda", "Weight of D-SSIM in the loss (default 0.2)");
   seed.Add(app, "--seed", "Random seed (default 0)");

@@ -3,5 +3,9 @@ carf_add_test(NAME recon
   DEPS carf::recon ${OpenCV_LIBS})
 add_dependencies(test_recon carf_pretrain)
 
-# Bit-for-bit resume checks run with a one-thread pool (see resume_test.cc).
+# Bit-for-bit resume checks with a pinned pool size (see resume_test.cc):
+# one thread, and again with two.
 carf_add_test(NAME recon_resume SOURCES resume_test.cc DEPS carf::recon ${OpenCV_LIBS})
+add_test(NAME recon_resume_2threads COMMAND test_recon_resume)
+get_test_property(recon_resume ENVIRONMENT resume_env)
+set_tests_properties(recon_resume_2threads PROPERTIES TIMEOUT 300 ENVIRONMENT "${resume_env};CARF_RESUME_TEST_THREADS=2")

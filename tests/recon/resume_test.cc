@@ -1,15 +1,17 @@
 // Resume equality: train 2N steps vs N + checkpoint + N, on the CPU.
 //
-// The CPU rasterizer's backward accumulates per-Gaussian gradients in one
-// buffer per pool slot, and which tiles a slot takes depends on scheduling, so
-// float sums are bit-reproducible only with one thread. This executable pins
-// the process-wide pool to one thread before it starts (docs/recon.md).
+// A CPU run is bit-reproducible for a fixed thread count: the rasterizer's
+// backward sums per-Gaussian gradients over a fixed partition of the tiles
+// that depends on the number of pool threads, not on scheduling. This
+// executable pins the process-wide pool before it starts: one thread, or
+// CARF_RESUME_TEST_THREADS (ctest runs it with 1 and with 2; docs/recon.md).
 #include <cstdlib>
 #include <sstream>
 
 #include <gtest/gtest.h>
 
 #include "carf/core/error.h"
+#include "carf/core/thread_pool.h"
 #include "carf/recon/checkpoint_io.h"
 #include "carf/recon/pretrain_stage.h"
 #include "testing/test_util.h"
@@ -17,8 +19,9 @@
 #include "workspace_fixture.h"
 
 namespace {
-const bool kSingleThreaded = [] {
-  ::setenv("CARF_NUM_THREADS", "1", 1);
+const bool kPinnedThreads = [] {
+  const char* threads = std::getenv("CARF_RESUME_TEST_THREADS");
+  ::setenv("CARF_NUM_THREADS", threads && *threads ? threads : "1", 1);
   return true;
 }();
 }  // namespace
@@ -30,7 +33,13 @@ namespace fs = std::filesystem;
 using carf::testing::TempDir;
 using namespace carf::recon::testing;
 
+int PinnedThreads() {
+  const char* threads = std::getenv("CARF_RESUME_TEST_THREADS");
+  return threads && *threads ? std::atoi(threads) : 1;
+}
+
 TEST(TrainerTest, ResumeThroughCheckpointIsBitIdentical) {
+  ASSERT_EQ(ThreadPool::Global().num_threads(), PinnedThreads());
   const SyntheticScene s = MakeSyntheticScene(6, 40, 40, 30);
   const TrainOptions o = ShortSchedule(60);
   TrainerState straight;

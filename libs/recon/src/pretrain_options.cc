@@ -87,19 +87,26 @@ nlohmann::json PretrainOptions::ToJson() const {
           {"max_side", views.max_side}};
 }
 
+// Sized on fern (17 training views at 504x378) for a 2-core CPU: 2000 steps
+// with the reference's schedule compressed (densify 100..1500 every 100, one
+// opacity reset at 1000, SH degree every 250), the first 400 steps coarse to
+// fine (1/4, then 1/2 resolution), at most 150k Gaussians; docs/recon.md has
+// the measurements behind it.
 PretrainOptions PretrainOptions::Quick() {
   PretrainOptions o;
   o.views.downscale = 1.0;
   o.views.max_side = 800;
   TrainOptions& t = o.train;
-  t.steps = 3000;
-  t.lr.position_decay_steps = 3000;
-  t.sh_degree_interval = 500;
-  t.densify_from = 200;
-  t.densify_until = 2000;
+  t.steps = 2000;
+  t.lr.position_decay_steps = 2000;
+  t.sh_degree_interval = 250;
+  t.densify_from = 100;
+  t.densify_until = 1500;
   t.densify_interval = 100;
-  t.opacity_reset_interval = 1500;
-  t.densify.max_gaussians = 300000;
+  t.opacity_reset_interval = 1000;
+  t.num_downscales = 2;
+  t.resolution_schedule = 200;
+  t.densify.max_gaussians = 150000;
   o.checkpoint_every = 500;
   o.eval_steps = {};
   return o;
