@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Benchmark of RGB 3DGS pretraining (carf_pretrain, docs/recon.md): the
-# --quick preset on sample_data/tabletop and on the fern scene, optionally the
+# --quick preset on sample_data/tabletop and on the fern scene, a 600-step fern
+# run capped at 6k Gaussians (per-step time against OpenSplat's), optionally the
 # full 30k-step schedule on fern (held-out PSNR at 7k and 30k). Prints a table
 # and writes docs/bench/pretrain.json: per scene steps, seconds, steps/s, peak
 # RSS, number of Gaussians, held-out PSNR/SSIM.

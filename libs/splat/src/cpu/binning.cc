@@ -43,49 +43,59 @@ template <typename T>
 void BinGaussiansCpu(RasterContext<T>* ctx) {
   const size_t n = ctx->num_gaussians;
   const int num_tiles = ctx->tiles_x * ctx->tiles_y;
-  std::vector<uint32_t> ids, keys, tmp_keys, tmp_ids;
-  ids.reserve(n);
+  ThreadPool& pool = ThreadPool::Global();
+  // Tiles of the reference rectangle that meet the pixel footprint, in
+  // Gaussian order (sequential memory, parallel); empty when not binned.
+  std::vector<int>& bins = ctx->bin_rects;
+  bins.resize(n * 4);
+  pool.ParallelForChunks(0, static_cast<std::ptrdiff_t>(n), [&](std::ptrdiff_t begin, std::ptrdiff_t end, int) {
+    for (std::ptrdiff_t id = begin; id < end; ++id) {
+      int* b = &bins[id * 4];
+      b[0] = b[1] = b[2] = b[3] = 0;
+      if (ctx->radii[id] <= 0) continue;
+      const int* r = &ctx->rects[id * 4];
+      const int* f = &ctx->footprints[id * 4];
+      if (f[2] <= f[0] || f[3] <= f[1]) continue;
+      const int b0 = std::max(r[0], f[0] / kTileSize), b1 = std::max(r[1], f[1] / kTileSize);
+      const int b2 = std::min(r[2], (f[2] - 1) / kTileSize + 1), b3 = std::min(r[3], (f[3] - 1) / kTileSize + 1);
+      if (b2 <= b0 || b3 <= b1) continue;
+      b[0] = b0;
+      b[1] = b1;
+      b[2] = b2;
+      b[3] = b3;
+    }
+  }, 4096);
+  std::vector<uint32_t>& ids = ctx->sorted_ids;
+  ids.clear();
   for (size_t i = 0; i < n; ++i)
-    if (ctx->radii[i] > 0) ids.push_back(static_cast<uint32_t>(i));
+    if (bins[i * 4 + 2] > bins[i * 4]) ids.push_back(static_cast<uint32_t>(i));
   if constexpr (sizeof(T) == 4) {
+    std::vector<uint32_t>& keys = ctx->sort_keys;
     keys.resize(ids.size());
     // Depths are > 0.2, so their IEEE bits order like the values.
     for (size_t k = 0; k < ids.size(); ++k) std::memcpy(&keys[k], &ctx->depths[ids[k]], 4);
-    RadixSortByKey(keys, ids, tmp_keys, tmp_ids);
+    RadixSortByKey(keys, ids, ctx->sort_tmp_keys, ctx->sort_tmp_ids);
   } else {
     std::stable_sort(ids.begin(), ids.end(),
                      [&](uint32_t a, uint32_t b) { return ctx->depths[a] < ctx->depths[b]; });
   }
-  // Tiles of the reference rectangle that meet the pixel footprint.
-  std::vector<int>& bins = ctx->bin_rects;
-  bins.resize(n * 4);
-  size_t kept = 0;
-  for (uint32_t id : ids) {
-    const int* r = &ctx->rects[id * 4];
-    const int* f = &ctx->footprints[id * 4];
-    int* b = &bins[id * 4];
-    if (f[2] <= f[0] || f[3] <= f[1]) {
-      b[0] = b[1] = b[2] = b[3] = 0;
-      continue;
-    }
-    b[0] = std::max(r[0], f[0] / kTileSize);
-    b[1] = std::max(r[1], f[1] / kTileSize);
-    b[2] = std::min(r[2], (f[2] - 1) / kTileSize + 1);
-    b[3] = std::min(r[3], (f[3] - 1) / kTileSize + 1);
-    if (b[2] <= b[0] || b[3] <= b[1]) {
-      b[0] = b[1] = b[2] = b[3] = 0;
-      continue;
-    }
-    ids[kept++] = id;
-  }
-  ids.resize(kept);
+  // Rank-ordered copies for the scatter (one scattered read per rank, fetched
+  // ahead) and the index -> rank map.
+  const size_t ranks = ids.size();
   ctx->rank_of.assign(n, UINT32_MAX);
-  for (size_t r = 0; r < ids.size(); ++r) ctx->rank_of[ids[r]] = static_cast<uint32_t>(r);
+  ctx->rank_rects.resize(ranks * 4);
+  pool.ParallelForChunks(0, static_cast<std::ptrdiff_t>(ranks), [&](std::ptrdiff_t begin, std::ptrdiff_t end, int) {
+    for (std::ptrdiff_t r = begin; r < end; ++r) {
+      if (r + 16 < end) __builtin_prefetch(&bins[ids[r + 16] * 4]);
+      const uint32_t id = ids[r];
+      std::copy_n(&bins[id * 4], 4, &ctx->rank_rects[r * 4]);
+      ctx->rank_of[id] = static_cast<uint32_t>(r);
+    }
+  }, 4096);
   // Per-tile lists by counting sort, in parallel over P contiguous rank
   // chunks: chunk j's entries of a tile go after those of chunks < j, so each
   // list is in rank order and the result does not depend on P or scheduling.
   std::vector<uint32_t>& ranges = ctx->tile_ranges;
-  const size_t ranks = ids.size();
   const int P = static_cast<int>(std::min<size_t>(ThreadPool::Global().num_threads(), std::max<size_t>(1, ranks / 4096)));
   std::vector<uint32_t>& counts = ctx->tile_cursor;  // P x num_tiles, then the write cursors
   counts.assign(static_cast<size_t>(P) * num_tiles, 0);
@@ -93,7 +103,7 @@ void BinGaussiansCpu(RasterContext<T>* ctx) {
   ThreadPool::Global().ParallelFor(0, P, [&](std::ptrdiff_t j) {
     uint32_t* cnt = counts.data() + static_cast<size_t>(j) * num_tiles;
     for (size_t rank = chunk_begin(static_cast<int>(j)); rank < chunk_begin(static_cast<int>(j) + 1); ++rank) {
-      const int* r = &bins[ids[rank] * 4];
+      const int* r = &ctx->rank_rects[rank * 4];
       for (int ty = r[1]; ty < r[3]; ++ty)
         for (int tx = r[0]; tx < r[2]; ++tx) ++cnt[ty * ctx->tiles_x + tx];
     }
@@ -114,12 +124,11 @@ void BinGaussiansCpu(RasterContext<T>* ctx) {
   ThreadPool::Global().ParallelFor(0, P, [&](std::ptrdiff_t j) {
     uint32_t* cursor = counts.data() + static_cast<size_t>(j) * num_tiles;
     for (size_t rank = chunk_begin(static_cast<int>(j)); rank < chunk_begin(static_cast<int>(j) + 1); ++rank) {
-      const int* r = &bins[ids[rank] * 4];
+      const int* r = &ctx->rank_rects[rank * 4];
       for (int ty = r[1]; ty < r[3]; ++ty)
         for (int tx = r[0]; tx < r[2]; ++tx) ctx->tile_lists[cursor[ty * ctx->tiles_x + tx]++] = static_cast<uint32_t>(rank);
     }
   });
-  ctx->sorted_ids = std::move(ids);
 }
 
 template void BinGaussiansCpu<float>(RasterContext<float>*);

@@ -41,6 +41,16 @@ void PreprocessBackwardCpu(const RasterInputs<T>& in, RasterContext<T>* ctx, Ras
   ThreadPool::Global().ParallelForChunks(0, static_cast<std::ptrdiff_t>(n), [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
     T r[kGColor + kMaxChannels];
     for (std::ptrdiff_t i = b; i < e; ++i) {
+      // The slot records are in rank order, i.e. scattered in Gaussian order:
+      // fetch those of a later Gaussian while this one computes.
+      constexpr std::ptrdiff_t kAhead = 8;
+      if (i + kAhead < e) {
+        const uint32_t ahead = ctx->rank_of[i + kAhead];
+        if (ahead != UINT32_MAX) {
+          for (int sl = 0; sl < slots; ++sl)
+            __builtin_prefetch(ctx->slot_grads.data() + sl * slot_size + static_cast<size_t>(ahead) * record);
+        }
+      }
       // Gaussians that were not binned (culled, or opacity below 1/255) never contributed.
       const uint32_t rank = ctx->rank_of[i];
       if (ctx->radii[i] <= 0 || rank == UINT32_MAX) {

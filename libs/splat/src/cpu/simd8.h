@@ -71,6 +71,15 @@ inline bool Any8(const M& m) {
   return acc != 0;
 }
 
+#if defined(__AVX__)
+// One instruction where the unit is built for AVX (the AVX2 kernels).
+template <>
+inline bool Any8(const Simd8<float>::M& m) {
+  typedef float F8 __attribute__((vector_size(32)));
+  return __builtin_ia32_movmskps256(reinterpret_cast<F8>(m)) != 0;
+}
+#endif
+
 // Sum of the 8 lanes in a fixed order (deterministic).
 template <typename V>
 inline auto LaneSum8(const V& v) {

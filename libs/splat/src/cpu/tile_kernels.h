@@ -201,8 +201,11 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
     const T* P = ctx->packed.data() + static_cast<size_t>(g) * kPackStride;
     const TileRecord<T> R = TileRecord<T>::Load(P, x0, y0);
     uint32_t todo = R.segs & live;
+    if (todo != 0) todo &= SpanSegments(R.conic, R.shape, R.mx, R.my, x0, y0);
+    // Kept for the backward: the segments it needs at k are a subset (a
+    // pixel whose last contributor comes after k was live at k).
+    ctx->tile_masks[k] = todo;
     if (todo == 0) continue;
-    todo &= SpanSegments(R.conic, R.shape, R.mx, R.my, x0, y0);
     const V mx = Splat8<V>(R.mx), my = Splat8<V>(R.my), ca = Splat8<V>(R.conic[0]), cb = Splat8<V>(R.conic[1]),
             cc = Splat8<V>(R.conic[2]), opacity = Splat8<V>(R.opacity), z = Splat8<V>(R.depth);
     const M index = Splat8<M>(static_cast<typename Simd8<T>::Int>(k - begin + 1));
@@ -327,7 +330,7 @@ inline T ChannelPass(BackwardScratch<T>& s, int num_touched, int c, T value) {
 // channels C and C + 1 (zero gradients for the one that has no loss).
 template <typename T, int kC, bool kDepthAlpha>
 inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, T mx, T my, const T conic[3],
-                                  T opacity, const T shape[3], uint32_t k, uint32_t todo, int y0, int x0, T* rec) {
+                                  T opacity, uint32_t k, uint32_t todo, T* rec) {
   using V = typename Simd8<T>::V;
   using M = typename Simd8<T>::M;
   constexpr int kN = kC + (kDepthAlpha ? 2 : 0);
@@ -342,7 +345,7 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
   const M vk = Splat8<M>(static_cast<typename Simd8<T>::Int>(k));
   V l_val[kC + 2], l_mx = zero, l_my = zero, l_a = zero, l_b = zero, l_c = zero, l_op = zero;
   for (int c = 0; c < kC + 2; ++c) l_val[c] = zero;
-  for (uint32_t m = todo & SpanSegments(conic, shape, mx, my, x0, y0); m != 0; m &= m - 1) {
+  for (uint32_t m = todo; m != 0; m &= m - 1) {
     const int p0 = __builtin_ctz(m) * kSegment;
     const V dx = vmx - Load8<V>(s.px + p0), dy = vmy - Load8<V>(s.py + p0);
     const V power = T(-0.5) * (ca * dx * dx + cc * dy * dy) - cb * dx * dy;  // GaussianPower
@@ -448,32 +451,30 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
   const T max_alpha = T(kMaxAlpha), min_alpha = T(kMinAlpha);
   for (uint32_t k = max_last; k-- > 0;) {
     while (opened < kSegments && s.seg_last[order[opened]] > k) open |= SegmentBit(order[opened++]);
+    // The forward's segments (footprint box, live, ellipse spans) that are open here.
+    const uint32_t todo = ctx->tile_masks[begin + k] & open;
+    if (todo == 0) continue;
     const uint32_t g = ctx->tile_lists[begin + k];  // depth rank: records are read in decreasing order
     if (k >= kPrefetchAhead) PrefetchRecord(ctx, ctx->tile_lists[begin + k - kPrefetchAhead], C);
     const T* P = ctx->packed.data() + static_cast<size_t>(g) * kPackStride;
     const TileRecord<T> R = TileRecord<T>::Load(P, x0, y0);
-    const uint32_t todo = R.segs & open;
-    if (todo == 0) continue;
     const T mx = R.mx, my = R.my;
     const T* conic = R.conic;
     const T opacity = R.opacity;
-    const T* shape = R.shape;
     T* rec = slot + static_cast<size_t>(g) * record;
     if constexpr (kC > 0) {
       const T* col = colors + static_cast<size_t>(g) * kC;
       if (depth_alpha) {
-        BackwardGaussianFused<T, kC, true>(s, col, R.depth, mx, my, conic, opacity, shape, k, todo, y0, x0,
-                                           rec);
+        BackwardGaussianFused<T, kC, true>(s, col, R.depth, mx, my, conic, opacity, k, todo, rec);
       } else {
-        BackwardGaussianFused<T, kC, false>(s, col, R.depth, mx, my, conic, opacity, shape, k, todo, y0,
-                                            x0, rec);
+        BackwardGaussianFused<T, kC, false>(s, col, R.depth, mx, my, conic, opacity, k, todo, rec);
       }
       continue;
     }
     // Generic width: three passes over the touched segments.
     // Pass 1: which pixels this Gaussian contributed to, and with what weight.
     int num_touched = 0;
-    for (uint32_t m = todo & SpanSegments(conic, shape, mx, my, x0, y0); m != 0; m &= m - 1) {
+    for (uint32_t m = todo; m != 0; m &= m - 1) {
         const int seg = __builtin_ctz(m);
         const int p0 = seg * kSegment;
         int any = 0;

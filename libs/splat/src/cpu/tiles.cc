@@ -26,6 +26,15 @@ void PackRecords(const T* colors, RasterContext<T>* ctx) {
   ctx->packed_colors.resize(ranks * C);
   ThreadPool::Global().ParallelForChunks(0, static_cast<std::ptrdiff_t>(ranks), [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
     for (std::ptrdiff_t r = b; r < e; ++r) {
+      // Gaussians come in depth order, i.e. scattered in memory: fetch ahead.
+      if (r + 8 < e) {
+        const size_t ahead = ctx->sorted_ids[r + 8];
+        __builtin_prefetch(&ctx->mean2d[ahead * 2]);
+        __builtin_prefetch(&ctx->conic_opacity[ahead * 4]);
+        __builtin_prefetch(&ctx->footprints[ahead * 4]);
+        __builtin_prefetch(&ctx->depths[ahead]);
+        __builtin_prefetch(colors + ahead * C);
+      }
       const size_t g = ctx->sorted_ids[r];
       T* P = ctx->packed.data() + r * kPackStride;
       P[baseline::kPackMean] = ctx->mean2d[g * 2];
@@ -65,6 +74,7 @@ void RenderTilesCpu(const T* colors, const T* background, RasterContext<T>* ctx,
   ctx->final_transmittance.resize(plane);
   ctx->num_contrib.resize(plane);
   PackRecords(colors, ctx);
+  ctx->tile_masks.resize(ctx->tile_lists.size());
   const T* packed_colors = ctx->packed_colors.data();
 #if defined(CARF_SPLAT_HAVE_AVX2)
   if (UseAvx2()) return avx2::ForwardAllTiles(packed_colors, background, ctx, out);

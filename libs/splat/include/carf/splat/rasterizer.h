@@ -124,12 +124,14 @@ struct RasterContext {
   // bins a Gaussian only into tiles of rects that meet this box and walks only
   // its pixels: an exact shortcut, since every pixel outside is skipped anyway.
   std::vector<int> footprints;
-  std::vector<int> bin_rects;      // N x 4: tiles a Gaussian is listed in
-  std::vector<uint64_t> sort_keys;   // visible Gaussians: depth bits << 32 | index
+  std::vector<int> bin_rects;      // N x 4: tiles a Gaussian is listed in (empty when not binned)
+  std::vector<int> rank_rects;     // ranks x 4: bin_rects in depth-rank order
+  std::vector<uint32_t> sort_keys, sort_tmp_keys, sort_tmp_ids;  // scratch of the depth sort
   std::vector<uint32_t> sorted_ids;    // binned Gaussians in depth order (rank -> index)
   std::vector<uint32_t> rank_of;       // N: index -> rank, or UINT32_MAX when not binned
   std::vector<uint32_t> tile_ranges;   // tiles + 1 offsets into tile_lists
   std::vector<uint32_t> tile_lists;    // depth ranks, increasing per tile
+  std::vector<uint32_t> tile_masks;    // per tile_lists entry: pixel segments the forward composited (backend-defined)
   std::vector<T> packed;               // ranks x backend-defined record (compositing inputs)
   std::vector<T> packed_colors;        // ranks x C channel values
   std::vector<uint32_t> tile_cursor;   // scratch
