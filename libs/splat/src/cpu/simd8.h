@@ -93,20 +93,8 @@ inline auto LaneSum8(const V& v) {
 inline Simd8<float>::V GaussianExp8(Simd8<float>::V x) {
   using V = Simd8<float>::V;
   using M = Simd8<float>::M;
-  const V zero = Splat8<V>(0.0f), lo = Splat8<V>(-87.0f);
-  x = x > zero ? zero : x;
-  x = x < lo ? lo : x;
-  const V fx = x * 1.44269504088896341f;
-  const V n = (fx + 12582912.0f) - 12582912.0f;
-  V r = x - n * 0.693359375f;
-  r = r - n * -2.12194440e-4f;
-  V y = Splat8<V>(1.9875691500e-4f);
-  y = y * r + 1.3981999507e-3f;
-  y = y * r + 8.3334519073e-3f;
-  y = y * r + 4.1665795894e-2f;
-  y = y * r + 1.6666665459e-1f;
-  y = y * r + 5.0000001201e-1f;
-  y = y * r * r + r + 1.0f;
+  V n;
+  const V y = ExpPolynomial(x, &n);
   const M bits = (__builtin_convertvector(n, M) + 127) << 23;
   V scale;
   std::memcpy(&scale, &bits, sizeof(scale));

@@ -29,22 +29,34 @@ CARF_HOST_DEVICE inline T GaussianExp(T x) {
   return std::exp(x);
 }
 
-template <>
-CARF_HOST_DEVICE inline float GaussianExp<float>(float x) {
-  x = x > 0.0f ? 0.0f : x;
-  x = x < -87.0f ? -87.0f : x;
+// The float exp's polynomial on a float, or (the CPU tile kernels) on a
+// vector of floats: returns y and n with exp(x) = y 2^n, x clamped to
+// [-87, 0] first.
+template <typename V>
+CARF_HOST_DEVICE inline V ExpPolynomial(V x, V* n_out) {
+  const V zero = V{} + 0.0f, lo = V{} - 87.0f;
+  x = x > zero ? zero : x;
+  x = x < lo ? lo : x;
   // n = round(x / ln 2) via the 1.5 * 2^23 trick (exact for |n| < 2^22).
-  const float fx = x * 1.44269504088896341f;
-  const float n = (fx + 12582912.0f) - 12582912.0f;
-  float r = x - n * 0.693359375f;
+  const V fx = x * 1.44269504088896341f;
+  const V n = (fx + 12582912.0f) - 12582912.0f;
+  V r = x - n * 0.693359375f;
   r = r - n * -2.12194440e-4f;
-  float y = 1.9875691500e-4f;
+  V y = V{} + 1.9875691500e-4f;
   y = y * r + 1.3981999507e-3f;
   y = y * r + 8.3334519073e-3f;
   y = y * r + 4.1665795894e-2f;
   y = y * r + 1.6666665459e-1f;
   y = y * r + 5.0000001201e-1f;
   y = y * r * r + r + 1.0f;
+  *n_out = n;
+  return y;
+}
+
+template <>
+CARF_HOST_DEVICE inline float GaussianExp<float>(float x) {
+  float n;
+  const float y = ExpPolynomial(x, &n);
   const int32_t bits = (static_cast<int32_t>(n) + 127) << 23;
   float scale;
   std::memcpy(&scale, &bits, sizeof(scale));
