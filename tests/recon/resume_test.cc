@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "carf/core/error.h"
+#include "carf/core/files.h"
 #include "carf/core/thread_pool.h"
 #include "carf/recon/checkpoint_io.h"
 #include "carf/recon/pretrain_stage.h"
@@ -89,6 +90,26 @@ TEST(PretrainStageTest, InterruptAndResumeEqualsStraightRun) {
   EXPECT_EQ(a.state.gaussians.sh, b.state.gaussians.sh);
   EXPECT_EQ(a.state.gaussians.logit_opacities, b.state.gaussians.logit_opacities);
   EXPECT_EQ(a.state.adam.groups[0].v, b.state.adam.groups[0].v);
+
+  // log.csv: one row per logged step across the interruption, and the seconds
+  // column keeps counting (training time over both runs).
+  std::istringstream log(carf::ReadFile(ws_b / "gaussians/log.csv"));
+  std::string line;
+  std::getline(log, line);  // header
+  int64_t last_step = 0;
+  double last_seconds = -1;
+  int rows = 0;
+  while (std::getline(log, line)) {
+    const int64_t step = std::stoll(line.substr(0, line.find(',')));
+    const double seconds = std::stod(line.substr(line.rfind(',') + 1));
+    EXPECT_GT(step, last_step) << line;
+    EXPECT_GE(seconds, last_seconds) << line;
+    last_step = step;
+    last_seconds = seconds;
+    ++rows;
+  }
+  EXPECT_EQ(last_step, 40);
+  EXPECT_GE(rows, 4);
 
   // A resume with other flags is refused.
   PretrainStageOptions other = SmallRun(ws_b, 60);

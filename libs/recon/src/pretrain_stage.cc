@@ -145,6 +145,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
   ckpt_options["train_views"] = inputs["train_views"];
   TrainerState state;
   std::string log_rows;
+  double log_seconds_offset = 0;  // seconds of the runs before a --resume (log.csv column)
   const double extent = views.SceneExtent();
   if (options.resume) {
     if (!fs::is_regular_file(result.checkpoint_path)) {
@@ -159,6 +160,19 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
     if (fs::is_regular_file(ws.Path(kCheckpointLog))) {
       log_rows = ReadFile(ws.Path(kCheckpointLog));
       if (log_rows.rfind(kLogHeader, 0) == 0) log_rows.erase(0, std::string(kLogHeader).size());
+      // The seconds column counts training time over all runs: continue from its last value.
+      const size_t end = log_rows.find_last_not_of('\n');
+      if (end != std::string::npos) {
+        const size_t line = log_rows.rfind('\n', end);
+        const size_t comma = log_rows.rfind(',', end);
+        if (comma != std::string::npos && (line == std::string::npos || comma > line)) {
+          try {
+            log_seconds_offset = std::stod(log_rows.substr(comma + 1, end - comma));
+          } catch (const std::exception&) {
+            log_seconds_offset = 0;  // a damaged log only loses the offset
+          }
+        }
+      }
     }
     log::Info("resuming from step {} ({} Gaussians)", state.step, state.gaussians.size());
   } else {
@@ -217,7 +231,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
     }
     if (report.step % po.log_every == 0 || report.step == po.train.steps) {
       log_rows += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.4f},{},{:.3f}\n", report.step, report.loss, report.l1,
-                              report.ssim, report.psnr, report.num_gaussians, elapsed());
+                              report.ssim, report.psnr, report.num_gaussians, log_seconds_offset + elapsed());
     }
     if (options.on_step) options.on_step(report, elapsed());
     if (std::find(po.eval_steps.begin(), po.eval_steps.end(), state.step) != po.eval_steps.end() &&
