@@ -78,8 +78,10 @@ inline uint32_t BoxSegments(int lx0, int lx1, int ly0, int ly1) {
 // row the exact column span [l, h] of the ellipse, widened by 1e-3 px.
 // `shape` holds the per-Gaussian constants (A level, AC - B^2, 1/A).
 // Branch-free over all 16 rows so that it vectorises; rows outside the
-// footprint box are masked out by the caller. Not inlined: inlined, it
-// tipped GCC into leaving the backward's segment loop scalar (4x slower).
+// footprint box are masked out by the caller. Called once per Gaussian and
+// tile by the forward (the backward reuses its masks); kept out of line, the
+// configuration that was measured (inlined into the auto-vectorised loops of
+// the time, it left a whole kernel scalar).
 template <typename T>
 __attribute__((noinline)) uint32_t SpanSegments(const T conic[3], const T shape[3], T mx, T my, int x0, int y0) {
   alignas(64) int32_t bits[kTileSize];
@@ -99,33 +101,18 @@ __attribute__((noinline)) uint32_t SpanSegments(const T conic[3], const T shape[
   return mask;
 }
 
-// The set bits of `mask` in increasing order; returns their number. (A plain
-// list keeps the kernels' segment loops simple enough for the vectoriser.)
-inline int SegmentList(uint32_t mask, int out[kSegments]) {
-  int n = 0;
-  for (; mask != 0; mask &= mask - 1) out[n++] = __builtin_ctz(mask);
-  return n;
-}
-
-// One packed compositing record (PackRecords layout) unpacked for a tile whose
-// first pixel column and row are (x0, y0), with the segments its footprint box meets.
-// Shared by the forward and backward kernels so both read the layout one way.
+// One packed compositing record (PackRecords layout) unpacked, shared by the
+// forward and backward kernels so both read the layout one way.
 template <typename T>
 struct TileRecord {
-  uint32_t segs;  // segments of the tile that the footprint box meets (SegmentBit)
   T mx, my;
   T conic[3];
   T opacity;
   T shape[3];
   T depth;
 
-  static TileRecord Load(const T* P, int x0, int y0) {
+  static TileRecord Load(const T* P) {
     TileRecord r;
-    const int lx0 = std::max(static_cast<int>(P[kPackBox + 0]) - x0, 0);
-    const int lx1 = std::min(static_cast<int>(P[kPackBox + 2]) - x0, kTileSize);
-    const int ly0 = std::max(static_cast<int>(P[kPackBox + 1]) - y0, 0);
-    const int ly1 = std::min(static_cast<int>(P[kPackBox + 3]) - y0, kTileSize);
-    r.segs = BoxSegments(lx0, lx1, ly0, ly1);
     r.mx = P[kPackMean];
     r.my = P[kPackMean + 1];
     for (int i = 0; i < 3; ++i) r.conic[i] = P[kPackConic + i];
@@ -135,6 +122,17 @@ struct TileRecord {
     return r;
   }
 };
+
+// The segments of the tile at pixel (x0, y0) that the record's footprint box
+// meets (the forward's first test; the backward reuses the forward's masks).
+template <typename T>
+inline uint32_t FootprintSegments(const T* P, int x0, int y0) {
+  const int lx0 = std::max(static_cast<int>(P[kPackBox + 0]) - x0, 0);
+  const int lx1 = std::min(static_cast<int>(P[kPackBox + 2]) - x0, kTileSize);
+  const int ly0 = std::max(static_cast<int>(P[kPackBox + 1]) - y0, 0);
+  const int ly1 = std::min(static_cast<int>(P[kPackBox + 3]) - y0, kTileSize);
+  return BoxSegments(lx0, lx1, ly0, ly1);
+}
 
 // Records of a tile's list are scattered over the rank order, and the work
 // per Gaussian fills the out-of-order window, so the hardware would not start
@@ -199,8 +197,8 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
     const uint32_t g = ctx->tile_lists[k];  // depth rank: records are read in increasing order
     if (k + kPrefetchAhead < end) PrefetchRecord(ctx, ctx->tile_lists[k + kPrefetchAhead], C);
     const T* P = ctx->packed.data() + static_cast<size_t>(g) * kPackStride;
-    const TileRecord<T> R = TileRecord<T>::Load(P, x0, y0);
-    uint32_t todo = R.segs & live;
+    uint32_t todo = FootprintSegments(P, x0, y0) & live;
+    const TileRecord<T> R = TileRecord<T>::Load(P);
     if (todo != 0) todo &= SpanSegments(R.conic, R.shape, R.mx, R.my, x0, y0);
     // Kept for the backward: the segments it needs at k are a subset (a
     // pixel whose last contributor comes after k was live at k).
@@ -457,7 +455,7 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
     const uint32_t g = ctx->tile_lists[begin + k];  // depth rank: records are read in decreasing order
     if (k >= kPrefetchAhead) PrefetchRecord(ctx, ctx->tile_lists[begin + k - kPrefetchAhead], C);
     const T* P = ctx->packed.data() + static_cast<size_t>(g) * kPackStride;
-    const TileRecord<T> R = TileRecord<T>::Load(P, x0, y0);
+    const TileRecord<T> R = TileRecord<T>::Load(P);
     const T mx = R.mx, my = R.my;
     const T* conic = R.conic;
     const T opacity = R.opacity;
