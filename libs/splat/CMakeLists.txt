@@ -1,7 +1,7 @@
 carf_add_library(NAME splat
   SOURCES src/gaussians.cc src/ply_io.cc src/raster_camera.cc src/rasterizer.cc
           src/cpu/preprocess.cc src/cpu/binning.cc src/cpu/tiles.cc
-          src/cpu/preprocess_backward.cc
+          src/cpu/preprocess_backward.cc src/weight_cache.cc
   DEPS carf::core carf::colmap Eigen3::Eigen)
 
 # Benchmark of the rasterizer (scripts/bench_raster.sh runs it).

@@ -1,5 +1,5 @@
 carf_add_test(NAME splat
-  SOURCES ply_io_test.cc math_test.cc forward_test.cc backward_test.cc edge_cases_test.cc
+  SOURCES ply_io_test.cc math_test.cc forward_test.cc backward_test.cc edge_cases_test.cc frozen_geometry_test.cc
   DEPS carf::splat ${OpenCV_LIBS})
 target_include_directories(test_splat PRIVATE ${CMAKE_SOURCE_DIR}/libs/splat/src)
 carf_add_test(NAME carf_render_cli SOURCES carf_render_cli_test.cc DEPS carf::splat ${OpenCV_LIBS})

@@ -104,6 +104,11 @@ void RasterizeBackward(const RasterInputs<T>& inputs, const RasterCamera& camera
   if (!output_grads.image) ThrowInput("rasterizer: backward needs the image gradient");
   const std::vector<T> bg = Background<T>(options, ctx->channels);
   const T* colors = inputs.sh ? ctx->colors.data() : inputs.features;
+  if (options.channel_grads_only) {
+    cpu::RenderTilesBackwardChannelsCpu(output_grads, ctx);
+    cpu::PreprocessBackwardChannelsCpu(inputs, ctx, grads);
+    return;
+  }
   cpu::RenderTilesBackwardCpu(colors, bg.data(), output_grads, ctx);
   cpu::PreprocessBackwardCpu(inputs, ctx, grads);
 }

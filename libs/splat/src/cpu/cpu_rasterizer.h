@@ -5,6 +5,7 @@
 //   RenderTilesCpu         per tile: front-to-back compositing of its list
 //   RenderTilesBackwardCpu per tile: back-to-front gradients into per-slot buffers
 //   PreprocessBackwardCpu  per Gaussian: reduce the slots, chain to the parameters
+//   ...Channels variants   the same for the channel values only (frozen geometry)
 #pragma once
 
 #include "carf/splat/rasterizer.h"
@@ -34,6 +35,17 @@ void RenderTilesCpu(const T* colors, const T* background, RasterContext<T>* ctx,
 template <typename T>
 void RenderTilesBackwardCpu(const T* colors, const T* background, const RasterOutputGrads<T>& grads,
                             RasterContext<T>* ctx);
+
+// Channel-only variants (frozen geometry): slot records of C values per rank.
+template <typename T>
+void RenderTilesBackwardChannelsCpu(const RasterOutputGrads<T>& grads, RasterContext<T>* ctx);
+template <typename T>
+void PreprocessBackwardChannelsCpu(const RasterInputs<T>& in, RasterContext<T>* ctx, RasterGradients<T>* grads);
+
+// Capture of the compositing weights (weight_cache.h), pass 0 counts per
+// pixel, pass 1 writes at per-pixel cursors.
+void CaptureWeightsCpu(int pass, const RasterContext<float>* ctx, uint64_t* counts_or_cursor, uint32_t* ids,
+                       float* weights);
 
 template <typename T>
 void PreprocessBackwardCpu(const RasterInputs<T>& in, RasterContext<T>* ctx, RasterGradients<T>* grads);

@@ -115,6 +115,61 @@ void PreprocessBackwardCpu(const RasterInputs<T>& in, RasterContext<T>* ctx, Ras
   }, 256);
 }
 
+template <typename T>
+void PreprocessBackwardChannelsCpu(const RasterInputs<T>& in, RasterContext<T>* ctx, RasterGradients<T>* grads) {
+  const size_t n = in.num_gaussians;
+  const int C = ctx->channels;
+  const int slots = ThreadPool::Global().num_threads();
+  const size_t slot_size = ctx->sorted_ids.size() * static_cast<size_t>(C);
+  const bool sh_mode = in.sh != nullptr;
+  const int K = NumShCoeffs(in.sh_degree);
+  grads->means.clear();
+  grads->means2d.clear();
+  grads->log_scales.clear();
+  grads->rotations.clear();
+  grads->logit_opacities.clear();
+  const int channel_values = sh_mode ? K * 3 : C;
+  T* channel_grads;
+  if (sh_mode) {
+    grads->sh.resize(n * K * 3);
+    grads->features.clear();
+    channel_grads = grads->sh.data();
+  } else {
+    grads->features.resize(n * C);
+    grads->sh.clear();
+    channel_grads = grads->features.data();
+  }
+  const PinholeView<T>& view = ctx->view;
+  ThreadPool::Global().ParallelForChunks(0, static_cast<std::ptrdiff_t>(n), [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
+    T r[kMaxChannels];
+    for (std::ptrdiff_t i = b; i < e; ++i) {
+      const uint32_t rank = ctx->rank_of[i];
+      if (ctx->radii[i] <= 0 || rank == UINT32_MAX) {
+        std::fill_n(channel_grads + i * channel_values, channel_values, T(0));
+        continue;
+      }
+      for (int c = 0; c < C; ++c) r[c] = T(0);
+      for (int sl = 0; sl < slots; ++sl) {
+        const T* src = ctx->slot_grads.data() + sl * slot_size + static_cast<size_t>(rank) * C;
+        for (int c = 0; c < C; ++c) r[c] += src[c];
+      }
+      if (sh_mode) {
+        T dir[3], dmean[3] = {T(0), T(0), T(0)};
+        const T dist = ViewDirection(in.means + i * 3, view.center, dir);
+        bool cl[3];
+        for (int c = 0; c < 3; ++c) cl[c] = ctx->rgb_clamped[i * 3 + c] != 0;
+        ShToRgbBackward(in.sh_degree, dir, dist, in.sh + i * K * 3, cl, r, &grads->sh[i * K * 3], dmean);
+      } else {
+        for (int c = 0; c < C; ++c) grads->features[i * C + c] = r[c];
+      }
+    }
+  }, 1024);
+}
+
+template void PreprocessBackwardChannelsCpu<float>(const RasterInputs<float>&, RasterContext<float>*,
+                                                   RasterGradients<float>*);
+template void PreprocessBackwardChannelsCpu<double>(const RasterInputs<double>&, RasterContext<double>*,
+                                                    RasterGradients<double>*);
 template void PreprocessBackwardCpu<float>(const RasterInputs<float>&, RasterContext<float>*, RasterGradients<float>*);
 template void PreprocessBackwardCpu<double>(const RasterInputs<double>&, RasterContext<double>*,
                                             RasterGradients<double>*);

@@ -49,6 +49,39 @@ void BackwardAllTiles(const T* colors, const T* background, const RasterOutputGr
   }
 }
 
+template <typename T>
+void BackwardChannelsAllTiles(const RasterOutputGrads<T>& og, RasterContext<T>* ctx) {
+  const int C = ctx->channels;
+  const int num_tiles = ctx->tiles_x * ctx->tiles_y;
+  const size_t slot_size = ctx->sorted_ids.size() * static_cast<size_t>(C);
+  // The band mapping of BackwardAllTiles (deterministic sums).
+  const int bands = static_cast<int>(ctx->slot_grads.size() / std::max<size_t>(1, slot_size));
+  auto run = [&](auto kernel) {
+    ThreadPool::Global().ParallelFor(0, bands, [&](std::ptrdiff_t band) {
+      T* buf = ctx->slot_grads.data() + slot_size * band;
+      std::fill_n(buf, slot_size, T(0));
+      for (int t = static_cast<int>(band); t < num_tiles; t += bands) kernel(t, C, og, ctx, buf);
+    });
+  };
+  switch (C) {
+    case 1: run(BackwardChannelsTile<T, 1>); break;
+    case 3: run(BackwardChannelsTile<T, 3>); break;
+    default: run(BackwardChannelsTile<T, 0>); break;
+  }
+}
+
+template <typename T>
+void CaptureWeightsAllTiles(int pass, const RasterContext<T>* ctx, uint64_t* counts_or_cursor, uint32_t* ids,
+                            float* weights) {
+  const int num_tiles = ctx->tiles_x * ctx->tiles_y;
+  ThreadPool::Global().ParallelForChunks(0, num_tiles, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
+    for (std::ptrdiff_t t = b; t < e; ++t) CaptureWeightsTile(static_cast<int>(t), pass, ctx, counts_or_cursor, ids, weights);
+  });
+}
+
+template void BackwardChannelsAllTiles<float>(const RasterOutputGrads<float>&, RasterContext<float>*);
+template void BackwardChannelsAllTiles<double>(const RasterOutputGrads<double>&, RasterContext<double>*);
+template void CaptureWeightsAllTiles<float>(int, const RasterContext<float>*, uint64_t*, uint32_t*, float*);
 template void ForwardAllTiles<float>(const float*, const float*, RasterContext<float>*, RasterOutput<float>*);
 template void ForwardAllTiles<double>(const double*, const double*, RasterContext<double>*, RasterOutput<double>*);
 template void BackwardAllTiles<float>(const float*, const float*, const RasterOutputGrads<float>&,

@@ -12,6 +12,11 @@ template <typename T>
 void ForwardAllTiles(const T* colors, const T* background, RasterContext<T>* ctx, RasterOutput<T>* out);
 template <typename T>
 void BackwardAllTiles(const T* colors, const T* background, const RasterOutputGrads<T>& og, RasterContext<T>* ctx);
+template <typename T>
+void BackwardChannelsAllTiles(const RasterOutputGrads<T>& og, RasterContext<T>* ctx);
+template <typename T>
+void CaptureWeightsAllTiles(int pass, const RasterContext<T>* ctx, uint64_t* counts_or_cursor, uint32_t* ids,
+                            float* weights);
 }  // namespace avx2
 #endif
 
@@ -96,6 +101,26 @@ void RenderTilesBackwardCpu(const T* colors, const T* background, const RasterOu
   baseline::BackwardAllTiles(packed_colors, background, og, ctx);
 }
 
+template <typename T>
+void RenderTilesBackwardChannelsCpu(const RasterOutputGrads<T>& og, RasterContext<T>* ctx) {
+  const int slots = ThreadPool::Global().num_threads();
+  ctx->slot_grads.resize(ctx->sorted_ids.size() * static_cast<size_t>(ctx->channels) * slots);
+#if defined(CARF_SPLAT_HAVE_AVX2)
+  if (UseAvx2()) return avx2::BackwardChannelsAllTiles(og, ctx);
+#endif
+  baseline::BackwardChannelsAllTiles(og, ctx);
+}
+
+void CaptureWeightsCpu(int pass, const RasterContext<float>* ctx, uint64_t* counts_or_cursor, uint32_t* ids,
+                       float* weights) {
+#if defined(CARF_SPLAT_HAVE_AVX2)
+  if (UseAvx2()) return avx2::CaptureWeightsAllTiles(pass, ctx, counts_or_cursor, ids, weights);
+#endif
+  baseline::CaptureWeightsAllTiles(pass, ctx, counts_or_cursor, ids, weights);
+}
+
+template void RenderTilesBackwardChannelsCpu<float>(const RasterOutputGrads<float>&, RasterContext<float>*);
+template void RenderTilesBackwardChannelsCpu<double>(const RasterOutputGrads<double>&, RasterContext<double>*);
 template void RenderTilesCpu<float>(const float*, const float*, RasterContext<float>*, RasterOutput<float>*);
 template void RenderTilesCpu<double>(const double*, const double*, RasterContext<double>*, RasterOutput<double>*);
 template void RenderTilesBackwardCpu<float>(const float*, const float*, const RasterOutputGrads<float>&,

@@ -72,6 +72,12 @@ RasterInputs<float> ExtraInputs(const GaussianSet& gaussians);  // gaussians.ext
 struct RasterOptions {
   std::vector<double> background;  // empty: zero; else one value per channel
   RasterDevice device = RasterDevice::kCpu;
+  // Backward: gradients of the channel values only (SH or features), for
+  // frozen geometry (the referring stage). The geometry vectors of
+  // RasterGradients come back empty; depth and alpha gradients are ignored
+  // (they reach only the geometry). The forward is unchanged. With geometry
+  // frozen for many steps, CompositingWeights (weight_cache.h) is cheaper.
+  bool channel_grads_only = false;
 };
 
 template <typename T>
