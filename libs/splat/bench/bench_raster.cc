@@ -24,6 +24,7 @@
 #include "carf/core/files.h"
 #include "carf/core/thread_pool.h"
 #include "carf/splat/rasterizer.h"
+#include "carf/splat/weight_cache.h"
 #include "reference_rasterizer.h"
 
 namespace {
@@ -132,6 +133,60 @@ Result Measure(const GaussianSet& g, int size, int C, int runs) {
   return res;
 }
 
+// Frozen geometry (the referring stage): per-Gaussian channel values are the
+// only trainable inputs. Times the full forward + channel-only backward, and
+// the captured weights' sparse render and render + backward.
+struct FrozenResult {
+  double channel_only_ms = 0, capture_ms = 0, weights_render_ms = 0, weights_both_ms = 0;
+  size_t entries = 0, bytes = 0;
+};
+
+FrozenResult MeasureFrozen(const GaussianSet& g, int size, int runs) {
+  const RasterCamera cam = BenchCamera(size);
+  const RasterInputs<float> in = ExtraInputs(g);
+  RasterOptions opt;
+  opt.channel_grads_only = true;
+  RasterContext<float> ctx;
+  RasterOutput<float> out;
+  RasterGradients<float> grads;
+  std::vector<float> dimage(static_cast<size_t>(size) * size);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-1, 1);
+  for (float& v : dimage) v = u(rng);
+  using Clock = std::chrono::steady_clock;
+  auto ms = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
+  std::vector<double> both, capture, render, render_both;
+  CompositingWeights w;
+  WeightsBackwardScratch scratch;
+  std::vector<float> image, dvalues;
+  for (int r = 0; r <= runs; ++r) {
+    const auto t0 = Clock::now();
+    RasterizeForward(in, cam, opt, &ctx, &out);
+    RasterizeBackward(in, cam, opt, {dimage.data(), nullptr, nullptr}, &ctx, &grads);
+    const auto t1 = Clock::now();
+    CaptureCompositingWeights(ctx, &w);
+    const auto t2 = Clock::now();
+    RenderWithWeights(w, g.extra.data(), 1, &image);
+    const auto t3 = Clock::now();
+    RenderWithWeightsBackward(w, dimage.data(), 1, &dvalues, &scratch);
+    const auto t4 = Clock::now();
+    if (r > 0) {
+      both.push_back(ms(t0, t1));
+      capture.push_back(ms(t1, t2));
+      render.push_back(ms(t2, t3));
+      render_both.push_back(ms(t2, t4));
+    }
+  }
+  FrozenResult res;
+  res.channel_only_ms = Median(both);
+  res.capture_ms = Median(capture);
+  res.weights_render_ms = Median(render);
+  res.weights_both_ms = Median(render_both);
+  res.entries = w.num_entries();
+  res.bytes = w.bytes();
+  return res;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -139,13 +194,14 @@ int main(int argc, char** argv) {
     CLI::App app{"Benchmark of the CPU Gaussian rasterizer", "carf_bench_raster"};
     std::string gaussians = "10000,100000,1000000", sizes = "256,512,1024", channels = "1,3", json;
     int runs = 5;
-    bool skip_slow = false, reference = true;
+    bool skip_slow = false, reference = true, main_only = false;
     app.add_option("--gaussians", gaussians, "Comma-separated scene sizes")->capture_default_str();
     app.add_option("--sizes", sizes, "Comma-separated square image sizes")->capture_default_str();
     app.add_option("--channels", channels, "Comma-separated channel counts (3 = RGB from SH)")->capture_default_str();
     app.add_option("--runs", runs, "Timed runs per case (median reported)")->capture_default_str();
     app.add_flag("--skip-slow", skip_slow, "Skip 1M Gaussians at 1024 and fewer runs for 1M");
     app.add_flag("!--no-reference", reference, "Do not time the naive reference");
+    app.add_flag("--main-only", main_only, "Only the main table (no alternate scene, frozen geometry or reference)");
     app.add_option("--json", json, "Write results as JSON here");
     int exit_code = 0;
     if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;
@@ -180,7 +236,7 @@ int main(int argc, char** argv) {
         }
       }
     }
-    {
+    if (!main_only) {
       // The same targets on a scene whose drawn (3-sigma) footprints cover 30 px^2.
       const GaussianSet g = BenchScene(100000, 42, 3.0);
       j["alternate_scene"] = nlohmann::json::array();
@@ -193,7 +249,28 @@ int main(int argc, char** argv) {
                                         {"forward_backward_ms", res.forward_backward_ms}});
       }
     }
-    if (reference && !ns.empty() && !ss.empty()) {
+    if (!main_only) {
+      // The referring stage's C = 1 renders with frozen geometry, on the
+      // issue's 100k scene at 512 (and the 1M scene unless skipped).
+      j["frozen_geometry"] = nlohmann::json::array();
+      fmt::print("frozen geometry, C = 1 (referring logits):\n{:>9} {:>6} {:>18} {:>10} {:>14} {:>16} {:>10} {:>9}\n",
+                 "gaussians", "size", "chan-only fwd+bwd", "capture", "weights fwd", "weights fwd+bwd", "entries",
+                 "MB");
+      for (int n : {100000, 1000000}) {
+        if (std::find(ns.begin(), ns.end(), n) == ns.end()) continue;
+        const GaussianSet g = BenchScene(n, 42);
+        const FrozenResult f = MeasureFrozen(g, 512, n >= 1000000 && skip_slow ? std::max(1, runs / 3) : runs);
+        fmt::print("{:>9} {:>6} {:>15.1f} ms {:>7.1f} ms {:>11.1f} ms {:>13.1f} ms {:>10} {:>9.1f}\n", n, 512,
+                   f.channel_only_ms, f.capture_ms, f.weights_render_ms, f.weights_both_ms, f.entries,
+                   f.bytes / 1048576.0);
+        j["frozen_geometry"].push_back({{"gaussians", n}, {"width", 512}, {"height", 512}, {"channels", 1},
+                                        {"channel_only_forward_backward_ms", f.channel_only_ms},
+                                        {"capture_ms", f.capture_ms}, {"weights_forward_ms", f.weights_render_ms},
+                                        {"weights_forward_backward_ms", f.weights_both_ms},
+                                        {"weight_entries", f.entries}, {"weight_bytes", f.bytes}});
+      }
+    }
+    if (reference && !main_only && !ns.empty() && !ss.empty()) {
       // The naive per-pixel reference (forward only) on the smallest case.
       const int n = *std::min_element(ns.begin(), ns.end()), s = *std::min_element(ss.begin(), ss.end());
       const GaussianSet g = BenchScene(n, 42);

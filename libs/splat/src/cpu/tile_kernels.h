@@ -161,10 +161,10 @@ struct ForwardScratch {
   int touched[kSegments];
 };
 
-// acc += value * w * t over one segment (restrict: the arrays never overlap).
+// acc += value * (w * t) over one segment (restrict: the arrays never overlap).
 template <typename T>
 inline void AccumulateSegment(T* __restrict acc, const T* __restrict w, const T* __restrict t, T value) {
-  for (int l = 0; l < kSegment; ++l) acc[l] += value * w[l] * t[l];
+  for (int l = 0; l < kSegment; ++l) acc[l] += value * (w[l] * t[l]);
 }
 
 template <typename T, int kC>
@@ -238,8 +238,9 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
       // Indices only grow along the list: the last contributor is the latest.
       Store8(s.last + p0, Select8(contrib, index, Load8<M>(s.last + p0)));
       if constexpr (kC > 0) {  // fused for the common widths
-        for (int c = 0; c < kC; ++c) Store8(s.acc[c] + p0, Load8<V>(s.acc[c] + p0) + colv[c] * weight * trans);
-        Store8(s.acc_depth + p0, Load8<V>(s.acc_depth + p0) + z * weight * trans);
+        const V wt = weight * trans;
+        for (int c = 0; c < kC; ++c) Store8(s.acc[c] + p0, Load8<V>(s.acc[c] + p0) + colv[c] * wt);
+        Store8(s.acc_depth + p0, Load8<V>(s.acc_depth + p0) + z * wt);
       } else {
         s.touched[num_touched] = seg;
         num_touched += Any8(contrib) ? 1 : 0;
@@ -275,6 +276,7 @@ struct BackwardScratch {
   alignas(64) T trans[kTilePixels];
   alignas(64) T final_trans[kTilePixels];
   alignas(64) T bg_dot[kTilePixels];
+  alignas(64) T final_bg[kTilePixels];  // final_trans * bg_dot
   alignas(64) T last_alpha[kTilePixels];
   alignas(64) T ok[kTilePixels];
   alignas(64) T alpha[kTilePixels];
@@ -337,11 +339,14 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
   value[kC] = Splat8<V>(depth);
   value[kC + 1] = Splat8<V>(T(1));
   const V max_alpha = Splat8<V>(T(kMaxAlpha)), min_alpha = Splat8<V>(T(kMinAlpha)), zero = Splat8<V>(T(0)),
-          one = Splat8<V>(T(1)), half = Splat8<V>(T(-0.5));
+          one = Splat8<V>(T(1));
   const V vmx = Splat8<V>(mx), vmy = Splat8<V>(my), ca = Splat8<V>(conic[0]), cb = Splat8<V>(conic[1]),
           cc = Splat8<V>(conic[2]), op = Splat8<V>(opacity);
   const M vk = Splat8<M>(static_cast<typename Simd8<T>::Int>(k));
-  V l_val[kC + 2], l_mx = zero, l_my = zero, l_a = zero, l_b = zero, l_c = zero, l_op = zero;
+  // Sums over pixels of t = dL/dpower / opacity and its moments t dx, t dy,
+  // t dx^2, t dx dy, t dy^2: the mean2d and conic gradients are these times
+  // per-Gaussian constants, applied once after the loop.
+  V l_val[kC + 2], l_t = zero, l_tx = zero, l_ty = zero, l_txx = zero, l_txy = zero, l_tyy = zero;
   for (int c = 0; c < kC + 2; ++c) l_val[c] = zero;
   for (uint32_t m = todo; m != 0; m &= m - 1) {
     const int p0 = __builtin_ctz(m) * kSegment;
@@ -351,40 +356,45 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
     const V raw_alpha = op * G;
     const V alpha = Select8(raw_alpha < max_alpha, raw_alpha, max_alpha);
     const M ok = (vk < Load8<M>(s.last + p0)) & (power <= zero) & (alpha >= min_alpha);
-    const V inv_one_minus = one / (one - alpha);  // one division for both uses
+    const V inv_one_minus = Reciprocal8(one - alpha);  // one division for both uses
     const V trans = Load8<V>(s.trans + p0);
     const V trans_i = trans * inv_one_minus;
     const V la = Load8<V>(s.last_alpha + p0);
+    const V w = Select8(ok, alpha * trans_i, zero);
+    // dla needs no mask: it only reaches the sums through `live` below.
     V dla = zero;
     for (int c = 0; c < kN; ++c) {
       const V acc = Load8<V>(s.accum[c] + p0), lastv = Load8<V>(s.last_value[c] + p0), dp = Load8<V>(s.dpix[c] + p0);
       const V next = la * lastv + (one - la) * acc;
-      dla += Select8(ok, (value[c] - next) * dp, zero);
-      l_val[c] += Select8(ok, alpha * trans_i * dp, zero);
+      dla += (value[c] - next) * dp;
+      l_val[c] += w * dp;
       Store8(s.accum[c] + p0, Select8(ok, next, acc));
       Store8(s.last_value[c] + p0, Select8(ok, value[c], lastv));
     }
-    const V dl_da = dla * trans_i - Load8<V>(s.final_trans + p0) * inv_one_minus * Load8<V>(s.bg_dot + p0);
+    const V dl_da = dla * trans_i - Load8<V>(s.final_bg + p0) * inv_one_minus;
     // alpha = min(0.99, opacity G): no gradient through the clamp.
     const M live = ok & (raw_alpha < max_alpha);
-    const V gg = Select8(live, (op * dl_da) * G, zero);  // dL/dpower
-    l_op += Select8(live, G * dl_da, zero);
-    l_mx += gg * (-ca * dx - cb * dy);
-    l_my += gg * (-cc * dy - cb * dx);
-    l_a += gg * half * dx * dx;
-    l_b += gg * (-dx * dy);
-    l_c += gg * half * dy * dy;
+    const V t = Select8(live, G * dl_da, zero);  // dL/dopacity; dL/dpower = opacity t
+    const V tx = t * dx, ty = t * dy;
+    l_t += t;
+    l_tx += tx;
+    l_ty += ty;
+    l_txx += tx * dx;
+    l_txy += tx * dy;
+    l_tyy += ty * dy;
     Store8(s.trans + p0, Select8(ok, trans_i, trans));
     Store8(s.last_alpha + p0, Select8(ok, alpha, la));
   }
   for (int c = 0; c < kC; ++c) rec[kGColor + c] += LaneSum8(l_val[c]);
   if constexpr (kDepthAlpha) rec[kGDepth] += LaneSum8(l_val[kC]);
-  rec[kGMeanX] += LaneSum8(l_mx);
-  rec[kGMeanY] += LaneSum8(l_my);
-  rec[kGConicA] += LaneSum8(l_a);
-  rec[kGConicB] += LaneSum8(l_b);
-  rec[kGConicC] += LaneSum8(l_c);
-  rec[kGOpacity] += LaneSum8(l_op);
+  // dpower/dmean = -(A dx + B dy, C dy + B dx); dpower/dconic = -(dx^2 / 2, dx dy, dy^2 / 2).
+  const T st = LaneSum8(l_t), stx = LaneSum8(l_tx), sty = LaneSum8(l_ty);
+  rec[kGMeanX] -= opacity * (conic[0] * stx + conic[1] * sty);
+  rec[kGMeanY] -= opacity * (conic[2] * sty + conic[1] * stx);
+  rec[kGConicA] -= T(0.5) * opacity * LaneSum8(l_txx);
+  rec[kGConicB] -= opacity * LaneSum8(l_txy);
+  rec[kGConicC] -= T(0.5) * opacity * LaneSum8(l_tyy);
+  rec[kGOpacity] += st;
 }
 
 // Back-to-front over the tile's list from its last contributor, in three
@@ -429,6 +439,7 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
       bg_dot += background[c] * s.dpix[c][p];
     }
     s.bg_dot[p] = bg_dot;
+    s.final_bg[p] = s.final_trans[p] * bg_dot;
     if (depth_ch >= 0) s.dpix[depth_ch][p] = inside && og.depth ? og.depth[pix] : T(0);
     if (alpha_ch >= 0) s.dpix[alpha_ch][p] = inside && og.alpha ? og.alpha[pix] : T(0);
   }
