@@ -52,6 +52,55 @@ TEST(SsimTest, GradientMatchesFiniteDifferences) {
   EXPECT_LT(max_err, 1e-7 + 1e-5 * max_grad);
 }
 
+// The definition written out per pixel: 11 x 11 Gaussian window (sigma 1.5,
+// normalised), zero padding outside the image, mean over pixels and channels.
+double NaiveSsim(const PlanarImageShape& shape, const std::vector<double>& a, const std::vector<double>& b) {
+  double win[11], sum = 0;
+  for (int i = 0; i < 11; ++i) sum += win[i] = std::exp(-(i - 5) * (i - 5) / (2 * 1.5 * 1.5));
+  for (double& v : win) v /= sum;
+  const int H = shape.height, W = shape.width;
+  double total = 0;
+  for (int c = 0; c < shape.channels; ++c) {
+    for (int y = 0; y < H; ++y) {
+      for (int x = 0; x < W; ++x) {
+        double ma = 0, mb = 0, eaa = 0, ebb = 0, eab = 0;
+        for (int dy = -5; dy <= 5; ++dy) {
+          for (int dx = -5; dx <= 5; ++dx) {
+            const int yy = y + dy, xx = x + dx;
+            if (yy < 0 || yy >= H || xx < 0 || xx >= W) continue;
+            const double wt = win[dy + 5] * win[dx + 5];
+            const double va = a[(static_cast<size_t>(c) * H + yy) * W + xx], vb = b[(static_cast<size_t>(c) * H + yy) * W + xx];
+            ma += wt * va;
+            mb += wt * vb;
+            eaa += wt * va * va;
+            ebb += wt * vb * vb;
+            eab += wt * va * vb;
+          }
+        }
+        const double c1 = 1e-4, c2 = 9e-4;
+        total += ((2 * ma * mb + c1) * (2 * (eab - ma * mb) + c2)) /
+                 ((ma * ma + mb * mb + c1) * (eaa - ma * ma + ebb - mb * mb + c2));
+      }
+    }
+  }
+  return total / static_cast<double>(shape.size());
+}
+
+TEST(SsimTest, MatchesThePerPixelDefinition) {
+  // b is a (distorted) copy of a, so the value is far from 0 and 1; wide
+  // enough for interior pixels, narrow enough that borders matter.
+  const PlanarImageShape shape{3, 23, 31};
+  const std::vector<double> a = RandomImage(shape.size(), 8), noise = RandomImage(shape.size(), 9);
+  std::vector<double> b(shape.size());
+  for (size_t i = 0; i < b.size(); ++i) b[i] = 0.7 * a[i] + 0.3 * noise[i] * (i % 3 == 0 ? 1.0 : 0.2);
+  const double expected = NaiveSsim(shape, a, b);
+  EXPECT_GT(expected, 0.2);
+  EXPECT_LT(expected, 0.95);
+  EXPECT_NEAR(Ssim<double>(shape, a.data(), b.data()), expected, 1e-12);
+  // Swapping the images changes nothing (the definition is symmetric).
+  EXPECT_NEAR(Ssim<double>(shape, b.data(), a.data()), expected, 1e-12);
+}
+
 TEST(SsimTest, FloatAgreesWithDouble) {
   const PlanarImageShape shape{3, 20, 17};
   const std::vector<double> a = RandomImage(shape.size(), 4), b = RandomImage(shape.size(), 5);

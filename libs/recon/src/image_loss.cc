@@ -63,65 +63,98 @@ void Blur(const T* in, int h, int w, const std::array<T, kWindow>& g, std::vecto
 
 }  // namespace
 
+// Planes of one Ssim call, kept per calling thread so that a training loop
+// does not page-fault fresh buffers at every step.
+template <typename T>
+struct SsimBuffers {
+  // Per channel: mu_a, mu_b, E[a^2], E[b^2], E[ab]; then d_mu, d_aa, d_ab.
+  std::vector<T> moments, adjoints;
+  std::vector<std::vector<T>> tmp, prod;  // per pool slot
+};
+
 template <typename T>
 T Ssim(const PlanarImageShape& shape, const T* a, const T* b, std::vector<T>* grad_a) {
   CARF_ASSERT(shape.size() > 0);
-  const int h = shape.height, w = shape.width;
+  const int h = shape.height, w = shape.width, C = shape.channels;
   const size_t plane = static_cast<size_t>(h) * w;
   const auto g = GaussianWindow<T>();
-  if (grad_a) grad_a->assign(shape.size(), T(0));
   const double inv_n = 1.0 / static_cast<double>(shape.size());
-  // One channel per task on the global pool: channels are independent, each
-  // writes only its own gradient plane and its own total, and the totals are
-  // summed in channel order, so the result does not depend on scheduling.
-  std::vector<double> totals(shape.channels, 0.0);
-  ThreadPool::Global().ParallelFor(0, shape.channels, [&](std::ptrdiff_t c) {
-    std::vector<T> tmp, mu_a(plane), mu_b(plane), e_aa(plane), e_bb(plane), e_ab(plane), prod(plane);
-    std::vector<T> d_mu, d_aa, d_ab, blurred;
-    if (grad_a) {
-      d_mu.resize(plane);
-      d_aa.resize(plane);
-      d_ab.resize(plane);
-      blurred.resize(plane);
-    }
+  ThreadPool& pool = ThreadPool::Global();
+  // The calling thread's buffers, captured by reference: inside the tasks the
+  // name of a thread_local would denote the worker's own (empty) instance.
+  thread_local SsimBuffers<T> caller_buffers;
+  SsimBuffers<T>& buf = caller_buffers;
+  buf.moments.resize(plane * 5 * C);
+  buf.tmp.resize(pool.num_threads());
+  buf.prod.resize(pool.num_threads());
+  // Independent blurs as separate tasks (5 per channel, then 3 per channel
+  // for the gradient), so that two threads stay busy with three channels.
+  // Each task writes only its own plane: results do not depend on scheduling.
+  auto moment = [&](std::ptrdiff_t task, int slot) {
+    const int c = static_cast<int>(task / 5), m = static_cast<int>(task % 5);
     const T* pa = a + c * plane;
     const T* pb = b + c * plane;
-    Blur(pa, h, w, g, &tmp, mu_a.data());
-    Blur(pb, h, w, g, &tmp, mu_b.data());
-    for (size_t i = 0; i < plane; ++i) prod[i] = pa[i] * pa[i];
-    Blur(prod.data(), h, w, g, &tmp, e_aa.data());
-    for (size_t i = 0; i < plane; ++i) prod[i] = pb[i] * pb[i];
-    Blur(prod.data(), h, w, g, &tmp, e_bb.data());
-    for (size_t i = 0; i < plane; ++i) prod[i] = pa[i] * pb[i];
-    Blur(prod.data(), h, w, g, &tmp, e_ab.data());
+    T* out = buf.moments.data() + (static_cast<size_t>(c) * 5 + m) * plane;
+    if (m < 2) return Blur(m == 0 ? pa : pb, h, w, g, &buf.tmp[slot], out);
+    std::vector<T>& prod = buf.prod[slot];
+    prod.resize(plane);
+    const T* x = m == 3 ? pb : pa;
+    const T* y = m == 2 ? pa : pb;
+    for (size_t i = 0; i < plane; ++i) prod[i] = x[i] * y[i];
+    Blur(prod.data(), h, w, g, &buf.tmp[slot], out);
+  };
+  pool.ParallelForChunks(0, 5 * C, [&](std::ptrdiff_t b0, std::ptrdiff_t e0, int slot) {
+    for (std::ptrdiff_t t = b0; t < e0; ++t) moment(t, slot);
+  });
+  if (grad_a) buf.adjoints.resize(plane * 3 * C);
+  // The map and its partial derivatives over fixed bands of rows (partial
+  // totals summed in band order: the result does not depend on scheduling).
+  constexpr int kBands = 8;
+  std::vector<double> totals(static_cast<size_t>(C) * kBands, 0.0);
+  pool.ParallelFor(0, C * kBands, [&](std::ptrdiff_t task) {
+    const int c = static_cast<int>(task / kBands), band = static_cast<int>(task % kBands);
+    const T* mom = buf.moments.data() + static_cast<size_t>(c) * 5 * plane;
+    const T *mu_a = mom, *mu_b = mom + plane, *e_aa = mom + 2 * plane, *e_bb = mom + 3 * plane,
+            *e_ab = mom + 4 * plane;
+    T* adj = grad_a ? buf.adjoints.data() + static_cast<size_t>(c) * 3 * plane : nullptr;
+    const size_t i0 = static_cast<size_t>(h * band / kBands) * w, i1 = static_cast<size_t>(h * (band + 1) / kBands) * w;
     double total = 0;
-    for (size_t i = 0; i < plane; ++i) {
+    for (size_t i = i0; i < i1; ++i) {
       const T ma = mu_a[i], mb = mu_b[i];
       const T s_aa = e_aa[i] - ma * ma, s_bb = e_bb[i] - mb * mb, s_ab = e_ab[i] - ma * mb;
       const T a1 = 2 * ma * mb + T(kC1), a2 = 2 * s_ab + T(kC2);
       const T b1 = ma * ma + mb * mb + T(kC1), b2 = s_aa + s_bb + T(kC2);
       const T map = (a1 * a2) / (b1 * b2);
       total += static_cast<double>(map);
-      if (grad_a) {
+      if (adj) {
         // map as a function of mu_a, E[a^2] and E[ab] (the blurred moments).
         const T s = T(inv_n);
-        d_mu[i] = s * ((2 * mb * a2 - 2 * mb * a1) / (b1 * b2) - map * (2 * ma / b1 - 2 * ma / b2));
-        d_aa[i] = s * (-map / b2);
-        d_ab[i] = s * (2 * a1 / (b1 * b2));
+        adj[i] = s * ((2 * mb * a2 - 2 * mb * a1) / (b1 * b2) - map * (2 * ma / b1 - 2 * ma / b2));
+        adj[plane + i] = s * (-map / b2);
+        adj[2 * plane + i] = s * (2 * a1 / (b1 * b2));
       }
     }
-    totals[c] = total;
-    if (grad_a) {
-      // The blur is self-adjoint (symmetric window, zero padding).
-      T* ga = grad_a->data() + c * plane;
-      Blur(d_mu.data(), h, w, g, &tmp, blurred.data());
-      for (size_t i = 0; i < plane; ++i) ga[i] += blurred[i];
-      Blur(d_aa.data(), h, w, g, &tmp, blurred.data());
-      for (size_t i = 0; i < plane; ++i) ga[i] += 2 * pa[i] * blurred[i];
-      Blur(d_ab.data(), h, w, g, &tmp, blurred.data());
-      for (size_t i = 0; i < plane; ++i) ga[i] += pb[i] * blurred[i];
-    }
+    totals[task] = total;
   });
+  if (grad_a) {
+    // The blur is self-adjoint (symmetric window, zero padding). The moment
+    // planes are free now: the blurred adjoints go there.
+    T* blurred = buf.moments.data();
+    pool.ParallelForChunks(0, 3 * C, [&](std::ptrdiff_t b0, std::ptrdiff_t e0, int slot) {
+      for (std::ptrdiff_t t = b0; t < e0; ++t)
+        Blur(buf.adjoints.data() + t * plane, h, w, g, &buf.tmp[slot], blurred + t * plane);
+    });
+    grad_a->resize(shape.size());
+    pool.ParallelFor(0, C * kBands, [&](std::ptrdiff_t task) {
+      const int c = static_cast<int>(task / kBands), band = static_cast<int>(task % kBands);
+      const T* pa = a + c * plane;
+      const T* pb = b + c * plane;
+      const T* bl = blurred + static_cast<size_t>(c) * 3 * plane;
+      T* ga = grad_a->data() + c * plane;
+      const size_t i0 = static_cast<size_t>(h * band / kBands) * w, i1 = static_cast<size_t>(h * (band + 1) / kBands) * w;
+      for (size_t i = i0; i < i1; ++i) ga[i] = bl[i] + 2 * pa[i] * bl[plane + i] + pb[i] * bl[2 * plane + i];
+    });
+  }
   double total = 0;
   for (double t : totals) total += t;
   return static_cast<T>(total * inv_n);
