@@ -33,30 +33,37 @@ std::array<T, kWindow> GaussianWindow() {
 }
 
 // Separable zero-padded "same" blur of one H x W plane. The window is
-// symmetric, so this is also its own adjoint (used by the backward).
+// symmetric, so this is also its own adjoint (used by the backward). Each
+// output is summed once, with the taps paired around the centre (g[k] =
+// g[10 - k]): 6 products and 10 sums, no read-modify-write of the output.
 template <typename T>
 void Blur(const T* in, int h, int w, const std::array<T, kWindow>& g, std::vector<T>* tmp, T* out) {
-  // Horizontal pass over a zero-padded copy of each row, so the inner loop
-  // has fixed bounds and vectorises; vertical pass row by row over x.
-  tmp->assign(static_cast<size_t>(h) * w, T(0));
+  tmp->resize(static_cast<size_t>(h) * w);
+  // Horizontal pass over a zero-padded copy of each row.
   std::vector<T> padded(static_cast<size_t>(w) + 2 * kRadius, T(0));
   for (int y = 0; y < h; ++y) {
     std::copy_n(in + static_cast<size_t>(y) * w, w, padded.begin() + kRadius);
-    T* trow = tmp->data() + static_cast<size_t>(y) * w;
-    for (int k = 0; k < kWindow; ++k) {
-      const T gk = g[k];
-      const T* src = padded.data() + k;
-      for (int x = 0; x < w; ++x) trow[x] += gk * src[x];
+    const T* __restrict p = padded.data();
+    T* __restrict trow = tmp->data() + static_cast<size_t>(y) * w;
+    for (int x = 0; x < w; ++x) {
+      T acc = g[kRadius] * p[x + kRadius];
+      for (int k = 0; k < kRadius; ++k) acc += g[k] * (p[x + k] + p[x + 2 * kRadius - k]);
+      trow[x] = acc;
     }
   }
+  // Vertical pass: rows outside the image read a zero row.
+  const std::vector<T> zeros(static_cast<size_t>(w), T(0));
   for (int y = 0; y < h; ++y) {
-    const int k0 = std::max(0, kRadius - y), k1 = std::min(kWindow, h + kRadius - y);
-    T* orow = out + static_cast<size_t>(y) * w;
-    for (int x = 0; x < w; ++x) orow[x] = 0;
-    for (int k = k0; k < k1; ++k) {
-      const T gk = g[k];
-      const T* trow = tmp->data() + static_cast<size_t>(y + k - kRadius) * w;
-      for (int x = 0; x < w; ++x) orow[x] += gk * trow[x];
+    const T* rows[kWindow];
+    for (int k = 0; k < kWindow; ++k) {
+      const int yy = y + k - kRadius;
+      rows[k] = yy >= 0 && yy < h ? tmp->data() + static_cast<size_t>(yy) * w : zeros.data();
+    }
+    T* __restrict orow = out + static_cast<size_t>(y) * w;
+    for (int x = 0; x < w; ++x) {
+      T acc = g[kRadius] * rows[kRadius][x];
+      for (int k = 0; k < kRadius; ++k) acc += g[k] * (rows[k][x] + rows[2 * kRadius - k][x]);
+      orow[x] = acc;
     }
   }
 }
