@@ -80,20 +80,6 @@ inline bool Any8(const Simd8<float>::M& m) {
 }
 #endif
 
-// 1 / x per lane. With AVX: the hardware estimate refined by one Newton
-// step (relative error about 1e-7 for x in [0.01, 1], the range of 1 -
-// alpha), several times cheaper than a division on some CPUs.
-inline Simd8<float>::V Reciprocal8(Simd8<float>::V x) {
-#if defined(__AVX__)
-  const Simd8<float>::V r = __builtin_ia32_rcpps256(x);
-  return r * (Splat8<Simd8<float>::V>(2.0f) - x * r);
-#else
-  return Splat8<Simd8<float>::V>(1.0f) / x;
-#endif
-}
-
-inline Simd8<double>::V Reciprocal8(Simd8<double>::V x) { return Splat8<Simd8<double>::V>(1.0) / x; }
-
 // Sum of the 8 lanes in a fixed order (deterministic).
 template <typename V>
 inline auto LaneSum8(const V& v) {

@@ -356,7 +356,7 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
     const V raw_alpha = op * G;
     const V alpha = Select8(raw_alpha < max_alpha, raw_alpha, max_alpha);
     const M ok = (vk < Load8<M>(s.last + p0)) & (power <= zero) & (alpha >= min_alpha);
-    const V inv_one_minus = Reciprocal8(one - alpha);  // one division for both uses
+    const V inv_one_minus = one / (one - alpha);  // one division for both uses
     const V trans = Load8<V>(s.trans + p0);
     const V trans_i = trans * inv_one_minus;
     const V la = Load8<V>(s.last_alpha + p0);
