@@ -101,6 +101,10 @@ __attribute__((noinline)) uint32_t SpanSegments(const T conic[3], const T shape[
   return mask;
 }
 
+// The kernels evaluate GaussianPower as (ha dx dx + hc dy dy) - B dx dy with
+// ha = -A / 2, hc = -C / 2: scaling by -1/2 is exact, so the value is the
+// scalar formula's bit for bit, one multiplication shorter.
+
 // One packed compositing record (PackRecords layout) unpacked, shared by the
 // forward and backward kernels so both read the layout one way.
 template <typename T>
@@ -204,8 +208,8 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
     // pixel whose last contributor comes after k was live at k).
     ctx->tile_masks[k] = todo;
     if (todo == 0) continue;
-    const V mx = Splat8<V>(R.mx), my = Splat8<V>(R.my), ca = Splat8<V>(R.conic[0]), cb = Splat8<V>(R.conic[1]),
-            cc = Splat8<V>(R.conic[2]), opacity = Splat8<V>(R.opacity), z = Splat8<V>(R.depth);
+    const V mx = Splat8<V>(R.mx), my = Splat8<V>(R.my), ha = Splat8<V>(T(-0.5) * R.conic[0]), cb = Splat8<V>(R.conic[1]),
+            hc = Splat8<V>(T(-0.5) * R.conic[2]), opacity = Splat8<V>(R.opacity), z = Splat8<V>(R.depth);
     const M index = Splat8<M>(static_cast<typename Simd8<T>::Int>(k - begin + 1));
     const T* col = colors + static_cast<size_t>(g) * C;
     V colv[kC > 0 ? kC : 1];
@@ -216,7 +220,7 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
       const int seg = __builtin_ctz(todo);
       const int p0 = seg * kSegment;
       const V dx = mx - Load8<V>(s.px + p0), dy = my - Load8<V>(s.py + p0);
-      const V power = T(-0.5) * (ca * dx * dx + cc * dy * dy) - cb * dx * dy;  // GaussianPower
+      const V power = (ha * dx * dx + hc * dy * dy) - cb * dx * dy;  // GaussianPower, bit for bit
       V alpha = opacity * GaussianExp8(power);
       alpha = Select8(alpha < max_alpha, alpha, max_alpha);
       // ok = may composite, stop = ends the pixel (the Gaussian is not
@@ -340,8 +344,8 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
   value[kC + 1] = Splat8<V>(T(1));
   const V max_alpha = Splat8<V>(T(kMaxAlpha)), min_alpha = Splat8<V>(T(kMinAlpha)), zero = Splat8<V>(T(0)),
           one = Splat8<V>(T(1));
-  const V vmx = Splat8<V>(mx), vmy = Splat8<V>(my), ca = Splat8<V>(conic[0]), cb = Splat8<V>(conic[1]),
-          cc = Splat8<V>(conic[2]), op = Splat8<V>(opacity);
+  const V vmx = Splat8<V>(mx), vmy = Splat8<V>(my), ha = Splat8<V>(T(-0.5) * conic[0]), cb = Splat8<V>(conic[1]),
+          hc = Splat8<V>(T(-0.5) * conic[2]), op = Splat8<V>(opacity);
   const M vk = Splat8<M>(static_cast<typename Simd8<T>::Int>(k));
   // Sums over pixels of t = dL/dpower / opacity and its moments t dx, t dy,
   // t dx^2, t dx dy, t dy^2: the mean2d and conic gradients are these times
@@ -351,7 +355,7 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
   for (uint32_t m = todo; m != 0; m &= m - 1) {
     const int p0 = __builtin_ctz(m) * kSegment;
     const V dx = vmx - Load8<V>(s.px + p0), dy = vmy - Load8<V>(s.py + p0);
-    const V power = T(-0.5) * (ca * dx * dx + cc * dy * dy) - cb * dx * dy;  // GaussianPower
+    const V power = (ha * dx * dx + hc * dy * dy) - cb * dx * dy;  // GaussianPower, bit for bit
     const V G = GaussianExp8(power);
     const V raw_alpha = op * G;
     const V alpha = Select8(raw_alpha < max_alpha, raw_alpha, max_alpha);
@@ -605,14 +609,14 @@ inline void ReplayTile(int tile, const RasterContext<T>* ctx, Visitor& visit) {
     if (k + kPrefetchAhead < max_last)
       __builtin_prefetch(ctx->packed.data() + static_cast<size_t>(ctx->tile_lists[begin + k + kPrefetchAhead]) * kPackStride);
     const TileRecord<T> R = TileRecord<T>::Load(ctx->packed.data() + static_cast<size_t>(g) * kPackStride);
-    const V mx = Splat8<V>(R.mx), my = Splat8<V>(R.my), ca = Splat8<V>(R.conic[0]), cb = Splat8<V>(R.conic[1]),
-            cc = Splat8<V>(R.conic[2]), opacity = Splat8<V>(R.opacity);
+    const V mx = Splat8<V>(R.mx), my = Splat8<V>(R.my), ha = Splat8<V>(T(-0.5) * R.conic[0]), cb = Splat8<V>(R.conic[1]),
+            hc = Splat8<V>(T(-0.5) * R.conic[2]), opacity = Splat8<V>(R.opacity);
     const M vk = Splat8<M>(static_cast<typename Simd8<T>::Int>(k));
     visit.Begin(k, g);
     for (uint32_t m = todo; m != 0; m &= m - 1) {
       const int p0 = __builtin_ctz(m) * kSegment;
       const V dx = mx - Load8<V>(s.px + p0), dy = my - Load8<V>(s.py + p0);
-      const V power = T(-0.5) * (ca * dx * dx + cc * dy * dy) - cb * dx * dy;  // GaussianPower
+      const V power = (ha * dx * dx + hc * dy * dy) - cb * dx * dy;  // GaussianPower, bit for bit
       V alpha = opacity * GaussianExp8(power);
       alpha = Select8(alpha < max_alpha, alpha, max_alpha);
       const M contrib = (vk < Load8<M>(s.last + p0)) & (power <= zero) & (alpha >= min_alpha);

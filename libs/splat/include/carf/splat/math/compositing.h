@@ -42,13 +42,16 @@ CARF_HOST_DEVICE inline V ExpPolynomial(V x, V* n_out) {
   const V n = (fx + 12582912.0f) - 12582912.0f;
   V r = x - n * 0.693359375f;
   r = r - n * -2.12194440e-4f;
-  V y = V{} + 1.9875691500e-4f;
-  y = y * r + 1.3981999507e-3f;
-  y = y * r + 8.3334519073e-3f;
-  y = y * r + 4.1665795894e-2f;
-  y = y * r + 1.6666665459e-1f;
-  y = y * r + 5.0000001201e-1f;
-  y = y * r * r + r + 1.0f;
+  // exp(r) = 1 + r + r^2 P(r), P of degree 5 evaluated in Estrin's scheme
+  // (three independent pairs, then r^2 and r^4): a shorter dependency chain
+  // than Horner's rule, which is what bounds the tile kernels.
+  const V r2 = r * r;
+  const V r4 = r2 * r2;
+  const V p01 = r * 1.6666665459e-1f + 5.0000001201e-1f;
+  const V p23 = r * 8.3334519073e-3f + 4.1665795894e-2f;
+  const V p45 = r * 1.9875691500e-4f + 1.3981999507e-3f;
+  const V p = (p01 + r2 * p23) + r4 * p45;
+  V y = (r2 * p + r) + 1.0f;
   *n_out = n;
   return y;
 }
