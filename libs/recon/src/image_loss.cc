@@ -32,39 +32,52 @@ std::array<T, kWindow> GaussianWindow() {
   return out;
 }
 
+template <typename T>
+void ScaleRow(T g, const T* __restrict a, int w, T* __restrict out) {
+  for (int x = 0; x < w; ++x) out[x] = g * a[x];
+}
+
+template <typename T>
+void AddTapPair(T g, const T* __restrict a, const T* __restrict b, int w, T* __restrict out) {
+  for (int x = 0; x < w; ++x) out[x] += g * (a[x] + b[x]);
+}
+
 // Separable zero-padded "same" blur of one H x W plane. The window is
-// symmetric, so this is also its own adjoint (used by the backward). Each
-// output is summed once, with the taps paired around the centre (g[k] =
-// g[10 - k]): 6 products and 10 sums, no read-modify-write of the output.
+// symmetric, so this is also its own adjoint (used by the backward). The taps
+// are paired around the centre (g[k] = g[10 - k]): 6 products and 10 sums
+// per output and pass.
 template <typename T>
 void Blur(const T* in, int h, int w, const std::array<T, kWindow>& g, std::vector<T>* tmp, T* out) {
-  tmp->resize(static_cast<size_t>(h) * w);
-  // Horizontal pass over a zero-padded copy of each row.
-  std::vector<T> padded(static_cast<size_t>(w) + 2 * kRadius, T(0));
-  for (int y = 0; y < h; ++y) {
-    std::copy_n(in + static_cast<size_t>(y) * w, w, padded.begin() + kRadius);
-    const T* __restrict p = padded.data();
-    T* __restrict trow = tmp->data() + static_cast<size_t>(y) * w;
+  // Row by row: horizontally blurred rows go into a ring of kWindow rows
+  // (small enough to stay in cache), and each output row is the vertical
+  // blur of the ring's rows around it; rows outside the image are zero.
+  const size_t W = static_cast<size_t>(w);
+  tmp->assign(W * (kWindow + 2) + 2 * kRadius, T(0));
+  T* ring = tmp->data();                 // kWindow rows
+  const T* zeros = ring + W * kWindow;   // one zero row
+  T* padded = ring + W * (kWindow + 1);  // w + 2 kRadius, zero ends
+  auto horizontal = [&](int y, T* __restrict trow) {
+    std::copy_n(in + static_cast<size_t>(y) * W, w, padded + kRadius);
+    const T* __restrict p = padded;
     for (int x = 0; x < w; ++x) {
       T acc = g[kRadius] * p[x + kRadius];
       for (int k = 0; k < kRadius; ++k) acc += g[k] * (p[x + k] + p[x + 2 * kRadius - k]);
       trow[x] = acc;
     }
-  }
-  // Vertical pass: rows outside the image read a zero row.
-  const std::vector<T> zeros(static_cast<size_t>(w), T(0));
+  };
+  for (int y = 0; y < std::min(h, kRadius); ++y) horizontal(y, ring + W * (y % kWindow));
   for (int y = 0; y < h; ++y) {
+    if (y + kRadius < h) horizontal(y + kRadius, ring + W * ((y + kRadius) % kWindow));
     const T* rows[kWindow];
     for (int k = 0; k < kWindow; ++k) {
       const int yy = y + k - kRadius;
-      rows[k] = yy >= 0 && yy < h ? tmp->data() + static_cast<size_t>(yy) * w : zeros.data();
+      rows[k] = yy >= 0 && yy < h ? ring + W * (yy % kWindow) : zeros;
     }
-    T* __restrict orow = out + static_cast<size_t>(y) * w;
-    for (int x = 0; x < w; ++x) {
-      T acc = g[kRadius] * rows[kRadius][x];
-      for (int k = 0; k < kRadius; ++k) acc += g[k] * (rows[k][x] + rows[2 * kRadius - k][x]);
-      orow[x] = acc;
-    }
+    // Tap pairs as whole-row passes over cached rows (the same sums in the
+    // same order as the horizontal pass; each pass vectorises).
+    T* orow = out + static_cast<size_t>(y) * W;
+    ScaleRow(g[kRadius], rows[kRadius], w, orow);
+    for (int k = 0; k < kRadius; ++k) AddTapPair(g[k], rows[k], rows[2 * kRadius - k], w, orow);
   }
 }
 
