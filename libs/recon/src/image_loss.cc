@@ -81,6 +81,27 @@ void Blur(const T* in, int h, int w, const std::array<T, kWindow>& g, std::vecto
   }
 }
 
+// The SSIM map of n pixels from the blurred moments, and with kGrad its
+// partial derivatives with respect to mu_a, E[a^2] and E[ab] (scaled by s).
+template <typename T, bool kGrad>
+void SsimMapBlock(const T* __restrict mu_a, const T* __restrict mu_b, const T* __restrict e_aa,
+                  const T* __restrict e_bb, const T* __restrict e_ab, T s, size_t n, T* __restrict map_out,
+                  T* __restrict d_mu, T* __restrict d_aa, T* __restrict d_ab) {
+  for (size_t i = 0; i < n; ++i) {
+    const T ma = mu_a[i], mb = mu_b[i];
+    const T s_aa = e_aa[i] - ma * ma, s_bb = e_bb[i] - mb * mb, s_ab = e_ab[i] - ma * mb;
+    const T a1 = 2 * ma * mb + T(kC1), a2 = 2 * s_ab + T(kC2);
+    const T b1 = ma * ma + mb * mb + T(kC1), b2 = s_aa + s_bb + T(kC2);
+    const T map = (a1 * a2) / (b1 * b2);
+    map_out[i] = map;
+    if constexpr (kGrad) {
+      d_mu[i] = s * ((2 * mb * a2 - 2 * mb * a1) / (b1 * b2) - map * (2 * ma / b1 - 2 * ma / b2));
+      d_aa[i] = s * (-map / b2);
+      d_ab[i] = s * (2 * a1 / (b1 * b2));
+    }
+  }
+}
+
 }  // namespace
 
 // Planes of one Ssim call, kept per calling thread so that a training loop
@@ -138,21 +159,22 @@ T Ssim(const PlanarImageShape& shape, const T* a, const T* b, std::vector<T>* gr
             *e_ab = mom + 4 * plane;
     T* adj = grad_a ? buf.adjoints.data() + static_cast<size_t>(c) * 3 * plane : nullptr;
     const size_t i0 = static_cast<size_t>(h * band / kBands) * w, i1 = static_cast<size_t>(h * (band + 1) / kBands) * w;
+    // Blocks of the band: the map (and its partials) in a loop without a
+    // serial dependency, so that it vectorises; then the block's values
+    // summed in double, in order.
+    constexpr size_t kBlock = 256;
+    T map[kBlock];
     double total = 0;
-    for (size_t i = i0; i < i1; ++i) {
-      const T ma = mu_a[i], mb = mu_b[i];
-      const T s_aa = e_aa[i] - ma * ma, s_bb = e_bb[i] - mb * mb, s_ab = e_ab[i] - ma * mb;
-      const T a1 = 2 * ma * mb + T(kC1), a2 = 2 * s_ab + T(kC2);
-      const T b1 = ma * ma + mb * mb + T(kC1), b2 = s_aa + s_bb + T(kC2);
-      const T map = (a1 * a2) / (b1 * b2);
-      total += static_cast<double>(map);
+    for (size_t b0 = i0; b0 < i1; b0 += kBlock) {
+      const size_t n = std::min(kBlock, i1 - b0);
       if (adj) {
-        // map as a function of mu_a, E[a^2] and E[ab] (the blurred moments).
-        const T s = T(inv_n);
-        adj[i] = s * ((2 * mb * a2 - 2 * mb * a1) / (b1 * b2) - map * (2 * ma / b1 - 2 * ma / b2));
-        adj[plane + i] = s * (-map / b2);
-        adj[2 * plane + i] = s * (2 * a1 / (b1 * b2));
+        SsimMapBlock<T, true>(mu_a + b0, mu_b + b0, e_aa + b0, e_bb + b0, e_ab + b0, T(inv_n), n, map, adj + b0,
+                              adj + plane + b0, adj + 2 * plane + b0);
+      } else {
+        SsimMapBlock<T, false>(mu_a + b0, mu_b + b0, e_aa + b0, e_bb + b0, e_ab + b0, T(inv_n), n, map, nullptr,
+                               nullptr, nullptr);
       }
+      for (size_t j = 0; j < n; ++j) total += static_cast<double>(map[j]);
     }
     totals[task] = total;
   });
