@@ -9,6 +9,54 @@
 #include "cpu/cpu_rasterizer.h"
 
 namespace carf::splat::cpu {
+namespace {
+
+// The channel-value gradient array for these inputs (grads->sh for SH
+// inputs, grads->features otherwise; resized, the other one cleared) and the
+// number of values per Gaussian.
+template <typename T>
+T* ChannelGradients(const RasterInputs<T>& in, int C, RasterGradients<T>* grads, int* per_gaussian) {
+  const size_t n = in.num_gaussians;
+  if (in.sh) {
+    *per_gaussian = NumShCoeffs(in.sh_degree) * 3;
+    grads->sh.resize(n * *per_gaussian);
+    grads->features.clear();
+    return grads->sh.data();
+  }
+  *per_gaussian = C;
+  grads->features.resize(n * C);
+  grads->sh.clear();
+  return grads->features.data();
+}
+
+// Sum over the slot buffers of one rank's gradient record.
+template <typename T>
+void ReduceSlots(const RasterContext<T>& ctx, uint32_t rank, int record, size_t slot_size, int slots, T* r) {
+  for (int j = 0; j < record; ++j) r[j] = T(0);
+  for (int sl = 0; sl < slots; ++sl) {
+    const T* src = ctx.slot_grads.data() + sl * slot_size + static_cast<size_t>(rank) * record;
+    for (int j = 0; j < record; ++j) r[j] += src[j];
+  }
+}
+
+// Gaussian i's channel-value gradients from dL/d(its channel values): through
+// the SH evaluation (adding the view direction's share to dmean) or copied.
+template <typename T>
+void ChannelBackward(const RasterInputs<T>& in, const RasterContext<T>& ctx, size_t i, const T* dcolor,
+                     T* channel_grads, int per_gaussian, T dmean[3]) {
+  if (in.sh) {
+    T dir[3];
+    const T dist = ViewDirection(in.means + i * 3, ctx.view.center, dir);
+    bool cl[3];
+    for (int c = 0; c < 3; ++c) cl[c] = ctx.rgb_clamped[i * 3 + c] != 0;
+    ShToRgbBackward(in.sh_degree, dir, dist, in.sh + i * per_gaussian, cl, dcolor, channel_grads + i * per_gaussian,
+                    dmean);
+  } else {
+    std::copy_n(dcolor, per_gaussian, channel_grads + i * per_gaussian);
+  }
+}
+
+}  // namespace
 
 template <typename T>
 void PreprocessBackwardCpu(const RasterInputs<T>& in, RasterContext<T>* ctx, RasterGradients<T>* grads) {
@@ -17,8 +65,6 @@ void PreprocessBackwardCpu(const RasterInputs<T>& in, RasterContext<T>* ctx, Ras
   const int record = kGColor + C;
   const int slots = ThreadPool::Global().num_threads();
   const size_t slot_size = ctx->sorted_ids.size() * static_cast<size_t>(record);
-  const bool sh_mode = in.sh != nullptr;
-  const int K = NumShCoeffs(in.sh_degree);
   // Every entry is written below (zeros for Gaussians that did not
   // contribute), in parallel: no serial clearing of the arrays first.
   grads->means.resize(n * 3);
@@ -26,17 +72,8 @@ void PreprocessBackwardCpu(const RasterInputs<T>& in, RasterContext<T>* ctx, Ras
   grads->log_scales.resize(n * 3);
   grads->rotations.resize(n * 4);
   grads->logit_opacities.resize(n);
-  const int channel_values = sh_mode ? K * 3 : C;
-  T* channel_grads;
-  if (sh_mode) {
-    grads->sh.resize(n * K * 3);
-    grads->features.clear();
-    channel_grads = grads->sh.data();
-  } else {
-    grads->features.resize(n * C);
-    grads->sh.clear();
-    channel_grads = grads->features.data();
-  }
+  int channel_values = 0;
+  T* channel_grads = ChannelGradients(in, C, grads, &channel_values);
   const PinholeView<T>& view = ctx->view;
   ThreadPool::Global().ParallelForChunks(0, static_cast<std::ptrdiff_t>(n), [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
     T r[kGColor + kMaxChannels];
@@ -62,26 +99,14 @@ void PreprocessBackwardCpu(const RasterInputs<T>& in, RasterContext<T>* ctx, Ras
         std::fill_n(channel_grads + i * channel_values, channel_values, T(0));
         continue;
       }
-      for (int j = 0; j < record; ++j) r[j] = T(0);
-      for (int sl = 0; sl < slots; ++sl) {
-        const T* src = ctx->slot_grads.data() + sl * slot_size + static_cast<size_t>(rank) * record;
-        for (int j = 0; j < record; ++j) r[j] += src[j];
-      }
+      ReduceSlots(*ctx, rank, record, slot_size, slots, r);
       const T* p = in.means + i * 3;
       T dmean[3] = {T(0), T(0), T(0)};
       // Opacity.
       const T op = ctx->conic_opacity[i * 4 + 3];
       grads->logit_opacities[i] = r[kGOpacity] * op * (T(1) - op);
       // Channels.
-      if (sh_mode) {
-        T dir[3];
-        const T dist = ViewDirection(p, view.center, dir);
-        bool cl[3];
-        for (int c = 0; c < 3; ++c) cl[c] = ctx->rgb_clamped[i * 3 + c] != 0;
-        ShToRgbBackward(in.sh_degree, dir, dist, in.sh + i * K * 3, cl, &r[kGColor], &grads->sh[i * K * 3], dmean);
-      } else {
-        for (int c = 0; c < C; ++c) grads->features[i * C + c] = r[kGColor + c];
-      }
+      ChannelBackward(in, *ctx, i, &r[kGColor], channel_grads, channel_values, dmean);
       // Geometry: recompute the forward quantities.
       T tc[3], qn[4], R[9], s[3], Sigma[9], J[6], Tm[6], cov2[3];
       TransformToCamera(view, p, tc);
@@ -121,25 +146,13 @@ void PreprocessBackwardChannelsCpu(const RasterInputs<T>& in, RasterContext<T>* 
   const int C = ctx->channels;
   const int slots = ThreadPool::Global().num_threads();
   const size_t slot_size = ctx->sorted_ids.size() * static_cast<size_t>(C);
-  const bool sh_mode = in.sh != nullptr;
-  const int K = NumShCoeffs(in.sh_degree);
   grads->means.clear();
   grads->means2d.clear();
   grads->log_scales.clear();
   grads->rotations.clear();
   grads->logit_opacities.clear();
-  const int channel_values = sh_mode ? K * 3 : C;
-  T* channel_grads;
-  if (sh_mode) {
-    grads->sh.resize(n * K * 3);
-    grads->features.clear();
-    channel_grads = grads->sh.data();
-  } else {
-    grads->features.resize(n * C);
-    grads->sh.clear();
-    channel_grads = grads->features.data();
-  }
-  const PinholeView<T>& view = ctx->view;
+  int channel_values = 0;
+  T* channel_grads = ChannelGradients(in, C, grads, &channel_values);
   ThreadPool::Global().ParallelForChunks(0, static_cast<std::ptrdiff_t>(n), [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
     T r[kMaxChannels];
     for (std::ptrdiff_t i = b; i < e; ++i) {
@@ -148,20 +161,9 @@ void PreprocessBackwardChannelsCpu(const RasterInputs<T>& in, RasterContext<T>* 
         std::fill_n(channel_grads + i * channel_values, channel_values, T(0));
         continue;
       }
-      for (int c = 0; c < C; ++c) r[c] = T(0);
-      for (int sl = 0; sl < slots; ++sl) {
-        const T* src = ctx->slot_grads.data() + sl * slot_size + static_cast<size_t>(rank) * C;
-        for (int c = 0; c < C; ++c) r[c] += src[c];
-      }
-      if (sh_mode) {
-        T dir[3], dmean[3] = {T(0), T(0), T(0)};
-        const T dist = ViewDirection(in.means + i * 3, view.center, dir);
-        bool cl[3];
-        for (int c = 0; c < 3; ++c) cl[c] = ctx->rgb_clamped[i * 3 + c] != 0;
-        ShToRgbBackward(in.sh_degree, dir, dist, in.sh + i * K * 3, cl, r, &grads->sh[i * K * 3], dmean);
-      } else {
-        for (int c = 0; c < C; ++c) grads->features[i * C + c] = r[c];
-      }
+      ReduceSlots(*ctx, rank, C, slot_size, slots, r);
+      T dmean[3] = {T(0), T(0), T(0)};  // the geometry is frozen: unused
+      ChannelBackward(in, *ctx, i, r, channel_grads, channel_values, dmean);
     }
   }, 1024);
 }

@@ -273,14 +273,33 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
   }
 }
 
+// Per tile pixel p of the tile at (x0, y0): its coordinates and the 1-based
+// list position of its last contributor (0 outside the image), the maximum of
+// those per segment; returns the maximum over the tile.
+template <typename T, typename Int>
+inline uint32_t LoadTilePixels(const RasterContext<T>* ctx, int x0, int y0, T* px, T* py, Int* last,
+                               uint32_t* seg_last) {
+  const int W = ctx->width, H = ctx->height;
+  uint32_t max_last = 0;
+  for (int seg = 0; seg < kSegments; ++seg) seg_last[seg] = 0;
+  for (int p = 0; p < kTilePixels; ++p) {
+    const int x = x0 + (p % kTileSize), y = y0 + (p / kTileSize);
+    const uint32_t l = x < W && y < H ? ctx->num_contrib[static_cast<size_t>(y) * W + x] : 0;
+    px[p] = T(x);
+    py[p] = T(y);
+    last[p] = static_cast<Int>(l);
+    max_last = std::max(max_last, l);
+    seg_last[p / kSegment] = std::max(seg_last[p / kSegment], l);
+  }
+  return max_last;
+}
+
 template <typename T>
 struct BackwardScratch {
   alignas(64) T px[kTilePixels];
   alignas(64) T py[kTilePixels];
   alignas(64) T trans[kTilePixels];
-  alignas(64) T final_trans[kTilePixels];
-  alignas(64) T bg_dot[kTilePixels];
-  alignas(64) T final_bg[kTilePixels];  // final_trans * bg_dot
+  alignas(64) T final_bg[kTilePixels];  // T_final * (background . dL/dpix)
   alignas(64) T last_alpha[kTilePixels];
   alignas(64) T ok[kTilePixels];
   alignas(64) T alpha[kTilePixels];
@@ -422,28 +441,19 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
   const int depth_ch = kC > 0 ? (depth_alpha ? C : -1) : (og.depth ? C : -1);
   const int alpha_ch = kC > 0 ? (depth_alpha ? C + 1 : -1) : (og.alpha ? C + (og.depth ? 1 : 0) : -1);
   const int num_ch = kC > 0 ? C + (depth_alpha ? 2 : 0) : C + (og.depth ? 1 : 0) + (og.alpha ? 1 : 0);
-  uint32_t max_last = 0;
-  for (int seg = 0; seg < kSegments; ++seg) s.seg_last[seg] = 0;
+  const uint32_t max_last = LoadTilePixels(ctx, x0, y0, s.px, s.py, s.last, s.seg_last);
   for (int p = 0; p < kTilePixels; ++p) {
     const int x = x0 + (p % kTileSize), y = y0 + (p / kTileSize);
     const bool inside = x < W && y < H;
     const size_t pix = inside ? static_cast<size_t>(y) * W + x : 0;
-    s.px[p] = T(x);
-    s.py[p] = T(y);
-    const uint32_t last = inside ? ctx->num_contrib[pix] : 0;
-    s.last[p] = static_cast<typename Simd8<T>::Int>(last);
-    max_last = std::max(max_last, last);
-    s.seg_last[p / kSegment] = std::max(s.seg_last[p / kSegment], last);
     s.trans[p] = inside ? ctx->final_transmittance[pix] : T(1);
-    s.final_trans[p] = s.trans[p];
     s.last_alpha[p] = T(0);
     T bg_dot = T(0);
     for (int c = 0; c < C; ++c) {
       s.dpix[c][p] = inside ? og.image[c * plane + pix] : T(0);
       bg_dot += background[c] * s.dpix[c][p];
     }
-    s.bg_dot[p] = bg_dot;
-    s.final_bg[p] = s.final_trans[p] * bg_dot;
+    s.final_bg[p] = s.trans[p] * bg_dot;
     if (depth_ch >= 0) s.dpix[depth_ch][p] = inside && og.depth ? og.depth[pix] : T(0);
     if (alpha_ch >= 0) s.dpix[alpha_ch][p] = inside && og.alpha ? og.alpha[pix] : T(0);
   }
@@ -522,7 +532,7 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
         const int q = p0 + l;
         const T ok = s.ok[q];
         const T one_minus = T(1) - s.alpha[q];
-        const T dl_da = s.dl_dalpha[q] * s.trans_i[q] - s.final_trans[q] / one_minus * s.bg_dot[q];
+        const T dl_da = s.dl_dalpha[q] * s.trans_i[q] - s.final_bg[q] / one_minus;
         // alpha = min(0.99, opacity G): no gradient through the clamp.
         const T live = opacity * s.gauss[q] < max_alpha ? ok : T(0);
         const T G = s.gauss[q];
@@ -573,21 +583,9 @@ inline void ReplayTile(int tile, const RasterContext<T>* ctx, Visitor& visit) {
   using V = typename Simd8<T>::V;
   using M = typename Simd8<T>::M;
   thread_local ReplayScratch<T> s;
-  const int W = ctx->width, H = ctx->height;
   const int x0 = (tile % ctx->tiles_x) * kTileSize, y0 = (tile / ctx->tiles_x) * kTileSize;
-  uint32_t max_last = 0;
-  for (int seg = 0; seg < kSegments; ++seg) s.seg_last[seg] = 0;
-  for (int p = 0; p < kTilePixels; ++p) {
-    const int x = x0 + (p % kTileSize), y = y0 + (p / kTileSize);
-    const bool inside = x < W && y < H;
-    const uint32_t last = inside ? ctx->num_contrib[static_cast<size_t>(y) * W + x] : 0;
-    s.px[p] = T(x);
-    s.py[p] = T(y);
-    s.trans[p] = T(1);
-    s.last[p] = static_cast<typename Simd8<T>::Int>(last);
-    max_last = std::max(max_last, last);
-    s.seg_last[p / kSegment] = std::max(s.seg_last[p / kSegment], last);
-  }
+  const uint32_t max_last = LoadTilePixels(ctx, x0, y0, s.px, s.py, s.last, s.seg_last);
+  std::fill(s.trans, s.trans + kTilePixels, T(1));
   const uint32_t begin = ctx->tile_ranges[tile];
   const V max_alpha = Splat8<V>(T(kMaxAlpha)), min_alpha = Splat8<V>(T(kMinAlpha)), zero = Splat8<V>(T(0)),
           one = Splat8<V>(T(1));
