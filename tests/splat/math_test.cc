@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 
 #include "carf/splat/math/compositing.h"
 #include "carf/splat/math/projection.h"
@@ -83,16 +85,31 @@ TEST(ProjectionMath, QuaternionRotationIsOrthonormalAndStandard) {
 }
 
 TEST(CompositingMath, FastExpMatchesStdExp) {
-  double worst = 0;
-  for (int i = 0; i <= 200000; ++i) {
-    const float x = -20.0f * i / 200000;
-    const double rel = std::abs(GaussianExp<float>(x) - std::exp(double(x))) / std::exp(double(x));
+  // Every 29th float in [-6, 0] (the range where alpha can reach 1/255;
+  // every float there gives the same bounds).
+  double worst = 0, sum = 0;
+  size_t count = 0;
+  for (uint32_t bits = 0x80000000u;; bits += 29) {
+    float x;
+    std::memcpy(&x, &bits, sizeof(x));
+    if (!(x >= kGaussianExpLowest)) break;
+    const double e = std::exp(double(x));
+    const double rel = std::abs(GaussianExp<float>(x) - e) / e;
     worst = std::max(worst, rel);
+    sum += rel;
+    ++count;
   }
-  EXPECT_LT(worst, 5e-7);
+  EXPECT_GT(count, size_t(35000000));
+  EXPECT_LT(worst, 2.5e-6);
+  EXPECT_LT(sum / count, 1e-7);
   EXPECT_EQ(GaussianExp<float>(0.0f), 1.0f);
   EXPECT_EQ(GaussianExp<float>(3.0f), 1.0f);  // clamped to 0 (those pixels are skipped)
-  EXPECT_GE(GaussianExp<float>(-1000.0f), 0.0f);
+  // Below the range: clamped, and small enough that alpha < 1/255 for any
+  // opacity, as for the exact exp.
+  for (float x : {-6.0f, -6.5f, -30.0f, -1000.0f}) {
+    EXPECT_GE(GaussianExp<float>(x), 0.0f);
+    EXPECT_LT(GaussianExp<float>(x), float(kMinAlpha)) << x;
+  }
 }
 
 }  // namespace

@@ -90,16 +90,7 @@ inline auto LaneSum8(const V& v) {
 
 // GaussianExp (compositing.h) on 8 lanes: the same polynomial, the same
 // operations, so each lane equals the scalar function's result.
-inline Simd8<float>::V GaussianExp8(Simd8<float>::V x) {
-  using V = Simd8<float>::V;
-  using M = Simd8<float>::M;
-  V n;
-  const V y = ExpPolynomial(x, &n);
-  const M bits = (__builtin_convertvector(n, M) + 127) << 23;
-  V scale;
-  std::memcpy(&scale, &bits, sizeof(scale));
-  return y * scale;
-}
+inline Simd8<float>::V GaussianExp8(Simd8<float>::V x) { return GaussianExpFloat(x); }
 
 inline Simd8<double>::V GaussianExp8(Simd8<double>::V x) {
   for (int l = 0; l < 8; ++l) x[l] = GaussianExp(x[l]);

@@ -8,8 +8,6 @@
 #pragma once
 
 #include <cmath>
-#include <cstdint>
-#include <cstring>
 
 #include "carf/splat/math/host_device.h"
 
@@ -20,51 +18,50 @@ inline constexpr double kMaxAlpha = 0.99;
 inline constexpr double kMinAlpha = 1.0 / 255.0;
 inline constexpr double kMinTransmittance = 1e-4;
 
-// exp(x) for the Gaussian falloff. float: a branch-free Cephes-style
-// polynomial (within 1 ulp of the rounded exact value on [-87, 0], measured over
-// every float there) that vectorises without -ffast-math;
-// double: std::exp (used by the finite-difference tests). Inputs above 0 are
-// clamped to 0 (those pixels are skipped anyway), inputs below -87 to -87.
+// exp(x) for the Gaussian falloff. double: std::exp (used by the
+// finite-difference tests). float: a branch-free polynomial that vectorises
+// without -ffast-math (GaussianExpFloat below), evaluated by the scalar code
+// and, lane for lane with the same operations, by the CPU tile kernels.
 template <typename T>
 CARF_HOST_DEVICE inline T GaussianExp(T x) {
   return std::exp(x);
 }
 
-// The float exp's polynomial on a float, or (the CPU tile kernels) on a
-// vector of floats: returns y and n with exp(x) = y 2^n, x clamped to
-// [-87, 0] first.
+// The float exp on a float or (the CPU tile kernels) on a vector of floats.
+// Only x in [-6, 0] matters: exp(-6) < 1/255, so a pixel whose power is below
+// -6 skips the Gaussian whatever its opacity (alpha < 1/255), and power > 0 is
+// skipped by the reference's guard. x is clamped to that range, then
+// exp(x) = exp(x / 8)^8: a degree-6 polynomial on [-0.75, 0] (coefficients
+// fitted for minimax relative error, constant term exactly 1) and three
+// squarings. No range reduction by ln 2 and no exponent-bit arithmetic: the
+// chain from power to alpha is what bounds the tile kernels (docs/splat.md).
+// Measured over every float in [-6, 0] against exp in double: mean relative
+// error 3.4e-8, worst 2.0e-6 (about 31 ulp, from the squarings amplifying the
+// polynomial's rounding); exact 1 at 0; 0.00247875 (< 1/255) below -6. The
+// math test pins these bounds.
+inline constexpr float kGaussianExpLowest = -6.0f;
+
 template <typename V>
-CARF_HOST_DEVICE inline V ExpPolynomial(V x, V* n_out) {
-  const V zero = V{} + 0.0f, lo = V{} - 87.0f;
+CARF_HOST_DEVICE inline V GaussianExpFloat(V x) {
+  const V zero = V{} + 0.0f, lo = V{} + kGaussianExpLowest;
   x = x > zero ? zero : x;
   x = x < lo ? lo : x;
-  // n = round(x / ln 2) via the 1.5 * 2^23 trick (exact for |n| < 2^22).
-  const V fx = x * 1.44269504088896341f;
-  const V n = (fx + 12582912.0f) - 12582912.0f;
-  V r = x - n * 0.693359375f;
-  r = r - n * -2.12194440e-4f;
-  // exp(r) = 1 + r + r^2 P(r), P of degree 5 evaluated in Estrin's scheme
-  // (three independent pairs, then r^2 and r^4): a shorter dependency chain
-  // than Horner's rule, which is what bounds the tile kernels.
-  const V r2 = r * r;
-  const V r4 = r2 * r2;
-  const V p01 = r * 1.6666665459e-1f + 5.0000001201e-1f;
-  const V p23 = r * 8.3334519073e-3f + 4.1665795894e-2f;
-  const V p45 = r * 1.9875691500e-4f + 1.3981999507e-3f;
-  const V p = (p01 + r2 * p23) + r4 * p45;
-  V y = (r2 * p + r) + 1.0f;
-  *n_out = n;
-  return y;
+  const V u = x * 0.125f;  // exact: a power of two
+  const V u2 = u * u;
+  const V u4 = u2 * u2;
+  // Estrin's scheme: three independent pairs, then u^2 and u^4.
+  const V p01 = u * 9.9999973284e-01f + 1.0f;
+  const V p23 = u * 1.6661250901e-01f + 4.9999347342e-01f;
+  const V p45 = u * 7.9112700691e-03f + 4.1456332832e-02f;
+  V y = (p01 + u2 * p23) + u4 * (p45 + u2 * 9.5526219353e-04f);
+  y = y * y;
+  y = y * y;
+  return y * y;
 }
 
 template <>
 CARF_HOST_DEVICE inline float GaussianExp<float>(float x) {
-  float n;
-  const float y = ExpPolynomial(x, &n);
-  const int32_t bits = (static_cast<int32_t>(n) + 127) << 23;
-  float scale;
-  std::memcpy(&scale, &bits, sizeof(scale));
-  return y * scale;
+  return GaussianExpFloat(x);
 }
 
 // The exponent of the 2D Gaussian at offset (dx, dy) = pixel - mean for the
