@@ -128,7 +128,10 @@ TEST(PhotometricLossTest, CombinesL1AndDssim) {
   std::vector<float> g_l1, g_ssim;
   L1<float>(shape, af.data(), bf.data(), &g_l1);
   Ssim<float>(shape, af.data(), bf.data(), &g_ssim);
-  for (size_t i = 0; i < grad.size(); i += 37) EXPECT_NEAR(grad[i], 0.8f * g_l1[i] - 0.2f * g_ssim[i], 1e-9);
+  EXPECT_NEAR(loss.l1, L1<float>(shape, af.data(), bf.data()), 1e-7);  // L1<float> rounds to float
+  EXPECT_NEAR(loss.psnr, Psnr(shape, af.data(), bf.data()), 1e-9);
+  ASSERT_EQ(grad.size(), shape.size());
+  for (size_t i = 0; i < grad.size(); ++i) EXPECT_EQ(grad[i], 0.8f * g_l1[i] - 0.2f * g_ssim[i]) << i;
 }
 
 TEST(PsnrTest, KnownValue) {

@@ -102,6 +102,24 @@ void SsimMapBlock(const T* __restrict mu_a, const T* __restrict mu_b, const T* _
   }
 }
 
+// One band of PhotometricLossAndGradient's pass: the gradient
+// wl1 sign(d) / n - wssim dSSIM, and the sums of |d| and d^2 in double.
+void CombineBand(const float* __restrict a, const float* __restrict b, const float* __restrict g_ssim, size_t n,
+                 float wl1, float wssim, float inv_n, float* __restrict grad, double* abs_sum, double* sq_sum) {
+  double sa = 0, sq = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const float d = a[i] - b[i];
+    sa += std::abs(static_cast<double>(d));
+    const double dd = static_cast<double>(a[i]) - b[i];
+    sq += dd * dd;
+    // L1's gradient sign(d) / n, written branch-free (the sign is noise).
+    const float sign = static_cast<float>(static_cast<int>(d > 0) - static_cast<int>(d < 0));
+    grad[i] = wl1 * (sign * inv_n) - wssim * g_ssim[i];
+  }
+  *abs_sum = sa;
+  *sq_sum = sq;
+}
+
 }  // namespace
 
 // Planes of one Ssim call, kept per calling thread so that a training loop
@@ -224,14 +242,33 @@ template double L1<double>(const PlanarImageShape&, const double*, const double*
 
 PhotometricLoss PhotometricLossAndGradient(const PlanarImageShape& shape, const float* rendered,
                                            const float* target, double ssim_lambda, std::vector<float>* grad) {
-  std::vector<float> g_l1, g_ssim;
+  CARF_ASSERT(shape.size() > 0);
+  thread_local std::vector<float> caller_ssim_grad;  // reused across calls (see Ssim)
+  std::vector<float>& g_ssim = caller_ssim_grad;
   PhotometricLoss out;
-  out.l1 = L1<float>(shape, rendered, target, &g_l1);
   out.ssim = Ssim<float>(shape, rendered, target, &g_ssim);
-  out.loss = (1.0 - ssim_lambda) * out.l1 + ssim_lambda * (1.0 - out.ssim);
-  grad->resize(shape.size());
+  const size_t n = shape.size();
+  grad->resize(n);
+  float* gr = grad->data();
   const float wl1 = static_cast<float>(1.0 - ssim_lambda), wssim = static_cast<float>(ssim_lambda);
-  for (size_t i = 0; i < shape.size(); ++i) (*grad)[i] = wl1 * g_l1[i] - wssim * g_ssim[i];
+  const float inv_n = static_cast<float>(1.0 / static_cast<double>(n));
+  // L1 and squared-error sums per fixed band, in double, then in band order.
+  constexpr int kBands = 16;
+  std::array<double, kBands> abs_sum{}, sq_sum{};
+  ThreadPool::Global().ParallelFor(0, kBands, [&](std::ptrdiff_t band) {
+    const size_t i0 = n * band / kBands, i1 = n * (band + 1) / kBands;
+    CombineBand(rendered + i0, target + i0, g_ssim.data() + i0, i1 - i0, wl1, wssim, inv_n, gr + i0,
+                &abs_sum[band], &sq_sum[band]);
+  });
+  double sa = 0, sq = 0;
+  for (int b = 0; b < kBands; ++b) {
+    sa += abs_sum[b];
+    sq += sq_sum[b];
+  }
+  out.l1 = sa / static_cast<double>(n);
+  out.loss = (1.0 - ssim_lambda) * out.l1 + ssim_lambda * (1.0 - out.ssim);
+  const double mse = sq / static_cast<double>(n);
+  out.psnr = mse > 0 ? 10.0 * std::log10(1.0 / mse) : std::numeric_limits<double>::infinity();
   return out;
 }
 

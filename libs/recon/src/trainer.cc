@@ -71,7 +71,7 @@ StepReport TrainStep(const TrainOptions& o, double extent, const splat::RasterCa
   report.loss = loss.loss;
   report.l1 = loss.l1;
   report.ssim = loss.ssim;
-  report.psnr = Psnr(shape, scratch->output.image.data(), target.rgb.data());
+  report.psnr = loss.psnr;
 
   // Optimiser step, one group at a time.
   const size_t n = g.size();

@@ -28,10 +28,13 @@ T L1(const PlanarImageShape& shape, const T* a, const T* b, std::vector<T>* grad
 
 struct PhotometricLoss {
   double loss = 0.0, l1 = 0.0, ssim = 0.0;
+  double psnr = 0.0;  // of `rendered` against `target`, as Psnr()
 };
 
 // (1 - lambda) L1 + lambda (1 - SSIM) of `rendered` against `target`, and its
-// gradient with respect to `rendered` in *grad (resized).
+// gradient with respect to `rendered` in *grad (resized). The L1 term, the
+// gradient and the PSNR come from one pass over the pixels on the thread
+// pool (sums in double over fixed bands: independent of scheduling).
 PhotometricLoss PhotometricLossAndGradient(const PlanarImageShape& shape, const float* rendered,
                                            const float* target, double ssim_lambda, std::vector<float>* grad);
 
