@@ -300,6 +300,7 @@ struct BackwardScratch {
   alignas(64) T py[kTilePixels];
   alignas(64) T trans[kTilePixels];
   alignas(64) T final_bg[kTilePixels];  // T_final * (background . dL/dpix)
+  alignas(64) T behind[kTilePixels];    // fused path: sum over j behind of (c_j . dL/dpix) w_j, + final_bg
   alignas(64) T last_alpha[kTilePixels];
   alignas(64) T ok[kTilePixels];
   alignas(64) T alpha[kTilePixels];
@@ -351,6 +352,14 @@ inline T ChannelPass(BackwardScratch<T>& s, int num_touched, int c, T value) {
 // The backward of one Gaussian over its segments in one fused pass (the
 // common widths C = 1, 3). With kDepthAlpha, depth and alpha ride along as
 // channels C and C + 1 (zero gradients for the one that has no loss).
+//
+// The channels enter dL/dalpha only through their dot product with dL/dpix,
+// so instead of the reference's per-channel recursion of the normalised
+// colour behind each Gaussian the kernel keeps one value per pixel,
+//   behind_i = T_final (bg . dL/dpix) + sum_{j behind i} (c_j . dL/dpix) alpha_j T_j,
+// and dL/dalpha_i = T_i (c_i . dL/dpix) - behind_i / (1 - alpha_i): the same
+// quantity (T_i / T_{i+1} = 1 / (1 - alpha_i)), with one recursion instead of
+// one per channel (as gsplat's backward, reduced over the channels).
 template <typename T, int kC, bool kDepthAlpha>
 inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, T mx, T my, const T conic[3],
                                   T opacity, uint32_t k, uint32_t todo, T* rec) {
@@ -382,19 +391,16 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
     const V inv_one_minus = one / (one - alpha);  // one division for both uses
     const V trans = Load8<V>(s.trans + p0);
     const V trans_i = trans * inv_one_minus;
-    const V la = Load8<V>(s.last_alpha + p0);
     const V w = Select8(ok, alpha * trans_i, zero);
-    // dla needs no mask: it only reaches the sums through `live` below.
-    V dla = zero;
+    V cdot = zero;  // c_i . dL/dpix
     for (int c = 0; c < kN; ++c) {
-      const V acc = Load8<V>(s.accum[c] + p0), lastv = Load8<V>(s.last_value[c] + p0), dp = Load8<V>(s.dpix[c] + p0);
-      const V next = la * lastv + (one - la) * acc;
-      dla += (value[c] - next) * dp;
+      const V dp = Load8<V>(s.dpix[c] + p0);
+      cdot += value[c] * dp;
       l_val[c] += w * dp;
-      Store8(s.accum[c] + p0, Select8(ok, next, acc));
-      Store8(s.last_value[c] + p0, Select8(ok, value[c], lastv));
     }
-    const V dl_da = dla * trans_i - Load8<V>(s.final_bg + p0) * inv_one_minus;
+    const V behind = Load8<V>(s.behind + p0);
+    const V dl_da = trans_i * cdot - behind * inv_one_minus;
+    Store8(s.behind + p0, behind + w * cdot);  // w = 0 where this Gaussian does not contribute
     // alpha = min(0.99, opacity G): no gradient through the clamp.
     const M live = ok & (raw_alpha < max_alpha);
     const V t = Select8(live, G * dl_da, zero);  // dL/dopacity; dL/dpower = opacity t
@@ -406,7 +412,6 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
     l_txy += tx * dy;
     l_tyy += ty * dy;
     Store8(s.trans + p0, Select8(ok, trans_i, trans));
-    Store8(s.last_alpha + p0, Select8(ok, alpha, la));
   }
   for (int c = 0; c < kC; ++c) rec[kGColor + c] += LaneSum8(l_val[c]);
   if constexpr (kDepthAlpha) rec[kGDepth] += LaneSum8(l_val[kC]);
@@ -454,12 +459,15 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
       bg_dot += background[c] * s.dpix[c][p];
     }
     s.final_bg[p] = s.trans[p] * bg_dot;
+    s.behind[p] = s.final_bg[p];
     if (depth_ch >= 0) s.dpix[depth_ch][p] = inside && og.depth ? og.depth[pix] : T(0);
     if (alpha_ch >= 0) s.dpix[alpha_ch][p] = inside && og.alpha ? og.alpha[pix] : T(0);
   }
-  for (int c = 0; c < num_ch; ++c) {
-    std::fill(s.accum[c], s.accum[c] + kTilePixels, T(0));
-    std::fill(s.last_value[c], s.last_value[c] + kTilePixels, T(0));
+  if constexpr (kC == 0) {  // the generic path's per-channel recursions
+    for (int c = 0; c < num_ch; ++c) {
+      std::fill(s.accum[c], s.accum[c] + kTilePixels, T(0));
+      std::fill(s.last_value[c], s.last_value[c] + kTilePixels, T(0));
+    }
   }
 
   // Segments open at list position k: some pixel's last contributor is
