@@ -8,3 +8,6 @@ carf_add_library(NAME recon
           src/pretrain_options.cc src/trainer.cc src/checkpoint_io.cc src/pretrain_stage.cc
   DEPS carf::core carf::colmap carf::splat Eigen3::Eigen ${OpenCV_LIBS} ${CARF_LZ4_LIBRARY})
 target_include_directories(carf_recon SYSTEM PRIVATE ${CARF_FLANN_INCLUDE_DIR})
+
+# Adam's element loop vectorises its square roots only without errno.
+set_source_files_properties(src/adam.cc PROPERTIES COMPILE_OPTIONS "-fno-math-errno")

@@ -72,6 +72,21 @@ TEST(TrainerTest, NonFiniteLossNamesTheStep) {
   EXPECT_EQ(state.gaussians.means, means);
 }
 
+TEST(TrainerTest, AllFiniteFindsNanAndInfAnywhere) {
+  std::vector<float> v(1 << 20, 1.0f);
+  v[7] = -3e38f;
+  v[12345] = 1e-42f;  // subnormal: finite
+  EXPECT_TRUE(AllFinite(v));
+  EXPECT_TRUE(AllFinite({}));
+  for (size_t at : {size_t(0), size_t(70000), v.size() - 1}) {
+    for (float bad : {std::nanf(""), INFINITY, -INFINITY}) {
+      std::vector<float> w = v;
+      w[at] = bad;
+      EXPECT_FALSE(AllFinite(w)) << at << " " << bad;
+    }
+  }
+}
+
 TEST(CheckpointTest, RejectsCorruptData) {
   std::stringstream empty;
   EXPECT_THROW(ReadCheckpoint(empty, "x"), InputError);

@@ -1,24 +1,17 @@
 #include "carf/recon/trainer.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <numeric>
 
 #include "carf/core/error.h"
+#include "carf/core/thread_pool.h"
 #include "carf/recon/image_loss.h"
 
 namespace carf::recon {
-
-namespace {
-
-bool AllFinite(const std::vector<float>& v) {
-  for (float x : v) {
-    if (!std::isfinite(x)) return false;
-  }
-  return true;
-}
-
-}  // namespace
 
 void TrainerState::Initialise(splat::GaussianSet initial, uint64_t seed) {
   step = 0;
@@ -28,6 +21,22 @@ void TrainerState::Initialise(splat::GaussianSet initial, uint64_t seed) {
   rng.seed(seed);
   view_order.clear();
   view_cursor = 0;
+}
+
+// Exponent bits tested without a branch per value, in chunks on the pool (a
+// whole model's gradients every step).
+bool AllFinite(const std::vector<float>& v) {
+  std::atomic<bool> finite{true};
+  ThreadPool::Global().ParallelForChunks(0, static_cast<std::ptrdiff_t>(v.size()), [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
+    uint32_t bad = 0;
+    for (std::ptrdiff_t i = b; i < e; ++i) {
+      uint32_t bits;
+      std::memcpy(&bits, &v[static_cast<size_t>(i)], sizeof(bits));
+      bad |= (bits & 0x7f800000u) == 0x7f800000u ? 1u : 0u;
+    }
+    if (bad != 0) finite.store(false, std::memory_order_relaxed);
+  }, 1 << 16);
+  return finite.load();
 }
 
 size_t NextTrainView(size_t num_views, TrainerState* state) {

@@ -65,6 +65,10 @@ struct StepReport {
 // random order, reshuffled after each pass, as the reference's camera stack.
 size_t NextTrainView(size_t num_views, TrainerState* state);
 
+// True when no value is NaN or infinite (TrainStep's check of every gradient;
+// runs on the thread pool).
+bool AllFinite(const std::vector<float>& values);
+
 // One iteration on `target` seen by `camera`. Throws carf::Error naming the
 // step when the loss or a gradient is NaN/inf (parameters are then not updated).
 StepReport TrainStep(const TrainOptions& options, double scene_extent, const splat::RasterCamera& camera,
