@@ -103,12 +103,19 @@ TEST(RasterBackward, LowerShDegreesMatchFiniteDifferences) {
 
 TEST(RasterBackward, FeatureChannelsMatchFiniteDifferences) {
   const RasterCamera cam = TestCamera(40, 36, 40);
-  for (int C : {1, 5}) {  // the templated and the runtime-C path
+  // The templated (C = 1) and the runtime-C path, the latter with and
+  // without depth and alpha losses riding along as channels.
+  struct Case {
+    int C;
+    bool depth, alpha;
+  };
+  for (const Case& k : {Case{1, true, false}, Case{5, false, false}, Case{5, true, true}}) {
+    const int C = k.C;
     SceneOptions o = SmoothScene(12);
     o.num_extra = C;
     DoubleScene scene(RandomScene(cam, o, 40 + C));
-    const LossWeights w(C, cam.width, cam.height, 20 + C, C == 1, false);
-    SCOPED_TRACE(C);
+    const LossWeights w(C, cam.width, cam.height, 20 + C, k.depth, k.alpha);
+    SCOPED_TRACE(::testing::Message() << "C " << C << " depth " << k.depth << " alpha " << k.alpha);
     EXPECT_EQ(CheckAll(scene, false, cam, {}, w).failed, 0);
   }
 }

@@ -299,18 +299,17 @@ struct BackwardScratch {
   alignas(64) T px[kTilePixels];
   alignas(64) T py[kTilePixels];
   alignas(64) T trans[kTilePixels];
-  alignas(64) T final_bg[kTilePixels];  // T_final * (background . dL/dpix)
-  alignas(64) T behind[kTilePixels];    // fused path: sum over j behind of (c_j . dL/dpix) w_j, + final_bg
-  alignas(64) T last_alpha[kTilePixels];
+  // sum over the Gaussians j behind the current one of (c_j . dL/dpix) w_j,
+  // plus T_final (bg . dL/dpix) (see BackwardGaussianFused).
+  alignas(64) T behind[kTilePixels];
+  // Generic width: per-lane values of the current Gaussian.
   alignas(64) T ok[kTilePixels];
   alignas(64) T alpha[kTilePixels];
   alignas(64) T trans_i[kTilePixels];
   alignas(64) T gauss[kTilePixels];
-  alignas(64) T dl_dalpha[kTilePixels];  // sum_c (c_i - accum_c) dL/dpix_c
+  alignas(64) T cdot[kTilePixels];  // c_i . dL/dpix
   alignas(64) typename Simd8<T>::Int last[kTilePixels];
   alignas(64) T dpix[kMaxBackwardChannels][kTilePixels];
-  alignas(64) T accum[kMaxBackwardChannels][kTilePixels];
-  alignas(64) T last_value[kMaxBackwardChannels][kTilePixels];
   uint32_t seg_last[kSegments];  // max over the segment's pixels of last
   int touched[kSegments];
 };
@@ -322,19 +321,15 @@ inline T LaneSum(const T* lanes) {
   return s;
 }
 
-// One channel's recursion for Gaussian i: accum = value behind i (normalised
-// by T_{i+1}); returns sum over pixels of w_i dL/dpix (the channel value's
-// gradient). Blends instead of selects keep it branch-free (ok is 0 or 1).
+// One channel of the generic-width backward for Gaussian i over one
+// segment: adds value dL/dpix to c_i . dL/dpix and w_i dL/dpix to the
+// channel value's gradient lanes (ok is 0 or 1: branch-free).
 template <typename T>
-inline void ChannelSegment(T* __restrict acc, T* __restrict lastv, T* __restrict dl_dalpha, T* __restrict lanes,
-                           const T* __restrict dp, const T* __restrict ok, const T* __restrict last_alpha,
+inline void ChannelSegment(T* __restrict cdot, T* __restrict lanes, const T* __restrict dp, const T* __restrict ok,
                            const T* __restrict alpha, const T* __restrict trans_i, T value) {
   for (int l = 0; l < kSegment; ++l) {
-    const T next = last_alpha[l] * lastv[l] + (T(1) - last_alpha[l]) * acc[l];
-    dl_dalpha[l] += ok[l] * ((value - next) * dp[l]);
+    cdot[l] += value * dp[l];
     lanes[l] += ok[l] * (alpha[l] * trans_i[l] * dp[l]);
-    acc[l] += ok[l] * (next - acc[l]);
-    lastv[l] += ok[l] * (value - lastv[l]);
   }
 }
 
@@ -343,8 +338,7 @@ inline T ChannelPass(BackwardScratch<T>& s, int num_touched, int c, T value) {
   alignas(64) T lanes[kSegment] = {};
   for (int t = 0; t < num_touched; ++t) {
     const int p0 = s.touched[t] * kSegment;
-    ChannelSegment(s.accum[c] + p0, s.last_value[c] + p0, s.dl_dalpha + p0, lanes, s.dpix[c] + p0, s.ok + p0,
-                   s.last_alpha + p0, s.alpha + p0, s.trans_i + p0, value);
+    ChannelSegment(s.cdot + p0, lanes, s.dpix[c] + p0, s.ok + p0, s.alpha + p0, s.trans_i + p0, value);
   }
   return LaneSum(lanes);
 }
@@ -359,7 +353,8 @@ inline T ChannelPass(BackwardScratch<T>& s, int num_touched, int c, T value) {
 //   behind_i = T_final (bg . dL/dpix) + sum_{j behind i} (c_j . dL/dpix) alpha_j T_j,
 // and dL/dalpha_i = T_i (c_i . dL/dpix) - behind_i / (1 - alpha_i): the same
 // quantity (T_i / T_{i+1} = 1 / (1 - alpha_i)), with one recursion instead of
-// one per channel (as gsplat's backward, reduced over the channels).
+// one per channel (as gsplat's backward, reduced over the channels). The
+// generic-width path below computes the same in three passes.
 template <typename T, int kC, bool kDepthAlpha>
 inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, T mx, T my, const T conic[3],
                                   T opacity, uint32_t k, uint32_t todo, T* rec) {
@@ -425,11 +420,12 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
   rec[kGOpacity] += st;
 }
 
-// Back-to-front over the tile's list from its last contributor, in three
-// passes per Gaussian over the segments it touches: masks and weights (T_i
-// recovered as T_{i+1} / (1 - alpha), as the reference does), per-channel
-// recursions, then alpha -> opacity, conic and mean2d. Sums over pixels go
-// into 8 lanes in a fixed order (deterministic), then into slot[g].
+// Back-to-front over the tile's list from its last contributor (T_i recovered
+// as T_{i+1} / (1 - alpha), as the reference does): per Gaussian one fused
+// pass over the segments it touches (C = 1, 3), or three (any width: masks
+// and weights; per channel c_i . dL/dpix and the value gradients; alpha ->
+// opacity, conic and mean2d). Sums over pixels go into 8 lanes in a fixed
+// order (deterministic), then into slot[g].
 template <typename T, int kC>
 void BackwardTile(int tile, int runtime_c, const T* colors, const T* background, const RasterOutputGrads<T>& og,
                   RasterContext<T>* ctx, T* slot) {
@@ -445,29 +441,20 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
   const bool depth_alpha = og.depth || og.alpha;
   const int depth_ch = kC > 0 ? (depth_alpha ? C : -1) : (og.depth ? C : -1);
   const int alpha_ch = kC > 0 ? (depth_alpha ? C + 1 : -1) : (og.alpha ? C + (og.depth ? 1 : 0) : -1);
-  const int num_ch = kC > 0 ? C + (depth_alpha ? 2 : 0) : C + (og.depth ? 1 : 0) + (og.alpha ? 1 : 0);
   const uint32_t max_last = LoadTilePixels(ctx, x0, y0, s.px, s.py, s.last, s.seg_last);
   for (int p = 0; p < kTilePixels; ++p) {
     const int x = x0 + (p % kTileSize), y = y0 + (p / kTileSize);
     const bool inside = x < W && y < H;
     const size_t pix = inside ? static_cast<size_t>(y) * W + x : 0;
     s.trans[p] = inside ? ctx->final_transmittance[pix] : T(1);
-    s.last_alpha[p] = T(0);
     T bg_dot = T(0);
     for (int c = 0; c < C; ++c) {
       s.dpix[c][p] = inside ? og.image[c * plane + pix] : T(0);
       bg_dot += background[c] * s.dpix[c][p];
     }
-    s.final_bg[p] = s.trans[p] * bg_dot;
-    s.behind[p] = s.final_bg[p];
+    s.behind[p] = s.trans[p] * bg_dot;  // T_final (bg . dL/dpix)
     if (depth_ch >= 0) s.dpix[depth_ch][p] = inside && og.depth ? og.depth[pix] : T(0);
     if (alpha_ch >= 0) s.dpix[alpha_ch][p] = inside && og.alpha ? og.alpha[pix] : T(0);
-  }
-  if constexpr (kC == 0) {  // the generic path's per-channel recursions
-    for (int c = 0; c < num_ch; ++c) {
-      std::fill(s.accum[c], s.accum[c] + kTilePixels, T(0));
-      std::fill(s.last_value[c], s.last_value[c] + kTilePixels, T(0));
-    }
   }
 
   // Segments open at list position k: some pixel's last contributor is
@@ -520,18 +507,18 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
           s.gauss[p] = G;
           s.alpha[p] = alpha;
           s.trans_i[p] = s.trans[p] / (T(1) - alpha);
-          s.dl_dalpha[p] = T(0);
+          s.cdot[p] = T(0);
           any += s.ok[p] != T(0) ? 1 : 0;
         }
         if (any != 0) s.touched[num_touched++] = seg;
     }
     if (num_touched == 0) continue;
-    // Pass 2: per-channel recursions.
+    // Pass 2: per channel, c_i . dL/dpix and the channel value's gradient.
     const T* col = colors + static_cast<size_t>(g) * C;
     for (int c = 0; c < C; ++c) rec[kGColor + c] += ChannelPass(s, num_touched, c, col[c]);
     if (depth_ch >= 0) rec[kGDepth] += ChannelPass(s, num_touched, depth_ch, R.depth);
     if (alpha_ch >= 0) ChannelPass(s, num_touched, alpha_ch, T(1));
-    // Pass 3: alpha -> opacity, conic, mean2d; advance the recursion state.
+    // Pass 3: alpha -> opacity, conic, mean2d; advance T and `behind`.
     alignas(64) T l_mx[kSegment] = {}, l_my[kSegment] = {}, l_a[kSegment] = {}, l_b[kSegment] = {},
                   l_c[kSegment] = {}, l_op[kSegment] = {};
     for (int t = 0; t < num_touched; ++t) {
@@ -540,7 +527,7 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
         const int q = p0 + l;
         const T ok = s.ok[q];
         const T one_minus = T(1) - s.alpha[q];
-        const T dl_da = s.dl_dalpha[q] * s.trans_i[q] - s.final_bg[q] / one_minus;
+        const T dl_da = s.trans_i[q] * s.cdot[q] - s.behind[q] / one_minus;
         // alpha = min(0.99, opacity G): no gradient through the clamp.
         const T live = opacity * s.gauss[q] < max_alpha ? ok : T(0);
         const T G = s.gauss[q];
@@ -554,7 +541,7 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
         l_b[l] += gg * (-dx * dy);
         l_c[l] += gg * T(-0.5) * dy * dy;
         s.trans[q] = ok != T(0) ? s.trans_i[q] : s.trans[q];
-        s.last_alpha[q] += ok * (s.alpha[q] - s.last_alpha[q]);
+        s.behind[q] += ok * (s.alpha[q] * s.trans_i[q] * s.cdot[q]);
       }
     }
     rec[kGMeanX] += LaneSum(l_mx);
