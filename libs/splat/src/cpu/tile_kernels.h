@@ -308,6 +308,9 @@ struct BackwardScratch {
   alignas(64) T trans_i[kTilePixels];
   alignas(64) T gauss[kTilePixels];
   alignas(64) T cdot[kTilePixels];  // c_i . dL/dpix
+  // Fused path: per-lane w_i and t of the current Gaussian for its second pass.
+  alignas(64) T w_lane[kTilePixels];
+  alignas(64) T t_lane[kTilePixels];
   alignas(64) typename Simd8<T>::Int last[kTilePixels];
   alignas(64) T dpix[kMaxBackwardChannels][kTilePixels];
   uint32_t seg_last[kSegments];  // max over the segment's pixels of last
@@ -373,8 +376,10 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
   // Sums over pixels of t = dL/dpower / opacity and its moments t dx, t dy,
   // t dx^2, t dx dy, t dy^2: the mean2d and conic gradients are these times
   // per-Gaussian constants, applied once after the loop.
-  V l_val[kC + 2], l_t = zero, l_tx = zero, l_ty = zero, l_txx = zero, l_txy = zero, l_tyy = zero;
-  for (int c = 0; c < kC + 2; ++c) l_val[c] = zero;
+  // Two passes over the segments: the first carries the per-pixel chain
+  // (alpha, T, behind) and keeps w and t per lane; the second, free of that
+  // chain, forms the sums (fewer live values in the first loop, which is what
+  // bounds it).
   for (uint32_t m = todo; m != 0; m &= m - 1) {
     const int p0 = __builtin_ctz(m) * kSegment;
     const V dx = vmx - Load8<V>(s.px + p0), dy = vmy - Load8<V>(s.py + p0);
@@ -388,17 +393,24 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
     const V trans_i = trans * inv_one_minus;
     const V w = Select8(ok, alpha * trans_i, zero);
     V cdot = zero;  // c_i . dL/dpix
-    for (int c = 0; c < kN; ++c) {
-      const V dp = Load8<V>(s.dpix[c] + p0);
-      cdot += value[c] * dp;
-      l_val[c] += w * dp;
-    }
+    for (int c = 0; c < kN; ++c) cdot += value[c] * Load8<V>(s.dpix[c] + p0);
     const V behind = Load8<V>(s.behind + p0);
     const V dl_da = trans_i * cdot - behind * inv_one_minus;
     Store8(s.behind + p0, behind + w * cdot);  // w = 0 where this Gaussian does not contribute
     // alpha = min(0.99, opacity G): no gradient through the clamp.
     const M live = ok & (raw_alpha < max_alpha);
-    const V t = Select8(live, G * dl_da, zero);  // dL/dopacity; dL/dpower = opacity t
+    Store8(s.t_lane + p0, Select8(live, G * dl_da, zero));  // dL/dopacity; dL/dpower = opacity t
+    Store8(s.w_lane + p0, w);
+    Store8(s.trans + p0, Select8(ok, trans_i, trans));
+  }
+  V l_val[kC + 2], l_t = zero, l_tx = zero, l_ty = zero, l_txx = zero, l_txy = zero, l_tyy = zero;
+  for (int c = 0; c < kC + 2; ++c) l_val[c] = zero;
+  for (uint32_t m = todo; m != 0; m &= m - 1) {
+    const int p0 = __builtin_ctz(m) * kSegment;
+    const V w = Load8<V>(s.w_lane + p0);
+    for (int c = 0; c < kN; ++c) l_val[c] += w * Load8<V>(s.dpix[c] + p0);
+    const V dx = vmx - Load8<V>(s.px + p0), dy = vmy - Load8<V>(s.py + p0);
+    const V t = Load8<V>(s.t_lane + p0);
     const V tx = t * dx, ty = t * dy;
     l_t += t;
     l_tx += tx;
@@ -406,7 +418,6 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
     l_txx += tx * dx;
     l_txy += tx * dy;
     l_tyy += ty * dy;
-    Store8(s.trans + p0, Select8(ok, trans_i, trans));
   }
   for (int c = 0; c < kC; ++c) rec[kGColor + c] += LaneSum8(l_val[c]);
   if constexpr (kDepthAlpha) rec[kGDepth] += LaneSum8(l_val[kC]);
