@@ -346,9 +346,10 @@ inline T ChannelPass(BackwardScratch<T>& s, int num_touched, int c, T value) {
   return LaneSum(lanes);
 }
 
-// The backward of one Gaussian over its segments in one fused pass (the
-// common widths C = 1, 3). With kDepthAlpha, depth and alpha ride along as
-// channels C and C + 1 (zero gradients for the one that has no loss).
+// The backward of one Gaussian over its segments, all channels fused (the
+// common widths C = 1, 3), in two passes (see below). With kDepthAlpha,
+// depth and alpha ride along as channels C and C + 1 (zero gradients for
+// the one that has no loss).
 //
 // The channels enter dL/dalpha only through their dot product with dL/dpix,
 // so instead of the reference's per-channel recursion of the normalised
@@ -432,8 +433,8 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
 }
 
 // Back-to-front over the tile's list from its last contributor (T_i recovered
-// as T_{i+1} / (1 - alpha), as the reference does): per Gaussian one fused
-// pass over the segments it touches (C = 1, 3), or three (any width: masks
+// as T_{i+1} / (1 - alpha), as the reference does): per Gaussian two fused
+// passes over the segments it touches (C = 1, 3), or three (any width: masks
 // and weights; per channel c_i . dL/dpix and the value gradients; alpha ->
 // opacity, conic and mean2d). Sums over pixels go into 8 lanes in a fixed
 // order (deterministic), then into slot[g].
