@@ -102,6 +102,11 @@ void SsimMapBlock(const T* __restrict mu_a, const T* __restrict mu_b, const T* _
   }
 }
 
+// PSNR in dB of [0, 1] images from their mean squared error (inf when 0).
+double PsnrFromMse(double mse) {
+  return mse > 0 ? 10.0 * std::log10(1.0 / mse) : std::numeric_limits<double>::infinity();
+}
+
 // One band of PhotometricLossAndGradient's pass: the gradient
 // wl1 sign(d) / n - wssim dSSIM, and the sums of |d| and d^2 in double.
 void CombineBand(const float* __restrict a, const float* __restrict b, const float* __restrict g_ssim, size_t n,
@@ -267,8 +272,7 @@ PhotometricLoss PhotometricLossAndGradient(const PlanarImageShape& shape, const 
   }
   out.l1 = sa / static_cast<double>(n);
   out.loss = (1.0 - ssim_lambda) * out.l1 + ssim_lambda * (1.0 - out.ssim);
-  const double mse = sq / static_cast<double>(n);
-  out.psnr = mse > 0 ? 10.0 * std::log10(1.0 / mse) : std::numeric_limits<double>::infinity();
+  out.psnr = PsnrFromMse(sq / static_cast<double>(n));
   return out;
 }
 
@@ -278,9 +282,7 @@ double Psnr(const PlanarImageShape& shape, const float* a, const float* b) {
     const double d = static_cast<double>(a[i]) - b[i];
     sum += d * d;
   }
-  const double mse = sum / static_cast<double>(shape.size());
-  if (mse <= 0) return std::numeric_limits<double>::infinity();
-  return 10.0 * std::log10(1.0 / mse);
+  return PsnrFromMse(sum / static_cast<double>(shape.size()));
 }
 
 }  // namespace carf::recon

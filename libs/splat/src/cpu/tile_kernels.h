@@ -308,7 +308,8 @@ struct BackwardScratch {
   alignas(64) T trans_i[kTilePixels];
   alignas(64) T gauss[kTilePixels];
   alignas(64) T cdot[kTilePixels];  // c_i . dL/dpix
-  // Fused path: per-lane w_i and t of the current Gaussian for its second pass.
+  // Per-lane w_i = alpha_i T_i where Gaussian i contributes (else 0), and
+  // (fused path) t for its second pass.
   alignas(64) T w_lane[kTilePixels];
   alignas(64) T t_lane[kTilePixels];
   alignas(64) typename Simd8<T>::Int last[kTilePixels];
@@ -326,13 +327,13 @@ inline T LaneSum(const T* lanes) {
 
 // One channel of the generic-width backward for Gaussian i over one
 // segment: adds value dL/dpix to c_i . dL/dpix and w_i dL/dpix to the
-// channel value's gradient lanes (ok is 0 or 1: branch-free).
+// channel value's gradient lanes.
 template <typename T>
-inline void ChannelSegment(T* __restrict cdot, T* __restrict lanes, const T* __restrict dp, const T* __restrict ok,
-                           const T* __restrict alpha, const T* __restrict trans_i, T value) {
+inline void ChannelSegment(T* __restrict cdot, T* __restrict lanes, const T* __restrict dp, const T* __restrict w,
+                           T value) {
   for (int l = 0; l < kSegment; ++l) {
     cdot[l] += value * dp[l];
-    lanes[l] += ok[l] * (alpha[l] * trans_i[l] * dp[l]);
+    lanes[l] += w[l] * dp[l];
   }
 }
 
@@ -341,7 +342,7 @@ inline T ChannelPass(BackwardScratch<T>& s, int num_touched, int c, T value) {
   alignas(64) T lanes[kSegment] = {};
   for (int t = 0; t < num_touched; ++t) {
     const int p0 = s.touched[t] * kSegment;
-    ChannelSegment(s.cdot + p0, lanes, s.dpix[c] + p0, s.ok + p0, s.alpha + p0, s.trans_i + p0, value);
+    ChannelSegment(s.cdot + p0, lanes, s.dpix[c] + p0, s.w_lane + p0, value);
   }
   return LaneSum(lanes);
 }
@@ -519,6 +520,7 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
           s.gauss[p] = G;
           s.alpha[p] = alpha;
           s.trans_i[p] = s.trans[p] / (T(1) - alpha);
+          s.w_lane[p] = s.ok[p] * (alpha * s.trans_i[p]);
           s.cdot[p] = T(0);
           any += s.ok[p] != T(0) ? 1 : 0;
         }
@@ -553,7 +555,7 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
         l_b[l] += gg * (-dx * dy);
         l_c[l] += gg * T(-0.5) * dy * dy;
         s.trans[q] = ok != T(0) ? s.trans_i[q] : s.trans[q];
-        s.behind[q] += ok * (s.alpha[q] * s.trans_i[q] * s.cdot[q]);
+        s.behind[q] += s.w_lane[q] * s.cdot[q];
       }
     }
     rec[kGMeanX] += LaneSum(l_mx);
