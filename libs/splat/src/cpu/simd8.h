@@ -88,13 +88,49 @@ inline auto LaneSum8(const V& v) {
   return s;
 }
 
-// GaussianExp (compositing.h) on 8 lanes: the same polynomial, the same
-// operations, so each lane equals the scalar function's result.
-inline Simd8<float>::V GaussianExp8(Simd8<float>::V x) { return GaussianExpFloat(x); }
+// Per-lane minimum and maximum (a < b ? a : b, a > b ? a : b): one
+// instruction each in the AVX2 unit (the compiler turns the generic selects
+// against constants into a compare and a mask operation).
+template <typename V>
+inline V Min8(const V& a, const V& b) {
+  return a < b ? a : b;
+}
+template <typename V>
+inline V Max8(const V& a, const V& b) {
+  return a > b ? a : b;
+}
+#if defined(__AVX__)
+template <>
+inline Simd8<float>::V Min8(const Simd8<float>::V& a, const Simd8<float>::V& b) {
+  return __builtin_ia32_minps256(a, b);
+}
+template <>
+inline Simd8<float>::V Max8(const Simd8<float>::V& a, const Simd8<float>::V& b) {
+  return __builtin_ia32_maxps256(a, b);
+}
+#endif
 
-inline Simd8<double>::V GaussianExp8(Simd8<double>::V x) {
-  for (int l = 0; l < 8; ++l) x[l] = GaussianExp(x[l]);
-  return x;
+// The tile kernels' exponent argument is u = kArgScale (power + ln opacity),
+// so that opacity exp(power) = exp(u / kArgScale): 1/8 for float, where
+// GaussianExpScaledFloat (compositing.h) takes x / 8, so the scale rides in
+// the per-Gaussian coefficients instead of one multiplication per lane; 1
+// for double (std::exp, the finite-difference tests). Powers of two: exact.
+template <typename T>
+inline constexpr T kArgScale = T(1);
+template <>
+inline constexpr float kArgScale<float> = 0.125f;
+
+// opacity exp(power) from u on 8 lanes. Float: u clamped to [-6/8, 0] (the
+// range of GaussianExpFloat: below it alpha < 1/255, which the kernels' masks
+// skip; above it power > 0, skipped by the reference's guard).
+inline Simd8<float>::V AlphaFromArg8(Simd8<float>::V u) {
+  u = Max8(Min8(u, Simd8<float>::V{}), Splat8<Simd8<float>::V>(kArgScale<float> * kGaussianExpLowest));
+  return GaussianExpScaledFloat(u);
+}
+
+inline Simd8<double>::V AlphaFromArg8(Simd8<double>::V u) {
+  for (int l = 0; l < 8; ++l) u[l] = std::exp(u[l]);
+  return u;
 }
 
 }  // namespace carf::splat::cpu::CARF_TILE_NAMESPACE

@@ -37,8 +37,9 @@ static_assert(kTileSize == 2 * kSegment, "two segments per tile row");
 // Per-Gaussian record of the compositing stage, in depth-rank order so that a
 // tile's list walks memory forwards (RasterContext::packed, kPackStride T per
 // rank; the pixel box is stored as exact small integers).
-constexpr int kPackMean = 0, kPackConic = 2, kPackOpacity = 5, kPackDepth = 6, kPackShape = 7, kPackBox = 10;
-static_assert(kPackBox + 4 <= kPackStride, "pack layout");
+constexpr int kPackMean = 0, kPackConic = 2, kPackOpacity = 5, kPackDepth = 6, kPackShape = 7, kPackBox = 10,
+              kPackLnOpacity = 14;
+static_assert(kPackLnOpacity + 1 <= kPackStride, "pack layout");
 
 // The quadratic-form level of the 1/255 cut-off with a safety margin.
 template <typename T>
@@ -101,10 +102,6 @@ __attribute__((noinline)) uint32_t SpanSegments(const T conic[3], const T shape[
   return mask;
 }
 
-// The kernels evaluate GaussianPower as (ha dx dx + hc dy dy) - B dx dy with
-// ha = -A / 2, hc = -C / 2: scaling by -1/2 is exact, so the value is the
-// scalar formula's bit for bit, one multiplication shorter.
-
 // One packed compositing record (PackRecords layout) unpacked, shared by the
 // forward and backward kernels so both read the layout one way.
 template <typename T>
@@ -114,6 +111,7 @@ struct TileRecord {
   T opacity;
   T shape[3];
   T depth;
+  T ln_opacity;
 
   static TileRecord Load(const T* P) {
     TileRecord r;
@@ -123,8 +121,59 @@ struct TileRecord {
     r.opacity = P[kPackOpacity];
     for (int i = 0; i < 3; ++i) r.shape[i] = P[kPackShape + i];
     r.depth = P[kPackDepth];
+    r.ln_opacity = P[kPackLnOpacity];
     return r;
   }
+};
+
+// The exponent argument of one Gaussian on the segments of one tile,
+//   u = s (power + ln opacity),  s = kArgScale<T> (simd8.h),
+// so that alpha before its 0.99 clamp is AlphaFromArg8(u) = opacity exp(power).
+// With dx = mx - px, dy = my - py the power -A/2 dx^2 - B dx dy - C/2 dy^2 is
+// split into what depends on the column and on the row: per tile half h
+// (columns 8h .. 8h + 7) the lane vectors hx = -s A/2 dx^2 + s ln opacity and
+// bx = s B dx, per tile row r the scalars dy and cy = -s C/2 dy^2, and
+//   u = (hx - bx dy) + cy,
+// three operations per segment instead of nine, with the opacity and the 1/8
+// of the exp folded in (once per Gaussian and tile). The forward, both
+// backwards and the replay form u this one way, so each sees the forward's
+// alpha and masks bit for bit (the backward recovers T by dividing by 1 -
+// alpha: it must meet exactly the Gaussians the forward composited).
+template <typename T>
+struct SegmentArg {
+  using V = typename Simd8<T>::V;
+  using M = typename Simd8<T>::M;
+  V hx[2], bx[2];
+  V ln_op;   // s ln opacity: u <= ln_op is power <= 0 (the reference's guard)
+  V ln_min;  // s ln(1/255): u >= ln_min is alpha >= 1/255
+  alignas(64) T dy[kTileSize];
+  alignas(64) T cy[kTileSize];
+
+  // px: the tile's pixel x coordinates (its first row is read); y0: its first row.
+  void Init(const TileRecord<T>& R, const T* px, int y0) {
+    constexpr T sc = kArgScale<T>;
+    ln_op = Splat8<V>(sc * R.ln_opacity);
+    ln_min = Splat8<V>(sc * std::log(T(kMinAlpha)));
+    const V mx = Splat8<V>(R.mx), ha = Splat8<V>(T(-0.5) * sc * R.conic[0]), b = Splat8<V>(sc * R.conic[1]);
+    for (int h = 0; h < 2; ++h) {
+      const V dx = mx - Load8<V>(px + h * kSegment);
+      hx[h] = ha * dx * dx + ln_op;
+      bx[h] = b * dx;
+    }
+    const T hc = T(-0.5) * sc * R.conic[2];
+    for (int r = 0; r < kTileSize; ++r) {
+      dy[r] = R.my - T(y0 + r);
+      cy[r] = hc * dy[r] * dy[r];
+    }
+  }
+
+  V Arg(int seg) const {
+    const int h = seg & 1, r = seg >> 1;
+    return (hx[h] - bx[h] * Splat8<V>(dy[r])) + Splat8<V>(cy[r]);
+  }
+
+  // The lanes that may composite: power <= 0 and alpha >= 1/255.
+  M Ok(const V& u) const { return (u <= ln_op) & (u >= ln_min); }
 };
 
 // The segments of the tile at pixel (x0, y0) that the record's footprint box
@@ -158,6 +207,8 @@ struct ForwardScratch {
   alignas(64) T trans[kTilePixels];
   alignas(64) Int active[kTilePixels];      // lane masks: -1 while the pixel composites
   alignas(64) Int last[kTilePixels];        // 1-based list position of the last contributor
+  alignas(64) T alpha[kTilePixels];         // the current Gaussian's alpha (first pass)
+  alignas(64) Int ok[kTilePixels];          // and where it may composite (first pass)
   alignas(64) T weight_alpha[kTilePixels];  // alpha where this Gaussian contributes, else 0
   alignas(64) T trans_before[kTilePixels];
   alignas(64) T acc_depth[kTilePixels];
@@ -195,8 +246,8 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
   for (int c = 0; c < C; ++c) std::fill(s.acc[c], s.acc[c] + kTilePixels, T(0));
 
   const uint32_t begin = ctx->tile_ranges[tile], end = ctx->tile_ranges[tile + 1];
-  const V max_alpha = Splat8<V>(T(kMaxAlpha)), min_alpha = Splat8<V>(T(kMinAlpha)),
-          min_trans = Splat8<V>(T(kMinTransmittance)), zero = Splat8<V>(T(0)), one = Splat8<V>(T(1));
+  const V max_alpha = Splat8<V>(T(kMaxAlpha)), min_trans = Splat8<V>(T(kMinTransmittance)), zero = Splat8<V>(T(0)),
+          one = Splat8<V>(T(1));
   for (uint32_t k = begin; k < end && live != 0; ++k) {
     const uint32_t g = ctx->tile_lists[k];  // depth rank: records are read in increasing order
     if (k + kPrefetchAhead < end) PrefetchRecord(ctx, ctx->tile_lists[k + kPrefetchAhead], C);
@@ -208,25 +259,34 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
     // pixel whose last contributor comes after k was live at k).
     ctx->tile_masks[k] = todo;
     if (todo == 0) continue;
-    const V mx = Splat8<V>(R.mx), my = Splat8<V>(R.my), ha = Splat8<V>(T(-0.5) * R.conic[0]), cb = Splat8<V>(R.conic[1]),
-            hc = Splat8<V>(T(-0.5) * R.conic[2]), opacity = Splat8<V>(R.opacity), z = Splat8<V>(R.depth);
+    const V z = Splat8<V>(R.depth);
     const M index = Splat8<M>(static_cast<typename Simd8<T>::Int>(k - begin + 1));
     const T* col = colors + static_cast<size_t>(g) * C;
     V colv[kC > 0 ? kC : 1];
     for (int c = 0; c < (kC > 0 ? kC : 1); ++c) colv[c] = Splat8<V>(kC > 0 ? col[c] : T(0));
     (void)colv;
+    // First pass: alpha and where it may composite, for every segment. The
+    // segments are independent here (no chain through the pixels' state), so
+    // the core overlaps them; the chain from the exponent to alpha is what
+    // bounds the kernel when it is interleaved with the compositing.
+    SegmentArg<T> arg;
+    arg.Init(R, s.px, y0);
+    for (uint32_t m = todo; m != 0; m &= m - 1) {
+      const int p0 = __builtin_ctz(m) * kSegment;
+      const V u = arg.Arg(__builtin_ctz(m));
+      Store8(s.ok + p0, arg.Ok(u));
+      Store8(s.alpha + p0, Min8(AlphaFromArg8(u), max_alpha));
+    }
+    // Second pass: compositing.
     int num_touched = 0;
     for (; todo != 0; todo &= todo - 1) {
       const int seg = __builtin_ctz(todo);
       const int p0 = seg * kSegment;
-      const V dx = mx - Load8<V>(s.px + p0), dy = my - Load8<V>(s.py + p0);
-      const V power = (ha * dx * dx + hc * dy * dy) - cb * dx * dy;  // GaussianPower, bit for bit
-      V alpha = opacity * GaussianExp8(power);
-      alpha = Select8(alpha < max_alpha, alpha, max_alpha);
+      const V alpha = Load8<V>(s.alpha + p0);
       // ok = may composite, stop = ends the pixel (the Gaussian is not
       // composited), contrib = ok and not stop.
       const M active = Load8<M>(s.active + p0);
-      const M ok = active & (power <= zero) & (alpha >= min_alpha);
+      const M ok = active & Load8<M>(s.ok + p0);
       const V trans = Load8<V>(s.trans + p0);
       const V test_t = trans * (one - alpha);
       const M stop = ok & (test_t < min_trans);
@@ -361,8 +421,8 @@ inline T ChannelPass(BackwardScratch<T>& s, int num_touched, int c, T value) {
 // one per channel (as gsplat's backward, reduced over the channels). The
 // generic-width path below computes the same in three passes.
 template <typename T, int kC, bool kDepthAlpha>
-inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, T mx, T my, const T conic[3],
-                                  T opacity, uint32_t k, uint32_t todo, T* rec) {
+inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& arg, const T* col, T depth, T mx, T my,
+                                  const T conic[3], T opacity, uint32_t k, uint32_t todo, T* rec) {
   using V = typename Simd8<T>::V;
   using M = typename Simd8<T>::M;
   constexpr int kN = kC + (kDepthAlpha ? 2 : 0);
@@ -370,12 +430,10 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
   for (int c = 0; c < kC; ++c) value[c] = Splat8<V>(col[c]);
   value[kC] = Splat8<V>(depth);
   value[kC + 1] = Splat8<V>(T(1));
-  const V max_alpha = Splat8<V>(T(kMaxAlpha)), min_alpha = Splat8<V>(T(kMinAlpha)), zero = Splat8<V>(T(0)),
-          one = Splat8<V>(T(1));
-  const V vmx = Splat8<V>(mx), vmy = Splat8<V>(my), ha = Splat8<V>(T(-0.5) * conic[0]), cb = Splat8<V>(conic[1]),
-          hc = Splat8<V>(T(-0.5) * conic[2]), op = Splat8<V>(opacity);
+  const V max_alpha = Splat8<V>(T(kMaxAlpha)), zero = Splat8<V>(T(0)), one = Splat8<V>(T(1));
+  const V vmx = Splat8<V>(mx), vmy = Splat8<V>(my);
   const M vk = Splat8<M>(static_cast<typename Simd8<T>::Int>(k));
-  // Sums over pixels of t = dL/dpower / opacity and its moments t dx, t dy,
+  // Sums over pixels of t = dL/dpower and its moments t dx, t dy,
   // t dx^2, t dx dy, t dy^2: the mean2d and conic gradients are these times
   // per-Gaussian constants, applied once after the loop.
   // Two passes over the segments: the first carries the per-pixel chain
@@ -383,13 +441,11 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
   // chain, forms the sums (fewer live values in the first loop, which is what
   // bounds it).
   for (uint32_t m = todo; m != 0; m &= m - 1) {
-    const int p0 = __builtin_ctz(m) * kSegment;
-    const V dx = vmx - Load8<V>(s.px + p0), dy = vmy - Load8<V>(s.py + p0);
-    const V power = (ha * dx * dx + hc * dy * dy) - cb * dx * dy;  // GaussianPower, bit for bit
-    const V G = GaussianExp8(power);
-    const V raw_alpha = op * G;
-    const V alpha = Select8(raw_alpha < max_alpha, raw_alpha, max_alpha);
-    const M ok = (vk < Load8<M>(s.last + p0)) & (power <= zero) & (alpha >= min_alpha);
+    const int seg = __builtin_ctz(m), p0 = seg * kSegment;
+    const V u = arg.Arg(seg);
+    const V raw_alpha = AlphaFromArg8(u);  // opacity G, G = exp(power)
+    const V alpha = Min8(raw_alpha, max_alpha);
+    const M ok = (vk < Load8<M>(s.last + p0)) & arg.Ok(u);
     const V inv_one_minus = one / (one - alpha);  // one division for both uses
     const V trans = Load8<V>(s.trans + p0);
     const V trans_i = trans * inv_one_minus;
@@ -401,7 +457,7 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
     Store8(s.behind + p0, behind + w * cdot);  // w = 0 where this Gaussian does not contribute
     // alpha = min(0.99, opacity G): no gradient through the clamp.
     const M live = ok & (raw_alpha < max_alpha);
-    Store8(s.t_lane + p0, Select8(live, G * dl_da, zero));  // dL/dopacity; dL/dpower = opacity t
+    Store8(s.t_lane + p0, Select8(live, raw_alpha * dl_da, zero));  // dL/dpower; dL/dopacity = t / opacity
     Store8(s.w_lane + p0, w);
     Store8(s.trans + p0, Select8(ok, trans_i, trans));
   }
@@ -425,12 +481,13 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const T* col, T depth, 
   if constexpr (kDepthAlpha) rec[kGDepth] += LaneSum8(l_val[kC]);
   // dpower/dmean = -(A dx + B dy, C dy + B dx); dpower/dconic = -(dx^2 / 2, dx dy, dy^2 / 2).
   const T st = LaneSum8(l_t), stx = LaneSum8(l_tx), sty = LaneSum8(l_ty);
-  rec[kGMeanX] -= opacity * (conic[0] * stx + conic[1] * sty);
-  rec[kGMeanY] -= opacity * (conic[2] * sty + conic[1] * stx);
-  rec[kGConicA] -= T(0.5) * opacity * LaneSum8(l_txx);
-  rec[kGConicB] -= opacity * LaneSum8(l_txy);
-  rec[kGConicC] -= T(0.5) * opacity * LaneSum8(l_tyy);
-  rec[kGOpacity] += st;
+  rec[kGMeanX] -= conic[0] * stx + conic[1] * sty;
+  rec[kGMeanY] -= conic[2] * sty + conic[1] * stx;
+  rec[kGConicA] -= T(0.5) * LaneSum8(l_txx);
+  rec[kGConicB] -= LaneSum8(l_txy);
+  rec[kGConicC] -= T(0.5) * LaneSum8(l_tyy);
+  // Opacities reach the kernels only at 1/255 or more (footprints are empty below).
+  rec[kGOpacity] += st / opacity;
 }
 
 // Back-to-front over the tile's list from its last contributor (T_i recovered
@@ -479,7 +536,11 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
   int opened = 0;
 
   const uint32_t begin = ctx->tile_ranges[tile];
-  const T max_alpha = T(kMaxAlpha), min_alpha = T(kMinAlpha);
+  using V = typename Simd8<T>::V;
+  using M = typename Simd8<T>::M;
+  const V max_alpha_v = Splat8<V>(T(kMaxAlpha)), zero_v = Splat8<V>(T(0)), one_v = Splat8<V>(T(1));
+  const T max_alpha = T(kMaxAlpha);
+  SegmentArg<T> arg;
   for (uint32_t k = max_last; k-- > 0;) {
     while (opened < kSegments && s.seg_last[order[opened]] > k) open |= SegmentBit(order[opened++]);
     // The forward's segments (footprint box, live, ellipse spans) that are open here.
@@ -493,38 +554,35 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
     const T* conic = R.conic;
     const T opacity = R.opacity;
     T* rec = slot + static_cast<size_t>(g) * record;
+    arg.Init(R, s.px, y0);
     if constexpr (kC > 0) {
       const T* col = colors + static_cast<size_t>(g) * kC;
       if (depth_alpha) {
-        BackwardGaussianFused<T, kC, true>(s, col, R.depth, mx, my, conic, opacity, k, todo, rec);
+        BackwardGaussianFused<T, kC, true>(s, arg, col, R.depth, mx, my, conic, opacity, k, todo, rec);
       } else {
-        BackwardGaussianFused<T, kC, false>(s, col, R.depth, mx, my, conic, opacity, k, todo, rec);
+        BackwardGaussianFused<T, kC, false>(s, arg, col, R.depth, mx, my, conic, opacity, k, todo, rec);
       }
       continue;
     }
     // Generic width: three passes over the touched segments.
     // Pass 1: which pixels this Gaussian contributed to, and with what weight.
     int num_touched = 0;
+    const M vk = Splat8<M>(static_cast<typename Simd8<T>::Int>(k));
     for (uint32_t m = todo; m != 0; m &= m - 1) {
-        const int seg = __builtin_ctz(m);
-        const int p0 = seg * kSegment;
-        int any = 0;
-        for (int l = 0; l < kSegment; ++l) {
-          const int p = p0 + l;
-          const T dx = mx - s.px[p], dy = my - s.py[p];
-          const T power = GaussianPower(conic, dx, dy);
-          const T G = GaussianExp(power);
-          T alpha = opacity * G;
-          alpha = alpha < max_alpha ? alpha : max_alpha;
-          s.ok[p] = (k < static_cast<uint32_t>(s.last[p]) ? T(1) : T(0)) * (power <= T(0) ? T(1) : T(0)) * (alpha >= min_alpha ? T(1) : T(0));
-          s.gauss[p] = G;
-          s.alpha[p] = alpha;
-          s.trans_i[p] = s.trans[p] / (T(1) - alpha);
-          s.w_lane[p] = s.ok[p] * (alpha * s.trans_i[p]);
-          s.cdot[p] = T(0);
-          any += s.ok[p] != T(0) ? 1 : 0;
-        }
-        if (any != 0) s.touched[num_touched++] = seg;
+      const int seg = __builtin_ctz(m);
+      const int p0 = seg * kSegment;
+      const V u = arg.Arg(seg);
+      const V raw_alpha = AlphaFromArg8(u);
+      const V alpha = Min8(raw_alpha, max_alpha_v);
+      const M ok = (vk < Load8<M>(s.last + p0)) & arg.Ok(u);
+      const V trans_i = Load8<V>(s.trans + p0) / (one_v - alpha);
+      Store8(s.ok + p0, Select8(ok, one_v, zero_v));
+      Store8(s.gauss + p0, raw_alpha);
+      Store8(s.alpha + p0, alpha);
+      Store8(s.trans_i + p0, trans_i);
+      Store8(s.w_lane + p0, Select8(ok, alpha * trans_i, zero_v));
+      Store8(s.cdot + p0, zero_v);
+      if (Any8(ok)) s.touched[num_touched++] = seg;
     }
     if (num_touched == 0) continue;
     // Pass 2: per channel, c_i . dL/dpix and the channel value's gradient.
@@ -543,12 +601,10 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
         const T one_minus = T(1) - s.alpha[q];
         const T dl_da = s.trans_i[q] * s.cdot[q] - s.behind[q] / one_minus;
         // alpha = min(0.99, opacity G): no gradient through the clamp.
-        const T live = opacity * s.gauss[q] < max_alpha ? ok : T(0);
-        const T G = s.gauss[q];
-        const T dl_dg = live * (opacity * dl_da);
-        l_op[l] += live * (G * dl_da);
+        const T raw_alpha = s.gauss[q];  // opacity G
+        const T gg = (raw_alpha < max_alpha ? ok : T(0)) * (raw_alpha * dl_da);  // dL/dpower
+        l_op[l] += gg;  // dL/dopacity = gg / opacity
         const T dx = mx - s.px[q], dy = my - s.py[q];
-        const T gg = dl_dg * G;  // dL/dpower
         l_mx[l] += gg * (-conic[0] * dx - conic[1] * dy);
         l_my[l] += gg * (-conic[2] * dy - conic[1] * dx);
         l_a[l] += gg * T(-0.5) * dx * dx;
@@ -563,7 +619,7 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
     rec[kGConicA] += LaneSum(l_a);
     rec[kGConicB] += LaneSum(l_b);
     rec[kGConicC] += LaneSum(l_c);
-    rec[kGOpacity] += LaneSum(l_op);
+    rec[kGOpacity] += LaneSum(l_op) / opacity;
   }
 }
 
@@ -596,8 +652,8 @@ inline void ReplayTile(int tile, const RasterContext<T>* ctx, Visitor& visit) {
   const uint32_t max_last = LoadTilePixels(ctx, x0, y0, s.px, s.py, s.last, s.seg_last);
   std::fill(s.trans, s.trans + kTilePixels, T(1));
   const uint32_t begin = ctx->tile_ranges[tile];
-  const V max_alpha = Splat8<V>(T(kMaxAlpha)), min_alpha = Splat8<V>(T(kMinAlpha)), zero = Splat8<V>(T(0)),
-          one = Splat8<V>(T(1));
+  const V max_alpha = Splat8<V>(T(kMaxAlpha)), zero = Splat8<V>(T(0)), one = Splat8<V>(T(1));
+  SegmentArg<T> arg;
   // Segments with a contributor at or after k: they close in increasing
   // order of seg_last as k walks up.
   int order[kSegments];
@@ -616,17 +672,14 @@ inline void ReplayTile(int tile, const RasterContext<T>* ctx, Visitor& visit) {
     if (k + kPrefetchAhead < max_last)
       __builtin_prefetch(ctx->packed.data() + static_cast<size_t>(ctx->tile_lists[begin + k + kPrefetchAhead]) * kPackStride);
     const TileRecord<T> R = TileRecord<T>::Load(ctx->packed.data() + static_cast<size_t>(g) * kPackStride);
-    const V mx = Splat8<V>(R.mx), my = Splat8<V>(R.my), ha = Splat8<V>(T(-0.5) * R.conic[0]), cb = Splat8<V>(R.conic[1]),
-            hc = Splat8<V>(T(-0.5) * R.conic[2]), opacity = Splat8<V>(R.opacity);
+    arg.Init(R, s.px, y0);
     const M vk = Splat8<M>(static_cast<typename Simd8<T>::Int>(k));
     visit.Begin(k, g);
     for (uint32_t m = todo; m != 0; m &= m - 1) {
-      const int p0 = __builtin_ctz(m) * kSegment;
-      const V dx = mx - Load8<V>(s.px + p0), dy = my - Load8<V>(s.py + p0);
-      const V power = (ha * dx * dx + hc * dy * dy) - cb * dx * dy;  // GaussianPower, bit for bit
-      V alpha = opacity * GaussianExp8(power);
-      alpha = Select8(alpha < max_alpha, alpha, max_alpha);
-      const M contrib = (vk < Load8<M>(s.last + p0)) & (power <= zero) & (alpha >= min_alpha);
+      const int seg = __builtin_ctz(m), p0 = seg * kSegment;
+      const V u = arg.Arg(seg);
+      const V alpha = Min8(AlphaFromArg8(u), max_alpha);
+      const M contrib = (vk < Load8<M>(s.last + p0)) & arg.Ok(u);
       const V trans = Load8<V>(s.trans + p0);
       visit.Segment(p0, Select8(contrib, alpha * trans, zero), contrib);
       Store8(s.trans + p0, Select8(contrib, trans * (one - alpha), trans));

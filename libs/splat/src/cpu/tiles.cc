@@ -50,7 +50,8 @@ void PackRecords(const T* colors, RasterContext<T>* ctx) {
       P[baseline::kPackDepth] = ctx->depths[g];
       baseline::SpanShape(co, co[3], P + baseline::kPackShape);
       for (int i = 0; i < 4; ++i) P[baseline::kPackBox + i] = T(ctx->footprints[g * 4 + i]);
-      for (int i = baseline::kPackBox + 4; i < kPackStride; ++i) P[i] = T(0);
+      P[baseline::kPackLnOpacity] = std::log(co[3]);
+      for (int i = baseline::kPackLnOpacity + 1; i < kPackStride; ++i) P[i] = T(0);
       for (int c = 0; c < C; ++c) ctx->packed_colors[r * C + c] = colors[g * C + c];
     }
   }, 1024);

@@ -41,12 +41,11 @@ CARF_HOST_DEVICE inline T GaussianExp(T x) {
 // math test pins these bounds.
 inline constexpr float kGaussianExpLowest = -6.0f;
 
+// exp(8 u) for u in [-0.75, 0] (u = x / 8, already clamped): the polynomial
+// and the squarings of GaussianExpFloat. The CPU tile kernels form u directly
+// (their exponent coefficients carry the 1/8) and clamp it with min / max.
 template <typename V>
-CARF_HOST_DEVICE inline V GaussianExpFloat(V x) {
-  const V zero = V{} + 0.0f, lo = V{} + kGaussianExpLowest;
-  x = x > zero ? zero : x;
-  x = x < lo ? lo : x;
-  const V u = x * 0.125f;  // exact: a power of two
+CARF_HOST_DEVICE inline V GaussianExpScaledFloat(V u) {
   const V u2 = u * u;
   const V u4 = u2 * u2;
   // Estrin's scheme: three independent pairs, then u^2 and u^4.
@@ -57,6 +56,14 @@ CARF_HOST_DEVICE inline V GaussianExpFloat(V x) {
   y = y * y;
   y = y * y;
   return y * y;
+}
+
+template <typename V>
+CARF_HOST_DEVICE inline V GaussianExpFloat(V x) {
+  const V zero = V{} + 0.0f, lo = V{} + kGaussianExpLowest;
+  x = x > zero ? zero : x;
+  x = x < lo ? lo : x;
+  return GaussianExpScaledFloat(x * 0.125f);  // exact: a power of two
 }
 
 template <>
