@@ -32,14 +32,57 @@ std::array<T, kWindow> GaussianWindow() {
   return out;
 }
 
+// The two passes' row loops are also compiled for AVX2 and picked at run time
+// (GCC function multiversioning); the same operations in the same order, no
+// contraction (plain avx2 has no FMA), so results are identical either way.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define CARF_BLUR_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define CARF_BLUR_CLONES
+#endif
+
+// One output row of the vertical pass from the kWindow cached rows around it:
+// g[5] r5 + sum over the tap pairs g[k] (r_k + r_{10-k}), in that order (the
+// horizontal pass's), in registers over one sweep of the row.
+// One row of the horizontal pass: p holds the row with kRadius zeros at both ends.
 template <typename T>
-void ScaleRow(T g, const T* __restrict a, int w, T* __restrict out) {
-  for (int x = 0; x < w; ++x) out[x] = g * a[x];
+CARF_BLUR_CLONES void HorizontalRow(const std::array<T, kWindow>& g, const T* __restrict p, int w, T* __restrict out) {
+  const T g0 = g[0], g1 = g[1], g2 = g[2], g3 = g[3], g4 = g[4], g5 = g[5];
+  for (int x = 0; x < w; ++x) {
+    T acc = g5 * p[x + 5];
+    acc += g0 * (p[x] + p[x + 10]);
+    acc += g1 * (p[x + 1] + p[x + 9]);
+    acc += g2 * (p[x + 2] + p[x + 8]);
+    acc += g3 * (p[x + 3] + p[x + 7]);
+    acc += g4 * (p[x + 4] + p[x + 6]);
+    out[x] = acc;
+  }
 }
 
 template <typename T>
-void AddTapPair(T g, const T* __restrict a, const T* __restrict b, int w, T* __restrict out) {
-  for (int x = 0; x < w; ++x) out[x] += g * (a[x] + b[x]);
+CARF_BLUR_CLONES void VerticalRow(const std::array<T, kWindow>& g, const T* const* rows, int w, T* __restrict out) {
+  static_assert(kWindow == 11, "five tap pairs");
+  const T* __restrict r0 = rows[0];
+  const T* __restrict r1 = rows[1];
+  const T* __restrict r2 = rows[2];
+  const T* __restrict r3 = rows[3];
+  const T* __restrict r4 = rows[4];
+  const T* __restrict r5 = rows[5];
+  const T* __restrict r6 = rows[6];
+  const T* __restrict r7 = rows[7];
+  const T* __restrict r8 = rows[8];
+  const T* __restrict r9 = rows[9];
+  const T* __restrict r10 = rows[10];
+  const T g0 = g[0], g1 = g[1], g2 = g[2], g3 = g[3], g4 = g[4], g5 = g[5];
+  for (int x = 0; x < w; ++x) {
+    T acc = g5 * r5[x];
+    acc += g0 * (r0[x] + r10[x]);
+    acc += g1 * (r1[x] + r9[x]);
+    acc += g2 * (r2[x] + r8[x]);
+    acc += g3 * (r3[x] + r7[x]);
+    acc += g4 * (r4[x] + r6[x]);
+    out[x] = acc;
+  }
 }
 
 // Separable zero-padded "same" blur of one H x W plane. The window is
@@ -56,14 +99,9 @@ void Blur(const T* in, int h, int w, const std::array<T, kWindow>& g, std::vecto
   T* ring = tmp->data();                 // kWindow rows
   const T* zeros = ring + W * kWindow;   // one zero row
   T* padded = ring + W * (kWindow + 1);  // w + 2 kRadius, zero ends
-  auto horizontal = [&](int y, T* __restrict trow) {
+  auto horizontal = [&](int y, T* trow) {
     std::copy_n(in + static_cast<size_t>(y) * W, w, padded + kRadius);
-    const T* __restrict p = padded;
-    for (int x = 0; x < w; ++x) {
-      T acc = g[kRadius] * p[x + kRadius];
-      for (int k = 0; k < kRadius; ++k) acc += g[k] * (p[x + k] + p[x + 2 * kRadius - k]);
-      trow[x] = acc;
-    }
+    HorizontalRow(g, padded, w, trow);
   };
   for (int y = 0; y < std::min(h, kRadius); ++y) horizontal(y, ring + W * (y % kWindow));
   for (int y = 0; y < h; ++y) {
@@ -73,11 +111,7 @@ void Blur(const T* in, int h, int w, const std::array<T, kWindow>& g, std::vecto
       const int yy = y + k - kRadius;
       rows[k] = yy >= 0 && yy < h ? ring + W * (yy % kWindow) : zeros;
     }
-    // Tap pairs as whole-row passes over cached rows (the same sums in the
-    // same order as the horizontal pass; each pass vectorises).
-    T* orow = out + static_cast<size_t>(y) * W;
-    ScaleRow(g[kRadius], rows[kRadius], w, orow);
-    for (int k = 0; k < kRadius; ++k) AddTapPair(g[k], rows[k], rows[2 * kRadius - k], w, orow);
+    VerticalRow(g, rows, w, out + static_cast<size_t>(y) * W);
   }
 }
 

@@ -372,6 +372,9 @@ struct BackwardScratch {
   // (fused path) t for its second pass.
   alignas(64) T w_lane[kTilePixels];
   alignas(64) T t_lane[kTilePixels];
+  // Fused path: 1 / (1 - alpha) and where Gaussian i may contribute (its first pass).
+  alignas(64) T inv_one_minus[kTilePixels];
+  alignas(64) typename Simd8<T>::Int ok_mask[kTilePixels];
   alignas(64) typename Simd8<T>::Int last[kTilePixels];
   alignas(64) T dpix[kMaxBackwardChannels][kTilePixels];
   uint32_t seg_last[kSegments];  // max over the segment's pixels of last
@@ -444,9 +447,16 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
     const int seg = __builtin_ctz(m), p0 = seg * kSegment;
     const V u = arg.Arg(seg);
     const V raw_alpha = AlphaFromArg8(u);  // opacity G, G = exp(power)
+    Store8(s.gauss + p0, raw_alpha);
+    Store8(s.ok_mask + p0, (vk < Load8<M>(s.last + p0)) & arg.Ok(u));
+    Store8(s.inv_one_minus + p0, one / (one - Min8(raw_alpha, max_alpha)));  // one division for both uses
+  }
+  for (uint32_t m = todo; m != 0; m &= m - 1) {
+    const int p0 = __builtin_ctz(m) * kSegment;
+    const V raw_alpha = Load8<V>(s.gauss + p0);
     const V alpha = Min8(raw_alpha, max_alpha);
-    const M ok = (vk < Load8<M>(s.last + p0)) & arg.Ok(u);
-    const V inv_one_minus = one / (one - alpha);  // one division for both uses
+    const M ok = Load8<M>(s.ok_mask + p0);
+    const V inv_one_minus = Load8<V>(s.inv_one_minus + p0);
     const V trans = Load8<V>(s.trans + p0);
     const V trans_i = trans * inv_one_minus;
     const V w = Select8(ok, alpha * trans_i, zero);
