@@ -3,6 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <string>
 
 #include "carf/splat/rasterizer.h"
 #include "cpu/cpu_rasterizer.h"
@@ -211,6 +214,68 @@ TEST(RasterBackward, FloatPathAgreesWithDoublePath) {
   compare("rotations", gf.rotations, gd.rotations);
   compare("logit_opacities", gf.logit_opacities, gd.logit_opacities);
   compare("sh", gf.sh, gd.sh);
+}
+
+// The tile kernels are compiled twice (baseline x86-64 and AVX2, picked at
+// run time): the same operations in the same order, so the same bits.
+TEST(RasterBackward, BaselineAndAvx2KernelsAgreeBitForBit) {
+#if defined(__x86_64__) && defined(__GNUC__)
+  if (!__builtin_cpu_supports("avx2")) GTEST_SKIP() << "no AVX2 on this CPU";
+#else
+  GTEST_SKIP() << "x86-64 only";
+#endif
+  const RasterCamera cam = TestCamera(100, 70);
+  SceneOptions o;
+  o.num = 600;
+  o.num_extra = 5;
+  const GaussianSet g = RandomScene(cam, o, 31);
+  struct Run {
+    RasterOutput<float> out;
+    RasterGradients<float> grads;
+  };
+  auto run = [&](const RasterInputs<float>& in, int C, bool depth_alpha) {
+    const LossWeights w(C, cam.width, cam.height, 9);
+    const std::vector<float> wi(w.image.begin(), w.image.end()), wd(w.depth.begin(), w.depth.end()),
+        wa(w.alpha.begin(), w.alpha.end());
+    RasterOptions opt;
+    if (C == 3) opt.background = {0.2, 0.4, 0.6};
+    RasterContext<float> ctx;
+    Run r;
+    RasterizeForward(in, cam, opt, &ctx, &r.out);
+    RasterizeBackward(in, cam, opt, {wi.data(), depth_alpha ? wd.data() : nullptr, depth_alpha ? wa.data() : nullptr},
+                      &ctx, &r.grads);
+    return r;
+  };
+  auto same = [](const char* name, const std::vector<float>& a, const std::vector<float>& b) {
+    ASSERT_EQ(a.size(), b.size()) << name;
+    size_t differ = 0;
+    for (size_t i = 0; i < a.size(); ++i) differ += std::memcmp(&a[i], &b[i], sizeof(float)) != 0 ? 1 : 0;
+    EXPECT_EQ(differ, 0u) << name << ": " << differ << " of " << a.size() << " values differ";
+  };
+  struct Case {
+    RasterInputs<float> in;
+    int C;
+    bool depth_alpha;
+  };
+  const Case cases[] = {{ShInputs(g), 3, false}, {ShInputs(g), 3, true}, {FeatureInputs(g, g.extra.data(), 1), 1, true},
+                        {ExtraInputs(g), 5, true}};
+  for (const Case& c : cases) {
+    const Run fast = run(c.in, c.C, c.depth_alpha);
+    ASSERT_EQ(setenv("CARF_SPLAT_NO_AVX2", "1", 1), 0);
+    const Run base = run(c.in, c.C, c.depth_alpha);
+    unsetenv("CARF_SPLAT_NO_AVX2");
+    SCOPED_TRACE("C = " + std::to_string(c.C) + (c.depth_alpha ? " with depth and alpha losses" : ""));
+    same("image", fast.out.image, base.out.image);
+    same("depth", fast.out.depth, base.out.depth);
+    same("alpha", fast.out.alpha, base.out.alpha);
+    same("means", fast.grads.means, base.grads.means);
+    same("means2d", fast.grads.means2d, base.grads.means2d);
+    same("log_scales", fast.grads.log_scales, base.grads.log_scales);
+    same("rotations", fast.grads.rotations, base.grads.rotations);
+    same("logit_opacities", fast.grads.logit_opacities, base.grads.logit_opacities);
+    same("sh", fast.grads.sh, base.grads.sh);
+    same("features", fast.grads.features, base.grads.features);
+  }
 }
 
 TEST(RasterBackward, ResultDoesNotDependOnThreadScheduling) {

@@ -1,6 +1,9 @@
 // Compositing stages of the CPU backend: buffer setup and the choice of the
 // tile kernels' ISA (AVX2 when this build has it and the CPU supports it).
 #define CARF_TILE_NAMESPACE baseline
+#include <cstdlib>
+#include <string_view>
+
 #include "cpu/tile_kernels.h"
 #include "cpu/tile_dispatch.h"
 
@@ -57,10 +60,14 @@ void PackRecords(const T* colors, RasterContext<T>* ctx) {
   }, 1024);
 }
 
+// AVX2 when the CPU has it, unless CARF_SPLAT_NO_AVX2 is set (to anything
+// but "0"): read at every call, so a test can run both kernels in one process
+// (they agree bit for bit; docs/splat.md).
 bool UseAvx2() {
 #if defined(CARF_SPLAT_HAVE_AVX2)
   static const bool has = __builtin_cpu_supports("avx2");
-  return has;
+  const char* off = std::getenv("CARF_SPLAT_NO_AVX2");
+  return has && !(off != nullptr && off[0] != '\0' && std::string_view(off) != "0");
 #else
   return false;
 #endif
