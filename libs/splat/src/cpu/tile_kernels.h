@@ -207,8 +207,7 @@ struct ForwardScratch {
   alignas(64) T trans[kTilePixels];
   alignas(64) Int active[kTilePixels];      // lane masks: -1 while the pixel composites
   alignas(64) Int last[kTilePixels];        // 1-based list position of the last contributor
-  alignas(64) T alpha[kTilePixels];         // the current Gaussian's alpha (first pass)
-  alignas(64) Int ok[kTilePixels];          // and where it may composite (first pass)
+  alignas(64) T alpha[kTilePixels];         // the current Gaussian's alpha, 0 where it may not composite (first pass)
   alignas(64) T weight_alpha[kTilePixels];  // alpha where this Gaussian contributes, else 0
   alignas(64) T trans_before[kTilePixels];
   alignas(64) T acc_depth[kTilePixels];
@@ -271,11 +270,11 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
     // bounds the kernel when it is interleaved with the compositing.
     SegmentArg<T> arg;
     arg.Init(R, s.px, y0);
+    // Lanes that may not composite get alpha 0 (alpha >= 1/255 where they may).
     for (uint32_t m = todo; m != 0; m &= m - 1) {
       const int p0 = __builtin_ctz(m) * kSegment;
       const V u = arg.Arg(__builtin_ctz(m));
-      Store8(s.ok + p0, arg.Ok(u));
-      Store8(s.alpha + p0, Min8(AlphaFromArg8(u), max_alpha));
+      Store8(s.alpha + p0, Select8(arg.Ok(u), Min8(AlphaFromArg8(u), max_alpha), zero));
     }
     // Second pass: compositing.
     int num_touched = 0;
@@ -286,7 +285,7 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
       // ok = may composite, stop = ends the pixel (the Gaussian is not
       // composited), contrib = ok and not stop.
       const M active = Load8<M>(s.active + p0);
-      const M ok = active & Load8<M>(s.ok + p0);
+      const M ok = active & (alpha > zero);
       const V trans = Load8<V>(s.trans + p0);
       const V test_t = trans * (one - alpha);
       const M stop = ok & (test_t < min_trans);
@@ -372,9 +371,8 @@ struct BackwardScratch {
   // (fused path) t for its second pass.
   alignas(64) T w_lane[kTilePixels];
   alignas(64) T t_lane[kTilePixels];
-  // Fused path: 1 / (1 - alpha) and where Gaussian i may contribute (its first pass).
+  // Fused path: 1 / (1 - alpha) (its first pass).
   alignas(64) T inv_one_minus[kTilePixels];
-  alignas(64) typename Simd8<T>::Int ok_mask[kTilePixels];
   alignas(64) typename Simd8<T>::Int last[kTilePixels];
   alignas(64) T dpix[kMaxBackwardChannels][kTilePixels];
   uint32_t seg_last[kSegments];  // max over the segment's pixels of last
@@ -446,16 +444,16 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
   for (uint32_t m = todo; m != 0; m &= m - 1) {
     const int seg = __builtin_ctz(m), p0 = seg * kSegment;
     const V u = arg.Arg(seg);
-    const V raw_alpha = AlphaFromArg8(u);  // opacity G, G = exp(power)
+    // opacity G (G = exp(power)) where Gaussian i may contribute, else 0.
+    const V raw_alpha = Select8((vk < Load8<M>(s.last + p0)) & arg.Ok(u), AlphaFromArg8(u), zero);
     Store8(s.gauss + p0, raw_alpha);
-    Store8(s.ok_mask + p0, (vk < Load8<M>(s.last + p0)) & arg.Ok(u));
     Store8(s.inv_one_minus + p0, one / (one - Min8(raw_alpha, max_alpha)));  // one division for both uses
   }
   for (uint32_t m = todo; m != 0; m &= m - 1) {
     const int p0 = __builtin_ctz(m) * kSegment;
     const V raw_alpha = Load8<V>(s.gauss + p0);
     const V alpha = Min8(raw_alpha, max_alpha);
-    const M ok = Load8<M>(s.ok_mask + p0);
+    const M ok = raw_alpha > zero;
     const V inv_one_minus = Load8<V>(s.inv_one_minus + p0);
     const V trans = Load8<V>(s.trans + p0);
     const V trans_i = trans * inv_one_minus;
