@@ -207,7 +207,7 @@ struct ForwardScratch {
   alignas(64) T trans[kTilePixels];
   alignas(64) Int active[kTilePixels];      // lane masks: -1 while the pixel composites
   alignas(64) Int last[kTilePixels];        // 1-based list position of the last contributor
-  alignas(64) T alpha[kTilePixels];         // the current Gaussian's alpha, 0 where it may not composite (first pass)
+  alignas(64) T alpha[kTilePixels + kSegment];  // the current Gaussian's alpha, 0 where it may not composite (first pass; + a spare segment)
   alignas(64) T weight_alpha[kTilePixels];  // alpha where this Gaussian contributes, else 0
   alignas(64) T trans_before[kTilePixels];
   alignas(64) T acc_depth[kTilePixels];
@@ -271,10 +271,17 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
     SegmentArg<T> arg;
     arg.Init(R, s.px, y0);
     // Lanes that may not composite get alpha 0 (alpha >= 1/255 where they may).
-    for (uint32_t m = todo; m != 0; m &= m - 1) {
-      const int p0 = __builtin_ctz(m) * kSegment;
-      const V u = arg.Arg(__builtin_ctz(m));
-      Store8(s.alpha + p0, Select8(arg.Ok(u), Min8(AlphaFromArg8(u), max_alpha), zero));
+    // Two segments per iteration, their chains interleaved (an odd count ends
+    // on the spare segment kSegments, which nothing reads).
+    for (uint32_t m = todo; m != 0;) {
+      const int sa = __builtin_ctz(m);
+      m &= m - 1;
+      const int sb = m != 0 ? __builtin_ctz(m) : kSegments;
+      m &= m - 1;
+      const V ua = arg.Arg(sa), ub = arg.Arg(sb & (kSegments - 1));
+      const V aa = AlphaFromArg8(ua), ab = AlphaFromArg8(ub);
+      Store8(s.alpha + sa * kSegment, Select8(arg.Ok(ua), Min8(aa, max_alpha), zero));
+      Store8(s.alpha + sb * kSegment, Select8(arg.Ok(ub), Min8(ab, max_alpha), zero));
     }
     // Second pass: compositing.
     int num_touched = 0;
@@ -365,14 +372,14 @@ struct BackwardScratch {
   alignas(64) T ok[kTilePixels];
   alignas(64) T alpha[kTilePixels];
   alignas(64) T trans_i[kTilePixels];
-  alignas(64) T gauss[kTilePixels];
+  alignas(64) T gauss[kTilePixels + 8];  // + a spare segment (fused path)
   alignas(64) T cdot[kTilePixels];  // c_i . dL/dpix
   // Per-lane w_i = alpha_i T_i where Gaussian i contributes (else 0), and
   // (fused path) t for its second pass.
   alignas(64) T w_lane[kTilePixels];
   alignas(64) T t_lane[kTilePixels];
-  // Fused path: 1 / (1 - alpha) (its first pass).
-  alignas(64) T inv_one_minus[kTilePixels];
+  // Fused path: 1 / (1 - alpha) (its first pass; + a spare segment).
+  alignas(64) T inv_one_minus[kTilePixels + 8];
   alignas(64) typename Simd8<T>::Int last[kTilePixels];
   alignas(64) T dpix[kMaxBackwardChannels][kTilePixels];
   uint32_t seg_last[kSegments];  // max over the segment's pixels of last
@@ -437,17 +444,27 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
   // Sums over pixels of t = dL/dpower and its moments t dx, t dy,
   // t dx^2, t dx dy, t dy^2: the mean2d and conic gradients are these times
   // per-Gaussian constants, applied once after the loop.
-  // Two passes over the segments: the first carries the per-pixel chain
-  // (alpha, T, behind) and keeps w and t per lane; the second, free of that
-  // chain, forms the sums (fewer live values in the first loop, which is what
-  // bounds it).
-  for (uint32_t m = todo; m != 0; m &= m - 1) {
-    const int seg = __builtin_ctz(m), p0 = seg * kSegment;
-    const V u = arg.Arg(seg);
+  // Three loops over the segments: alpha (two segments per iteration, their
+  // chains interleaved; an odd count ends on the spare segment kSegments),
+  // then the per-pixel chain (T, behind), keeping w and t per lane, then,
+  // free of that chain, the sums (fewer live values per loop, which is what
+  // bounds them).
+  for (uint32_t m = todo; m != 0;) {
+    const int sa = __builtin_ctz(m);
+    m &= m - 1;
+    const int sb = m != 0 ? __builtin_ctz(m) : kSegments;
+    m &= m - 1;
+    const int sb_in = sb & (kSegments - 1);  // the spare reads a real segment's inputs
+    const V ua = arg.Arg(sa), ub = arg.Arg(sb_in);
+    const V ga = AlphaFromArg8(ua), gb = AlphaFromArg8(ub);
     // opacity G (G = exp(power)) where Gaussian i may contribute, else 0.
-    const V raw_alpha = Select8((vk < Load8<M>(s.last + p0)) & arg.Ok(u), AlphaFromArg8(u), zero);
-    Store8(s.gauss + p0, raw_alpha);
-    Store8(s.inv_one_minus + p0, one / (one - Min8(raw_alpha, max_alpha)));  // one division for both uses
+    const V ra = Select8((vk < Load8<M>(s.last + sa * kSegment)) & arg.Ok(ua), ga, zero);
+    const V rb = Select8((vk < Load8<M>(s.last + sb_in * kSegment)) & arg.Ok(ub), gb, zero);
+    Store8(s.gauss + sa * kSegment, ra);
+    Store8(s.gauss + sb * kSegment, rb);
+    // One division for both uses of 1 / (1 - alpha).
+    Store8(s.inv_one_minus + sa * kSegment, one / (one - Min8(ra, max_alpha)));
+    Store8(s.inv_one_minus + sb * kSegment, one / (one - Min8(rb, max_alpha)));
   }
   for (uint32_t m = todo; m != 0; m &= m - 1) {
     const int p0 = __builtin_ctz(m) * kSegment;
