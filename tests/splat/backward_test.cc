@@ -216,6 +216,48 @@ TEST(RasterBackward, FloatPathAgreesWithDoublePath) {
   compare("sh", gf.sh, gd.sh);
 }
 
+// The factored alpha of the tile kernels (most entries of large Gaussians)
+// against the exponent form (all entries): the same gradients to float
+// rounding.
+TEST(RasterBackward, FactoredAlphaAgreesWithExponentForm) {
+  const RasterCamera cam = TestCamera(120, 90);
+  SceneOptions o;
+  o.num = 200;
+  o.min_log_scale = -3.0;
+  o.max_log_scale = -0.8;
+  const GaussianSet g = RandomScene(cam, o, 77);
+  const LossWeights w(3, cam.width, cam.height, 5);
+  const std::vector<float> wi(w.image.begin(), w.image.end()), wd(w.depth.begin(), w.depth.end()),
+      wa(w.alpha.begin(), w.alpha.end());
+  RasterOptions opt;
+  opt.background = {0.1, 0.5, 0.9};
+  auto run = [&](bool factored) {
+    cpu::g_factored_alpha = factored;
+    RasterContext<float> ctx;
+    RasterOutput<float> out;
+    RasterGradients<float> grads;
+    RasterizeForward(ShInputs(g), cam, opt, &ctx, &out);
+    RasterizeBackward(ShInputs(g), cam, opt, {wi.data(), wd.data(), wa.data()}, &ctx, &grads);
+    cpu::g_factored_alpha = true;
+    return grads;
+  };
+  const RasterGradients<float> a = run(true), b = run(false);
+  auto compare = [](const char* name, const std::vector<float>& x, const std::vector<float>& y) {
+    ASSERT_EQ(x.size(), y.size());
+    double scale = 0, worst = 0;
+    for (size_t i = 0; i < x.size(); ++i) scale = std::max(scale, std::abs(double(y[i])));
+    ASSERT_GT(scale, 0) << name;
+    for (size_t i = 0; i < x.size(); ++i) worst = std::max(worst, std::abs(double(x[i]) - y[i]) / scale);
+    EXPECT_LT(worst, 1e-4) << name;
+  };
+  compare("means", a.means, b.means);
+  compare("means2d", a.means2d, b.means2d);
+  compare("log_scales", a.log_scales, b.log_scales);
+  compare("rotations", a.rotations, b.rotations);
+  compare("logit_opacities", a.logit_opacities, b.logit_opacities);
+  compare("sh", a.sh, b.sh);
+}
+
 // The tile kernels are compiled twice (baseline x86-64 and AVX2, picked at
 // run time): the same operations in the same order, so the same bits.
 TEST(RasterBackward, BaselineAndAvx2KernelsAgreeBitForBit) {

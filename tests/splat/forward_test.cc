@@ -3,10 +3,13 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <string>
 
 #include "carf/core/error.h"
 #include "carf/splat/math/compositing.h"
 #include "carf/splat/rasterizer.h"
+#include "cpu/cpu_rasterizer.h"
 #include "reference_rasterizer.h"
 #include "test_scenes.h"
 
@@ -74,6 +77,41 @@ TEST(RasterForward, FeatureChannelsMatchReferenceForEveryWidth) {
     SCOPED_TRACE(C);
     ExpectMatchesReference(ExtraInputs(g), cam, {});
   }
+}
+
+// Large and elongated Gaussians cover many segments of many tiles: the
+// kernels' factored alpha (tile_kernels.h) evaluates most of them, the
+// exponent form the rest (and all of them with the factored form off). Both
+// must match the per-pixel reference, and each other closely.
+TEST(RasterForward, FactoredAlphaMatchesReferenceOnLargeGaussians) {
+  const RasterCamera cam = TestCamera(160, 120);
+  double worst_pair = 0;
+  for (unsigned seed : {3u, 4u, 5u}) {
+    SceneOptions o;
+    o.num = 150;
+    o.min_log_scale = -3.0;
+    o.max_log_scale = -0.8;  // up to tens of pixels, aspect ratios up to 10
+    o.min_opacity = 0.02;
+    const GaussianSet g = RandomScene(cam, o, seed);
+    const std::vector<double> bg = {0.3, 0.1, 0.6};
+    RasterOptions opt;
+    opt.background = bg;
+    RasterOutput<float> fact, expo;
+    RasterContext<float> ctx;
+    RasterizeForward(ShInputs(g), cam, opt, &ctx, &fact);
+    cpu::g_factored_alpha = false;
+    RasterizeForward(ShInputs(g), cam, opt, &ctx, &expo);
+    cpu::g_factored_alpha = true;
+    const auto ref = ReferenceRasterize(ShInputs(g), cam, bg);
+    EXPECT_LT(MaxAbsDiff(fact.image, ref.image), 1e-5) << "seed " << seed;
+    EXPECT_LT(MaxAbsDiff(fact.alpha, ref.alpha), 1e-5) << "seed " << seed;
+    EXPECT_LT(MaxAbsDiff(expo.image, ref.image), 1e-5) << "seed " << seed;
+    worst_pair = std::max(worst_pair, MaxAbsDiff(fact.image, expo.image));
+    // The two forms do differ (the factored one is in use).
+    EXPECT_GT(MaxAbsDiff(fact.image, expo.image), 0.0) << "seed " << seed;
+  }
+  RecordProperty("worst_factored_vs_exponent", std::to_string(worst_pair));
+  std::printf("factored vs exponent form: max abs image difference %.3g\n", worst_pair);
 }
 
 TEST(RasterForward, OpaqueStacksStopEarlyLikeTheReference) {

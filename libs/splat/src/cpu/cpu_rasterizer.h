@@ -8,6 +8,8 @@
 //   ...Channels variants   the same for the channel values only (frozen geometry)
 #pragma once
 
+#include <atomic>
+
 #include "carf/splat/rasterizer.h"
 
 namespace carf::splat::cpu {
@@ -18,6 +20,13 @@ enum GradSlot { kGMeanX = 0, kGMeanY, kGConicA, kGConicB, kGConicC, kGOpacity, k
 
 // T values per rank in RasterContext::packed (layout in tile_kernels.h).
 inline constexpr int kPackStride = 16;
+
+// Whether the tile kernels may use the factored form of alpha (SegmentArg in
+// tile_kernels.h). Always on in the toolkit; the tests turn it off to compare
+// the two forms. Set it only between a forward and the next forward (the
+// backward must see the forward's setting).
+inline std::atomic<bool> g_factored_alpha{true};
+inline bool FactoredAlphaEnabled() { return g_factored_alpha.load(std::memory_order_relaxed); }
 
 template <typename T>
 PinholeView<T> MakeView(const RasterCamera& camera);

@@ -133,4 +133,33 @@ inline Simd8<double>::V AlphaFromArg8(Simd8<double>::V u) {
   return u;
 }
 
+// exp(x) on 8 lanes, x clamped to [-87, 88] (the factored alpha of the tile
+// kernels, x in [-30, 16] there): x = n ln 2 + f with n rounded to nearest
+// (the 1.5 * 2^23 shift) and ln 2 split in two (Cody and Waite; n ln2_hi is
+// exact for |n| < 2^15), exp(f) for |f| <= ln(2) / 2 by its degree-7 Taylor
+// polynomial (truncation below 5e-9), times 2^n built in the exponent bits.
+// Relative error a few 1e-8 (float rounding). Double: std::exp per lane.
+inline Simd8<float>::V ExpWide8(Simd8<float>::V x) {
+  using V = Simd8<float>::V;
+  using I = Simd8<float>::M;
+  const V shift = Splat8<V>(12582912.0f);
+  x = Max8(Min8(x, Splat8<V>(88.0f)), Splat8<V>(-87.0f));
+  const V n = (x * 1.44269504089f + shift) - shift;
+  const V f = (x - n * 0.693359375f) - n * -2.12194440e-4f;
+  const V f2 = f * f;
+  const V f4 = f2 * f2;
+  const V p01 = f + 1.0f;
+  const V p23 = f * 1.66666667e-1f + 0.5f;
+  const V p45 = f * 8.33333333e-3f + 4.16666667e-2f;
+  const V p67 = f * 1.98412698e-4f + 1.38888889e-3f;
+  const V y = (p01 + f2 * p23) + f4 * (p45 + f2 * p67);
+  const I bits = (__builtin_convertvector(n, I) + 127) << 23;
+  return y * reinterpret_cast<const V&>(bits);
+}
+
+inline Simd8<double>::V ExpWide8(Simd8<double>::V x) {
+  for (int l = 0; l < 8; ++l) x[l] = std::exp(x[l]);
+  return x;
+}
+
 }  // namespace carf::splat::cpu::CARF_TILE_NAMESPACE

@@ -126,7 +126,7 @@ struct TileRecord {
   }
 };
 
-// The exponent argument of one Gaussian on the segments of one tile,
+// alpha of one Gaussian on the segments of one tile. The exponent argument is
 //   u = s (power + ln opacity),  s = kArgScale<T> (simd8.h),
 // so that alpha before its 0.99 clamp is AlphaFromArg8(u) = opacity exp(power).
 // With dx = mx - px, dy = my - py the power -A/2 dx^2 - B dx dy - C/2 dy^2 is
@@ -134,11 +134,33 @@ struct TileRecord {
 // (columns 8h .. 8h + 7) the lane vectors hx = -s A/2 dx^2 + s ln opacity and
 // bx = s B dx, per tile row r the scalars dy and cy = -s C/2 dy^2, and
 //   u = (hx - bx dy) + cy,
-// three operations per segment instead of nine, with the opacity and the 1/8
-// of the exp folded in (once per Gaussian and tile). The forward, both
-// backwards and the replay form u this one way, so each sees the forward's
-// alpha and masks bit for bit (the backward recovers T by dividing by 1 -
-// alpha: it must meet exactly the Gaussians the forward composited).
+// three operations per segment, with the opacity and the 1/8 of the exp
+// folded in (once per Gaussian and tile).
+//
+// Factored form. The same split makes alpha a product of a part that depends
+// on the row and one that changes by a constant factor from row to row (dy
+// falls by 1 per row):
+//   alpha = q_r exp(cy_r / s),  q_r = exp((hx - bx dy_r) / s),  q_{r+1} = q_r exp(bx / s),
+// per half h (vectors) and row r: two vector exps per half and one per 8 rows
+// for the whole entry, then one multiplication per segment instead of the
+// exp's chain. Used when the entry has kMinFactoredSegments segments or more
+// and the cross term stays small, |B dx dy| <= kFactoredBound over the tile's
+// columns and the entry's rows: then the factors stay between exp(-30) and
+// exp(16) wherever alpha can reach 1/255, nothing overflows, and rounding
+// stays near that of the exponent's own terms (tests/splat measure it);
+// otherwise (elongated Gaussians far from the tile's rows) the exponent form.
+// In the factored form the lanes that may composite are those with alpha >=
+// 1/255 (the reference's guard power > 0 only catches rounding there).
+//
+// The forward, both backwards and the replay evaluate each entry the same way
+// (the choice depends on the forward's segments of the entry, kept in
+// tile_masks), so each sees the forward's alpha and masks bit for bit (the
+// backward recovers T by dividing by 1 - alpha: it must meet exactly the
+// Gaussians the forward composited).
+constexpr int kMinFactoredSegments = 4;
+constexpr double kFactoredBound = 8.0;
+constexpr double kFactoredFloor = -30.0;  // exp(-30 + 16) < 1/255: clamping below it changes no mask
+
 template <typename T>
 struct SegmentArg {
   using V = typename Simd8<T>::V;
@@ -148,9 +170,13 @@ struct SegmentArg {
   V ln_min;  // s ln(1/255): u >= ln_min is alpha >= 1/255
   alignas(64) T dy[kTileSize];
   alignas(64) T cy[kTileSize];
+  bool factored = false;
+  V q[kTileSize][2];                 // factored: exp((hx - bx dy_r) / s) for the entry's rows
+  alignas(64) T row_exp[kTileSize];  // factored: exp(cy_r / s)
 
-  // px: the tile's pixel x coordinates (its first row is read); y0: its first row.
-  void Init(const TileRecord<T>& R, const T* px, int y0) {
+  // px: the tile's pixel x coordinates (its first row is read); y0: its first
+  // row; mask: the forward's segments of this entry (tile_masks).
+  void Init(const TileRecord<T>& R, const T* px, int y0, uint32_t mask) {
     constexpr T sc = kArgScale<T>;
     ln_op = Splat8<V>(sc * R.ln_opacity);
     ln_min = Splat8<V>(sc * std::log(T(kMinAlpha)));
@@ -165,6 +191,30 @@ struct SegmentArg {
       dy[r] = R.my - T(y0 + r);
       cy[r] = hc * dy[r] * dy[r];
     }
+    factored = false;
+    if (__builtin_popcount(mask) < kMinFactoredSegments || !FactoredAlphaEnabled()) return;
+    const int r0 = __builtin_ctz(mask) >> 1, r1 = (31 - __builtin_clz(mask)) >> 1;
+    constexpr T inv = T(1) / sc;
+    // |B dx dy| over the tile's columns and the entry's rows (linear in each:
+    // the extremes are at the ends).
+    const T max_dx = std::max(std::abs(R.mx - px[0]), std::abs(R.mx - px[kTileSize - 1]));
+    const T max_dy = std::max(std::abs(dy[r0]), std::abs(dy[r1]));
+    if (!(std::abs(R.conic[1]) * max_dx * max_dy <= T(kFactoredBound))) return;  // also false for NaN
+    factored = true;
+    const V floor = Splat8<V>(T(kFactoredFloor));
+    for (int h = 0; h < 2; ++h) {
+      if ((mask & (h == 0 ? 0x55555555u : 0xAAAAAAAAu)) == 0) continue;
+      const V b_inv = bx[h] * inv;
+      // exp((hx - bx dy_r) / s) from row r0 down: dy falls by 1 per row.
+      V p = ExpWide8(Max8(hx[h] * inv - b_inv * Splat8<V>(dy[r0]), floor));
+      const V w = ExpWide8(b_inv);
+      for (int r = r0; r <= r1; ++r) {
+        q[r][h] = p;
+        p = p * w;
+      }
+    }
+    for (int r8 = 0; r8 < kTileSize; r8 += kSegment)
+      if (r8 <= r1 && r0 < r8 + kSegment) Store8(row_exp + r8, ExpWide8(Max8(Load8<V>(cy + r8) * inv, floor)));
   }
 
   V Arg(int seg) const {
@@ -174,6 +224,32 @@ struct SegmentArg {
 
   // The lanes that may composite: power <= 0 and alpha >= 1/255.
   M Ok(const V& u) const { return (u <= ln_op) & (u >= ln_min); }
+
+  // Calls f(seg, raw_alpha, ok) for each segment of todo (a subset of Init's
+  // mask): alpha before the 0.99 clamp and the lanes that may composite. The
+  // exponent form takes two segments per step, their chains interleaved.
+  template <typename F>
+  void ForEach(uint32_t todo, F&& f) const {
+    if (factored) {
+      const V min_alpha = Splat8<V>(T(kMinAlpha));
+      for (uint32_t m = todo; m != 0; m &= m - 1) {
+        const int seg = __builtin_ctz(m);
+        const V raw = q[seg >> 1][seg & 1] * Splat8<V>(row_exp[seg >> 1]);
+        f(seg, raw, raw >= min_alpha);
+      }
+      return;
+    }
+    for (uint32_t m = todo; m != 0;) {
+      const int sa = __builtin_ctz(m);
+      m &= m - 1;
+      const int sb = m != 0 ? __builtin_ctz(m) : -1;
+      m &= m - 1;
+      const V ua = Arg(sa), ub = Arg(sb >= 0 ? sb : sa);
+      const V ra = AlphaFromArg8(ua), rb = AlphaFromArg8(ub);
+      f(sa, ra, Ok(ua));
+      if (sb >= 0) f(sb, rb, Ok(ub));
+    }
+  }
 };
 
 // The segments of the tile at pixel (x0, y0) that the record's footprint box
@@ -207,7 +283,7 @@ struct ForwardScratch {
   alignas(64) T trans[kTilePixels];
   alignas(64) Int active[kTilePixels];      // lane masks: -1 while the pixel composites
   alignas(64) Int last[kTilePixels];        // 1-based list position of the last contributor
-  alignas(64) T alpha[kTilePixels + kSegment];  // the current Gaussian's alpha, 0 where it may not composite (first pass; + a spare segment)
+  alignas(64) T alpha[kTilePixels];  // the current Gaussian's alpha, 0 where it may not composite (first pass)
   alignas(64) T weight_alpha[kTilePixels];  // alpha where this Gaussian contributes, else 0
   alignas(64) T trans_before[kTilePixels];
   alignas(64) T acc_depth[kTilePixels];
@@ -269,20 +345,11 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
     // the core overlaps them; the chain from the exponent to alpha is what
     // bounds the kernel when it is interleaved with the compositing.
     SegmentArg<T> arg;
-    arg.Init(R, s.px, y0);
+    arg.Init(R, s.px, y0, todo);
     // Lanes that may not composite get alpha 0 (alpha >= 1/255 where they may).
-    // Two segments per iteration, their chains interleaved (an odd count ends
-    // on the spare segment kSegments, which nothing reads).
-    for (uint32_t m = todo; m != 0;) {
-      const int sa = __builtin_ctz(m);
-      m &= m - 1;
-      const int sb = m != 0 ? __builtin_ctz(m) : kSegments;
-      m &= m - 1;
-      const V ua = arg.Arg(sa), ub = arg.Arg(sb & (kSegments - 1));
-      const V aa = AlphaFromArg8(ua), ab = AlphaFromArg8(ub);
-      Store8(s.alpha + sa * kSegment, Select8(arg.Ok(ua), Min8(aa, max_alpha), zero));
-      Store8(s.alpha + sb * kSegment, Select8(arg.Ok(ub), Min8(ab, max_alpha), zero));
-    }
+    arg.ForEach(todo, [&](int seg, const V& raw, const M& ok) {
+      Store8(s.alpha + seg * kSegment, Select8(ok, Min8(raw, max_alpha), zero));
+    });
     // Second pass: compositing.
     int num_touched = 0;
     for (; todo != 0; todo &= todo - 1) {
@@ -372,14 +439,14 @@ struct BackwardScratch {
   alignas(64) T ok[kTilePixels];
   alignas(64) T alpha[kTilePixels];
   alignas(64) T trans_i[kTilePixels];
-  alignas(64) T gauss[kTilePixels + 8];  // + a spare segment (fused path)
+  alignas(64) T gauss[kTilePixels];
   alignas(64) T cdot[kTilePixels];  // c_i . dL/dpix
   // Per-lane w_i = alpha_i T_i where Gaussian i contributes (else 0), and
   // (fused path) t for its second pass.
   alignas(64) T w_lane[kTilePixels];
   alignas(64) T t_lane[kTilePixels];
-  // Fused path: 1 / (1 - alpha) (its first pass; + a spare segment).
-  alignas(64) T inv_one_minus[kTilePixels + 8];
+  // Fused path: 1 / (1 - alpha) (its first pass).
+  alignas(64) T inv_one_minus[kTilePixels];
   alignas(64) typename Simd8<T>::Int last[kTilePixels];
   alignas(64) T dpix[kMaxBackwardChannels][kTilePixels];
   uint32_t seg_last[kSegments];  // max over the segment's pixels of last
@@ -444,28 +511,16 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
   // Sums over pixels of t = dL/dpower and its moments t dx, t dy,
   // t dx^2, t dx dy, t dy^2: the mean2d and conic gradients are these times
   // per-Gaussian constants, applied once after the loop.
-  // Three loops over the segments: alpha (two segments per iteration, their
-  // chains interleaved; an odd count ends on the spare segment kSegments),
-  // then the per-pixel chain (T, behind), keeping w and t per lane, then,
-  // free of that chain, the sums (fewer live values per loop, which is what
-  // bounds them).
-  for (uint32_t m = todo; m != 0;) {
-    const int sa = __builtin_ctz(m);
-    m &= m - 1;
-    const int sb = m != 0 ? __builtin_ctz(m) : kSegments;
-    m &= m - 1;
-    const int sb_in = sb & (kSegments - 1);  // the spare reads a real segment's inputs
-    const V ua = arg.Arg(sa), ub = arg.Arg(sb_in);
-    const V ga = AlphaFromArg8(ua), gb = AlphaFromArg8(ub);
+  // Three loops over the segments: alpha (SegmentArg::ForEach), then the
+  // per-pixel chain (T, behind), keeping w and t per lane, then, free of that
+  // chain, the sums (fewer live values per loop, which is what bounds them).
+  arg.ForEach(todo, [&](int seg, const V& g, const M& ok) {
+    const int p0 = seg * kSegment;
     // opacity G (G = exp(power)) where Gaussian i may contribute, else 0.
-    const V ra = Select8((vk < Load8<M>(s.last + sa * kSegment)) & arg.Ok(ua), ga, zero);
-    const V rb = Select8((vk < Load8<M>(s.last + sb_in * kSegment)) & arg.Ok(ub), gb, zero);
-    Store8(s.gauss + sa * kSegment, ra);
-    Store8(s.gauss + sb * kSegment, rb);
-    // One division for both uses of 1 / (1 - alpha).
-    Store8(s.inv_one_minus + sa * kSegment, one / (one - Min8(ra, max_alpha)));
-    Store8(s.inv_one_minus + sb * kSegment, one / (one - Min8(rb, max_alpha)));
-  }
+    const V raw_alpha = Select8((vk < Load8<M>(s.last + p0)) & ok, g, zero);
+    Store8(s.gauss + p0, raw_alpha);
+    Store8(s.inv_one_minus + p0, one / (one - Min8(raw_alpha, max_alpha)));  // one division for both uses
+  });
   for (uint32_t m = todo; m != 0; m &= m - 1) {
     const int p0 = __builtin_ctz(m) * kSegment;
     const V raw_alpha = Load8<V>(s.gauss + p0);
@@ -579,7 +634,7 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
     const T* conic = R.conic;
     const T opacity = R.opacity;
     T* rec = slot + static_cast<size_t>(g) * record;
-    arg.Init(R, s.px, y0);
+    arg.Init(R, s.px, y0, ctx->tile_masks[begin + k]);
     if constexpr (kC > 0) {
       const T* col = colors + static_cast<size_t>(g) * kC;
       if (depth_alpha) {
@@ -593,13 +648,10 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
     // Pass 1: which pixels this Gaussian contributed to, and with what weight.
     int num_touched = 0;
     const M vk = Splat8<M>(static_cast<typename Simd8<T>::Int>(k));
-    for (uint32_t m = todo; m != 0; m &= m - 1) {
-      const int seg = __builtin_ctz(m);
+    arg.ForEach(todo, [&](int seg, const V& raw_alpha, const M& may) {
       const int p0 = seg * kSegment;
-      const V u = arg.Arg(seg);
-      const V raw_alpha = AlphaFromArg8(u);
       const V alpha = Min8(raw_alpha, max_alpha_v);
-      const M ok = (vk < Load8<M>(s.last + p0)) & arg.Ok(u);
+      const M ok = (vk < Load8<M>(s.last + p0)) & may;
       const V trans_i = Load8<V>(s.trans + p0) / (one_v - alpha);
       Store8(s.ok + p0, Select8(ok, one_v, zero_v));
       Store8(s.gauss + p0, raw_alpha);
@@ -608,7 +660,7 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
       Store8(s.w_lane + p0, Select8(ok, alpha * trans_i, zero_v));
       Store8(s.cdot + p0, zero_v);
       if (Any8(ok)) s.touched[num_touched++] = seg;
-    }
+    });
     if (num_touched == 0) continue;
     // Pass 2: per channel, c_i . dL/dpix and the channel value's gradient.
     const T* col = colors + static_cast<size_t>(g) * C;
@@ -697,18 +749,17 @@ inline void ReplayTile(int tile, const RasterContext<T>* ctx, Visitor& visit) {
     if (k + kPrefetchAhead < max_last)
       __builtin_prefetch(ctx->packed.data() + static_cast<size_t>(ctx->tile_lists[begin + k + kPrefetchAhead]) * kPackStride);
     const TileRecord<T> R = TileRecord<T>::Load(ctx->packed.data() + static_cast<size_t>(g) * kPackStride);
-    arg.Init(R, s.px, y0);
+    arg.Init(R, s.px, y0, ctx->tile_masks[begin + k]);
     const M vk = Splat8<M>(static_cast<typename Simd8<T>::Int>(k));
     visit.Begin(k, g);
-    for (uint32_t m = todo; m != 0; m &= m - 1) {
-      const int seg = __builtin_ctz(m), p0 = seg * kSegment;
-      const V u = arg.Arg(seg);
-      const V alpha = Min8(AlphaFromArg8(u), max_alpha);
-      const M contrib = (vk < Load8<M>(s.last + p0)) & arg.Ok(u);
+    arg.ForEach(todo, [&](int seg, const V& raw_alpha, const M& ok) {
+      const int p0 = seg * kSegment;
+      const V alpha = Min8(raw_alpha, max_alpha);
+      const M contrib = (vk < Load8<M>(s.last + p0)) & ok;
       const V trans = Load8<V>(s.trans + p0);
       visit.Segment(p0, Select8(contrib, alpha * trans, zero), contrib);
       Store8(s.trans + p0, Select8(contrib, trans * (one - alpha), trans));
-    }
+    });
     visit.End(k, g);
   }
 }
