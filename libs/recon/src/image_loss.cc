@@ -32,13 +32,14 @@ std::array<T, kWindow> GaussianWindow() {
   return out;
 }
 
-// The two passes' row loops are also compiled for AVX2 and picked at run time
-// (GCC function multiversioning); the same operations in the same order, no
-// contraction (plain avx2 has no FMA), so results are identical either way.
+// The hot loops (the blur's two passes, the SSIM map, the loss combination)
+// are also compiled for AVX2 and picked at run time (GCC function
+// multiversioning); the same operations in the same order, no contraction
+// (plain avx2 has no FMA), so results are identical either way.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
-#define CARF_BLUR_CLONES __attribute__((target_clones("avx2", "default")))
+#define CARF_LOSS_CLONES __attribute__((target_clones("avx2", "default")))
 #else
-#define CARF_BLUR_CLONES
+#define CARF_LOSS_CLONES
 #endif
 
 // One output row of the vertical pass from the kWindow cached rows around it:
@@ -46,7 +47,7 @@ std::array<T, kWindow> GaussianWindow() {
 // horizontal pass's), in registers over one sweep of the row.
 // One row of the horizontal pass: p holds the row with kRadius zeros at both ends.
 template <typename T>
-CARF_BLUR_CLONES void HorizontalRow(const std::array<T, kWindow>& g, const T* __restrict p, int w, T* __restrict out) {
+CARF_LOSS_CLONES void HorizontalRow(const std::array<T, kWindow>& g, const T* __restrict p, int w, T* __restrict out) {
   const T g0 = g[0], g1 = g[1], g2 = g[2], g3 = g[3], g4 = g[4], g5 = g[5];
   for (int x = 0; x < w; ++x) {
     T acc = g5 * p[x + 5];
@@ -60,7 +61,7 @@ CARF_BLUR_CLONES void HorizontalRow(const std::array<T, kWindow>& g, const T* __
 }
 
 template <typename T>
-CARF_BLUR_CLONES void VerticalRow(const std::array<T, kWindow>& g, const T* const* rows, int w, T* __restrict out) {
+CARF_LOSS_CLONES void VerticalRow(const std::array<T, kWindow>& g, const T* const* rows, int w, T* __restrict out) {
   static_assert(kWindow == 11, "five tap pairs");
   const T* __restrict r0 = rows[0];
   const T* __restrict r1 = rows[1];
@@ -99,9 +100,23 @@ void Blur(const T* in, int h, int w, const std::array<T, kWindow>& g, std::vecto
   T* ring = tmp->data();                 // kWindow rows
   const T* zeros = ring + W * kWindow;   // one zero row
   T* padded = ring + W * (kWindow + 1);  // w + 2 kRadius, zero ends
+  // The interior straight from the image row; the kRadius outputs at each
+  // end from a short zero-padded copy (the whole row when it is narrow).
   auto horizontal = [&](int y, T* trow) {
-    std::copy_n(in + static_cast<size_t>(y) * W, w, padded + kRadius);
-    HorizontalRow(g, padded, w, trow);
+    const T* row = in + static_cast<size_t>(y) * W;
+    if (w < 4 * kRadius) {
+      std::copy_n(row, w, padded + kRadius);
+      HorizontalRow(g, padded, w, trow);
+      return;
+    }
+    HorizontalRow(g, row, w - 2 * kRadius, trow + kRadius);
+    T* edge = padded;  // kRadius zeros, 2 kRadius values, kRadius zeros
+    std::fill_n(edge, kRadius, T(0));
+    std::copy_n(row, 2 * kRadius, edge + kRadius);
+    HorizontalRow(g, edge, kRadius, trow);
+    std::copy_n(row + w - 2 * kRadius, 2 * kRadius, edge);
+    std::fill_n(edge + 2 * kRadius, kRadius, T(0));
+    HorizontalRow(g, edge, kRadius, trow + w - kRadius);
   };
   for (int y = 0; y < std::min(h, kRadius); ++y) horizontal(y, ring + W * (y % kWindow));
   for (int y = 0; y < h; ++y) {
@@ -118,7 +133,7 @@ void Blur(const T* in, int h, int w, const std::array<T, kWindow>& g, std::vecto
 // The SSIM map of n pixels from the blurred moments, and with kGrad its
 // partial derivatives with respect to mu_a, E[a^2] and E[ab] (scaled by s).
 template <typename T, bool kGrad>
-void SsimMapBlock(const T* __restrict mu_a, const T* __restrict mu_b, const T* __restrict e_aa,
+CARF_LOSS_CLONES void SsimMapBlock(const T* __restrict mu_a, const T* __restrict mu_b, const T* __restrict e_aa,
                   const T* __restrict e_bb, const T* __restrict e_ab, T s, size_t n, T* __restrict map_out,
                   T* __restrict d_mu, T* __restrict d_aa, T* __restrict d_ab) {
   for (size_t i = 0; i < n; ++i) {
@@ -126,12 +141,14 @@ void SsimMapBlock(const T* __restrict mu_a, const T* __restrict mu_b, const T* _
     const T s_aa = e_aa[i] - ma * ma, s_bb = e_bb[i] - mb * mb, s_ab = e_ab[i] - ma * mb;
     const T a1 = 2 * ma * mb + T(kC1), a2 = 2 * s_ab + T(kC2);
     const T b1 = ma * ma + mb * mb + T(kC1), b2 = s_aa + s_bb + T(kC2);
-    const T map = (a1 * a2) / (b1 * b2);
+    // One division: 1 / b1 = b2 r and 1 / b2 = b1 r with r = 1 / (b1 b2).
+    const T r = T(1) / (b1 * b2);
+    const T map = (a1 * a2) * r;
     map_out[i] = map;
     if constexpr (kGrad) {
-      d_mu[i] = s * ((2 * mb * a2 - 2 * mb * a1) / (b1 * b2) - map * (2 * ma / b1 - 2 * ma / b2));
-      d_aa[i] = s * (-map / b2);
-      d_ab[i] = s * (2 * a1 / (b1 * b2));
+      d_mu[i] = s * ((2 * mb * a2 - 2 * mb * a1) * r - map * (2 * ma * (b2 * r) - 2 * ma * (b1 * r)));
+      d_aa[i] = s * (-map * (b1 * r));
+      d_ab[i] = s * (2 * a1 * r);
     }
   }
 }
@@ -143,7 +160,7 @@ double PsnrFromMse(double mse) {
 
 // One band of PhotometricLossAndGradient's pass: the gradient
 // wl1 sign(d) / n - wssim dSSIM, and the sums of |d| and d^2 in double.
-void CombineBand(const float* __restrict a, const float* __restrict b, const float* __restrict g_ssim, size_t n,
+CARF_LOSS_CLONES void CombineBand(const float* __restrict a, const float* __restrict b, const float* __restrict g_ssim, size_t n,
                  float wl1, float wssim, float inv_n, float* __restrict grad, double* abs_sum, double* sq_sum) {
   double sa = 0, sq = 0;
   for (size_t i = 0; i < n; ++i) {

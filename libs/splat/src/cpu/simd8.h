@@ -154,7 +154,7 @@ inline Simd8<float>::V ExpWide8(Simd8<float>::V x) {
   const V p67 = f * 1.98412698e-4f + 1.38888889e-3f;
   const V y = (p01 + f2 * p23) + f4 * (p45 + f2 * p67);
   const I bits = (__builtin_convertvector(n, I) + 127) << 23;
-  return y * reinterpret_cast<const V&>(bits);
+  return y * (V)bits;  // vector cast: the same bits as floats
 }
 
 inline Simd8<double>::V ExpWide8(Simd8<double>::V x) {
