@@ -275,6 +275,31 @@ inline void PrefetchRecord(const RasterContext<T>* ctx, uint32_t rank, int chann
   __builtin_prefetch(ctx->packed_colors.data() + static_cast<size_t>(rank) * channels);
 }
 
+// The 16 x 16 window of an H x W plane at (x0, y0) into a tile array, `fill`
+// where it leaves the image: row by row, contiguous copies (vectorised).
+template <typename E>
+inline void GatherTile(const E* plane, int W, int H, int x0, int y0, E fill, E* tile) {
+  const int n = std::min(kTileSize, W - x0);
+  for (int ly = 0; ly < kTileSize; ++ly) {
+    E* dst = tile + ly * kTileSize;
+    if (y0 + ly >= H) {
+      std::fill_n(dst, kTileSize, fill);
+      continue;
+    }
+    const E* src = plane + static_cast<size_t>(y0 + ly) * W + x0;
+    std::copy_n(src, n, dst);
+    std::fill(dst + n, dst + kTileSize, fill);
+  }
+}
+
+// The inverse: the tile's pixels inside the image into the plane.
+template <typename E>
+inline void ScatterTile(const E* tile, int W, int H, int x0, int y0, E* plane) {
+  const int n = std::min(kTileSize, W - x0), rows = std::min(kTileSize, H - y0);
+  for (int ly = 0; ly < rows; ++ly)
+    std::copy_n(tile + ly * kTileSize, n, plane + static_cast<size_t>(y0 + ly) * W + x0);
+}
+
 template <typename T>
 struct ForwardScratch {
   using Int = typename Simd8<T>::Int;
@@ -288,6 +313,7 @@ struct ForwardScratch {
   alignas(64) T trans_before[kTilePixels];
   alignas(64) T acc_depth[kTilePixels];
   alignas(64) T acc[kMaxChannels][kTilePixels];
+  alignas(64) uint32_t last_u[kTilePixels];  // last, for the copy out
   int touched[kSegments];
 };
 
@@ -393,17 +419,19 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
     }
   }
 
+  // The tile's values (finished in place in the scratch), then row copies.
   const size_t plane = static_cast<size_t>(W) * H;
-  for (int p = 0; p < kTilePixels; ++p) {
-    const int x = x0 + (p % kTileSize), y = y0 + (p / kTileSize);
-    if (x >= W || y >= H) continue;
-    const size_t pix = static_cast<size_t>(y) * W + x;
-    for (int c = 0; c < C; ++c) out->image[c * plane + pix] = s.acc[c][p] + s.trans[p] * background[c];
-    out->depth[pix] = s.acc_depth[p];
-    out->alpha[pix] = T(1) - s.trans[p];
-    ctx->final_transmittance[pix] = s.trans[p];
-    ctx->num_contrib[pix] = static_cast<uint32_t>(s.last[p]);
+  for (int c = 0; c < C; ++c) {
+    const T bg = background[c];
+    for (int p = 0; p < kTilePixels; ++p) s.acc[c][p] += s.trans[p] * bg;
+    ScatterTile(s.acc[c], W, H, x0, y0, out->image.data() + c * plane);
   }
+  ScatterTile(s.acc_depth, W, H, x0, y0, out->depth.data());
+  ScatterTile(s.trans, W, H, x0, y0, ctx->final_transmittance.data());
+  for (int p = 0; p < kTilePixels; ++p) s.trans[p] = T(1) - s.trans[p];
+  ScatterTile(s.trans, W, H, x0, y0, out->alpha.data());
+  for (int p = 0; p < kTilePixels; ++p) s.last_u[p] = static_cast<uint32_t>(s.last[p]);
+  ScatterTile(s.last_u, W, H, x0, y0, ctx->num_contrib.data());
 }
 
 // Per tile pixel p of the tile at (x0, y0): its coordinates and the 1-based
@@ -412,17 +440,19 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
 template <typename T, typename Int>
 inline uint32_t LoadTilePixels(const RasterContext<T>* ctx, int x0, int y0, T* px, T* py, Int* last,
                                uint32_t* seg_last) {
-  const int W = ctx->width, H = ctx->height;
+  alignas(64) uint32_t l[kTilePixels];
+  GatherTile(ctx->num_contrib.data(), ctx->width, ctx->height, x0, y0, uint32_t(0), l);
   uint32_t max_last = 0;
-  for (int seg = 0; seg < kSegments; ++seg) seg_last[seg] = 0;
+  for (int seg = 0; seg < kSegments; ++seg) {
+    uint32_t m = 0;
+    for (int i = 0; i < kSegment; ++i) m = std::max(m, l[seg * kSegment + i]);
+    seg_last[seg] = m;
+    max_last = std::max(max_last, m);
+  }
   for (int p = 0; p < kTilePixels; ++p) {
-    const int x = x0 + (p % kTileSize), y = y0 + (p / kTileSize);
-    const uint32_t l = x < W && y < H ? ctx->num_contrib[static_cast<size_t>(y) * W + x] : 0;
-    px[p] = T(x);
-    py[p] = T(y);
-    last[p] = static_cast<Int>(l);
-    max_last = std::max(max_last, l);
-    seg_last[p / kSegment] = std::max(seg_last[p / kSegment], l);
+    px[p] = T(x0 + (p % kTileSize));
+    py[p] = T(y0 + (p / kTileSize));
+    last[p] = static_cast<Int>(l[p]);
   }
   return max_last;
 }
@@ -592,20 +622,24 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
   const int depth_ch = kC > 0 ? (depth_alpha ? C : -1) : (og.depth ? C : -1);
   const int alpha_ch = kC > 0 ? (depth_alpha ? C + 1 : -1) : (og.alpha ? C + (og.depth ? 1 : 0) : -1);
   const uint32_t max_last = LoadTilePixels(ctx, x0, y0, s.px, s.py, s.last, s.seg_last);
-  for (int p = 0; p < kTilePixels; ++p) {
-    const int x = x0 + (p % kTileSize), y = y0 + (p / kTileSize);
-    const bool inside = x < W && y < H;
-    const size_t pix = inside ? static_cast<size_t>(y) * W + x : 0;
-    s.trans[p] = inside ? ctx->final_transmittance[pix] : T(1);
-    T bg_dot = T(0);
-    for (int c = 0; c < C; ++c) {
-      s.dpix[c][p] = inside ? og.image[c * plane + pix] : T(0);
-      bg_dot += background[c] * s.dpix[c][p];
-    }
-    s.behind[p] = s.trans[p] * bg_dot;  // T_final (bg . dL/dpix)
-    if (depth_ch >= 0) s.dpix[depth_ch][p] = inside && og.depth ? og.depth[pix] : T(0);
-    if (alpha_ch >= 0) s.dpix[alpha_ch][p] = inside && og.alpha ? og.alpha[pix] : T(0);
+  GatherTile(ctx->final_transmittance.data(), W, H, x0, y0, T(1), s.trans);
+  for (int c = 0; c < C; ++c) GatherTile(og.image + c * plane, W, H, x0, y0, T(0), s.dpix[c]);
+  std::fill_n(s.behind, kTilePixels, T(0));
+  for (int c = 0; c < C; ++c) {
+    const T bg = background[c];
+    for (int p = 0; p < kTilePixels; ++p) s.behind[p] += bg * s.dpix[c][p];  // bg . dL/dpix
   }
+  for (int p = 0; p < kTilePixels; ++p) s.behind[p] *= s.trans[p];  // T_final (bg . dL/dpix)
+  auto extra = [&](int ch, const T* src) {
+    if (ch < 0) return;
+    if (src) {
+      GatherTile(src, W, H, x0, y0, T(0), s.dpix[ch]);
+    } else {
+      std::fill_n(s.dpix[ch], kTilePixels, T(0));
+    }
+  };
+  extra(depth_ch, og.depth);
+  extra(alpha_ch, og.alpha);
 
   // Segments open at list position k: some pixel's last contributor is
   // after k. Walking k down opens segments in decreasing order of seg_last.
