@@ -10,6 +10,7 @@
 #include "carf/splat/rasterizer.h"
 #include "cpu/cpu_rasterizer.h"
 #include "gradient_check.h"
+#include "kernel_switches.h"
 #include "test_scenes.h"
 
 namespace carf::splat {
@@ -218,54 +219,80 @@ TEST(RasterBackward, FloatPathAgreesWithDoublePath) {
 
 // The factored alpha of the tile kernels (most entries of large Gaussians)
 // against the exponent form (all entries): the same gradients to float
-// rounding.
+// rounding, for the fused RGB backward, the generic width and the
+// channel-only backward (the replay of the forward's weights). The forward
+// records the setting, so switching it between a forward and its backward
+// changes nothing.
 TEST(RasterBackward, FactoredAlphaAgreesWithExponentForm) {
   const RasterCamera cam = TestCamera(120, 90);
   SceneOptions o;
   o.num = 200;
+  o.num_extra = 5;
   o.min_log_scale = -3.0;
   o.max_log_scale = -0.8;
   const GaussianSet g = RandomScene(cam, o, 77);
-  const LossWeights w(3, cam.width, cam.height, 5);
-  const std::vector<float> wi(w.image.begin(), w.image.end()), wd(w.depth.begin(), w.depth.end()),
-      wa(w.alpha.begin(), w.alpha.end());
-  RasterOptions opt;
-  opt.background = {0.1, 0.5, 0.9};
-  auto run = [&](bool factored) {
-    cpu::g_factored_alpha = factored;
+  auto run = [&](const RasterInputs<float>& in, int C, bool factored, bool channels_only, bool flip = true) {
+    const LossWeights w(C, cam.width, cam.height, 5);
+    const std::vector<float> wi(w.image.begin(), w.image.end()), wd(w.depth.begin(), w.depth.end()),
+        wa(w.alpha.begin(), w.alpha.end());
+    RasterOptions opt;
+    if (C == 3) opt.background = {0.1, 0.5, 0.9};
+    opt.channel_grads_only = channels_only;
     RasterContext<float> ctx;
     RasterOutput<float> out;
     RasterGradients<float> grads;
-    RasterizeForward(ShInputs(g), cam, opt, &ctx, &out);
-    RasterizeBackward(ShInputs(g), cam, opt, {wi.data(), wd.data(), wa.data()}, &ctx, &grads);
-    cpu::g_factored_alpha = true;
+    {
+      const testing::FactoredAlphaScope scope(factored);
+      RasterizeForward(in, cam, opt, &ctx, &out);
+    }
+    // The opposite setting now (by default): the backward follows the forward's record.
+    const testing::FactoredAlphaScope flipped(flip ? !factored : factored);
+    RasterizeBackward(in, cam, opt, {wi.data(), wd.data(), wa.data()}, &ctx, &grads);
     return grads;
   };
-  const RasterGradients<float> a = run(true), b = run(false);
-  auto compare = [](const char* name, const std::vector<float>& x, const std::vector<float>& y) {
+  double largest = 0;  // the forms differ somewhere: the factored one is in use
+  auto compare = [&](const char* name, const std::vector<float>& x, const std::vector<float>& y) {
     ASSERT_EQ(x.size(), y.size());
     double scale = 0, worst = 0;
     for (size_t i = 0; i < x.size(); ++i) scale = std::max(scale, std::abs(double(y[i])));
     ASSERT_GT(scale, 0) << name;
     for (size_t i = 0; i < x.size(); ++i) worst = std::max(worst, std::abs(double(x[i]) - y[i]) / scale);
     EXPECT_LT(worst, 1e-4) << name;
+    largest = std::max(largest, worst);
   };
-  compare("means", a.means, b.means);
-  compare("means2d", a.means2d, b.means2d);
-  compare("log_scales", a.log_scales, b.log_scales);
-  compare("rotations", a.rotations, b.rotations);
-  compare("logit_opacities", a.logit_opacities, b.logit_opacities);
-  compare("sh", a.sh, b.sh);
+  {
+    SCOPED_TRACE("RGB");
+    const RasterGradients<float> a = run(ShInputs(g), 3, true, false), b = run(ShInputs(g), 3, false, false);
+    compare("means", a.means, b.means);
+    compare("means2d", a.means2d, b.means2d);
+    compare("log_scales", a.log_scales, b.log_scales);
+    compare("rotations", a.rotations, b.rotations);
+    compare("logit_opacities", a.logit_opacities, b.logit_opacities);
+    compare("sh", a.sh, b.sh);
+    // Bit for bit the backward of a forward with the switch left alone.
+    const RasterGradients<float> same = run(ShInputs(g), 3, true, false, false);
+    EXPECT_EQ(0, std::memcmp(same.means.data(), a.means.data(), a.means.size() * sizeof(float)));
+    EXPECT_EQ(0, std::memcmp(same.sh.data(), a.sh.data(), a.sh.size() * sizeof(float)));
+  }
+  {
+    SCOPED_TRACE("C = 5");
+    const RasterGradients<float> a = run(ExtraInputs(g), 5, true, false), b = run(ExtraInputs(g), 5, false, false);
+    compare("means", a.means, b.means);
+    compare("logit_opacities", a.logit_opacities, b.logit_opacities);
+    compare("features", a.features, b.features);
+  }
+  {
+    SCOPED_TRACE("C = 5, channel gradients only");
+    const RasterGradients<float> a = run(ExtraInputs(g), 5, true, true), b = run(ExtraInputs(g), 5, false, true);
+    compare("features", a.features, b.features);
+  }
+  EXPECT_GT(largest, 0.0);
 }
 
 // The tile kernels are compiled twice (baseline x86-64 and AVX2, picked at
 // run time): the same operations in the same order, so the same bits.
 TEST(RasterBackward, BaselineAndAvx2KernelsAgreeBitForBit) {
-#if defined(__x86_64__) && defined(__GNUC__)
-  if (!__builtin_cpu_supports("avx2")) GTEST_SKIP() << "no AVX2 on this CPU";
-#else
-  GTEST_SKIP() << "x86-64 only";
-#endif
+  if (!cpu::TileKernelsUseAvx2()) GTEST_SKIP() << "the AVX2 kernels are not in use here";
   const RasterCamera cam = TestCamera(100, 70);
   SceneOptions o;
   o.num = 600;
@@ -302,10 +329,14 @@ TEST(RasterBackward, BaselineAndAvx2KernelsAgreeBitForBit) {
   const Case cases[] = {{ShInputs(g), 3, false}, {ShInputs(g), 3, true}, {FeatureInputs(g, g.extra.data(), 1), 1, true},
                         {ExtraInputs(g), 5, true}};
   for (const Case& c : cases) {
+    ASSERT_TRUE(cpu::TileKernelsUseAvx2());
     const Run fast = run(c.in, c.C, c.depth_alpha);
-    ASSERT_EQ(setenv("CARF_SPLAT_NO_AVX2", "1", 1), 0);
-    const Run base = run(c.in, c.C, c.depth_alpha);
-    unsetenv("CARF_SPLAT_NO_AVX2");
+    Run base;
+    {
+      const testing::EnvScope no_avx2("CARF_SPLAT_NO_AVX2", "1");
+      ASSERT_FALSE(cpu::TileKernelsUseAvx2());
+      base = run(c.in, c.C, c.depth_alpha);
+    }
     SCOPED_TRACE("C = " + std::to_string(c.C) + (c.depth_alpha ? " with depth and alpha losses" : ""));
     same("image", fast.out.image, base.out.image);
     same("depth", fast.out.depth, base.out.depth);

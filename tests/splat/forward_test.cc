@@ -11,6 +11,7 @@
 #include "carf/splat/rasterizer.h"
 #include "cpu/cpu_rasterizer.h"
 #include "reference_rasterizer.h"
+#include "kernel_switches.h"
 #include "test_scenes.h"
 
 namespace carf::splat {
@@ -99,9 +100,10 @@ TEST(RasterForward, FactoredAlphaMatchesReferenceOnLargeGaussians) {
     RasterOutput<float> fact, expo;
     RasterContext<float> ctx;
     RasterizeForward(ShInputs(g), cam, opt, &ctx, &fact);
-    cpu::g_factored_alpha = false;
-    RasterizeForward(ShInputs(g), cam, opt, &ctx, &expo);
-    cpu::g_factored_alpha = true;
+    {
+      const testing::FactoredAlphaScope off(false);
+      RasterizeForward(ShInputs(g), cam, opt, &ctx, &expo);
+    }
     const auto ref = ReferenceRasterize(ShInputs(g), cam, bg);
     EXPECT_LT(MaxAbsDiff(fact.image, ref.image), 1e-5) << "seed " << seed;
     EXPECT_LT(MaxAbsDiff(fact.alpha, ref.alpha), 1e-5) << "seed " << seed;

@@ -36,16 +36,15 @@ std::array<T, kWindow> GaussianWindow() {
 // are also compiled for AVX2 and picked at run time (GCC function
 // multiversioning); the same operations in the same order, no contraction
 // (plain avx2 has no FMA), so results are identical either way.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+// (ifunc resolution: glibc on x86-64 Linux, GCC.)
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && defined(__GLIBC__)
 #define CARF_LOSS_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define CARF_LOSS_CLONES
 #endif
 
-// One output row of the vertical pass from the kWindow cached rows around it:
-// g[5] r5 + sum over the tap pairs g[k] (r_k + r_{10-k}), in that order (the
-// horizontal pass's), in registers over one sweep of the row.
-// One row of the horizontal pass: p holds the row with kRadius zeros at both ends.
+// w outputs of the horizontal pass: out[x] is the window centred on p[x + 5]
+// (p starts kRadius values before the first output's centre).
 template <typename T>
 CARF_LOSS_CLONES void HorizontalRow(const std::array<T, kWindow>& g, const T* __restrict p, int w, T* __restrict out) {
   const T g0 = g[0], g1 = g[1], g2 = g[2], g3 = g[3], g4 = g[4], g5 = g[5];
@@ -60,6 +59,9 @@ CARF_LOSS_CLONES void HorizontalRow(const std::array<T, kWindow>& g, const T* __
   }
 }
 
+// One output row of the vertical pass from the kWindow cached rows around it:
+// g[5] r5 + sum over the tap pairs g[k] (r_k + r_{10-k}), in that order (the
+// horizontal pass's), in registers over one sweep of the row.
 template <typename T>
 CARF_LOSS_CLONES void VerticalRow(const std::array<T, kWindow>& g, const T* const* rows, int w, T* __restrict out) {
   static_assert(kWindow == 11, "five tap pairs");

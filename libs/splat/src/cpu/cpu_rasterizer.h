@@ -23,10 +23,14 @@ inline constexpr int kPackStride = 16;
 
 // Whether the tile kernels may use the factored form of alpha (SegmentArg in
 // tile_kernels.h). Always on in the toolkit; the tests turn it off to compare
-// the two forms. Set it only between a forward and the next forward (the
-// backward must see the forward's setting).
+// the two forms. Each forward records the setting in its context
+// (kernel_flags), and its backward and replays follow the record.
 inline std::atomic<bool> g_factored_alpha{true};
-inline bool FactoredAlphaEnabled() { return g_factored_alpha.load(std::memory_order_relaxed); }
+inline constexpr uint32_t kKernelFactoredAlpha = 1;
+
+// Whether the tile kernels run their AVX2 build (the CPU has AVX2, the build
+// has the unit, and CARF_SPLAT_NO_AVX2 is unset or "0").
+bool TileKernelsUseAvx2();
 
 template <typename T>
 PinholeView<T> MakeView(const RasterCamera& camera);

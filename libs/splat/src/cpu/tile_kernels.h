@@ -11,8 +11,9 @@
 // of the ellipse where alpha can reach 1/255 (plus a margin), and runs a
 // fixed 8-wide, branch-free loop over each remaining segment that a span meets.
 // Everything else is skipped: those pixels would skip this Gaussian anyway
-// (alpha < 1/255, or the pixel has stopped), so each pixel still sees exactly
-// the reference's sequence of Gaussians. Per-pixel state lives in a
+// (alpha < 1/255, or the pixel has stopped), so each pixel sees the
+// reference's sequence of Gaussians (up to float rounding in the 1/255 test:
+// the kernels test the exponent, or the factored product, not std::exp). Per-pixel state lives in a
 // thread-local scratch; tiles write disjoint pixels (forward) or their own
 // slot's gradient records (backward): no hazards.
 //
@@ -145,8 +146,9 @@ struct TileRecord {
 // for the whole entry, then one multiplication per segment instead of the
 // exp's chain. Used when the entry has kMinFactoredSegments segments or more
 // and the cross term stays small, |B dx dy| <= kFactoredBound over the tile's
-// columns and the entry's rows: then the factors stay between exp(-30) and
-// exp(16) wherever alpha can reach 1/255, nothing overflows, and rounding
+// columns and the entry's rows: then, wherever alpha can reach 1/255, q and
+// exp(bx / s) stay between exp(-30) and exp(16) (elsewhere clamping at
+// exp(-30) keeps alpha below 1/255), nothing overflows, and rounding
 // stays near that of the exponent's own terms (tests/splat measure it);
 // otherwise (elongated Gaussians far from the tile's rows) the exponent form.
 // In the factored form the lanes that may composite are those with alpha >=
@@ -175,8 +177,9 @@ struct SegmentArg {
   alignas(64) T row_exp[kTileSize];  // factored: exp(cy_r / s)
 
   // px: the tile's pixel x coordinates (its first row is read); y0: its first
-  // row; mask: the forward's segments of this entry (tile_masks).
-  void Init(const TileRecord<T>& R, const T* px, int y0, uint32_t mask) {
+  // row; mask: the forward's segments of this entry (tile_masks); flags: the
+  // forward's kernel_flags.
+  void Init(const TileRecord<T>& R, const T* px, int y0, uint32_t mask, uint32_t flags) {
     constexpr T sc = kArgScale<T>;
     ln_op = Splat8<V>(sc * R.ln_opacity);
     ln_min = Splat8<V>(sc * std::log(T(kMinAlpha)));
@@ -192,7 +195,7 @@ struct SegmentArg {
       cy[r] = hc * dy[r] * dy[r];
     }
     factored = false;
-    if (__builtin_popcount(mask) < kMinFactoredSegments || !FactoredAlphaEnabled()) return;
+    if (__builtin_popcount(mask) < kMinFactoredSegments || (flags & kKernelFactoredAlpha) == 0) return;
     const int r0 = __builtin_ctz(mask) >> 1, r1 = (31 - __builtin_clz(mask)) >> 1;
     constexpr T inv = T(1) / sc;
     // |B dx dy| over the tile's columns and the entry's rows (linear in each:
@@ -277,27 +280,30 @@ inline void PrefetchRecord(const RasterContext<T>* ctx, uint32_t rank, int chann
 
 // The 16 x 16 window of an H x W plane at (x0, y0) into a tile array, `fill`
 // where it leaves the image: row by row, contiguous copies (vectorised).
+// Plain loops, not std algorithms: an out-of-line std instantiation compiled
+// in the AVX2 unit could be shared with the baseline code (unoptimised builds).
 template <typename E>
 inline void GatherTile(const E* plane, int W, int H, int x0, int y0, E fill, E* tile) {
-  const int n = std::min(kTileSize, W - x0);
+  const int n = W - x0 < kTileSize ? W - x0 : kTileSize;
   for (int ly = 0; ly < kTileSize; ++ly) {
-    E* dst = tile + ly * kTileSize;
-    if (y0 + ly >= H) {
-      std::fill_n(dst, kTileSize, fill);
-      continue;
-    }
-    const E* src = plane + static_cast<size_t>(y0 + ly) * W + x0;
-    std::copy_n(src, n, dst);
-    std::fill(dst + n, dst + kTileSize, fill);
+    E* __restrict dst = tile + ly * kTileSize;
+    const bool row_inside = y0 + ly < H;
+    const E* __restrict src = plane + (row_inside ? static_cast<size_t>(y0 + ly) * W + x0 : 0);
+    const int m = row_inside ? n : 0;
+    for (int i = 0; i < m; ++i) dst[i] = src[i];
+    for (int i = m; i < kTileSize; ++i) dst[i] = fill;
   }
 }
 
 // The inverse: the tile's pixels inside the image into the plane.
 template <typename E>
 inline void ScatterTile(const E* tile, int W, int H, int x0, int y0, E* plane) {
-  const int n = std::min(kTileSize, W - x0), rows = std::min(kTileSize, H - y0);
-  for (int ly = 0; ly < rows; ++ly)
-    std::copy_n(tile + ly * kTileSize, n, plane + static_cast<size_t>(y0 + ly) * W + x0);
+  const int n = W - x0 < kTileSize ? W - x0 : kTileSize, rows = H - y0 < kTileSize ? H - y0 : kTileSize;
+  for (int ly = 0; ly < rows; ++ly) {
+    const E* __restrict src = tile + ly * kTileSize;
+    E* __restrict dst = plane + static_cast<size_t>(y0 + ly) * W + x0;
+    for (int i = 0; i < n; ++i) dst[i] = src[i];
+  }
 }
 
 template <typename T>
@@ -371,7 +377,7 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
     // the core overlaps them; the chain from the exponent to alpha is what
     // bounds the kernel when it is interleaved with the compositing.
     SegmentArg<T> arg;
-    arg.Init(R, s.px, y0, todo);
+    arg.Init(R, s.px, y0, todo, ctx->kernel_flags);
     // Lanes that may not composite get alpha 0 (alpha >= 1/255 where they may).
     arg.ForEach(todo, [&](int seg, const V& raw, const M& ok) {
       Store8(s.alpha + seg * kSegment, Select8(ok, Min8(raw, max_alpha), zero));
@@ -624,7 +630,7 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
   const uint32_t max_last = LoadTilePixels(ctx, x0, y0, s.px, s.py, s.last, s.seg_last);
   GatherTile(ctx->final_transmittance.data(), W, H, x0, y0, T(1), s.trans);
   for (int c = 0; c < C; ++c) GatherTile(og.image + c * plane, W, H, x0, y0, T(0), s.dpix[c]);
-  std::fill_n(s.behind, kTilePixels, T(0));
+  for (int p = 0; p < kTilePixels; ++p) s.behind[p] = T(0);
   for (int c = 0; c < C; ++c) {
     const T bg = background[c];
     for (int p = 0; p < kTilePixels; ++p) s.behind[p] += bg * s.dpix[c][p];  // bg . dL/dpix
@@ -635,7 +641,7 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
     if (src) {
       GatherTile(src, W, H, x0, y0, T(0), s.dpix[ch]);
     } else {
-      std::fill_n(s.dpix[ch], kTilePixels, T(0));
+      for (int p = 0; p < kTilePixels; ++p) s.dpix[ch][p] = T(0);
     }
   };
   extra(depth_ch, og.depth);
@@ -668,7 +674,7 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
     const T* conic = R.conic;
     const T opacity = R.opacity;
     T* rec = slot + static_cast<size_t>(g) * record;
-    arg.Init(R, s.px, y0, ctx->tile_masks[begin + k]);
+    arg.Init(R, s.px, y0, ctx->tile_masks[begin + k], ctx->kernel_flags);
     if constexpr (kC > 0) {
       const T* col = colors + static_cast<size_t>(g) * kC;
       if (depth_alpha) {
@@ -783,7 +789,7 @@ inline void ReplayTile(int tile, const RasterContext<T>* ctx, Visitor& visit) {
     if (k + kPrefetchAhead < max_last)
       __builtin_prefetch(ctx->packed.data() + static_cast<size_t>(ctx->tile_lists[begin + k + kPrefetchAhead]) * kPackStride);
     const TileRecord<T> R = TileRecord<T>::Load(ctx->packed.data() + static_cast<size_t>(g) * kPackStride);
-    arg.Init(R, s.px, y0, ctx->tile_masks[begin + k]);
+    arg.Init(R, s.px, y0, ctx->tile_masks[begin + k], ctx->kernel_flags);
     const M vk = Splat8<M>(static_cast<typename Simd8<T>::Int>(k));
     visit.Begin(k, g);
     arg.ForEach(todo, [&](int seg, const V& raw_alpha, const M& ok) {

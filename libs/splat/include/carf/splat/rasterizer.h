@@ -138,6 +138,7 @@ struct RasterContext {
   std::vector<uint32_t> tile_ranges;   // tiles + 1 offsets into tile_lists
   std::vector<uint32_t> tile_lists;    // depth ranks, increasing per tile
   std::vector<uint32_t> tile_masks;    // per tile_lists entry: pixel segments the forward composited (backend-defined)
+  uint32_t kernel_flags = 0;           // backend-defined: how the forward evaluated alpha (its backward follows)
   std::vector<T> packed;               // ranks x backend-defined record (compositing inputs)
   std::vector<T> packed_colors;        // ranks x C channel values
   std::vector<uint32_t> tile_cursor;   // scratch

@@ -45,7 +45,7 @@ inline constexpr float kGaussianExpLowest = -6.0f;
 // and the squarings of GaussianExpFloat. The CPU tile kernels form u directly
 // (their exponent coefficients carry the 1/8) and clamp it with min / max.
 template <typename V>
-CARF_HOST_DEVICE inline V GaussianExpScaledFloat(V u) {
+CARF_HOST_DEVICE CARF_FORCE_INLINE V GaussianExpScaledFloat(V u) {
   const V u2 = u * u;
   const V u4 = u2 * u2;
   // Estrin's scheme: three independent pairs, then u^2 and u^4.
@@ -59,7 +59,7 @@ CARF_HOST_DEVICE inline V GaussianExpScaledFloat(V u) {
 }
 
 template <typename V>
-CARF_HOST_DEVICE inline V GaussianExpFloat(V x) {
+CARF_HOST_DEVICE CARF_FORCE_INLINE V GaussianExpFloat(V x) {
   const V zero = V{} + 0.0f, lo = V{} + kGaussianExpLowest;
   x = x > zero ? zero : x;
   x = x < lo ? lo : x;
