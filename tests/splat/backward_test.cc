@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <string>
 
 #include "carf/splat/rasterizer.h"
@@ -180,6 +181,28 @@ TEST(RasterBackward, ScreenSpaceMeanGradientMatchesFiniteDifferences) {
   EXPECT_GT(stats.compared, 20);
 }
 
+// The largest |x - y| over the largest |y| (infinite when y is all zero).
+template <typename A, typename B>
+double WorstRelativeToScale(const std::vector<A>& x, const std::vector<B>& y) {
+  EXPECT_EQ(x.size(), y.size());
+  double scale = 0, worst = 0;
+  for (const B& v : y) scale = std::max(scale, std::abs(double(v)));
+  if (!(scale > 0)) return std::numeric_limits<double>::infinity();
+  for (size_t i = 0; i < x.size() && i < y.size(); ++i) worst = std::max(worst, std::abs(double(x[i]) - double(y[i])) / scale);
+  return worst;
+}
+
+// compare(name, a's array, b's array) for the gradients of SH inputs.
+template <typename A, typename B, typename F>
+void ForEachShGradient(const RasterGradients<A>& a, const RasterGradients<B>& b, F&& compare) {
+  compare("means", a.means, b.means);
+  compare("means2d", a.means2d, b.means2d);
+  compare("log_scales", a.log_scales, b.log_scales);
+  compare("rotations", a.rotations, b.rotations);
+  compare("logit_opacities", a.logit_opacities, b.logit_opacities);
+  compare("sh", a.sh, b.sh);
+}
+
 TEST(RasterBackward, FloatPathAgreesWithDoublePath) {
   const RasterCamera cam = TestCamera(96, 80);
   SceneOptions o;
@@ -201,20 +224,9 @@ TEST(RasterBackward, FloatPathAgreesWithDoublePath) {
   RasterGradients<float> gf;
   RasterizeForward(ShInputs(g), cam, opt, &cf, &of);
   RasterizeBackward(ShInputs(g), cam, opt, {wi.data(), wdep.data(), wa.data()}, &cf, &gf);
-  auto compare = [](const char* name, const std::vector<float>& f, const std::vector<double>& d) {
-    ASSERT_EQ(f.size(), d.size());
-    const double scale = MaxAbs(d);
-    ASSERT_GT(scale, 0) << name;
-    double worst = 0;
-    for (size_t i = 0; i < f.size(); ++i) worst = std::max(worst, std::abs(f[i] - d[i]) / scale);
-    EXPECT_LT(worst, 2e-3) << name;
-  };
-  compare("means", gf.means, gd.means);
-  compare("means2d", gf.means2d, gd.means2d);
-  compare("log_scales", gf.log_scales, gd.log_scales);
-  compare("rotations", gf.rotations, gd.rotations);
-  compare("logit_opacities", gf.logit_opacities, gd.logit_opacities);
-  compare("sh", gf.sh, gd.sh);
+  ForEachShGradient(gf, gd, [](const char* name, const std::vector<float>& f, const std::vector<double>& d) {
+    EXPECT_LT(WorstRelativeToScale(f, d), 2e-3) << name;
+  });
 }
 
 // The factored alpha of the tile kernels (most entries of large Gaussians)
@@ -252,23 +264,14 @@ TEST(RasterBackward, FactoredAlphaAgreesWithExponentForm) {
   };
   double largest = 0;  // the forms differ somewhere: the factored one is in use
   auto compare = [&](const char* name, const std::vector<float>& x, const std::vector<float>& y) {
-    ASSERT_EQ(x.size(), y.size());
-    double scale = 0, worst = 0;
-    for (size_t i = 0; i < x.size(); ++i) scale = std::max(scale, std::abs(double(y[i])));
-    ASSERT_GT(scale, 0) << name;
-    for (size_t i = 0; i < x.size(); ++i) worst = std::max(worst, std::abs(double(x[i]) - y[i]) / scale);
+    const double worst = WorstRelativeToScale(x, y);
     EXPECT_LT(worst, 1e-4) << name;
     largest = std::max(largest, worst);
   };
   {
     SCOPED_TRACE("RGB");
     const RasterGradients<float> a = run(ShInputs(g), 3, true, false), b = run(ShInputs(g), 3, false, false);
-    compare("means", a.means, b.means);
-    compare("means2d", a.means2d, b.means2d);
-    compare("log_scales", a.log_scales, b.log_scales);
-    compare("rotations", a.rotations, b.rotations);
-    compare("logit_opacities", a.logit_opacities, b.logit_opacities);
-    compare("sh", a.sh, b.sh);
+    ForEachShGradient(a, b, compare);
     // Bit for bit the backward of a forward with the switch left alone.
     const RasterGradients<float> same = run(ShInputs(g), 3, true, false, false);
     EXPECT_EQ(0, std::memcmp(same.means.data(), a.means.data(), a.means.size() * sizeof(float)));

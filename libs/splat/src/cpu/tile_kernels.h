@@ -156,7 +156,7 @@ struct TileRecord {
 //
 // The forward, both backwards and the replay evaluate each entry the same way
 // (the choice depends on the forward's segments of the entry, kept in
-// tile_masks), so each sees the forward's alpha and masks bit for bit (the
+// tile_masks, and on the setting it recorded in kernel_flags), so each sees the forward's alpha and masks bit for bit (the
 // backward recovers T by dividing by 1 - alpha: it must meet exactly the
 // Gaussians the forward composited).
 constexpr int kMinFactoredSegments = 4;
@@ -315,7 +315,6 @@ template <typename T>
 struct ForwardScratch {
   using Int = typename Simd8<T>::Int;
   alignas(64) T px[kTilePixels];
-  alignas(64) T py[kTilePixels];
   alignas(64) T trans[kTilePixels];
   alignas(64) Int active[kTilePixels];      // lane masks: -1 while the pixel composites
   alignas(64) Int last[kTilePixels];        // 1-based list position of the last contributor
@@ -346,8 +345,7 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
   uint32_t live = 0;  // segments with live pixels
   for (int p = 0; p < kTilePixels; ++p) {
     const int x = x0 + (p % kTileSize), y = y0 + (p / kTileSize);
-    s.px[p] = T(x);
-    s.py[p] = T(y);
+    s.px[p] = T(x);  // SegmentArg reads the first row
     const bool inside = x < W && y < H;
     s.active[p] = inside ? -1 : 0;
     live |= inside ? SegmentBit(p / kSegment) : 0;
@@ -524,7 +522,7 @@ inline T ChannelPass(BackwardScratch<T>& s, int num_touched, int c, T value) {
 }
 
 // The backward of one Gaussian over its segments, all channels fused (the
-// common widths C = 1, 3), in two passes (see below). With kDepthAlpha,
+// common widths C = 1, 3), in three loops (see below). With kDepthAlpha,
 // depth and alpha ride along as channels C and C + 1 (zero gradients for
 // the one that has no loss).
 //
@@ -612,8 +610,8 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
 }
 
 // Back-to-front over the tile's list from its last contributor (T_i recovered
-// as T_{i+1} / (1 - alpha), as the reference does): per Gaussian two fused
-// passes over the segments it touches (C = 1, 3), or three (any width: masks
+// as T_{i+1} / (1 - alpha), as the reference does): per Gaussian three fused
+// loops over the segments it touches (C = 1, 3), or three passes (any width: masks
 // and weights; per channel c_i . dL/dpix and the value gradients; alpha ->
 // opacity, conic and mean2d). Sums over pixels go into 8 lanes in a fixed
 // order (deterministic), then into slot[g].

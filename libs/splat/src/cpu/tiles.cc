@@ -60,10 +60,12 @@ void PackRecords(const T* colors, RasterContext<T>* ctx) {
   }, 1024);
 }
 
+}  // namespace
+
 // AVX2 when the CPU has it, unless CARF_SPLAT_NO_AVX2 is set (to anything
 // but "0"): read at every call, so a test can run both kernels in one process
 // (they agree bit for bit; docs/splat.md).
-bool UseAvx2Now() {
+bool TileKernelsUseAvx2() {
 #if defined(CARF_SPLAT_HAVE_AVX2)
   static const bool has = __builtin_cpu_supports("avx2");
   const char* off = std::getenv("CARF_SPLAT_NO_AVX2");
@@ -72,9 +74,6 @@ bool UseAvx2Now() {
   return false;
 #endif
 }
-}  // namespace
-
-bool TileKernelsUseAvx2() { return UseAvx2Now(); }
 
 template <typename T>
 void RenderTilesCpu(const T* colors, const T* background, RasterContext<T>* ctx, RasterOutput<T>* out) {
@@ -93,7 +92,7 @@ void RenderTilesCpu(const T* colors, const T* background, RasterContext<T>* ctx,
   ctx->kernel_flags = g_factored_alpha.load(std::memory_order_relaxed) ? kKernelFactoredAlpha : 0;
   const T* packed_colors = ctx->packed_colors.data();
 #if defined(CARF_SPLAT_HAVE_AVX2)
-  if (UseAvx2Now()) return avx2::ForwardAllTiles(packed_colors, background, ctx, out);
+  if (TileKernelsUseAvx2()) return avx2::ForwardAllTiles(packed_colors, background, ctx, out);
 #endif
   baseline::ForwardAllTiles(packed_colors, background, ctx, out);
 }
@@ -107,7 +106,7 @@ void RenderTilesBackwardCpu(const T* colors, const T* background, const RasterOu
   ctx->slot_grads.resize(ctx->sorted_ids.size() * static_cast<size_t>(kGColor + ctx->channels) * slots);
   const T* packed_colors = ctx->packed_colors.data();
 #if defined(CARF_SPLAT_HAVE_AVX2)
-  if (UseAvx2Now()) return avx2::BackwardAllTiles(packed_colors, background, og, ctx);
+  if (TileKernelsUseAvx2()) return avx2::BackwardAllTiles(packed_colors, background, og, ctx);
 #endif
   baseline::BackwardAllTiles(packed_colors, background, og, ctx);
 }
@@ -117,7 +116,7 @@ void RenderTilesBackwardChannelsCpu(const RasterOutputGrads<T>& og, RasterContex
   const int slots = ThreadPool::Global().num_threads();
   ctx->slot_grads.resize(ctx->sorted_ids.size() * static_cast<size_t>(ctx->channels) * slots);
 #if defined(CARF_SPLAT_HAVE_AVX2)
-  if (UseAvx2Now()) return avx2::BackwardChannelsAllTiles(og, ctx);
+  if (TileKernelsUseAvx2()) return avx2::BackwardChannelsAllTiles(og, ctx);
 #endif
   baseline::BackwardChannelsAllTiles(og, ctx);
 }
@@ -125,7 +124,7 @@ void RenderTilesBackwardChannelsCpu(const RasterOutputGrads<T>& og, RasterContex
 void CaptureWeightsCpu(int pass, const RasterContext<float>* ctx, uint64_t* counts_or_cursor, uint32_t* ids,
                        float* weights) {
 #if defined(CARF_SPLAT_HAVE_AVX2)
-  if (UseAvx2Now()) return avx2::CaptureWeightsAllTiles(pass, ctx, counts_or_cursor, ids, weights);
+  if (TileKernelsUseAvx2()) return avx2::CaptureWeightsAllTiles(pass, ctx, counts_or_cursor, ids, weights);
 #endif
   baseline::CaptureWeightsAllTiles(pass, ctx, counts_or_cursor, ids, weights);
 }
