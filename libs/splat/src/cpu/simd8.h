@@ -17,6 +17,8 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <type_traits>
+#include <utility>
 
 #include "carf/splat/math/compositing.h"
 
@@ -52,9 +54,13 @@ inline void Store8(E* p, const V& v) {
   std::memcpy(p, &v, sizeof(V));
 }
 
+// All lanes x (a broadcast; V{} + x would be an addition, which turns -0
+// into +0 and is not folded away).
 template <typename V, typename E>
 inline V Splat8(E x) {
-  return V{} + x;
+  using L = std::remove_reference_t<decltype(std::declval<V>()[0])>;
+  const L v = static_cast<L>(x);
+  return V{v, v, v, v, v, v, v, v};
 }
 
 // Lane select: m ? a : b per lane (m is a -1 / 0 mask).
@@ -62,6 +68,21 @@ template <typename M, typename V>
 inline V Select8(const M& m, const V& a, const V& b) {
   return m ? a : b;
 }
+
+#if defined(__AVX__)
+// One blend on the masks' sign bits where the unit is built for AVX (the
+// generic select tests m != 0 first: two more operations on the chain).
+template <>
+inline Simd8<float>::V Select8(const Simd8<float>::M& m, const Simd8<float>::V& a, const Simd8<float>::V& b) {
+  return __builtin_ia32_blendvps256(b, a, reinterpret_cast<Simd8<float>::V>(m));
+}
+template <>
+inline Simd8<float>::M Select8(const Simd8<float>::M& m, const Simd8<float>::M& a, const Simd8<float>::M& b) {
+  using F = Simd8<float>::V;
+  return reinterpret_cast<Simd8<float>::M>(
+      __builtin_ia32_blendvps256(reinterpret_cast<F>(b), reinterpret_cast<F>(a), reinterpret_cast<F>(m)));
+}
+#endif
 
 // True when some lane of the mask is set.
 template <typename M>
