@@ -173,15 +173,18 @@ struct SegmentArg {
   alignas(64) T dy[kTileSize];
   alignas(64) T cy[kTileSize];
   bool factored = false;
-  V q[kTileSize][2];                 // factored: exp((hx - bx dy_r) / s) for the entry's rows
+  // Factored: q_r = exp((hx - bx dy_r) / s) per half is q0 at row r0, times
+  // w = exp(bx / s) per row below it (ForEach walks it down).
+  int r0 = 0;
+  V q0[2], w[2];
   alignas(64) T row_exp[kTileSize];  // factored: exp(cy_r / s)
 
   // px: the tile's pixel x coordinates (its first row is read); y0: its first
   // row; mask: the forward's segments of this entry (tile_masks), which fix
   // the form and the rows' walk; flags: the forward's kernel_flags; need: the
-  // segments the caller will evaluate (a subset of mask; the factored tables
-  // are filled only for its halves and up to its last row, with the same
-  // values as for the whole mask).
+  // segments the caller will evaluate (a subset of mask; the factored start
+  // values are computed only for its halves and its rows' row_exp blocks,
+  // with the same values as for the whole mask).
   void Init(const TileRecord<T>& R, const T* px, int y0, uint32_t mask, uint32_t flags, uint32_t need) {
     constexpr T sc = kArgScale<T>;
     ln_op = Splat8<V>(sc * R.ln_opacity);
@@ -199,7 +202,8 @@ struct SegmentArg {
     }
     factored = false;
     if (__builtin_popcount(mask) < kMinFactoredSegments || (flags & kKernelFactoredAlpha) == 0) return;
-    const int r0 = __builtin_ctz(mask) >> 1, r1 = (31 - __builtin_clz(mask)) >> 1;
+    r0 = __builtin_ctz(mask) >> 1;
+    const int r1 = (31 - __builtin_clz(mask)) >> 1;
     const int need_lo = need != 0 ? __builtin_ctz(need) >> 1 : r0, need_hi = need != 0 ? (31 - __builtin_clz(need)) >> 1 : r0;
     constexpr T inv = T(1) / sc;
     // |B dx dy| over the tile's columns and the entry's rows (linear in each:
@@ -210,15 +214,14 @@ struct SegmentArg {
     factored = true;
     const V floor = Splat8<V>(T(kFactoredFloor));
     for (int h = 0; h < 2; ++h) {
-      if ((need & (h == 0 ? 0x55555555u : 0xAAAAAAAAu)) == 0) continue;
-      const V b_inv = bx[h] * inv;
-      // exp((hx - bx dy_r) / s) from row r0 down: dy falls by 1 per row.
-      V p = ExpWide8(Max8(hx[h] * inv - b_inv * Splat8<V>(dy[r0]), floor));
-      const V w = ExpWide8(b_inv);
-      for (int r = r0; r <= need_hi; ++r) {
-        q[r][h] = p;
-        p = p * w;
+      if ((need & (h == 0 ? 0x55555555u : 0xAAAAAAAAu)) == 0) {
+        q0[h] = w[h] = Splat8<V>(T(0));  // walked by ForEach, never used
+        continue;
       }
+      const V b_inv = bx[h] * inv;
+      // exp((hx - bx dy_r) / s) at row r0; dy falls by 1 per row below it.
+      q0[h] = ExpWide8(Max8(hx[h] * inv - b_inv * Splat8<V>(dy[r0]), floor));
+      w[h] = ExpWide8(b_inv);
     }
     for (int r8 = 0; r8 < kTileSize; r8 += kSegment)
       if (r8 <= need_hi && need_lo < r8 + kSegment)
@@ -239,10 +242,18 @@ struct SegmentArg {
   template <typename F>
   void ForEach(uint32_t todo, F&& f) const {
     if (factored) {
+      // q walked down the rows from r0 (every row: the same products for
+      // any todo), in registers.
       const V min_alpha = Splat8<V>(T(kMinAlpha));
+      V q_lo = q0[0], q_hi = q0[1];
+      int r = r0;
       for (uint32_t m = todo; m != 0; m &= m - 1) {
-        const int seg = __builtin_ctz(m);
-        const V raw = q[seg >> 1][seg & 1] * Splat8<V>(row_exp[seg >> 1]);
+        const int seg = __builtin_ctz(m), row = seg >> 1;
+        for (; r < row; ++r) {
+          q_lo = q_lo * w[0];
+          q_hi = q_hi * w[1];
+        }
+        const V raw = ((seg & 1) != 0 ? q_hi : q_lo) * Splat8<V>(row_exp[row]);
         f(seg, raw, raw >= min_alpha);
       }
       return;
