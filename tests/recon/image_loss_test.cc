@@ -101,6 +101,38 @@ TEST(SsimTest, MatchesThePerPixelDefinition) {
   EXPECT_NEAR(Ssim<double>(shape, b.data(), a.data()), expected, 1e-12);
 }
 
+// Images taller than one row band of the fused passes (64 rows): the bands'
+// halos must give exactly the whole-image blur, value and gradient.
+TEST(SsimTest, RowBandsMatchTheDefinitionAndFiniteDifferences) {
+  const PlanarImageShape shape{1, 150, 14};
+  std::vector<double> a = RandomImage(shape.size(), 10);
+  const std::vector<double> noise = RandomImage(shape.size(), 11);
+  std::vector<double> b(shape.size());
+  for (size_t i = 0; i < b.size(); ++i) b[i] = 0.6 * a[i] + 0.4 * noise[i];
+  std::vector<double> grad;
+  EXPECT_NEAR(Ssim<double>(shape, a.data(), b.data(), &grad), NaiveSsim(shape, a, b), 1e-12);
+  // Pixels on both sides of the band borders (rows 50 and 100 of 150 in
+  // three bands) and within a window of them.
+  const double h = 1e-6;
+  double max_err = 0, max_grad = 0;
+  for (int y : {0, 44, 49, 50, 55, 95, 99, 100, 104, 149}) {
+    for (int x : {0, 6, 13}) {
+      const size_t i = static_cast<size_t>(y) * shape.width + x;
+      const double saved = a[i];
+      a[i] = saved + h;
+      const double plus = Ssim<double>(shape, a.data(), b.data());
+      a[i] = saved - h;
+      const double minus = Ssim<double>(shape, a.data(), b.data());
+      a[i] = saved;
+      const double fd = (plus - minus) / (2 * h);
+      max_err = std::max(max_err, std::abs(fd - grad[i]));
+      max_grad = std::max(max_grad, std::abs(fd));
+    }
+  }
+  EXPECT_GT(max_grad, 1e-6);
+  EXPECT_LT(max_err, 1e-9 + 1e-5 * max_grad);
+}
+
 TEST(SsimTest, FloatAgreesWithDouble) {
   const PlanarImageShape shape{3, 20, 17};
   const std::vector<double> a = RandomImage(shape.size(), 4), b = RandomImage(shape.size(), 5);

@@ -88,49 +88,74 @@ CARF_LOSS_CLONES void VerticalRow(const std::array<T, kWindow>& g, const T* cons
   }
 }
 
-// Separable zero-padded "same" blur of one H x W plane. The window is
-// symmetric, so this is also its own adjoint (used by the backward). The taps
-// are paired around the centre (g[k] = g[10 - k]): 6 products and 10 sums
-// per output and pass.
+// The horizontal pass of the separable zero-padded "same" blur over one
+// image row of width w, into out: the interior straight from the row, the
+// kRadius outputs at each end from a short zero-padded copy in `edge`
+// (4 kRadius values; the whole row, padded, when it is narrow: w + 2 kRadius).
+// The window is symmetric, so the blur is also its own adjoint (the
+// backward). The taps are paired around the centre (g[k] = g[10 - k]): 6
+// products and 10 sums per output and pass.
 template <typename T>
-void Blur(const T* in, int h, int w, const std::array<T, kWindow>& g, std::vector<T>* tmp, T* out) {
-  // Row by row: horizontally blurred rows go into a ring of kWindow rows
-  // (small enough to stay in cache), and each output row is the vertical
-  // blur of the ring's rows around it; rows outside the image are zero.
+void HorizontalBlur(const std::array<T, kWindow>& g, const T* row, int w, T* edge, T* out) {
+  if (w < 4 * kRadius) {
+    std::fill_n(edge, w + 2 * kRadius, T(0));
+    std::copy_n(row, w, edge + kRadius);
+    HorizontalRow(g, edge, w, out);
+    return;
+  }
+  HorizontalRow(g, row, w - 2 * kRadius, out + kRadius);
+  std::fill_n(edge, kRadius, T(0));  // kRadius zeros, 2 kRadius values, kRadius zeros
+  std::copy_n(row, 2 * kRadius, edge + kRadius);
+  HorizontalRow(g, edge, kRadius, out);
+  std::copy_n(row + w - 2 * kRadius, 2 * kRadius, edge);
+  std::fill_n(edge + 2 * kRadius, kRadius, T(0));
+  HorizontalRow(g, edge, kRadius, out + w - kRadius);
+}
+
+// Rows [y0, y1) of the blurs of K planes of one H x W image at once, row by
+// row: row(k, y, dst) supplies image row y of plane k (a pointer into the
+// plane, or the row computed into dst), its horizontal pass goes into a ring
+// of kWindow rows per plane (small enough to stay in cache), and each output
+// row is the vertical pass over the ring's rows around it (rows outside the
+// image are zero): emit(y, outs) receives the K blurred rows of row y. The
+// rows of the band's halo (kRadius on each side) are blurred horizontally
+// again by the neighbouring band: each output value is computed exactly as
+// by a blur of the whole plane.
+template <typename T, int K, typename RowFn, typename EmitFn>
+void BlurBand(int h, int w, int y0, int y1, const std::array<T, kWindow>& g, std::vector<T>* scratch, RowFn&& row,
+              EmitFn&& emit) {
   const size_t W = static_cast<size_t>(w);
-  tmp->assign(W * (kWindow + 2) + 2 * kRadius, T(0));
-  T* ring = tmp->data();                 // kWindow rows
-  const T* zeros = ring + W * kWindow;   // one zero row
-  T* padded = ring + W * (kWindow + 1);  // w + 2 kRadius, zero ends
-  // The interior straight from the image row; the kRadius outputs at each
-  // end from a short zero-padded copy (the whole row when it is narrow).
-  auto horizontal = [&](int y, T* trow) {
-    const T* row = in + static_cast<size_t>(y) * W;
-    if (w < 4 * kRadius) {
-      std::copy_n(row, w, padded + kRadius);
-      HorizontalRow(g, padded, w, trow);
-      return;
-    }
-    HorizontalRow(g, row, w - 2 * kRadius, trow + kRadius);
-    T* edge = padded;  // kRadius zeros, 2 kRadius values, kRadius zeros
-    std::fill_n(edge, kRadius, T(0));
-    std::copy_n(row, 2 * kRadius, edge + kRadius);
-    HorizontalRow(g, edge, kRadius, trow);
-    std::copy_n(row + w - 2 * kRadius, 2 * kRadius, edge);
-    std::fill_n(edge + 2 * kRadius, kRadius, T(0));
-    HorizontalRow(g, edge, kRadius, trow + w - kRadius);
+  // K rings of kWindow rows, one zero row, K output rows, K input rows, the edge copy.
+  scratch->assign(W * (K * kWindow + 1 + 2 * K) + W + 4 * kRadius, T(0));
+  T* ring = scratch->data();
+  const T* zeros = ring + W * K * kWindow;
+  T* outs = ring + W * (K * kWindow + 1);
+  T* ins = outs + W * K;
+  T* edge = ins + W * K;
+  auto horizontal = [&](int y) {
+    for (int k = 0; k < K; ++k)
+      HorizontalBlur(g, row(k, y, ins + W * k), w, edge, ring + W * (static_cast<size_t>(k) * kWindow + y % kWindow));
   };
-  for (int y = 0; y < std::min(h, kRadius); ++y) horizontal(y, ring + W * (y % kWindow));
-  for (int y = 0; y < h; ++y) {
-    if (y + kRadius < h) horizontal(y + kRadius, ring + W * ((y + kRadius) % kWindow));
-    const T* rows[kWindow];
-    for (int k = 0; k < kWindow; ++k) {
-      const int yy = y + k - kRadius;
-      rows[k] = yy >= 0 && yy < h ? ring + W * (yy % kWindow) : zeros;
+  for (int y = std::max(0, y0 - kRadius); y < std::min(h, y0 + kRadius); ++y) horizontal(y);
+  T* out_rows[K];
+  for (int k = 0; k < K; ++k) out_rows[k] = outs + W * k;
+  for (int y = y0; y < y1; ++y) {
+    if (y + kRadius < h) horizontal(y + kRadius);
+    for (int k = 0; k < K; ++k) {
+      const T* rows[kWindow];
+      for (int t = 0; t < kWindow; ++t) {
+        const int yy = y + t - kRadius;
+        rows[t] = yy >= 0 && yy < h ? ring + W * (static_cast<size_t>(k) * kWindow + yy % kWindow) : zeros;
+      }
+      VerticalRow(g, rows, w, out_rows[k]);
     }
-    VerticalRow(g, rows, w, out + static_cast<size_t>(y) * W);
+    emit(y, static_cast<const T* const*>(out_rows));
   }
 }
+
+// Row bands of the fused SSIM passes: fixed by the image height (not by the
+// thread count), so that results do not depend on the machine.
+constexpr int kBandRows = 64;
 
 // The SSIM map of n pixels from the blurred moments, and with kGrad its
 // partial derivatives with respect to mu_a, E[a^2] and E[ab] (scaled by s).
@@ -155,6 +180,25 @@ CARF_LOSS_CLONES void SsimMapBlock(const T* __restrict mu_a, const T* __restrict
   }
 }
 
+// Sums of many values in double, in kSumLanes interleaved partial sums (lane
+// l takes elements l, l + kSumLanes, ...; independent chains, which
+// vectorise), then the lanes in order: a fixed order, so deterministic.
+constexpr int kSumLanes = 8;
+
+inline double LaneTotal(const double* lanes) {
+  double s = 0;
+  for (int l = 0; l < kSumLanes; ++l) s += lanes[l];
+  return s;
+}
+
+template <typename T>
+CARF_LOSS_CLONES void AddToLanes(const T* __restrict v, size_t n, double* __restrict lanes) {
+  size_t i = 0;
+  for (; i + kSumLanes <= n; i += kSumLanes)
+    for (int l = 0; l < kSumLanes; ++l) lanes[l] += static_cast<double>(v[i + l]);
+  for (int l = 0; i < n; ++i, ++l) lanes[l] += static_cast<double>(v[i]);
+}
+
 // PSNR in dB of [0, 1] images from their mean squared error (inf when 0).
 double PsnrFromMse(double mse) {
   return mse > 0 ? 10.0 * std::log10(1.0 / mse) : std::numeric_limits<double>::infinity();
@@ -164,36 +208,53 @@ double PsnrFromMse(double mse) {
 // wl1 sign(d) / n - wssim dSSIM, and the sums of |d| and d^2 in double.
 CARF_LOSS_CLONES void CombineBand(const float* __restrict a, const float* __restrict b, const float* __restrict g_ssim, size_t n,
                  float wl1, float wssim, float inv_n, float* __restrict grad, double* abs_sum, double* sq_sum) {
-  double sa = 0, sq = 0;
   for (size_t i = 0; i < n; ++i) {
     const float d = a[i] - b[i];
-    sa += std::abs(static_cast<double>(d));
-    const double dd = static_cast<double>(a[i]) - b[i];
-    sq += dd * dd;
     // L1's gradient sign(d) / n, written branch-free (the sign is noise).
     const float sign = static_cast<float>(static_cast<int>(d > 0) - static_cast<int>(d < 0));
     grad[i] = wl1 * (sign * inv_n) - wssim * g_ssim[i];
   }
-  *abs_sum = sa;
-  *sq_sum = sq;
+  double sa[kSumLanes] = {}, sq[kSumLanes] = {};
+  size_t i = 0;
+  for (; i + kSumLanes <= n; i += kSumLanes) {
+    for (int l = 0; l < kSumLanes; ++l) {
+      const float d = a[i + l] - b[i + l];
+      sa[l] += std::abs(static_cast<double>(d));
+      const double dd = static_cast<double>(a[i + l]) - b[i + l];
+      sq[l] += dd * dd;
+    }
+  }
+  for (int l = 0; i < n; ++i, ++l) {
+    const double dd = static_cast<double>(a[i]) - b[i];
+    sa[l] += std::abs(static_cast<double>(a[i] - b[i]));
+    sq[l] += dd * dd;
+  }
+  *abs_sum = LaneTotal(sa);
+  *sq_sum = LaneTotal(sq);
 }
 
 }  // namespace
 
-// Planes of one Ssim call, kept per calling thread so that a training loop
+// Buffers of one Ssim call, kept per calling thread so that a training loop
 // does not page-fault fresh buffers at every step.
 template <typename T>
 struct SsimBuffers {
-  // Per channel: mu_a, mu_b, E[a^2], E[b^2], E[ab]; then d_mu, d_aa, d_ab.
-  std::vector<T> moments, adjoints;
-  std::vector<std::vector<T>> tmp, prod;  // per pool slot
+  std::vector<T> adjoints;                // per channel: d_mu, d_aa, d_ab
+  std::vector<std::vector<T>> scratch;    // per pool slot (BlurBand)
 };
 
+// Two fused passes over row bands of each channel. The first blurs the five
+// moments (a, b, a^2, b^2, ab: the products formed per row) and evaluates
+// the SSIM map and, for the gradient, its partials with respect to mu_a,
+// E[a^2] and E[ab] per output row: only those three adjoint planes are
+// written. The second blurs the adjoints (the blur is self-adjoint) and
+// combines them with a and b into the gradient. Every value is computed as
+// by whole-plane blurs, the same operations in the same order.
 template <typename T>
 T Ssim(const PlanarImageShape& shape, const T* a, const T* b, std::vector<T>* grad_a) {
   CARF_ASSERT(shape.size() > 0);
   const int h = shape.height, w = shape.width, C = shape.channels;
-  const size_t plane = static_cast<size_t>(h) * w;
+  const size_t plane = static_cast<size_t>(h) * w, W = static_cast<size_t>(w);
   const auto g = GaussianWindow<T>();
   const double inv_n = 1.0 / static_cast<double>(shape.size());
   ThreadPool& pool = ThreadPool::Global();
@@ -201,77 +262,71 @@ T Ssim(const PlanarImageShape& shape, const T* a, const T* b, std::vector<T>* gr
   // name of a thread_local would denote the worker's own (empty) instance.
   thread_local SsimBuffers<T> caller_buffers;
   SsimBuffers<T>& buf = caller_buffers;
-  buf.moments.resize(plane * 5 * C);
-  buf.tmp.resize(pool.num_threads());
-  buf.prod.resize(pool.num_threads());
-  // Independent blurs as separate tasks (5 per channel, then 3 per channel
-  // for the gradient), so that two threads stay busy with three channels.
-  // Each task writes only its own plane: results do not depend on scheduling.
-  auto moment = [&](std::ptrdiff_t task, int slot) {
-    const int c = static_cast<int>(task / 5), m = static_cast<int>(task % 5);
-    const T* pa = a + c * plane;
-    const T* pb = b + c * plane;
-    T* out = buf.moments.data() + (static_cast<size_t>(c) * 5 + m) * plane;
-    if (m < 2) return Blur(m == 0 ? pa : pb, h, w, g, &buf.tmp[slot], out);
-    std::vector<T>& prod = buf.prod[slot];
-    prod.resize(plane);
-    const T* x = m == 3 ? pb : pa;
-    const T* y = m == 2 ? pa : pb;
-    for (size_t i = 0; i < plane; ++i) prod[i] = x[i] * y[i];
-    Blur(prod.data(), h, w, g, &buf.tmp[slot], out);
-  };
-  pool.ParallelForChunks(0, 5 * C, [&](std::ptrdiff_t b0, std::ptrdiff_t e0, int slot) {
-    for (std::ptrdiff_t t = b0; t < e0; ++t) moment(t, slot);
-  });
+  buf.scratch.resize(pool.num_threads());
   if (grad_a) buf.adjoints.resize(plane * 3 * C);
-  // The map and its partial derivatives over fixed bands of rows (partial
-  // totals summed in band order: the result does not depend on scheduling).
-  constexpr int kBands = 8;
-  std::vector<double> totals(static_cast<size_t>(C) * kBands, 0.0);
-  pool.ParallelFor(0, C * kBands, [&](std::ptrdiff_t task) {
-    const int c = static_cast<int>(task / kBands), band = static_cast<int>(task % kBands);
-    const T* mom = buf.moments.data() + static_cast<size_t>(c) * 5 * plane;
-    const T *mu_a = mom, *mu_b = mom + plane, *e_aa = mom + 2 * plane, *e_bb = mom + 3 * plane,
-            *e_ab = mom + 4 * plane;
-    T* adj = grad_a ? buf.adjoints.data() + static_cast<size_t>(c) * 3 * plane : nullptr;
-    const size_t i0 = static_cast<size_t>(h * band / kBands) * w, i1 = static_cast<size_t>(h * (band + 1) / kBands) * w;
-    // Blocks of the band: the map (and its partials) in a loop without a
-    // serial dependency, so that it vectorises; then the block's values
-    // summed in double, in order.
-    constexpr size_t kBlock = 256;
-    T map[kBlock];
-    double total = 0;
-    for (size_t b0 = i0; b0 < i1; b0 += kBlock) {
-      const size_t n = std::min(kBlock, i1 - b0);
-      if (adj) {
-        SsimMapBlock<T, true>(mu_a + b0, mu_b + b0, e_aa + b0, e_bb + b0, e_ab + b0, T(inv_n), n, map, adj + b0,
-                              adj + plane + b0, adj + 2 * plane + b0);
-      } else {
-        SsimMapBlock<T, false>(mu_a + b0, mu_b + b0, e_aa + b0, e_bb + b0, e_ab + b0, T(inv_n), n, map, nullptr,
-                               nullptr, nullptr);
-      }
-      for (size_t j = 0; j < n; ++j) total += static_cast<double>(map[j]);
-    }
-    totals[task] = total;
-  });
-  if (grad_a) {
-    // The blur is self-adjoint (symmetric window, zero padding). The moment
-    // planes are free now: the blurred adjoints go there.
-    T* blurred = buf.moments.data();
-    pool.ParallelForChunks(0, 3 * C, [&](std::ptrdiff_t b0, std::ptrdiff_t e0, int slot) {
-      for (std::ptrdiff_t t = b0; t < e0; ++t)
-        Blur(buf.adjoints.data() + t * plane, h, w, g, &buf.tmp[slot], blurred + t * plane);
-    });
-    grad_a->resize(shape.size());
-    pool.ParallelFor(0, C * kBands, [&](std::ptrdiff_t task) {
-      const int c = static_cast<int>(task / kBands), band = static_cast<int>(task % kBands);
+  const int bands = (h + kBandRows - 1) / kBandRows;
+  auto band_rows = [&](int band, int* y0, int* y1) {
+    *y0 = static_cast<int>(static_cast<int64_t>(h) * band / bands);
+    *y1 = static_cast<int>(static_cast<int64_t>(h) * (band + 1) / bands);
+  };
+  // Map totals per (channel, band), in double, summed in that order.
+  std::vector<double> totals(static_cast<size_t>(C) * bands, 0.0);
+  pool.ParallelForChunks(0, static_cast<std::ptrdiff_t>(C) * bands, [&](std::ptrdiff_t t0, std::ptrdiff_t t1, int slot) {
+    for (std::ptrdiff_t task = t0; task < t1; ++task) {
+      const int c = static_cast<int>(task / bands);
+      int y0, y1;
+      band_rows(static_cast<int>(task % bands), &y0, &y1);
       const T* pa = a + c * plane;
       const T* pb = b + c * plane;
-      const T* bl = blurred + static_cast<size_t>(c) * 3 * plane;
-      T* ga = grad_a->data() + c * plane;
-      const size_t i0 = static_cast<size_t>(h * band / kBands) * w, i1 = static_cast<size_t>(h * (band + 1) / kBands) * w;
-      for (size_t i = i0; i < i1; ++i) ga[i] = bl[i] + 2 * pa[i] * bl[plane + i] + pb[i] * bl[2 * plane + i];
-    });
+      T* adj = grad_a ? buf.adjoints.data() + static_cast<size_t>(c) * 3 * plane : nullptr;
+      auto moment_row = [&](int k, int y, T* dst) -> const T* {
+        const T* ra = pa + static_cast<size_t>(y) * W;
+        const T* rb = pb + static_cast<size_t>(y) * W;
+        if (k == 0) return ra;
+        if (k == 1) return rb;
+        const T* x = k == 3 ? rb : ra;
+        const T* z = k == 2 ? ra : rb;
+        for (size_t i = 0; i < W; ++i) dst[i] = x[i] * z[i];
+        return dst;
+      };
+      double lanes[kSumLanes] = {};
+      T* map = nullptr;
+      auto emit = [&](int y, const T* const* m) {
+        const size_t at = static_cast<size_t>(y) * W;
+        if (adj) {
+          SsimMapBlock<T, true>(m[0], m[1], m[2], m[3], m[4], T(inv_n), W, map, adj + at, adj + plane + at,
+                                adj + 2 * plane + at);
+        } else {
+          SsimMapBlock<T, false>(m[0], m[1], m[2], m[3], m[4], T(inv_n), W, map, nullptr, nullptr, nullptr);
+        }
+        AddToLanes(map, W, lanes);
+      };
+      thread_local std::vector<T> map_row;
+      map_row.resize(W);
+      map = map_row.data();
+      BlurBand<T, 5>(h, w, y0, y1, g, &buf.scratch[slot], moment_row, emit);
+      totals[task] = LaneTotal(lanes);
+    }
+  }, 1);
+  if (grad_a) {
+    grad_a->resize(shape.size());
+    pool.ParallelForChunks(0, static_cast<std::ptrdiff_t>(C) * bands, [&](std::ptrdiff_t t0, std::ptrdiff_t t1, int slot) {
+      for (std::ptrdiff_t task = t0; task < t1; ++task) {
+        const int c = static_cast<int>(task / bands);
+        int y0, y1;
+        band_rows(static_cast<int>(task % bands), &y0, &y1);
+        const T* pa = a + c * plane;
+        const T* pb = b + c * plane;
+        const T* adj = buf.adjoints.data() + static_cast<size_t>(c) * 3 * plane;
+        T* ga = grad_a->data() + c * plane;
+        auto adjoint_row = [&](int k, int y, T*) -> const T* { return adj + k * plane + static_cast<size_t>(y) * W; };
+        auto emit = [&](int y, const T* const* bl) {
+          const size_t at = static_cast<size_t>(y) * W;
+          for (size_t i = 0; i < W; ++i) ga[at + i] = bl[0][i] + 2 * pa[at + i] * bl[1][i] + pb[at + i] * bl[2][i];
+        };
+        BlurBand<T, 3>(h, w, y0, y1, g, &buf.scratch[slot], adjoint_row, emit);
+      }
+    }, 1);
   }
   double total = 0;
   for (double t : totals) total += t;
