@@ -17,6 +17,12 @@ target_include_directories(carf_bench_raster PRIVATE ${CMAKE_SOURCE_DIR}/tests/s
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_sources(carf_splat PRIVATE src/cpu/tiles_avx2.cc)
   target_compile_definitions(carf_splat PRIVATE CARF_SPLAT_HAVE_AVX2=1)
-  set_source_files_properties(src/cpu/tiles_avx2.cc PROPERTIES COMPILE_OPTIONS "-fno-trapping-math;-fno-math-errno;-Wno-psabi;-mavx2;-ffp-contract=off")
+  # GCC: the file selects AVX2 for the kernels alone by a target pragma (see
+  # the file); other compilers compile the whole file for AVX2.
+  set(carf_avx2_options "-fno-trapping-math;-fno-math-errno;-Wno-psabi;-ffp-contract=off")
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    list(APPEND carf_avx2_options "-mavx2")
+  endif()
+  set_source_files_properties(src/cpu/tiles_avx2.cc PROPERTIES COMPILE_OPTIONS "${carf_avx2_options}")
 endif()
 set_source_files_properties(src/cpu/tiles.cc PROPERTIES COMPILE_OPTIONS "-fno-trapping-math;-fno-math-errno;-Wno-psabi;-ffp-contract=off")

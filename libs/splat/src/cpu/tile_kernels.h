@@ -18,6 +18,9 @@
 // slot's gradient records (backward): no hazards.
 //
 // Requires: CARF_TILE_NAMESPACE defined to the namespace to put these in.
+// A header added to the includes below must also be included by
+// tiles_avx2.cc before its target pragma (so that the library's inline
+// functions keep the baseline target; see there).
 
 #include <algorithm>
 #include <cmath>
