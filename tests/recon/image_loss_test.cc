@@ -27,17 +27,16 @@ TEST(SsimTest, IdenticalImagesGiveOne) {
   EXPECT_NEAR(Ssim<double>(shape, a.data(), a.data()), 1.0, 1e-12);
 }
 
-TEST(SsimTest, GradientMatchesFiniteDifferences) {
-  // Smaller than the window so that every pixel sees the zero-padded border.
-  const PlanarImageShape shape{2, 7, 15};
-  std::vector<double> a = RandomImage(shape.size(), 2);
-  const std::vector<double> b = RandomImage(shape.size(), 3);
-  std::vector<double> grad;
-  Ssim<double>(shape, a.data(), b.data(), &grad);
-  ASSERT_EQ(grad.size(), shape.size());
-  const double h = 1e-6;
+// Central differences of SSIM with respect to a at the given pixels against
+// grad: the worst absolute difference and the largest difference quotient.
+struct FdResult {
   double max_err = 0, max_grad = 0;
-  for (size_t i = 0; i < shape.size(); ++i) {
+};
+FdResult CheckSsimGradient(const PlanarImageShape& shape, std::vector<double> a, const std::vector<double>& b,
+                           const std::vector<double>& grad, const std::vector<size_t>& pixels) {
+  const double h = 1e-6;
+  FdResult r;
+  for (size_t i : pixels) {
     const double saved = a[i];
     a[i] = saved + h;
     const double plus = Ssim<double>(shape, a.data(), b.data());
@@ -45,11 +44,24 @@ TEST(SsimTest, GradientMatchesFiniteDifferences) {
     const double minus = Ssim<double>(shape, a.data(), b.data());
     a[i] = saved;
     const double fd = (plus - minus) / (2 * h);
-    max_err = std::max(max_err, std::abs(fd - grad[i]));
-    max_grad = std::max(max_grad, std::abs(fd));
+    r.max_err = std::max(r.max_err, std::abs(fd - grad[i]));
+    r.max_grad = std::max(r.max_grad, std::abs(fd));
   }
-  EXPECT_GT(max_grad, 1e-4);
-  EXPECT_LT(max_err, 1e-7 + 1e-5 * max_grad);
+  return r;
+}
+
+TEST(SsimTest, GradientMatchesFiniteDifferences) {
+  // Smaller than the window so that every pixel sees the zero-padded border.
+  const PlanarImageShape shape{2, 7, 15};
+  const std::vector<double> a = RandomImage(shape.size(), 2), b = RandomImage(shape.size(), 3);
+  std::vector<double> grad;
+  Ssim<double>(shape, a.data(), b.data(), &grad);
+  ASSERT_EQ(grad.size(), shape.size());
+  std::vector<size_t> all(shape.size());
+  for (size_t i = 0; i < all.size(); ++i) all[i] = i;
+  const FdResult r = CheckSsimGradient(shape, a, b, grad, all);
+  EXPECT_GT(r.max_grad, 1e-4);
+  EXPECT_LT(r.max_err, 1e-7 + 1e-5 * r.max_grad);
 }
 
 // The definition written out per pixel: 11 x 11 Gaussian window (sigma 1.5,
@@ -105,7 +117,7 @@ TEST(SsimTest, MatchesThePerPixelDefinition) {
 // halos must give exactly the whole-image blur, value and gradient.
 TEST(SsimTest, RowBandsMatchTheDefinitionAndFiniteDifferences) {
   const PlanarImageShape shape{1, 150, 14};
-  std::vector<double> a = RandomImage(shape.size(), 10);
+  const std::vector<double> a = RandomImage(shape.size(), 10);
   const std::vector<double> noise = RandomImage(shape.size(), 11);
   std::vector<double> b(shape.size());
   for (size_t i = 0; i < b.size(); ++i) b[i] = 0.6 * a[i] + 0.4 * noise[i];
@@ -113,24 +125,12 @@ TEST(SsimTest, RowBandsMatchTheDefinitionAndFiniteDifferences) {
   EXPECT_NEAR(Ssim<double>(shape, a.data(), b.data(), &grad), NaiveSsim(shape, a, b), 1e-12);
   // Pixels on both sides of the band borders (rows 50 and 100 of 150 in
   // three bands) and within a window of them.
-  const double h = 1e-6;
-  double max_err = 0, max_grad = 0;
-  for (int y : {0, 44, 49, 50, 55, 95, 99, 100, 104, 149}) {
-    for (int x : {0, 6, 13}) {
-      const size_t i = static_cast<size_t>(y) * shape.width + x;
-      const double saved = a[i];
-      a[i] = saved + h;
-      const double plus = Ssim<double>(shape, a.data(), b.data());
-      a[i] = saved - h;
-      const double minus = Ssim<double>(shape, a.data(), b.data());
-      a[i] = saved;
-      const double fd = (plus - minus) / (2 * h);
-      max_err = std::max(max_err, std::abs(fd - grad[i]));
-      max_grad = std::max(max_grad, std::abs(fd));
-    }
-  }
-  EXPECT_GT(max_grad, 1e-6);
-  EXPECT_LT(max_err, 1e-9 + 1e-5 * max_grad);
+  std::vector<size_t> pixels;
+  for (int y : {0, 44, 49, 50, 55, 95, 99, 100, 104, 149})
+    for (int x : {0, 6, 13}) pixels.push_back(static_cast<size_t>(y) * shape.width + x);
+  const FdResult r = CheckSsimGradient(shape, a, b, grad, pixels);
+  EXPECT_GT(r.max_grad, 1e-6);
+  EXPECT_LT(r.max_err, 1e-9 + 1e-5 * r.max_grad);
 }
 
 TEST(SsimTest, FloatAgreesWithDouble) {

@@ -241,6 +241,7 @@ template <typename T>
 struct SsimBuffers {
   std::vector<T> adjoints;                // per channel: d_mu, d_aa, d_ab
   std::vector<std::vector<T>> scratch;    // per pool slot (BlurBand)
+  std::vector<std::vector<T>> map_row;    // per pool slot: one row of the SSIM map
 };
 
 // Two fused passes over row bands of each channel. The first blurs the five
@@ -264,69 +265,66 @@ T Ssim(const PlanarImageShape& shape, const T* a, const T* b, std::vector<T>* gr
   SsimBuffers<T>& buf = caller_buffers;
   buf.scratch.resize(pool.num_threads());
   if (grad_a) buf.adjoints.resize(plane * 3 * C);
+  buf.map_row.resize(pool.num_threads());
+  // Tasks of both passes: (channel, row band) pairs; fn(task, c, y0, y1, slot)
+  // for band rows [y0, y1) of channel c.
   const int bands = (h + kBandRows - 1) / kBandRows;
-  auto band_rows = [&](int band, int* y0, int* y1) {
-    *y0 = static_cast<int>(static_cast<int64_t>(h) * band / bands);
-    *y1 = static_cast<int>(static_cast<int64_t>(h) * (band + 1) / bands);
+  auto for_each_band = [&](const auto& fn) {
+    pool.ParallelForChunks(0, static_cast<std::ptrdiff_t>(C) * bands, [&](std::ptrdiff_t t0, std::ptrdiff_t t1, int slot) {
+      for (std::ptrdiff_t task = t0; task < t1; ++task) {
+        const int c = static_cast<int>(task / bands), band = static_cast<int>(task % bands);
+        fn(task, c, static_cast<int>(static_cast<int64_t>(h) * band / bands),
+           static_cast<int>(static_cast<int64_t>(h) * (band + 1) / bands), slot);
+      }
+    }, 1);
   };
   // Map totals per (channel, band), in double, summed in that order.
   std::vector<double> totals(static_cast<size_t>(C) * bands, 0.0);
-  pool.ParallelForChunks(0, static_cast<std::ptrdiff_t>(C) * bands, [&](std::ptrdiff_t t0, std::ptrdiff_t t1, int slot) {
-    for (std::ptrdiff_t task = t0; task < t1; ++task) {
-      const int c = static_cast<int>(task / bands);
-      int y0, y1;
-      band_rows(static_cast<int>(task % bands), &y0, &y1);
-      const T* pa = a + c * plane;
-      const T* pb = b + c * plane;
-      T* adj = grad_a ? buf.adjoints.data() + static_cast<size_t>(c) * 3 * plane : nullptr;
-      auto moment_row = [&](int k, int y, T* dst) -> const T* {
-        const T* ra = pa + static_cast<size_t>(y) * W;
-        const T* rb = pb + static_cast<size_t>(y) * W;
-        if (k == 0) return ra;
-        if (k == 1) return rb;
-        const T* x = k == 3 ? rb : ra;
-        const T* z = k == 2 ? ra : rb;
-        for (size_t i = 0; i < W; ++i) dst[i] = x[i] * z[i];
-        return dst;
-      };
-      double lanes[kSumLanes] = {};
-      T* map = nullptr;
-      auto emit = [&](int y, const T* const* m) {
-        const size_t at = static_cast<size_t>(y) * W;
-        if (adj) {
-          SsimMapBlock<T, true>(m[0], m[1], m[2], m[3], m[4], T(inv_n), W, map, adj + at, adj + plane + at,
-                                adj + 2 * plane + at);
-        } else {
-          SsimMapBlock<T, false>(m[0], m[1], m[2], m[3], m[4], T(inv_n), W, map, nullptr, nullptr, nullptr);
-        }
-        AddToLanes(map, W, lanes);
-      };
-      thread_local std::vector<T> map_row;
-      map_row.resize(W);
-      map = map_row.data();
-      BlurBand<T, 5>(h, w, y0, y1, g, &buf.scratch[slot], moment_row, emit);
-      totals[task] = LaneTotal(lanes);
-    }
-  }, 1);
+  for_each_band([&](std::ptrdiff_t task, int c, int y0, int y1, int slot) {
+    const T* pa = a + c * plane;
+    const T* pb = b + c * plane;
+    T* adj = grad_a ? buf.adjoints.data() + static_cast<size_t>(c) * 3 * plane : nullptr;
+    auto moment_row = [&](int k, int y, T* dst) -> const T* {
+      const T* ra = pa + static_cast<size_t>(y) * W;
+      const T* rb = pb + static_cast<size_t>(y) * W;
+      if (k == 0) return ra;
+      if (k == 1) return rb;
+      const T* x = k == 3 ? rb : ra;
+      const T* z = k == 2 ? ra : rb;
+      for (size_t i = 0; i < W; ++i) dst[i] = x[i] * z[i];
+      return dst;
+    };
+    double lanes[kSumLanes] = {};
+    std::vector<T>& map_row = buf.map_row[slot];
+    map_row.resize(W);
+    T* map = map_row.data();
+    auto emit = [&](int y, const T* const* m) {
+      const size_t at = static_cast<size_t>(y) * W;
+      if (adj) {
+        SsimMapBlock<T, true>(m[0], m[1], m[2], m[3], m[4], T(inv_n), W, map, adj + at, adj + plane + at,
+                              adj + 2 * plane + at);
+      } else {
+        SsimMapBlock<T, false>(m[0], m[1], m[2], m[3], m[4], T(inv_n), W, map, nullptr, nullptr, nullptr);
+      }
+      AddToLanes(map, W, lanes);
+    };
+    BlurBand<T, 5>(h, w, y0, y1, g, &buf.scratch[slot], moment_row, emit);
+    totals[task] = LaneTotal(lanes);
+  });
   if (grad_a) {
     grad_a->resize(shape.size());
-    pool.ParallelForChunks(0, static_cast<std::ptrdiff_t>(C) * bands, [&](std::ptrdiff_t t0, std::ptrdiff_t t1, int slot) {
-      for (std::ptrdiff_t task = t0; task < t1; ++task) {
-        const int c = static_cast<int>(task / bands);
-        int y0, y1;
-        band_rows(static_cast<int>(task % bands), &y0, &y1);
-        const T* pa = a + c * plane;
-        const T* pb = b + c * plane;
-        const T* adj = buf.adjoints.data() + static_cast<size_t>(c) * 3 * plane;
-        T* ga = grad_a->data() + c * plane;
-        auto adjoint_row = [&](int k, int y, T*) -> const T* { return adj + k * plane + static_cast<size_t>(y) * W; };
-        auto emit = [&](int y, const T* const* bl) {
-          const size_t at = static_cast<size_t>(y) * W;
-          for (size_t i = 0; i < W; ++i) ga[at + i] = bl[0][i] + 2 * pa[at + i] * bl[1][i] + pb[at + i] * bl[2][i];
-        };
-        BlurBand<T, 3>(h, w, y0, y1, g, &buf.scratch[slot], adjoint_row, emit);
-      }
-    }, 1);
+    for_each_band([&](std::ptrdiff_t, int c, int y0, int y1, int slot) {
+      const T* pa = a + c * plane;
+      const T* pb = b + c * plane;
+      const T* adj = buf.adjoints.data() + static_cast<size_t>(c) * 3 * plane;
+      T* ga = grad_a->data() + c * plane;
+      auto adjoint_row = [&](int k, int y, T*) -> const T* { return adj + k * plane + static_cast<size_t>(y) * W; };
+      auto emit = [&](int y, const T* const* bl) {
+        const size_t at = static_cast<size_t>(y) * W;
+        for (size_t i = 0; i < W; ++i) ga[at + i] = bl[0][i] + 2 * pa[at + i] * bl[1][i] + pb[at + i] * bl[2][i];
+      };
+      BlurBand<T, 3>(h, w, y0, y1, g, &buf.scratch[slot], adjoint_row, emit);
+    });
   }
   double total = 0;
   for (double t : totals) total += t;
