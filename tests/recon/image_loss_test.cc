@@ -116,7 +116,9 @@ TEST(SsimTest, MatchesThePerPixelDefinition) {
 // Images taller than one row band of the fused passes (64 rows): the bands'
 // halos must give exactly the whole-image blur, value and gradient.
 TEST(SsimTest, RowBandsMatchTheDefinitionAndFiniteDifferences) {
-  const PlanarImageShape shape{1, 150, 14};
+  // Three channels (tasks are (channel, band) pairs), wide enough for the
+  // horizontal pass's in-place interior (w >= 20).
+  const PlanarImageShape shape{3, 150, 31};
   const std::vector<double> a = RandomImage(shape.size(), 10);
   const std::vector<double> noise = RandomImage(shape.size(), 11);
   std::vector<double> b(shape.size());
@@ -126,8 +128,10 @@ TEST(SsimTest, RowBandsMatchTheDefinitionAndFiniteDifferences) {
   // Pixels on both sides of the band borders (rows 50 and 100 of 150 in
   // three bands) and within a window of them.
   std::vector<size_t> pixels;
-  for (int y : {0, 44, 49, 50, 55, 95, 99, 100, 104, 149})
-    for (int x : {0, 6, 13}) pixels.push_back(static_cast<size_t>(y) * shape.width + x);
+  const size_t plane = static_cast<size_t>(shape.height) * shape.width;
+  for (int c : {0, 2})
+    for (int y : {0, 44, 49, 50, 55, 95, 99, 100, 104, 149})
+      for (int x : {0, 4, 15, 30}) pixels.push_back(c * plane + static_cast<size_t>(y) * shape.width + x);
   const FdResult r = CheckSsimGradient(shape, a, b, grad, pixels);
   EXPECT_GT(r.max_grad, 1e-6);
   EXPECT_LT(r.max_err, 1e-9 + 1e-5 * r.max_grad);

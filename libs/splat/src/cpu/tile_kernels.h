@@ -457,6 +457,22 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
   ScatterTile(s.last_u, W, H, x0, y0, ctx->num_contrib.data());
 }
 
+// The tile's segments ordered by seg_last (ties in any order: callers only
+// compare against it), by insertion: 32 values, and no out-of-line std::sort
+// instantiation (whose comparator calls would not be inlined into it in the
+// AVX2 unit, where the library keeps the baseline target).
+inline void SegmentsByLast(const uint32_t* seg_last, bool decreasing, int order[kSegments]) {
+  for (int i = 0; i < kSegments; ++i) {
+    int j = i;
+    for (; j > 0; --j) {
+      const uint32_t prev = seg_last[order[j - 1]];
+      if (decreasing ? prev >= seg_last[i] : prev <= seg_last[i]) break;
+      order[j] = order[j - 1];
+    }
+    order[j] = i;
+  }
+}
+
 // Per tile pixel p of the tile at (x0, y0): its coordinates and the 1-based
 // list position of its last contributor (0 outside the image), the maximum of
 // those per segment; returns the maximum over the tile.
@@ -667,8 +683,7 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
   // Segments open at list position k: some pixel's last contributor is
   // after k. Walking k down opens segments in decreasing order of seg_last.
   int order[kSegments];
-  for (int seg = 0; seg < kSegments; ++seg) order[seg] = seg;
-  std::sort(order, order + kSegments, [&](int a, int b) { return s.seg_last[a] > s.seg_last[b]; });
+  SegmentsByLast(s.seg_last, /*decreasing=*/true, order);
   uint32_t open = 0;
   int opened = 0;
 
@@ -792,11 +807,8 @@ inline void ReplayTile(int tile, const RasterContext<T>* ctx, Visitor& visit) {
   // order of seg_last as k walks up.
   int order[kSegments];
   uint32_t open = 0;
-  for (int seg = 0; seg < kSegments; ++seg) {
-    order[seg] = seg;
-    open |= s.seg_last[seg] > 0 ? SegmentBit(seg) : 0;
-  }
-  std::sort(order, order + kSegments, [&](int a, int b) { return s.seg_last[a] < s.seg_last[b]; });
+  for (int seg = 0; seg < kSegments; ++seg) open |= s.seg_last[seg] > 0 ? SegmentBit(seg) : 0;
+  SegmentsByLast(s.seg_last, /*decreasing=*/false, order);
   int closed = 0;
   for (uint32_t k = 0; k < max_last; ++k) {
     while (closed < kSegments && s.seg_last[order[closed]] <= k) open &= ~SegmentBit(order[closed++]);

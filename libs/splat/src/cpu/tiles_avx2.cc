@@ -31,7 +31,7 @@
 #endif
 
 #define CARF_TILE_NAMESPACE avx2
-#define CARF_TILE_AVX2 1  // simd8.h: the AVX forms (GCC's pragma does not define __AVX__)
+#define CARF_TILE_AVX2 1  // simd8.h: the AVX forms (GCC 12 does not define __AVX__ under the pragma)
 #include "cpu/tile_kernels.h"
 #include "cpu/tile_dispatch.h"
 
