@@ -125,10 +125,12 @@ template <typename T, int K, typename RowFn, typename EmitFn>
 void BlurBand(int h, int w, int y0, int y1, const std::array<T, kWindow>& g, std::vector<T>* scratch, RowFn&& row,
               EmitFn&& emit) {
   const size_t W = static_cast<size_t>(w);
-  // K rings of kWindow rows, one zero row, K output rows, K input rows, the edge copy.
-  scratch->assign(W * (K * kWindow + 1 + 2 * K) + W + 4 * kRadius, T(0));
+  // K rings of kWindow rows, one zero row, K output rows, K input rows, the
+  // edge copy (all written before they are read, but the zero row).
+  scratch->resize(W * (K * kWindow + 1 + 2 * K) + W + 4 * kRadius);
   T* ring = scratch->data();
-  const T* zeros = ring + W * K * kWindow;
+  T* zeros = ring + W * K * kWindow;
+  std::fill_n(zeros, W, T(0));
   T* outs = ring + W * (K * kWindow + 1);
   T* ins = outs + W * K;
   T* edge = ins + W * K;
@@ -215,20 +217,15 @@ CARF_LOSS_CLONES void CombineBand(const float* __restrict a, const float* __rest
     grad[i] = wl1 * (sign * inv_n) - wssim * g_ssim[i];
   }
   double sa[kSumLanes] = {}, sq[kSumLanes] = {};
-  size_t i = 0;
-  for (; i + kSumLanes <= n; i += kSumLanes) {
-    for (int l = 0; l < kSumLanes; ++l) {
-      const float d = a[i + l] - b[i + l];
-      sa[l] += std::abs(static_cast<double>(d));
-      const double dd = static_cast<double>(a[i + l]) - b[i + l];
-      sq[l] += dd * dd;
-    }
-  }
-  for (int l = 0; i < n; ++i, ++l) {
-    const double dd = static_cast<double>(a[i]) - b[i];
-    sa[l] += std::abs(static_cast<double>(a[i] - b[i]));
+  auto add = [&](int l, size_t j) {
+    sa[l] += std::abs(static_cast<double>(a[j] - b[j]));
+    const double dd = static_cast<double>(a[j]) - b[j];
     sq[l] += dd * dd;
-  }
+  };
+  size_t i = 0;
+  for (; i + kSumLanes <= n; i += kSumLanes)
+    for (int l = 0; l < kSumLanes; ++l) add(l, i + l);
+  for (int l = 0; i < n; ++i, ++l) add(l, i);
   *abs_sum = LaneTotal(sa);
   *sq_sum = LaneTotal(sq);
 }

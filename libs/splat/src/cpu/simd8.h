@@ -24,7 +24,11 @@
 
 // The AVX-only specialisations below are compiled where the unit is built
 // for AVX (__AVX__) or, with GCC, where tiles_avx2.cc selects AVX2 by a target
-// pragma (CARF_TILE_AVX2; GCC does not define __AVX__ there).
+// pragma (CARF_TILE_AVX2; GCC 12 does not define __AVX__ there).
+#if defined(__AVX__) || defined(CARF_TILE_AVX2)
+#define CARF_SIMD8_AVX 1
+#endif
+
 namespace carf::splat::cpu::CARF_TILE_NAMESPACE {
 
 template <typename T>
@@ -72,7 +76,7 @@ inline V Select8(const M& m, const V& a, const V& b) {
   return m ? a : b;
 }
 
-#if defined(__AVX__) || defined(CARF_TILE_AVX2)
+#if defined(CARF_SIMD8_AVX)
 // One blend on the masks' sign bits where the unit is built for AVX (the
 // generic select tests m != 0 first: two more operations on the chain).
 template <>
@@ -95,7 +99,7 @@ inline bool Any8(const M& m) {
   return acc != 0;
 }
 
-#if defined(__AVX__) || defined(CARF_TILE_AVX2)
+#if defined(CARF_SIMD8_AVX)
 // One instruction where the unit is built for AVX (the AVX2 kernels).
 template <>
 inline bool Any8(const Simd8<float>::M& m) {
@@ -123,7 +127,7 @@ template <typename V>
 inline V Max8(const V& a, const V& b) {
   return a > b ? a : b;
 }
-#if defined(__AVX__) || defined(CARF_TILE_AVX2)
+#if defined(CARF_SIMD8_AVX)
 template <>
 inline Simd8<float>::V Min8(const Simd8<float>::V& a, const Simd8<float>::V& b) {
   return __builtin_ia32_minps256(a, b);

@@ -299,8 +299,6 @@ inline void PrefetchRecord(const RasterContext<T>* ctx, uint32_t rank, int chann
 
 // The 16 x 16 window of an H x W plane at (x0, y0) into a tile array, `fill`
 // where it leaves the image: row by row, contiguous copies (vectorised).
-// Plain loops, not std algorithms: an out-of-line std instantiation compiled
-// in the AVX2 unit could be shared with the baseline code (unoptimised builds).
 template <typename E>
 inline void GatherTile(const E* plane, int W, int H, int x0, int y0, E fill, E* tile) {
   const int n = W - x0 < kTileSize ? W - x0 : kTileSize;

@@ -12,8 +12,11 @@
 
 // Always inlined, also in unoptimised builds: for templates that the CPU tile
 // kernels instantiate with vector types in both their baseline and their AVX2
-// unit, so that no out-of-line copy compiled for AVX2 can be shared with the
-// baseline code.
+// unit. With GCC the shared headers keep the baseline target in the AVX2 unit
+// (tiles_avx2.cc), so inlining is what compiles them into its AVX2 callers (an
+// out-of-line baseline copy would also pass 256-bit vectors by another ABI);
+// with other compilers, which build that whole unit for AVX2, it keeps an
+// out-of-line AVX2 copy from being shared with the baseline code.
 #if defined(__CUDACC__)
 #define CARF_FORCE_INLINE __forceinline__
 #elif defined(__GNUC__)
