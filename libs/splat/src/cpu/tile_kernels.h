@@ -563,7 +563,7 @@ inline T ChannelPass(BackwardScratch<T>& s, int num_touched, int c, T value) {
 // one per channel (as gsplat's backward, reduced over the channels). The
 // generic-width path below computes the same in three passes.
 template <typename T, int kC, bool kDepthAlpha>
-inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& arg, const T* col, T depth, T mx, T my,
+inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& arg, const T* col, T depth, T mx,
                                   const T conic[3], T opacity, uint32_t k, uint32_t todo, T* rec) {
   using V = typename Simd8<T>::V;
   using M = typename Simd8<T>::M;
@@ -573,7 +573,7 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
   value[kC] = Splat8<V>(depth);
   value[kC + 1] = Splat8<V>(T(1));
   const V max_alpha = Splat8<V>(T(kMaxAlpha)), zero = Splat8<V>(T(0)), one = Splat8<V>(T(1));
-  const V vmx = Splat8<V>(mx), vmy = Splat8<V>(my);
+  const V vmx = Splat8<V>(mx);
   const M vk = Splat8<M>(static_cast<typename Simd8<T>::Int>(k));
   // Sums over pixels of t = dL/dpower and its moments t dx, t dy,
   // t dx^2, t dx dy, t dy^2: the mean2d and conic gradients are these times
@@ -608,31 +608,40 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
     Store8(s.w_lane + p0, w);
     Store8(s.trans + p0, Select8(ok, trans_i, trans));
   }
-  V l_val[kC + 2], l_t = zero, l_tx = zero, l_ty = zero, l_txx = zero, l_txy = zero, l_tyy = zero;
+  // The sums, per tile half: there dx = mx - px is one vector for all rows
+  // and dy = my - py one scalar per row (SegmentArg's dy), so per half only
+  // t, t dy and t dy^2 are summed over its segments; the moments with dx are
+  // those sums times dx and dx^2 once per Gaussian (a fixed order: the
+  // result is deterministic).
+  V l_val[kC + 2], s_t[2], s_ty[2], s_tyy[2];
   for (int c = 0; c < kC + 2; ++c) l_val[c] = zero;
-  for (uint32_t m = todo; m != 0; m &= m - 1) {
-    const int p0 = __builtin_ctz(m) * kSegment;
-    const V w = Load8<V>(s.w_lane + p0);
-    for (int c = 0; c < kN; ++c) l_val[c] += w * Load8<V>(s.dpix[c] + p0);
-    const V dx = vmx - Load8<V>(s.px + p0), dy = vmy - Load8<V>(s.py + p0);
-    const V t = Load8<V>(s.t_lane + p0);
-    const V tx = t * dx, ty = t * dy;
-    l_t += t;
-    l_tx += tx;
-    l_ty += ty;
-    l_txx += tx * dx;
-    l_txy += tx * dy;
-    l_tyy += ty * dy;
+  for (int h = 0; h < 2; ++h) {
+    V a_t = zero, a_ty = zero, a_tyy = zero;
+    for (uint32_t m = todo & (h == 0 ? 0x55555555u : 0xAAAAAAAAu); m != 0; m &= m - 1) {
+      const int seg = __builtin_ctz(m), p0 = seg * kSegment;
+      const V w = Load8<V>(s.w_lane + p0);
+      for (int c = 0; c < kN; ++c) l_val[c] += w * Load8<V>(s.dpix[c] + p0);
+      const V t = Load8<V>(s.t_lane + p0), dy = Splat8<V>(arg.dy[seg >> 1]);
+      const V ty = t * dy;
+      a_t += t;
+      a_ty += ty;
+      a_tyy += ty * dy;
+    }
+    s_t[h] = a_t;
+    s_ty[h] = a_ty;
+    s_tyy[h] = a_tyy;
   }
+  const V dx0 = vmx - Load8<V>(s.px), dx1 = vmx - Load8<V>(s.px + kSegment);
   for (int c = 0; c < kC; ++c) rec[kGColor + c] += LaneSum8(l_val[c]);
   if constexpr (kDepthAlpha) rec[kGDepth] += LaneSum8(l_val[kC]);
   // dpower/dmean = -(A dx + B dy, C dy + B dx); dpower/dconic = -(dx^2 / 2, dx dy, dy^2 / 2).
-  const T st = LaneSum8(l_t), stx = LaneSum8(l_tx), sty = LaneSum8(l_ty);
+  const V tx0 = s_t[0] * dx0, tx1 = s_t[1] * dx1;
+  const T st = LaneSum8(s_t[0] + s_t[1]), stx = LaneSum8(tx0 + tx1), sty = LaneSum8(s_ty[0] + s_ty[1]);
   rec[kGMeanX] -= conic[0] * stx + conic[1] * sty;
   rec[kGMeanY] -= conic[2] * sty + conic[1] * stx;
-  rec[kGConicA] -= T(0.5) * LaneSum8(l_txx);
-  rec[kGConicB] -= LaneSum8(l_txy);
-  rec[kGConicC] -= T(0.5) * LaneSum8(l_tyy);
+  rec[kGConicA] -= T(0.5) * LaneSum8(tx0 * dx0 + tx1 * dx1);
+  rec[kGConicB] -= LaneSum8(s_ty[0] * dx0 + s_ty[1] * dx1);
+  rec[kGConicC] -= T(0.5) * LaneSum8(s_tyy[0] + s_tyy[1]);
   // Opacities reach the kernels only at 1/255 or more (footprints are empty below).
   rec[kGOpacity] += st / opacity;
 }
@@ -708,9 +717,9 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
     if constexpr (kC > 0) {
       const T* col = colors + static_cast<size_t>(g) * kC;
       if (depth_alpha) {
-        BackwardGaussianFused<T, kC, true>(s, arg, col, R.depth, mx, my, conic, opacity, k, todo, rec);
+        BackwardGaussianFused<T, kC, true>(s, arg, col, R.depth, mx, conic, opacity, k, todo, rec);
       } else {
-        BackwardGaussianFused<T, kC, false>(s, arg, col, R.depth, mx, my, conic, opacity, k, todo, rec);
+        BackwardGaussianFused<T, kC, false>(s, arg, col, R.depth, mx, conic, opacity, k, todo, rec);
       }
       continue;
     }
