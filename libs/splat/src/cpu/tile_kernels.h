@@ -508,10 +508,8 @@ struct BackwardScratch {
   alignas(64) T trans_i[kTilePixels];
   alignas(64) T gauss[kTilePixels];
   alignas(64) T cdot[kTilePixels];  // c_i . dL/dpix
-  // Per-lane w_i = alpha_i T_i where Gaussian i contributes (else 0), and
-  // (fused path) t for its second pass.
+  // Generic width: per-lane w_i = alpha_i T_i where Gaussian i contributes (else 0).
   alignas(64) T w_lane[kTilePixels];
-  alignas(64) T t_lane[kTilePixels];
   // Fused path: 1 / (1 - alpha) (its first pass).
   alignas(64) T inv_one_minus[kTilePixels];
   alignas(64) typename Simd8<T>::Int last[kTilePixels];
@@ -550,7 +548,7 @@ inline T ChannelPass(BackwardScratch<T>& s, int num_touched, int c, T value) {
 }
 
 // The backward of one Gaussian over its segments, all channels fused (the
-// common widths C = 1, 3), in three loops (see below). With kDepthAlpha,
+// common widths C = 1, 3), in two loops (see below). With kDepthAlpha,
 // depth and alpha ride along as channels C and C + 1 (zero gradients for
 // the one that has no loss).
 //
@@ -577,10 +575,13 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
   const M vk = Splat8<M>(static_cast<typename Simd8<T>::Int>(k));
   // Sums over pixels of t = dL/dpower and its moments t dx, t dy,
   // t dx^2, t dx dy, t dy^2: the mean2d and conic gradients are these times
-  // per-Gaussian constants, applied once after the loop.
-  // Three loops over the segments: alpha (SegmentArg::ForEach), then the
-  // per-pixel chain (T, behind), keeping w and t per lane, then, free of that
-  // chain, the sums (fewer live values per loop, which is what bounds them).
+  // per-Gaussian constants, applied once after the loop. Two loops over the
+  // segments: alpha and 1 / (1 - alpha) (SegmentArg::ForEach), then, per tile
+  // half, the per-pixel chain (T, behind) and the sums. Within a half dx =
+  // mx - px is one vector for all rows and dy = my - py one scalar per row
+  // (SegmentArg's dy), so only t, t dy and t dy^2 are summed there; the
+  // moments with dx are those sums times dx and dx^2 once per Gaussian (a
+  // fixed order: the result is deterministic).
   arg.ForEach(todo, [&](int seg, const V& g, const M& ok) {
     const int p0 = seg * kSegment;
     // opacity G (G = exp(power)) where Gaussian i may contribute, else 0.
@@ -588,40 +589,33 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
     Store8(s.gauss + p0, raw_alpha);
     Store8(s.inv_one_minus + p0, one / (one - Min8(raw_alpha, max_alpha)));  // one division for both uses
   });
-  for (uint32_t m = todo; m != 0; m &= m - 1) {
-    const int p0 = __builtin_ctz(m) * kSegment;
-    const V raw_alpha = Load8<V>(s.gauss + p0);
-    const V alpha = Min8(raw_alpha, max_alpha);
-    const M ok = raw_alpha > zero;
-    const V inv_one_minus = Load8<V>(s.inv_one_minus + p0);
-    const V trans = Load8<V>(s.trans + p0);
-    const V trans_i = trans * inv_one_minus;
-    const V w = Select8(ok, alpha * trans_i, zero);
-    V cdot = zero;  // c_i . dL/dpix
-    for (int c = 0; c < kN; ++c) cdot += value[c] * Load8<V>(s.dpix[c] + p0);
-    const V behind = Load8<V>(s.behind + p0);
-    const V dl_da = trans_i * cdot - behind * inv_one_minus;
-    Store8(s.behind + p0, behind + w * cdot);  // w = 0 where this Gaussian does not contribute
-    // alpha = min(0.99, opacity G): no gradient through the clamp.
-    const M live = ok & (raw_alpha < max_alpha);
-    Store8(s.t_lane + p0, Select8(live, raw_alpha * dl_da, zero));  // dL/dpower; dL/dopacity = t / opacity
-    Store8(s.w_lane + p0, w);
-    Store8(s.trans + p0, Select8(ok, trans_i, trans));
-  }
-  // The sums, per tile half: there dx = mx - px is one vector for all rows
-  // and dy = my - py one scalar per row (SegmentArg's dy), so per half only
-  // t, t dy and t dy^2 are summed over its segments; the moments with dx are
-  // those sums times dx and dx^2 once per Gaussian (a fixed order: the
-  // result is deterministic).
   V l_val[kC + 2], s_t[2], s_ty[2], s_tyy[2];
   for (int c = 0; c < kC + 2; ++c) l_val[c] = zero;
   for (int h = 0; h < 2; ++h) {
     V a_t = zero, a_ty = zero, a_tyy = zero;
     for (uint32_t m = todo & (h == 0 ? 0x55555555u : 0xAAAAAAAAu); m != 0; m &= m - 1) {
       const int seg = __builtin_ctz(m), p0 = seg * kSegment;
-      const V w = Load8<V>(s.w_lane + p0);
-      for (int c = 0; c < kN; ++c) l_val[c] += w * Load8<V>(s.dpix[c] + p0);
-      const V t = Load8<V>(s.t_lane + p0), dy = Splat8<V>(arg.dy[seg >> 1]);
+      const V raw_alpha = Load8<V>(s.gauss + p0);
+      const V alpha = Min8(raw_alpha, max_alpha);
+      const M ok = raw_alpha > zero;
+      const V inv_one_minus = Load8<V>(s.inv_one_minus + p0);
+      const V trans = Load8<V>(s.trans + p0);
+      const V trans_i = trans * inv_one_minus;
+      const V w = Select8(ok, alpha * trans_i, zero);
+      V cdot = zero;  // c_i . dL/dpix
+      for (int c = 0; c < kN; ++c) {
+        const V dp = Load8<V>(s.dpix[c] + p0);
+        cdot += value[c] * dp;
+        l_val[c] += w * dp;
+      }
+      const V behind = Load8<V>(s.behind + p0);
+      const V dl_da = trans_i * cdot - behind * inv_one_minus;
+      Store8(s.behind + p0, behind + w * cdot);  // w = 0 where this Gaussian does not contribute
+      Store8(s.trans + p0, Select8(ok, trans_i, trans));
+      // alpha = min(0.99, opacity G): no gradient through the clamp.
+      const M live = ok & (raw_alpha < max_alpha);
+      const V t = Select8(live, raw_alpha * dl_da, zero);  // dL/dpower; dL/dopacity = t / opacity
+      const V dy = Splat8<V>(arg.dy[seg >> 1]);
       const V ty = t * dy;
       a_t += t;
       a_ty += ty;
@@ -647,7 +641,7 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
 }
 
 // Back-to-front over the tile's list from its last contributor (T_i recovered
-// as T_{i+1} / (1 - alpha), as the reference does): per Gaussian three fused
+// as T_{i+1} / (1 - alpha), as the reference does): per Gaussian two fused
 // loops over the segments it touches (C = 1, 3), or three passes (any width: masks
 // and weights; per channel c_i . dL/dpix and the value gradients; alpha ->
 // opacity, conic and mean2d). Sums over pixels go into 8 lanes in a fixed
