@@ -589,8 +589,8 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
     Store8(s.gauss + p0, raw_alpha);
     Store8(s.inv_one_minus + p0, one / (one - Min8(raw_alpha, max_alpha)));  // one division for both uses
   });
-  V l_val[kC + 2], s_t[2], s_ty[2], s_tyy[2];
-  for (int c = 0; c < kC + 2; ++c) l_val[c] = zero;
+  V l_val[kN], s_t[2], s_ty[2], s_tyy[2];
+  for (int c = 0; c < kN; ++c) l_val[c] = zero;
   for (int h = 0; h < 2; ++h) {
     V a_t = zero, a_ty = zero, a_tyy = zero;
     for (uint32_t m = todo & (h == 0 ? 0x55555555u : 0xAAAAAAAAu); m != 0; m &= m - 1) {
