@@ -219,6 +219,8 @@ int main(int argc, char** argv) {
     fmt::print("threads: {}\n", carf::ThreadPool::Global().num_threads());
     fmt::print("{:>9} {:>6} {:>3} {:>9} {:>10} {:>12} {:>15}\n", "gaussians", "size", "C", "visible", "forward_ms",
                "fwd+bwd_ms", "tile_pairs");
+    // The target case (100k Gaussians at 512x512), when measured.
+    double target_rgb_ms = 0, target_c1_ms = 0, target_c1_channel_only_ms = 0;
     for (int n : ns) {
       const GaussianSet g = BenchScene(n, 42);
       for (int s : ss) {
@@ -229,6 +231,8 @@ int main(int argc, char** argv) {
           fmt::print("{:>9} {:>6} {:>3} {:>9} {:>10.1f} {:>12.1f} {:>15}\n", res.gaussians, res.size, res.channels,
                      res.visible, res.forward_ms, res.forward_backward_ms, res.tile_pairs);
           std::fflush(stdout);
+          if (n == 100000 && s == 512 && c == 3) target_rgb_ms = res.forward_backward_ms;
+          if (n == 100000 && s == 512 && c == 1) target_c1_ms = res.forward_backward_ms;
           j["results"].push_back({{"gaussians", res.gaussians}, {"width", s}, {"height", s}, {"channels", c},
                                   {"runs", res.runs}, {"forward_ms", res.forward_ms},
                                   {"forward_backward_ms", res.forward_backward_ms}, {"visible", res.visible},
@@ -260,6 +264,7 @@ int main(int argc, char** argv) {
         if (std::find(ns.begin(), ns.end(), n) == ns.end()) continue;
         const GaussianSet g = BenchScene(n, 42);
         const FrozenResult f = MeasureFrozen(g, 512, n >= 1000000 && skip_slow ? std::max(1, runs / 3) : runs);
+        if (n == 100000) target_c1_channel_only_ms = f.channel_only_ms;
         fmt::print("{:>9} {:>6} {:>15.1f} ms {:>7.1f} ms {:>11.1f} ms {:>13.1f} ms {:>10} {:>9.1f}\n", n, 512,
                    f.channel_only_ms, f.capture_ms, f.weights_render_ms, f.weights_both_ms, f.entries,
                    f.bytes / 1048576.0);
@@ -269,6 +274,22 @@ int main(int argc, char** argv) {
                                         {"weights_forward_backward_ms", f.weights_both_ms},
                                         {"weight_entries", f.entries}, {"weight_bytes", f.bytes}});
       }
+    }
+    if (target_rgb_ms > 0) {
+      // The targets on its case, from the rows above (one run).
+      nlohmann::json t = {{"rgb_forward_backward_ms", target_rgb_ms}, {"rgb_under_150_ms", target_rgb_ms < 150}};
+      fmt::print("targets, 100k Gaussians at 512x512: RGB fwd+bwd {:.1f} ms (< 150 ms: {})", target_rgb_ms,
+                 target_rgb_ms < 150 ? "met" : "not met");
+      if (target_c1_ms > 0) {
+        t["c1_full_gradients_ratio"] = target_c1_ms / target_rgb_ms;
+        fmt::print("; C = 1 full gradients {:.0f} % of RGB", 100 * target_c1_ms / target_rgb_ms);
+      }
+      if (target_c1_channel_only_ms > 0) {
+        t["c1_channel_only_ratio"] = target_c1_channel_only_ms / target_rgb_ms;
+        fmt::print("; C = 1 channel-only (frozen geometry) {:.0f} %", 100 * target_c1_channel_only_ms / target_rgb_ms);
+      }
+      fmt::print(" (target: C = 1 at most 70 %)\n");
+      j["targets"] = t;
     }
     if (reference && !main_only && !ns.empty() && !ss.empty()) {
       // The naive per-pixel reference (forward only) on the smallest case.
