@@ -159,17 +159,21 @@ void BlurBand(int h, int w, int y0, int y1, const std::array<T, kWindow>& g, std
 // thread count), so that results do not depend on the machine.
 constexpr int kBandRows = 64;
 
-// The SSIM map of n pixels from the blurred moments, and with kGrad its
-// partial derivatives with respect to mu_a, E[a^2] and E[ab] (scaled by s).
+// The SSIM map of n pixels from the blurred moments mu_a, mu_b, E[a^2 + b^2]
+// and E[ab] (SSIM needs the two variances only through their sum, and the
+// blur is linear: one blur of a^2 + b^2 instead of two), and with kGrad its
+// partial derivatives with respect to mu_a, E[a^2 + b^2] (= those with
+// respect to E[a^2]) and E[ab] (scaled by s).
 template <typename T, bool kGrad>
-CARF_LOSS_CLONES void SsimMapBlock(const T* __restrict mu_a, const T* __restrict mu_b, const T* __restrict e_aa,
-                  const T* __restrict e_bb, const T* __restrict e_ab, T s, size_t n, T* __restrict map_out,
+CARF_LOSS_CLONES void SsimMapBlock(const T* __restrict mu_a, const T* __restrict mu_b, const T* __restrict e_sq,
+                  const T* __restrict e_ab, T s, size_t n, T* __restrict map_out,
                   T* __restrict d_mu, T* __restrict d_aa, T* __restrict d_ab) {
   for (size_t i = 0; i < n; ++i) {
     const T ma = mu_a[i], mb = mu_b[i];
-    const T s_aa = e_aa[i] - ma * ma, s_bb = e_bb[i] - mb * mb, s_ab = e_ab[i] - ma * mb;
+    const T m2 = ma * ma + mb * mb;
+    const T s_ab = e_ab[i] - ma * mb;
     const T a1 = 2 * ma * mb + T(kC1), a2 = 2 * s_ab + T(kC2);
-    const T b1 = ma * ma + mb * mb + T(kC1), b2 = s_aa + s_bb + T(kC2);
+    const T b1 = m2 + T(kC1), b2 = (e_sq[i] - m2) + T(kC2);  // s_aa + s_bb + C2
     // One division: 1 / b1 = b2 r and 1 / b2 = b1 r with r = 1 / (b1 b2).
     const T r = T(1) / (b1 * b2);
     const T map = (a1 * a2) * r;
@@ -241,8 +245,8 @@ struct SsimBuffers {
   std::vector<std::vector<T>> map_row;    // per pool slot: one row of the SSIM map
 };
 
-// Two fused passes over row bands of each channel. The first blurs the five
-// moments (a, b, a^2, b^2, ab: the products formed per row) and evaluates
+// Two fused passes over row bands of each channel. The first blurs the four
+// moments (a, b, a^2 + b^2, ab: the products formed per row) and evaluates
 // the SSIM map and, for the gradient, its partials with respect to mu_a,
 // E[a^2] and E[ab] per output row: only those three adjoint planes are
 // written. The second blurs the adjoints (the blur is self-adjoint) and
@@ -281,14 +285,17 @@ T Ssim(const PlanarImageShape& shape, const T* a, const T* b, std::vector<T>* gr
     const T* pa = a + c * plane;
     const T* pb = b + c * plane;
     T* adj = grad_a ? buf.adjoints.data() + static_cast<size_t>(c) * 3 * plane : nullptr;
+    // The moments' rows: a, b, a^2 + b^2, ab.
     auto moment_row = [&](int k, int y, T* dst) -> const T* {
-      const T* ra = pa + static_cast<size_t>(y) * W;
-      const T* rb = pb + static_cast<size_t>(y) * W;
+      const T* __restrict ra = pa + static_cast<size_t>(y) * W;
+      const T* __restrict rb = pb + static_cast<size_t>(y) * W;
       if (k == 0) return ra;
       if (k == 1) return rb;
-      const T* x = k == 3 ? rb : ra;
-      const T* z = k == 2 ? ra : rb;
-      for (size_t i = 0; i < W; ++i) dst[i] = x[i] * z[i];
+      if (k == 2) {
+        for (size_t i = 0; i < W; ++i) dst[i] = ra[i] * ra[i] + rb[i] * rb[i];
+      } else {
+        for (size_t i = 0; i < W; ++i) dst[i] = ra[i] * rb[i];
+      }
       return dst;
     };
     double lanes[kSumLanes] = {};
@@ -298,14 +305,14 @@ T Ssim(const PlanarImageShape& shape, const T* a, const T* b, std::vector<T>* gr
     auto emit = [&](int y, const T* const* m) {
       const size_t at = static_cast<size_t>(y) * W;
       if (adj) {
-        SsimMapBlock<T, true>(m[0], m[1], m[2], m[3], m[4], T(inv_n), W, map, adj + at, adj + plane + at,
+        SsimMapBlock<T, true>(m[0], m[1], m[2], m[3], T(inv_n), W, map, adj + at, adj + plane + at,
                               adj + 2 * plane + at);
       } else {
-        SsimMapBlock<T, false>(m[0], m[1], m[2], m[3], m[4], T(inv_n), W, map, nullptr, nullptr, nullptr);
+        SsimMapBlock<T, false>(m[0], m[1], m[2], m[3], T(inv_n), W, map, nullptr, nullptr, nullptr);
       }
       AddToLanes(map, W, lanes);
     };
-    BlurBand<T, 5>(h, w, y0, y1, g, &buf.scratch[slot], moment_row, emit);
+    BlurBand<T, 4>(h, w, y0, y1, g, &buf.scratch[slot], moment_row, emit);
     totals[task] = LaneTotal(lanes);
   });
   if (grad_a) {
