@@ -8,6 +8,9 @@
 #   RUNS=5 GAUSSIANS=10000,100000,1000000 SIZES=256,512,1024 CHANNELS=1,3 THREADS=2 \
 #     SKIP_SLOW=1 scripts/bench_raster.sh
 #
+# A trained model instead (a fixed scene, e.g. the fern Gaussians of scripts/bench_pretrain.sh):
+#   build/bin/carf_bench_raster --ply WS/gaussians/point_cloud.ply --workspace WS [--runs 5] [--json F]
+#
 # Targets (issue 4, 2 cores): 100k Gaussians at 512x512 RGB forward+backward
 # under 150 ms; C = 1 at most 70% of the RGB time. Times on shared machines
 # are noisy: compare rows of one run, not across runs.

@@ -2,44 +2,16 @@
 
 #include <algorithm>
 #include <cmath>
-#include <map>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "carf/colmap/reconstruction_io.h"
 #include "carf/core/error.h"
 #include "carf/core/files.h"
 #include "carf/core/log.h"
 #include "carf/splat/rasterizer.h"
 
 namespace carf::render {
-
-NamedCameras WorkspaceCameras(const fs::path& workspace, const std::vector<std::string>& views) {
-  fs::path model = workspace / "colmap" / "undistorted" / "sparse";
-  if (!colmap::IsModelDirectory(model) && colmap::IsModelDirectory(model / "0")) model /= "0";
-  if (!colmap::IsModelDirectory(model))
-    ThrowInput("{}: no undistorted COLMAP model (run carf_sfm first)", model.string());
-  const colmap::Reconstruction rec = colmap::ReadReconstruction(model);
-  std::map<std::string, const colmap::Image*> by_name;
-  for (const auto& [id, image] : rec.images) by_name[image.name] = &image;
-  std::vector<const colmap::Image*> chosen;
-  if (views.empty()) {
-    for (const auto& [name, image] : by_name) chosen.push_back(image);
-  } else {
-    for (const std::string& v : views) {
-      auto it = by_name.find(v);
-      if (it == by_name.end()) ThrowInput("view '{}' is not an image of {}", v, model.string());
-      chosen.push_back(it->second);
-    }
-  }
-  NamedCameras out;
-  for (const colmap::Image* image : chosen) {
-    const std::string stem = fs::path(image->name).replace_extension().generic_string();
-    out.emplace_back(stem, splat::RasterCameraFromColmap(rec.cameras.at(image->camera_id), *image));
-  }
-  return out;
-}
 
 namespace {
 

@@ -21,13 +21,10 @@ struct RenderViewsOptions {
   bool write_alpha = false;  // <name>.alpha.png: 8-bit accumulated alpha
 };
 
-// (output name without extension, camera) pairs.
-using NamedCameras = std::vector<std::pair<std::string, splat::RasterCamera>>;
-
-// The workspace's undistorted cameras (ws/colmap/undistorted/sparse[/0]),
-// restricted to `views` (image names) when not empty; InputError for
-// unknown names or a missing model.
-NamedCameras WorkspaceCameras(const fs::path& workspace, const std::vector<std::string>& views);
+// (output name without extension, camera) pairs; WorkspaceCameras gives them
+// for a workspace.
+using splat::NamedCameras;
+using splat::WorkspaceCameras;
 
 // Renders every camera and writes <out_dir>/<name>.png (+ depth/alpha);
 // returns the number of images written.

@@ -6,6 +6,12 @@
 // that the median Gaussian's 1-sigma ellipse covers about 30 px^2 at 512x512
 // (the same world scene is rendered at every size), opacities uniform in
 // 0.05..0.95, SH degree 3 for RGB, one feature channel for C = 1.
+//
+// With --ply P --workspace WS it times a trained model instead: forward and
+// forward+backward (RGB from SH, a fixed pseudo-random dL/dpixel) over every
+// undistorted camera of the workspace, per view and round (a fixed scene,
+// unlike a training run's timings, which densification makes differ from
+// build to build).
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
@@ -23,6 +29,7 @@
 #include "carf/core/error.h"
 #include "carf/core/files.h"
 #include "carf/core/thread_pool.h"
+#include "carf/splat/ply_io.h"
 #include "carf/splat/rasterizer.h"
 #include "carf/splat/weight_cache.h"
 #include "reference_rasterizer.h"
@@ -187,6 +194,62 @@ FrozenResult MeasureFrozen(const GaussianSet& g, int size, int runs) {
   return res;
 }
 
+// A trained model over a workspace's cameras: per round the mean over the
+// views of the forward and the forward+backward times; medians and minima
+// over the rounds (round 0 warms up).
+struct PlyResult {
+  size_t gaussians = 0, views = 0;
+  int width = 0, height = 0, runs = 0;
+  double forward_ms = 0, forward_backward_ms = 0, min_forward_ms = 0, min_forward_backward_ms = 0;
+};
+
+PlyResult MeasurePly(const GaussianSet& g, const NamedCameras& cameras, int runs) {
+  const RasterInputs<float> in = ShInputs(g);
+  RasterOptions opt;
+  opt.background = {0, 0, 0};
+  RasterContext<float> ctx;
+  RasterOutput<float> out;
+  RasterGradients<float> grads;
+  std::vector<float> dimage;
+  using Clock = std::chrono::steady_clock;
+  auto ms = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
+  std::vector<double> fwd, both;
+  for (int r = 0; r <= runs; ++r) {
+    double f = 0, fb = 0;
+    for (const auto& [name, cam] : cameras) {
+      const size_t n = static_cast<size_t>(3) * cam.width * cam.height;
+      if (dimage.size() != n) {
+        dimage.resize(n);
+        std::mt19937 rng(5);
+        std::uniform_real_distribution<float> u(-1, 1);
+        for (float& v : dimage) v = u(rng);
+      }
+      const auto t0 = Clock::now();
+      RasterizeForward(in, cam, opt, &ctx, &out);
+      const auto t1 = Clock::now();
+      RasterizeBackward(in, cam, opt, {dimage.data(), nullptr, nullptr}, &ctx, &grads);
+      const auto t2 = Clock::now();
+      f += ms(t0, t1);
+      fb += ms(t0, t2);
+    }
+    if (r > 0) {
+      fwd.push_back(f / cameras.size());
+      both.push_back(fb / cameras.size());
+    }
+  }
+  PlyResult res;
+  res.gaussians = g.size();
+  res.views = cameras.size();
+  res.width = cameras.front().second.width;
+  res.height = cameras.front().second.height;
+  res.runs = runs;
+  res.forward_ms = Median(fwd);
+  res.forward_backward_ms = Median(both);
+  res.min_forward_ms = *std::min_element(fwd.begin(), fwd.end());
+  res.min_forward_backward_ms = *std::min_element(both.begin(), both.end());
+  return res;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -203,11 +266,34 @@ int main(int argc, char** argv) {
     app.add_flag("!--no-reference", reference, "Do not time the naive reference");
     app.add_flag("--main-only", main_only, "Only the main table (no alternate scene, frozen geometry or reference)");
     app.add_option("--json", json, "Write results as JSON here");
+    std::string ply, workspace;
+    app.add_option("--ply", ply, "Time this trained model instead (needs --workspace)")->check(CLI::ExistingFile);
+    app.add_option("--workspace", workspace, "Workspace whose undistorted cameras --ply is rendered from")
+        ->check(CLI::ExistingDirectory);
     int exit_code = 0;
     if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;
-    const std::vector<int> ns = ParseList(gaussians), ss = ParseList(sizes), cs = ParseList(channels);
+    if (ply.empty() != workspace.empty()) carf::ThrowInput("--ply and --workspace go together");
     nlohmann::json j;
     j["threads"] = carf::ThreadPool::Global().num_threads();
+    if (!ply.empty()) {
+      const GaussianSet g = ReadGaussiansPly(std::filesystem::path(ply));
+      const NamedCameras cameras = WorkspaceCameras(workspace, {});
+      if (g.size() == 0) carf::ThrowInput("{}: no Gaussians", ply);
+      if (cameras.empty()) carf::ThrowInput("{}: no registered cameras", workspace);
+      const PlyResult res = MeasurePly(g, cameras, runs);
+      fmt::print("{}: {} Gaussians (SH degree {}), {} views, first {}x{}, {} rounds\n", ply, res.gaussians,
+                 g.sh_degree, res.views, res.width, res.height, res.runs);
+      fmt::print("per view: forward {:.2f} ms (min {:.2f}), forward+backward {:.2f} ms (min {:.2f})\n",
+                 res.forward_ms, res.min_forward_ms, res.forward_backward_ms, res.min_forward_backward_ms);
+      j["ply"] = {{"path", ply}, {"gaussians", res.gaussians}, {"sh_degree", g.sh_degree}, {"views", res.views},
+                  {"width", res.width}, {"height", res.height}, {"runs", res.runs},
+                  {"forward_ms_per_view", res.forward_ms}, {"forward_backward_ms_per_view", res.forward_backward_ms},
+                  {"min_forward_ms_per_view", res.min_forward_ms},
+                  {"min_forward_backward_ms_per_view", res.min_forward_backward_ms}};
+      if (!json.empty()) carf::WriteFileAtomic(json, j.dump(2) + "\n");
+      return 0;
+    }
+    const std::vector<int> ns = ParseList(gaussians), ss = ParseList(sizes), cs = ParseList(channels);
     {
       // Shared machines: record how busy this one was when the run started.
       std::ifstream loadavg("/proc/loadavg");

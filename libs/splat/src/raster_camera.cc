@@ -1,11 +1,13 @@
 #include "carf/splat/raster_camera.h"
 
 #include <cmath>
+#include <map>
 
 #include <Eigen/Geometry>
 
 #include "carf/colmap/camera.h"
 #include "carf/colmap/reconstruction.h"
+#include "carf/colmap/reconstruction_io.h"
 #include "carf/core/error.h"
 
 namespace carf::splat {
@@ -39,6 +41,32 @@ RasterCamera RasterCameraFromColmap(const colmap::Camera& camera, const colmap::
   for (int i = 0; i < 3; ++i) rc.cam_from_world_translation[i] = image.cam_from_world_translation[i];
   rc.Check();
   return rc;
+}
+
+NamedCameras WorkspaceCameras(const std::filesystem::path& workspace, const std::vector<std::string>& views) {
+  std::filesystem::path model = workspace / "colmap" / "undistorted" / "sparse";
+  if (!colmap::IsModelDirectory(model) && colmap::IsModelDirectory(model / "0")) model /= "0";
+  if (!colmap::IsModelDirectory(model))
+    ThrowInput("{}: no undistorted COLMAP model (run carf_sfm first)", model.string());
+  const colmap::Reconstruction rec = colmap::ReadReconstruction(model);
+  std::map<std::string, const colmap::Image*> by_name;
+  for (const auto& [id, image] : rec.images) by_name[image.name] = &image;
+  std::vector<const colmap::Image*> chosen;
+  if (views.empty()) {
+    for (const auto& [name, image] : by_name) chosen.push_back(image);
+  } else {
+    for (const std::string& v : views) {
+      auto it = by_name.find(v);
+      if (it == by_name.end()) ThrowInput("view '{}' is not an image of {}", v, model.string());
+      chosen.push_back(it->second);
+    }
+  }
+  NamedCameras out;
+  for (const colmap::Image* image : chosen) {
+    const std::string stem = std::filesystem::path(image->name).replace_extension().generic_string();
+    out.emplace_back(stem, RasterCameraFromColmap(rec.cameras.at(image->camera_id), *image));
+  }
+  return out;
 }
 
 }  // namespace carf::splat

@@ -4,6 +4,10 @@
 #pragma once
 
 #include <array>
+#include <filesystem>
+#include <string>
+#include <utility>
+#include <vector>
 
 namespace carf::colmap {
 struct Camera;
@@ -27,5 +31,13 @@ struct RasterCamera {
 // From a COLMAP camera (SIMPLE_PINHOLE or PINHOLE; other models are
 // InputError: render from the undistorted model) and its registered image.
 RasterCamera RasterCameraFromColmap(const colmap::Camera& camera, const colmap::Image& image);
+
+// (image name without extension, camera) pairs.
+using NamedCameras = std::vector<std::pair<std::string, RasterCamera>>;
+
+// The workspace's undistorted cameras (ws/colmap/undistorted/sparse[/0]) in
+// image-name order, restricted to `views` (image names, in that order) when
+// not empty; InputError for unknown names or a missing model.
+NamedCameras WorkspaceCameras(const std::filesystem::path& workspace, const std::vector<std::string>& views);
 
 }  // namespace carf::splat
