@@ -162,7 +162,7 @@ struct TileRecord {
 // tile_masks, and on the setting it recorded in kernel_flags), so each sees the forward's alpha and masks bit for bit (the
 // backward recovers T by dividing by 1 - alpha: it must meet exactly the
 // Gaussians the forward composited).
-constexpr int kMinFactoredSegments = 4;
+constexpr int kMinFactoredSegments = 8;
 constexpr double kFactoredBound = 8.0;
 constexpr double kFactoredFloor = -30.0;  // exp(-30 + 16) < 1/255: clamping below it changes no mask
 
