@@ -595,13 +595,15 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
     V a_t = zero, a_ty = zero, a_tyy = zero;
     for (uint32_t m = todo & (h == 0 ? 0x55555555u : 0xAAAAAAAAu); m != 0; m &= m - 1) {
       const int seg = __builtin_ctz(m), p0 = seg * kSegment;
+      // Lanes where Gaussian i does not contribute have raw_alpha = 0, so
+      // 1 / (1 - alpha) = 1 there: T stays, w = 0 and t = 0 without selects
+      // (the same bits; a zero may change its sign, which no sum sees).
       const V raw_alpha = Load8<V>(s.gauss + p0);
       const V alpha = Min8(raw_alpha, max_alpha);
-      const M ok = raw_alpha > zero;
       const V inv_one_minus = Load8<V>(s.inv_one_minus + p0);
       const V trans = Load8<V>(s.trans + p0);
       const V trans_i = trans * inv_one_minus;
-      const V w = Select8(ok, alpha * trans_i, zero);
+      const V w = alpha * trans_i;
       V cdot = zero;  // c_i . dL/dpix
       for (int c = 0; c < kN; ++c) {
         const V dp = Load8<V>(s.dpix[c] + p0);
@@ -610,11 +612,10 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
       }
       const V behind = Load8<V>(s.behind + p0);
       const V dl_da = trans_i * cdot - behind * inv_one_minus;
-      Store8(s.behind + p0, behind + w * cdot);  // w = 0 where this Gaussian does not contribute
-      Store8(s.trans + p0, Select8(ok, trans_i, trans));
+      Store8(s.behind + p0, behind + w * cdot);
+      Store8(s.trans + p0, trans_i);
       // alpha = min(0.99, opacity G): no gradient through the clamp.
-      const M live = ok & (raw_alpha < max_alpha);
-      const V t = Select8(live, raw_alpha * dl_da, zero);  // dL/dpower; dL/dopacity = t / opacity
+      const V t = Select8(raw_alpha < max_alpha, raw_alpha * dl_da, zero);  // dL/dpower; dL/dopacity = t / opacity
       const V dy = Splat8<V>(arg.dy[seg >> 1]);
       const V ty = t * dy;
       a_t += t;
