@@ -15,15 +15,18 @@ namespace carf::splat {
 inline constexpr int kMaxShDegree = 3;
 CARF_HOST_DEVICE constexpr int NumShCoeffs(int degree) { return (degree + 1) * (degree + 1); }
 
-// fn(std::integral_constant<int, degree>{}) for degree 0..3 (others: 3, the
-// callers' range checks come first).
+// fn(std::integral_constant<int, degree>{}) for degree 0..3; degrees outside
+// that range are clamped to it (the callers check the range first).
 template <typename F>
 CARF_HOST_DEVICE inline void ShDispatch(int degree, F&& fn) {
-  switch (degree) {
-    case 0: fn(std::integral_constant<int, 0>{}); break;
-    case 1: fn(std::integral_constant<int, 1>{}); break;
-    case 2: fn(std::integral_constant<int, 2>{}); break;
-    default: fn(std::integral_constant<int, 3>{}); break;
+  if (degree <= 0) {
+    fn(std::integral_constant<int, 0>{});
+  } else if (degree == 1) {
+    fn(std::integral_constant<int, 1>{});
+  } else if (degree == 2) {
+    fn(std::integral_constant<int, 2>{});
+  } else {
+    fn(std::integral_constant<int, 3>{});
   }
 }
 
