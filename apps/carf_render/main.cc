@@ -78,7 +78,7 @@ int main(int argc, char** argv) {
     }
     options.out_dir = out_dir;
 
-    carf::render::NamedCameras cameras;
+    carf::splat::NamedCameras cameras;
     if (!camera_flag.empty()) {
       const std::vector<double> c = ParseNumbers(camera_flag, 6, "--camera");
       carf::splat::RasterCamera cam;
@@ -101,7 +101,7 @@ int main(int argc, char** argv) {
       cam.Check();
       cameras.emplace_back("render", cam);
     } else {
-      cameras = carf::render::WorkspaceCameras(workspace, ParseNames(views));
+      cameras = carf::splat::WorkspaceCameras(workspace, ParseNames(views));
     }
     const carf::splat::GaussianSet gaussians = carf::splat::ReadGaussiansPly(std::filesystem::path(ply));
     const int n = carf::render::RenderViews(gaussians, cameras, options);

@@ -24,7 +24,7 @@ void WritePng(const fs::path& path, const cv::Mat& image) {
 
 }  // namespace
 
-int RenderViews(const splat::GaussianSet& gaussians, const NamedCameras& cameras, const RenderViewsOptions& options) {
+int RenderViews(const splat::GaussianSet& gaussians, const splat::NamedCameras& cameras, const RenderViewsOptions& options) {
   const splat::RasterInputs<float> inputs = splat::ShInputs(gaussians);
   splat::RasterOptions raster;
   raster.background = options.background;

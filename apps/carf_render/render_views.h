@@ -21,13 +21,8 @@ struct RenderViewsOptions {
   bool write_alpha = false;  // <name>.alpha.png: 8-bit accumulated alpha
 };
 
-// (output name without extension, camera) pairs; WorkspaceCameras gives them
-// for a workspace.
-using splat::NamedCameras;
-using splat::WorkspaceCameras;
-
 // Renders every camera and writes <out_dir>/<name>.png (+ depth/alpha);
 // returns the number of images written.
-int RenderViews(const splat::GaussianSet& gaussians, const NamedCameras& cameras, const RenderViewsOptions& options);
+int RenderViews(const splat::GaussianSet& gaussians, const splat::NamedCameras& cameras, const RenderViewsOptions& options);
 
 }  // namespace carf::render

@@ -46,6 +46,10 @@ std::vector<int> ParseList(const std::string& s) {
   return v;
 }
 
+using Clock = std::chrono::steady_clock;
+
+double ms(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
+
 RasterCamera BenchCamera(int size) {
   RasterCamera c;
   c.width = c.height = size;
@@ -114,8 +118,6 @@ Result Measure(const GaussianSet& g, int size, int C, int runs) {
   std::mt19937 rng(5);
   std::uniform_real_distribution<float> u(-1, 1);
   for (float& v : dimage) v = u(rng);
-  using Clock = std::chrono::steady_clock;
-  auto ms = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
   std::vector<double> fwd, both;
   for (int r = 0; r <= runs; ++r) {  // run 0 warms up the buffers
     const auto t0 = Clock::now();
@@ -160,8 +162,6 @@ FrozenResult MeasureFrozen(const GaussianSet& g, int size, int runs) {
   std::mt19937 rng(5);
   std::uniform_real_distribution<float> u(-1, 1);
   for (float& v : dimage) v = u(rng);
-  using Clock = std::chrono::steady_clock;
-  auto ms = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
   std::vector<double> both, capture, render, render_both;
   CompositingWeights w;
   WeightsBackwardScratch scratch;
@@ -211,8 +211,6 @@ PlyResult MeasurePly(const GaussianSet& g, const NamedCameras& cameras, int runs
   RasterOutput<float> out;
   RasterGradients<float> grads;
   std::vector<float> dimage;
-  using Clock = std::chrono::steady_clock;
-  auto ms = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
   std::vector<double> fwd, both;
   for (int r = 0; r <= runs; ++r) {
     double f = 0, fb = 0;

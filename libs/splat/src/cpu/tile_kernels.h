@@ -68,13 +68,16 @@ static_assert(kSegments == 32, "one bit per segment");
 
 constexpr uint32_t SegmentBit(int seg) { return uint32_t(1) << seg; }
 
+// The segments of tile half h (columns 8h .. 8h + 7) in every row.
+constexpr uint32_t HalfSegments(int h) { return h == 0 ? 0x55555555u : 0xAAAAAAAAu; }
+
 // Segments meeting the tile-local box [lx0, lx1) x [ly0, ly1).
 inline uint32_t BoxSegments(int lx0, int lx1, int ly0, int ly1) {
   if (lx1 <= lx0 || ly1 <= ly0) return 0;
   const uint64_t rows = ((uint64_t(1) << (2 * ly1)) - 1) & ~((uint64_t(1) << (2 * ly0)) - 1);
   uint32_t halves = 0;
-  if (lx0 < kSegment) halves |= 0x55555555u;
-  if (lx1 > kSegment) halves |= 0xAAAAAAAAu;
+  if (lx0 < kSegment) halves |= HalfSegments(0);
+  if (lx1 > kSegment) halves |= HalfSegments(1);
   return static_cast<uint32_t>(rows) & halves;
 }
 
@@ -217,7 +220,7 @@ struct SegmentArg {
     factored = true;
     const V floor = Splat8<V>(T(kFactoredFloor));
     for (int h = 0; h < 2; ++h) {
-      if ((need & (h == 0 ? 0x55555555u : 0xAAAAAAAAu)) == 0) {
+      if ((need & HalfSegments(h)) == 0) {
         q0[h] = w[h] = Splat8<V>(T(0));  // walked by ForEach, never used
         continue;
       }
@@ -593,7 +596,7 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
   for (int c = 0; c < kN; ++c) l_val[c] = zero;
   for (int h = 0; h < 2; ++h) {
     V a_t = zero, a_ty = zero, a_tyy = zero;
-    for (uint32_t m = todo & (h == 0 ? 0x55555555u : 0xAAAAAAAAu); m != 0; m &= m - 1) {
+    for (uint32_t m = todo & HalfSegments(h); m != 0; m &= m - 1) {
       const int seg = __builtin_ctz(m), p0 = seg * kSegment;
       // Lanes where Gaussian i does not contribute have raw_alpha = 0, so
       // 1 / (1 - alpha) = 1 there: T stays, w = 0 and t = 0 without selects
