@@ -13,7 +13,9 @@ target_include_directories(carf_bench_raster PRIVATE ${CMAKE_SOURCE_DIR}/tests/s
 # their float selects only when it may assume that comparisons do not trap.
 # Results are unchanged: the toolkit never enables floating-point traps.
 # On x86-64 the same kernels are also compiled for AVX2 and chosen at run
-# time; -ffp-contract=off keeps both builds' results bit-identical.
+# time (AVX2 + FMA); -ffp-contract=off lets the compiler fuse nothing but the
+# kernels' explicit fused multiply-adds (simd8.h), so the two builds agree to
+# float rounding.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_sources(carf_splat PRIVATE src/cpu/tiles_avx2.cc)
   target_compile_definitions(carf_splat PRIVATE CARF_SPLAT_HAVE_AVX2=1)

@@ -292,9 +292,12 @@ TEST(RasterBackward, FactoredAlphaAgreesWithExponentForm) {
   EXPECT_GT(largest, 0.0);
 }
 
-// The tile kernels are compiled twice (baseline x86-64 and AVX2, picked at
-// run time): the same operations in the same order, so the same bits.
-TEST(RasterBackward, BaselineAndAvx2KernelsAgreeBitForBit) {
+// The tile kernels are compiled twice (baseline x86-64 and AVX2 + FMA, picked
+// at run time): the same operations in the same order but for the fused
+// multiply-adds of the AVX2 build (one rounding instead of two), so the two
+// agree to float rounding (measured: at most 2e-6 of each output's largest
+// magnitude; an error in either build, e.g. a swapped term, is O(1)).
+TEST(RasterBackward, BaselineAndAvx2KernelsAgreeToRounding) {
   if (!cpu::TileKernelsUseAvx2()) GTEST_SKIP() << "the AVX2 kernels are not in use here";
   const RasterCamera cam = TestCamera(100, 70);
   SceneOptions o;
@@ -320,9 +323,12 @@ TEST(RasterBackward, BaselineAndAvx2KernelsAgreeBitForBit) {
   };
   auto same = [](const char* name, const std::vector<float>& a, const std::vector<float>& b) {
     ASSERT_EQ(a.size(), b.size()) << name;
-    size_t differ = 0;
-    for (size_t i = 0; i < a.size(); ++i) differ += std::memcmp(&a[i], &b[i], sizeof(float)) != 0 ? 1 : 0;
-    EXPECT_EQ(differ, 0u) << name << ": " << differ << " of " << a.size() << " values differ";
+    double diff = 0, scale = 0;
+    for (size_t i = 0; i < a.size(); ++i) {
+      diff = std::max(diff, std::abs(double(a[i]) - b[i]));
+      scale = std::max(scale, std::abs(double(b[i])));
+    }
+    EXPECT_LE(diff, 1e-5 * scale) << name << ": largest difference " << diff << ", largest value " << scale;
   };
   struct Case {
     RasterInputs<float> in;

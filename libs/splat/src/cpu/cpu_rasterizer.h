@@ -28,7 +28,7 @@ inline constexpr int kPackStride = 16;
 inline std::atomic<bool> g_factored_alpha{true};
 inline constexpr uint32_t kKernelFactoredAlpha = 1;
 
-// Whether the tile kernels run their AVX2 build (the CPU has AVX2, the build
+// Whether the tile kernels run their AVX2 build (the CPU has AVX2 and FMA, the build
 // has the unit, and CARF_SPLAT_NO_AVX2 is unset or "0").
 bool TileKernelsUseAvx2();
 

@@ -6,9 +6,12 @@
 // selects are explicit, which keeps the loops free of branches without
 // relying on the auto-vectoriser's if-conversion.
 //
-// The arithmetic is the scalar code's, operation for operation (no
-// contraction: the tile units are built with -ffp-contract=off), so results
-// are identical to the scalar formulas in compositing.h.
+// The arithmetic is the scalar code's, operation for operation (no implicit
+// contraction: the tile units are built with -ffp-contract=off), except the
+// explicit fused multiply-adds (Fma8): one instruction in the AVX2 + FMA
+// unit, a product and a sum in the baseline unit. So the baseline build's
+// results equal the scalar formulas in compositing.h, the AVX2 build's agree
+// with them to float rounding; each is deterministic.
 //
 // Included by tile_kernels.h only: everything lives in the ISA namespace
 // CARF_TILE_NAMESPACE, so that the AVX2 and baseline units never share an
@@ -91,6 +94,22 @@ inline Simd8<float>::M Select8(const Simd8<float>::M& m, const Simd8<float>::M& 
 }
 #endif
 
+// a * b + c per lane: one fused multiply-add (a single rounding) where the
+// unit is built for AVX2 + FMA, else a product and a sum. The two builds
+// therefore differ in the last bits wherever Fma8 is used (each is
+// deterministic); the kernels use it only on values that every pass of one
+// build computes through the same function (see tile_kernels.h).
+template <typename V>
+inline V Fma8(const V& a, const V& b, const V& c) {
+  return a * b + c;
+}
+#if defined(CARF_SIMD8_AVX)
+template <>
+inline Simd8<float>::V Fma8(const Simd8<float>::V& a, const Simd8<float>::V& b, const Simd8<float>::V& c) {
+  return __builtin_ia32_vfmaddps256(a, b, c);
+}
+#endif
+
 // True when some lane of the mask is set.
 template <typename M>
 inline bool Any8(const M& m) {
@@ -151,9 +170,20 @@ inline constexpr float kArgScale<float> = 0.125f;
 // opacity exp(power) from u on 8 lanes. Float: u clamped to [-6/8, 0] (the
 // range of GaussianExpFloat: below it alpha < 1/255, which the kernels' masks
 // skip; above it power > 0, skipped by the reference's guard).
+// GaussianExpScaledFloat's polynomial (compositing.h), its products and sums
+// as fused multiply-adds (Fma8).
 inline Simd8<float>::V AlphaFromArg8(Simd8<float>::V u) {
-  u = Max8(Min8(u, Simd8<float>::V{}), Splat8<Simd8<float>::V>(kArgScale<float> * kGaussianExpLowest));
-  return GaussianExpScaledFloat(u);
+  using V = Simd8<float>::V;
+  u = Max8(Min8(u, V{}), Splat8<V>(kArgScale<float> * kGaussianExpLowest));
+  const V u2 = u * u;
+  const V u4 = u2 * u2;
+  const V p01 = Fma8(u, Splat8<V>(9.9999973284e-01f), Splat8<V>(1.0f));
+  const V p23 = Fma8(u, Splat8<V>(1.6661250901e-01f), Splat8<V>(4.9999347342e-01f));
+  const V p45 = Fma8(u, Splat8<V>(7.9112700691e-03f), Splat8<V>(4.1456332832e-02f));
+  V y = Fma8(u4, Fma8(u2, Splat8<V>(9.5526219353e-04f), p45), Fma8(u2, p23, p01));
+  y = y * y;
+  y = y * y;
+  return y * y;
 }
 
 inline Simd8<double>::V AlphaFromArg8(Simd8<double>::V u) {
@@ -172,15 +202,15 @@ inline Simd8<float>::V ExpWide8(Simd8<float>::V x) {
   using I = Simd8<float>::M;
   const V shift = Splat8<V>(12582912.0f);
   x = Max8(Min8(x, Splat8<V>(88.0f)), Splat8<V>(-87.0f));
-  const V n = (x * 1.44269504089f + shift) - shift;
-  const V f = (x - n * 0.693359375f) - n * -2.12194440e-4f;
+  const V n = Fma8(x, Splat8<V>(1.44269504089f), shift) - shift;
+  const V f = Fma8(n, Splat8<V>(2.12194440e-4f), Fma8(n, Splat8<V>(-0.693359375f), x));
   const V f2 = f * f;
   const V f4 = f2 * f2;
   const V p01 = f + 1.0f;
-  const V p23 = f * 1.66666667e-1f + 0.5f;
-  const V p45 = f * 8.33333333e-3f + 4.16666667e-2f;
-  const V p67 = f * 1.98412698e-4f + 1.38888889e-3f;
-  const V y = (p01 + f2 * p23) + f4 * (p45 + f2 * p67);
+  const V p23 = Fma8(f, Splat8<V>(1.66666667e-1f), Splat8<V>(0.5f));
+  const V p45 = Fma8(f, Splat8<V>(8.33333333e-3f), Splat8<V>(4.16666667e-2f));
+  const V p67 = Fma8(f, Splat8<V>(1.98412698e-4f), Splat8<V>(1.38888889e-3f));
+  const V y = Fma8(f4, Fma8(f2, p67, p45), Fma8(f2, p23, p01));
   const I bits = (__builtin_convertvector(n, I) + 127) << 23;
   return y * (V)bits;  // vector cast: the same bits as floats
 }

@@ -198,7 +198,7 @@ struct SegmentArg {
     const V mx = Splat8<V>(R.mx), ha = Splat8<V>(T(-0.5) * sc * R.conic[0]), b = Splat8<V>(sc * R.conic[1]);
     for (int h = 0; h < 2; ++h) {
       const V dx = mx - Load8<V>(px + h * kSegment);
-      hx[h] = ha * dx * dx + ln_op;
+      hx[h] = Fma8(ha * dx, dx, ln_op);
       bx[h] = b * dx;
     }
     const T hc = T(-0.5) * sc * R.conic[2];
@@ -226,7 +226,7 @@ struct SegmentArg {
       }
       const V b_inv = bx[h] * inv;
       // exp((hx - bx dy_r) / s) at row r0; dy falls by 1 per row below it.
-      q0[h] = ExpWide8(Max8(hx[h] * inv - b_inv * Splat8<V>(dy[r0]), floor));
+      q0[h] = ExpWide8(Max8(Fma8(b_inv, Splat8<V>(-dy[r0]), hx[h] * inv), floor));
       w[h] = ExpWide8(b_inv);
     }
     for (int r8 = 0; r8 < kTileSize; r8 += kSegment)
@@ -236,7 +236,7 @@ struct SegmentArg {
 
   V Arg(int seg) const {
     const int h = seg & 1, r = seg >> 1;
-    return (hx[h] - bx[h] * Splat8<V>(dy[r])) + Splat8<V>(cy[r]);
+    return Fma8(bx[h], Splat8<V>(-dy[r]), hx[h]) + Splat8<V>(cy[r]);
   }
 
   // The lanes that may composite: power <= 0 and alpha >= 1/255.
@@ -610,12 +610,12 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
       V cdot = zero;  // c_i . dL/dpix
       for (int c = 0; c < kN; ++c) {
         const V dp = Load8<V>(s.dpix[c] + p0);
-        cdot += value[c] * dp;
-        l_val[c] += w * dp;
+        cdot = Fma8(value[c], dp, cdot);
+        l_val[c] = Fma8(w, dp, l_val[c]);
       }
       const V behind = Load8<V>(s.behind + p0);
-      const V dl_da = trans_i * cdot - behind * inv_one_minus;
-      Store8(s.behind + p0, behind + w * cdot);
+      const V dl_da = Fma8(trans_i, cdot, -(behind * inv_one_minus));
+      Store8(s.behind + p0, Fma8(w, cdot, behind));
       Store8(s.trans + p0, trans_i);
       // alpha = min(0.99, opacity G): no gradient through the clamp.
       const V t = Select8(raw_alpha < max_alpha, raw_alpha * dl_da, zero);  // dL/dpower; dL/dopacity = t / opacity
@@ -623,7 +623,7 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
       const V ty = t * dy;
       a_t += t;
       a_ty += ty;
-      a_tyy += ty * dy;
+      a_tyy = Fma8(ty, dy, a_tyy);
     }
     s_t[h] = a_t;
     s_ty[h] = a_ty;

@@ -62,12 +62,12 @@ void PackRecords(const T* colors, RasterContext<T>* ctx) {
 
 }  // namespace
 
-// AVX2 when the CPU has it, unless CARF_SPLAT_NO_AVX2 is set (to anything
-// but "0"): read at every call, so a test can run both kernels in one process
-// (they agree bit for bit; docs/splat.md).
+// AVX2 + FMA when the CPU has both, unless CARF_SPLAT_NO_AVX2 is set (to
+// anything but "0"): read at every call, so a test can run both kernels in
+// one process (they agree to float rounding; docs/splat.md).
 bool TileKernelsUseAvx2() {
 #if defined(CARF_SPLAT_HAVE_AVX2)
-  static const bool has = __builtin_cpu_supports("avx2");
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   const char* off = std::getenv("CARF_SPLAT_NO_AVX2");
   return has && !(off != nullptr && off[0] != '\0' && std::string_view(off) != "0");
 #else

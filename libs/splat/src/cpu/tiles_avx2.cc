@@ -1,6 +1,7 @@
-// The tile kernels compiled for AVX2 (bit-identical to the baseline build:
-// -ffp-contract=off for both); tiles.cc picks them at run time when the CPU
-// has AVX2.
+// The tile kernels compiled for AVX2 + FMA (the baseline build's operations
+// but for the explicit fused multiply-adds of simd8.h's Fma8, so the two agree
+// to float rounding; -ffp-contract=off for both, so that the compiler fuses
+// nothing else); tiles.cc picks them at run time when the CPU has AVX2 and FMA.
 //
 // With GCC only the kernels themselves are compiled for AVX2, by a target
 // pragma placed after every header they use: the inline functions of the
@@ -26,7 +27,7 @@
 
 #if defined(__GNUC__) && !defined(__clang__) && !defined(__AVX2__)
 #pragma GCC push_options
-#pragma GCC target("avx2")
+#pragma GCC target("avx2,fma")
 #define CARF_TILES_AVX2_PRAGMA 1
 #endif
 
