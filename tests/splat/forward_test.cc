@@ -192,6 +192,52 @@ TEST(RasterForward, ReusedContextGivesIdenticalResults) {
   EXPECT_EQ(out1.depth, out2.depth);
 }
 
+// render_depth = false: no depth output, the same image and alpha bit for
+// bit (C = 1, 3 and the generic width), and the same gradients, a depth
+// gradient included (the backward does not read the rendered depth).
+TEST(RasterForward, WithoutDepthTheRestIsUnchanged) {
+  const RasterCamera cam = TestCamera(70, 53);
+  SceneOptions o;
+  o.num = 500;
+  o.num_extra = 5;
+  const GaussianSet g = RandomScene(cam, o, 23);
+  struct Case {
+    RasterInputs<float> in;
+    int C;
+  };
+  for (const Case& c : {Case{ShInputs(g), 3}, Case{FeatureInputs(g, g.extra.data(), 1), 1}, Case{ExtraInputs(g), 5}}) {
+    SCOPED_TRACE(c.C);
+    RasterOptions with, without;
+    without.render_depth = false;
+    RasterContext<float> ca, cb;
+    RasterOutput<float> a, b;
+    RasterizeForward(c.in, cam, with, &ca, &a);
+    RasterizeForward(c.in, cam, without, &cb, &b);
+    EXPECT_EQ(a.depth.size(), static_cast<size_t>(cam.width) * cam.height);
+    EXPECT_TRUE(b.depth.empty());
+    EXPECT_EQ(a.image, b.image);
+    EXPECT_EQ(a.alpha, b.alpha);
+    EXPECT_EQ(a.radii, b.radii);
+    double depth_sum = 0;
+    for (float v : a.depth) depth_sum += v;
+    EXPECT_GT(depth_sum, 0.0);
+    const size_t plane = static_cast<size_t>(cam.width) * cam.height;
+    std::vector<float> gi(plane * c.C), gd(plane);
+    for (size_t i = 0; i < gi.size(); ++i) gi[i] = std::sin(0.37 * i);
+    for (size_t i = 0; i < gd.size(); ++i) gd[i] = std::cos(0.21 * i);
+    RasterGradients<float> ga, gb;
+    RasterizeBackward(c.in, cam, with, {gi.data(), gd.data(), nullptr}, &ca, &ga);
+    RasterizeBackward(c.in, cam, without, {gi.data(), gd.data(), nullptr}, &cb, &gb);
+    EXPECT_EQ(ga.means, gb.means);
+    EXPECT_EQ(ga.means2d, gb.means2d);
+    EXPECT_EQ(ga.log_scales, gb.log_scales);
+    EXPECT_EQ(ga.rotations, gb.rotations);
+    EXPECT_EQ(ga.logit_opacities, gb.logit_opacities);
+    EXPECT_EQ(ga.sh, gb.sh);
+    EXPECT_EQ(ga.features, gb.features);
+  }
+}
+
 TEST(RasterForward, RejectsBadInputs) {
   const RasterCamera cam = TestCamera(32, 32);
   SceneOptions o;

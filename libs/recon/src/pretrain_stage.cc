@@ -196,6 +196,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
   splat::RasterOptions eval_raster;
   eval_raster.device = options.device;
   eval_raster.background = po.train.background;
+  eval_raster.render_depth = false;
   auto save_checkpoint = [&] {
     WriteCheckpoint(state, ckpt_options, result.checkpoint_path);
     WriteFileAtomic(ws.Path(kCheckpointLog), std::string(kLogHeader) + log_rows);

@@ -61,6 +61,7 @@ StepReport TrainStep(const TrainOptions& o, double extent, const splat::RasterCa
   if (s % o.sh_degree_interval == 0 && g.sh_degree < o.max_sh_degree) RaiseShDegree(&g, &state->adam);
 
   scratch->raster.background = o.background;
+  scratch->raster.render_depth = false;  // the loss is on colour only
   const splat::RasterInputs<float> inputs = splat::ShInputs(g);
   splat::RasterizeForward(inputs, camera, scratch->raster, &scratch->context, &scratch->output);
   const PlanarImageShape shape{3, camera.height, camera.width};

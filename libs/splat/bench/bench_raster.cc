@@ -196,7 +196,8 @@ FrozenResult MeasureFrozen(const GaussianSet& g, int size, int runs) {
 
 // A trained model over a workspace's cameras: per round the mean over the
 // views of the forward and the forward+backward times; medians and minima
-// over the rounds (round 0 warms up).
+// over the rounds (round 0 warms up). As in a training step: colour only
+// (no depth output), a loss on the image alone.
 struct PlyResult {
   size_t gaussians = 0, views = 0;
   int width = 0, height = 0, runs = 0;
@@ -207,6 +208,7 @@ PlyResult MeasurePly(const GaussianSet& g, const NamedCameras& cameras, int runs
   const RasterInputs<float> in = ShInputs(g);
   RasterOptions opt;
   opt.background = {0, 0, 0};
+  opt.render_depth = false;
   RasterContext<float> ctx;
   RasterOutput<float> out;
   RasterGradients<float> grads;

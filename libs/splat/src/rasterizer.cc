@@ -85,6 +85,7 @@ void RasterizeForward(const RasterInputs<T>& inputs, const RasterCamera& camera,
   ctx->channels = C;
   ctx->num_gaussians = inputs.num_gaussians;
   ctx->view = cpu::MakeView<T>(camera);
+  ctx->render_depth = options.render_depth;
   cpu::PreprocessCpu(inputs, ctx);
   cpu::BinGaussiansCpu(ctx);
   const T* colors = inputs.sh ? ctx->colors.data() : inputs.features;

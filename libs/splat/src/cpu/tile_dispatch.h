@@ -15,10 +15,11 @@ void ForwardAllTiles(const T* colors, const T* background, RasterContext<T>* ctx
       for (std::ptrdiff_t t = b; t < e; ++t) kernel(static_cast<int>(t), C, colors, background, ctx, out);
     });
   };
+  const bool depth = ctx->render_depth;
   switch (C) {
-    case 1: run(ForwardTile<T, 1>); break;
-    case 3: run(ForwardTile<T, 3>); break;
-    default: run(ForwardTile<T, 0>); break;
+    case 1: depth ? run(ForwardTile<T, 1, true>) : run(ForwardTile<T, 1, false>); break;
+    case 3: depth ? run(ForwardTile<T, 3, true>) : run(ForwardTile<T, 3, false>); break;
+    default: depth ? run(ForwardTile<T, 0, true>) : run(ForwardTile<T, 0, false>); break;
   }
 }
 

@@ -348,7 +348,8 @@ inline void AccumulateSegment(T* __restrict acc, const T* __restrict w, const T*
   for (int l = 0; l < kSegment; ++l) acc[l] += value * (w[l] * t[l]);
 }
 
-template <typename T, int kC>
+// kDepth: accumulate the depth output (RasterOptions::render_depth).
+template <typename T, int kC, bool kDepth>
 void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, RasterContext<T>* ctx,
                  RasterOutput<T>* out) {
   const int C = kC > 0 ? kC : runtime_c;
@@ -385,6 +386,7 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
     ctx->tile_masks[k] = todo;
     if (todo == 0) continue;
     const V z = Splat8<V>(R.depth);
+    (void)z;
     const M index = Splat8<M>(static_cast<typename Simd8<T>::Int>(k - begin + 1));
     const T* col = colors + static_cast<size_t>(g) * C;
     V colv[kC > 0 ? kC : 1];
@@ -427,7 +429,7 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
       if constexpr (kC > 0) {  // fused for the common widths
         const V wt = weight * trans;
         for (int c = 0; c < kC; ++c) Store8(s.acc[c] + p0, Load8<V>(s.acc[c] + p0) + colv[c] * wt);
-        Store8(s.acc_depth + p0, Load8<V>(s.acc_depth + p0) + z * wt);
+        if constexpr (kDepth) Store8(s.acc_depth + p0, Load8<V>(s.acc_depth + p0) + z * wt);
       } else {
         s.touched[num_touched] = seg;
         num_touched += Any8(contrib) ? 1 : 0;
@@ -438,7 +440,7 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
       for (int t = 0; t < num_touched; ++t) {
         const int p0 = s.touched[t] * kSegment;
         for (int c = 0; c < C; ++c) AccumulateSegment(s.acc[c] + p0, s.weight_alpha + p0, s.trans_before + p0, col[c]);
-        AccumulateSegment(s.acc_depth + p0, s.weight_alpha + p0, s.trans_before + p0, R.depth);
+        if constexpr (kDepth) AccumulateSegment(s.acc_depth + p0, s.weight_alpha + p0, s.trans_before + p0, R.depth);
       }
     }
   }
@@ -450,7 +452,7 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
     for (int p = 0; p < kTilePixels; ++p) s.acc[c][p] += s.trans[p] * bg;
     ScatterTile(s.acc[c], W, H, x0, y0, out->image.data() + c * plane);
   }
-  ScatterTile(s.acc_depth, W, H, x0, y0, out->depth.data());
+  if constexpr (kDepth) ScatterTile(s.acc_depth, W, H, x0, y0, out->depth.data());
   ScatterTile(s.trans, W, H, x0, y0, ctx->final_transmittance.data());
   for (int p = 0; p < kTilePixels; ++p) s.trans[p] = T(1) - s.trans[p];
   ScatterTile(s.trans, W, H, x0, y0, out->alpha.data());

@@ -83,7 +83,11 @@ void RenderTilesCpu(const T* colors, const T* background, RasterContext<T>* ctx,
   out->height = ctx->height;
   out->channels = C;
   out->image.resize(plane * C);
-  out->depth.resize(plane);
+  if (ctx->render_depth) {
+    out->depth.resize(plane);
+  } else {
+    out->depth.clear();
+  }
   out->alpha.resize(plane);
   ctx->final_transmittance.resize(plane);
   ctx->num_contrib.resize(plane);

@@ -78,13 +78,17 @@ struct RasterOptions {
   // (they reach only the geometry). The forward is unchanged. With geometry
   // frozen for many steps, CompositingWeights (weight_cache.h) is cheaper.
   bool channel_grads_only = false;
+  // Forward: whether to render the depth output. Off, RasterOutput::depth is
+  // left empty and the compositing loop does a little less work (training
+  // from colour alone); the backward still takes a depth gradient.
+  bool render_depth = true;
 };
 
 template <typename T>
 struct RasterOutput {
   int width = 0, height = 0, channels = 0;
   std::vector<T> image;  // C x H x W
-  std::vector<T> depth;  // H x W
+  std::vector<T> depth;  // H x W (empty unless RasterOptions::render_depth)
   std::vector<T> alpha;  // H x W
   std::vector<int> radii;  // N
 };
@@ -139,6 +143,7 @@ struct RasterContext {
   std::vector<uint32_t> tile_lists;    // depth ranks, increasing per tile
   std::vector<uint32_t> tile_masks;    // per tile_lists entry: pixel segments the forward composited (backend-defined)
   uint32_t kernel_flags = 0;           // backend-defined: how the forward evaluated alpha (its backward follows)
+  bool render_depth = true;            // the forward's RasterOptions::render_depth
   std::vector<T> packed;               // ranks x backend-defined record (compositing inputs)
   std::vector<T> packed_colors;        // ranks x C channel values
   std::vector<uint32_t> tile_cursor;   // scratch
