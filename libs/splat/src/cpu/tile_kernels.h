@@ -187,11 +187,11 @@ struct SegmentArg {
 
   // px: the tile's pixel x coordinates (its first row is read); y0: its first
   // row; mask: the forward's segments of this entry (tile_masks), which fix
-  // the form and the rows' walk; flags: the forward's kernel_flags; need: the
-  // segments the caller will evaluate (a subset of mask; the factored start
-  // values are computed only for its halves and its rows' row_exp blocks,
-  // with the same values as for the whole mask).
-  void Init(const TileRecord<T>& R, const T* px, int y0, uint32_t mask, uint32_t flags, uint32_t need) {
+  // the form and the rows' walk; flags: the forward's kernel_flags. The
+  // factored start values are computed for both halves and all rows, whichever
+  // segments the caller evaluates: six vector exps without a branch on the
+  // segments cost less than the mispredicted branches that would skip some.
+  void Init(const TileRecord<T>& R, const T* px, int y0, uint32_t mask, uint32_t flags) {
     constexpr T sc = kArgScale<T>;
     ln_op = Splat8<V>(sc * R.ln_opacity);
     ln_min = Splat8<V>(sc * std::log(T(kMinAlpha)));
@@ -210,7 +210,6 @@ struct SegmentArg {
     if (__builtin_popcount(mask) < kMinFactoredSegments || (flags & kKernelFactoredAlpha) == 0) return;
     r0 = __builtin_ctz(mask) >> 1;
     const int r1 = (31 - __builtin_clz(mask)) >> 1;
-    const int need_lo = need != 0 ? __builtin_ctz(need) >> 1 : r0, need_hi = need != 0 ? (31 - __builtin_clz(need)) >> 1 : r0;
     constexpr T inv = T(1) / sc;
     // |B dx dy| over the tile's columns and the entry's rows (linear in each:
     // the extremes are at the ends).
@@ -220,18 +219,12 @@ struct SegmentArg {
     factored = true;
     const V floor = Splat8<V>(T(kFactoredFloor));
     for (int h = 0; h < 2; ++h) {
-      if ((need & HalfSegments(h)) == 0) {
-        q0[h] = w[h] = Splat8<V>(T(0));  // walked by ForEach, never used
-        continue;
-      }
       const V b_inv = bx[h] * inv;
       // exp((hx - bx dy_r) / s) at row r0; dy falls by 1 per row below it.
       q0[h] = ExpWide8(Max8(Fma8(b_inv, Splat8<V>(-dy[r0]), hx[h] * inv), floor));
       w[h] = ExpWide8(b_inv);
     }
-    for (int r8 = 0; r8 < kTileSize; r8 += kSegment)
-      if (r8 <= need_hi && need_lo < r8 + kSegment)
-        Store8(row_exp + r8, ExpWide8(Max8(Load8<V>(cy + r8) * inv, floor)));
+    for (int r8 = 0; r8 < kTileSize; r8 += kSegment) Store8(row_exp + r8, ExpWide8(Max8(Load8<V>(cy + r8) * inv, floor)));
   }
 
   V Arg(int seg) const {
@@ -397,7 +390,7 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
     // the core overlaps them; the chain from the exponent to alpha is what
     // bounds the kernel when it is interleaved with the compositing.
     SegmentArg<T> arg;
-    arg.Init(R, s.px, y0, todo, ctx->kernel_flags, todo);
+    arg.Init(R, s.px, y0, todo, ctx->kernel_flags);
     // Lanes that may not composite get alpha 0 (alpha >= 1/255 where they may).
     arg.ForEach(todo, [&](int seg, const V& raw, const M& ok) {
       Store8(s.alpha + seg * kSegment, Select8(ok, Min8(raw, max_alpha), zero));
@@ -713,7 +706,7 @@ void BackwardTile(int tile, int runtime_c, const T* colors, const T* background,
     const T* conic = R.conic;
     const T opacity = R.opacity;
     T* rec = slot + static_cast<size_t>(g) * record;
-    arg.Init(R, s.px, y0, ctx->tile_masks[begin + k], ctx->kernel_flags, todo);
+    arg.Init(R, s.px, y0, ctx->tile_masks[begin + k], ctx->kernel_flags);
     if constexpr (kC > 0) {
       const T* col = colors + static_cast<size_t>(g) * kC;
       if (depth_alpha) {
@@ -825,7 +818,7 @@ inline void ReplayTile(int tile, const RasterContext<T>* ctx, Visitor& visit) {
     if (k + kPrefetchAhead < max_last)
       __builtin_prefetch(ctx->packed.data() + static_cast<size_t>(ctx->tile_lists[begin + k + kPrefetchAhead]) * kPackStride);
     const TileRecord<T> R = TileRecord<T>::Load(ctx->packed.data() + static_cast<size_t>(g) * kPackStride);
-    arg.Init(R, s.px, y0, ctx->tile_masks[begin + k], ctx->kernel_flags, todo);
+    arg.Init(R, s.px, y0, ctx->tile_masks[begin + k], ctx->kernel_flags);
     const M vk = Splat8<M>(static_cast<typename Simd8<T>::Int>(k));
     visit.Begin(k, g);
     arg.ForEach(todo, [&](int seg, const V& raw_alpha, const M& ok) {
