@@ -257,6 +257,39 @@ struct SegmentArg {
       }
       return;
     }
+    ForEachExponent(todo, f);
+  }
+
+  // As ForEach, but in the factored form f is called for both segments of
+  // every row from todo's first to its last (segments outside todo included,
+  // with their values): a counted loop without the per-segment branches.
+  // For callers whose per-segment work is cheap and harmless outside todo.
+  template <typename F>
+  void ForEachRow(uint32_t todo, F&& f) const {
+    if (!factored) return ForEachExponent(todo, f);
+    if (todo == 0) return;
+    const V min_alpha = Splat8<V>(T(kMinAlpha));
+    V q_lo = q0[0], q_hi = q0[1];
+    const int first = __builtin_ctz(todo) >> 1, last = (31 - __builtin_clz(todo)) >> 1;
+    for (int r = r0; r < first; ++r) {
+      q_lo = q_lo * w[0];
+      q_hi = q_hi * w[1];
+    }
+    for (int r = first;; ++r) {
+      const V e = Splat8<V>(row_exp[r]);
+      const V raw_lo = q_lo * e, raw_hi = q_hi * e;
+      f(2 * r, raw_lo, raw_lo >= min_alpha);
+      f(2 * r + 1, raw_hi, raw_hi >= min_alpha);
+      if (r == last) break;
+      q_lo = q_lo * w[0];
+      q_hi = q_hi * w[1];
+    }
+  }
+
+  // The exponent form of ForEach: two segments per step, their chains
+  // interleaved.
+  template <typename F>
+  void ForEachExponent(uint32_t todo, F&& f) const {
     for (uint32_t m = todo; m != 0;) {
       const int sa = __builtin_ctz(m);
       m &= m - 1;
@@ -392,7 +425,7 @@ void ForwardTile(int tile, int runtime_c, const T* colors, const T* background, 
     SegmentArg<T> arg;
     arg.Init(R, s.px, y0, todo, ctx->kernel_flags);
     // Lanes that may not composite get alpha 0 (alpha >= 1/255 where they may).
-    arg.ForEach(todo, [&](int seg, const V& raw, const M& ok) {
+    arg.ForEachRow(todo, [&](int seg, const V& raw, const M& ok) {
       Store8(s.alpha + seg * kSegment, Select8(ok, Min8(raw, max_alpha), zero));
     });
     // Second pass: compositing.
@@ -580,7 +613,7 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
   // (SegmentArg's dy), so only t, t dy and t dy^2 are summed there; the
   // moments with dx are those sums times dx and dx^2 once per Gaussian (a
   // fixed order: the result is deterministic).
-  arg.ForEach(todo, [&](int seg, const V& g, const M& ok) {
+  arg.ForEachRow(todo, [&](int seg, const V& g, const M& ok) {
     const int p0 = seg * kSegment;
     // opacity G (G = exp(power)) where Gaussian i may contribute, else 0.
     const V raw_alpha = Select8((vk < Load8<M>(s.last + p0)) & ok, g, zero);
