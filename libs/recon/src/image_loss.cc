@@ -88,6 +88,44 @@ CARF_LOSS_CLONES void VerticalRow(const std::array<T, kWindow>& g, const T* cons
   }
 }
 
+// Two consecutive output rows of the vertical pass from the kWindow + 1
+// cached rows around them (rows[0 .. 10] for the first, rows[1 .. 11] for
+// the second), each exactly as VerticalRow computes it; one sweep loads each
+// input row once for both.
+template <typename T>
+CARF_LOSS_CLONES void VerticalRowPair(const std::array<T, kWindow>& g, const T* const* rows, int w, T* __restrict out0,
+                                      T* __restrict out1) {
+  const T* __restrict r0 = rows[0];
+  const T* __restrict r1 = rows[1];
+  const T* __restrict r2 = rows[2];
+  const T* __restrict r3 = rows[3];
+  const T* __restrict r4 = rows[4];
+  const T* __restrict r5 = rows[5];
+  const T* __restrict r6 = rows[6];
+  const T* __restrict r7 = rows[7];
+  const T* __restrict r8 = rows[8];
+  const T* __restrict r9 = rows[9];
+  const T* __restrict r10 = rows[10];
+  const T* __restrict r11 = rows[11];
+  const T g0 = g[0], g1 = g[1], g2 = g[2], g3 = g[3], g4 = g[4], g5 = g[5];
+  for (int x = 0; x < w; ++x) {
+    T a = g5 * r5[x];
+    a += g0 * (r0[x] + r10[x]);
+    a += g1 * (r1[x] + r9[x]);
+    a += g2 * (r2[x] + r8[x]);
+    a += g3 * (r3[x] + r7[x]);
+    a += g4 * (r4[x] + r6[x]);
+    out0[x] = a;
+    T b = g5 * r6[x];
+    b += g0 * (r1[x] + r11[x]);
+    b += g1 * (r2[x] + r10[x]);
+    b += g2 * (r3[x] + r9[x]);
+    b += g3 * (r4[x] + r8[x]);
+    b += g4 * (r5[x] + r7[x]);
+    out1[x] = b;
+  }
+}
+
 // The horizontal pass of the separable zero-padded "same" blur over one
 // image row of width w, into out: the interior straight from the row, the
 // kRadius outputs at each end from a short zero-padded copy in `edge`
@@ -112,46 +150,58 @@ void HorizontalBlur(const std::array<T, kWindow>& g, const T* row, int w, T* edg
   HorizontalRow(g, edge, kRadius, out + w - kRadius);
 }
 
-// Rows [y0, y1) of the blurs of K planes of one H x W image at once, row by
-// row: row(k, y, dst) supplies image row y of plane k (a pointer into the
-// plane, or the row computed into dst), its horizontal pass goes into a ring
-// of kWindow rows per plane (small enough to stay in cache), and each output
-// row is the vertical pass over the ring's rows around it (rows outside the
-// image are zero): emit(y, outs) receives the K blurred rows of row y. The
+// Rows [y0, y1) of the blurs of K planes of one H x W image at once, two
+// rows at a time: row(k, y, dst) supplies image row y of plane k (a pointer
+// into the plane, or the row computed into dst), its horizontal pass goes
+// into a ring of kRing rows per plane (small enough to stay in cache), and
+// each pair of output rows is the vertical pass over the ring's rows around
+// them (rows outside the image are zero): emit(y, outs) receives the K
+// blurred rows of row y, in increasing y. The
 // rows of the band's halo (kRadius on each side) are blurred horizontally
 // again by the neighbouring band: each output value is computed exactly as
 // by a blur of the whole plane.
 template <typename T, int K, typename RowFn, typename EmitFn>
 void BlurBand(int h, int w, int y0, int y1, const std::array<T, kWindow>& g, std::vector<T>* scratch, RowFn&& row,
               EmitFn&& emit) {
+  constexpr int kRing = kWindow + 1;
   const size_t W = static_cast<size_t>(w);
-  // K rings of kWindow rows, one zero row, K output rows, K input rows, the
+  // K rings of kRing rows, one zero row, 2 K output rows, K input rows, the
   // edge copy (all written before they are read, but the zero row).
-  scratch->resize(W * (K * kWindow + 1 + 2 * K) + W + 4 * kRadius);
+  scratch->resize(W * (K * kRing + 1 + 3 * K) + W + 4 * kRadius);
   T* ring = scratch->data();
-  T* zeros = ring + W * K * kWindow;
+  T* zeros = ring + W * K * kRing;
   std::fill_n(zeros, W, T(0));
-  T* outs = ring + W * (K * kWindow + 1);
-  T* ins = outs + W * K;
+  T* outs = ring + W * (K * kRing + 1);
+  T* ins = outs + 2 * W * K;
   T* edge = ins + W * K;
   auto horizontal = [&](int y) {
     for (int k = 0; k < K; ++k)
-      HorizontalBlur(g, row(k, y, ins + W * k), w, edge, ring + W * (static_cast<size_t>(k) * kWindow + y % kWindow));
+      HorizontalBlur(g, row(k, y, ins + W * k), w, edge, ring + W * (static_cast<size_t>(k) * kRing + y % kRing));
   };
   for (int y = std::max(0, y0 - kRadius); y < std::min(h, y0 + kRadius); ++y) horizontal(y);
-  T* out_rows[K];
-  for (int k = 0; k < K; ++k) out_rows[k] = outs + W * k;
-  for (int y = y0; y < y1; ++y) {
-    if (y + kRadius < h) horizontal(y + kRadius);
+  T* out_rows[2][K];
+  for (int k = 0; k < K; ++k) {
+    out_rows[0][k] = outs + W * k;
+    out_rows[1][k] = outs + W * (K + k);
+  }
+  for (int y = y0; y < y1; y += 2) {
+    const bool pair = y + 1 < y1;
+    for (int yy = y + kRadius; yy <= y + kRadius + (pair ? 1 : 0); ++yy)
+      if (yy < h) horizontal(yy);
     for (int k = 0; k < K; ++k) {
-      const T* rows[kWindow];
-      for (int t = 0; t < kWindow; ++t) {
+      const T* rows[kRing];
+      for (int t = 0; t < kRing; ++t) {
         const int yy = y + t - kRadius;
-        rows[t] = yy >= 0 && yy < h ? ring + W * (static_cast<size_t>(k) * kWindow + yy % kWindow) : zeros;
+        rows[t] = yy >= 0 && yy < h ? ring + W * (static_cast<size_t>(k) * kRing + yy % kRing) : zeros;
       }
-      VerticalRow(g, rows, w, out_rows[k]);
+      if (pair) {
+        VerticalRowPair(g, rows, w, out_rows[0][k], out_rows[1][k]);
+      } else {
+        VerticalRow(g, rows, w, out_rows[0][k]);
+      }
     }
-    emit(y, static_cast<const T* const*>(out_rows));
+    emit(y, static_cast<const T* const*>(out_rows[0]));
+    if (pair) emit(y + 1, static_cast<const T* const*>(out_rows[1]));
   }
 }
 
