@@ -51,11 +51,13 @@ inline T CutoffLevel(T opacity) {
   return T(2) * std::log(opacity * T(255)) + T(0.05);
 }
 
+// Per-Gaussian constants of SpanSegments: the level, -B / A (where along a
+// row the form is smallest, per unit of dy) and C.
 template <typename T>
 inline void SpanShape(const T conic[3], T opacity, T shape[3]) {
-  shape[0] = conic[0] * CutoffLevel(opacity);
-  shape[1] = conic[0] * conic[2] - conic[1] * conic[1];
-  shape[2] = T(1) / conic[0];
+  shape[0] = CutoffLevel(opacity);
+  shape[1] = -conic[1] / conic[0];
+  shape[2] = conic[2];
 }
 
 // Segment masks: bit 2 * row + half stands for the 8 pixels of tile row
@@ -83,8 +85,11 @@ inline uint32_t BoxSegments(int lx0, int lx1, int ly0, int ly1) {
 
 // The segments of the tile that the ellipse A dx^2 + 2B dx dy + C dy^2 <=
 // level (dx = mx - px, dy = my - py) meets, as a SegmentBit mask: per tile
-// row the exact column span [l, h] of the ellipse, widened by 1e-3 px.
-// `shape` holds the per-Gaussian constants (A level, AC - B^2, 1/A).
+// row and half, whether the form's minimum over the half's columns (a
+// continuous interval, widened by 1e-3 px, so a superset of its pixels) is
+// within the level. Along a row the form is a parabola in dx, smallest at
+// dx = -B dy / A: clamped to the interval, one evaluation per row and half,
+// no square root. `shape` holds SpanShape's constants (level, -B / A, C).
 // Branch-free over all 16 rows so that it vectorises; rows outside the
 // footprint box are masked out by the caller. Called once per Gaussian and
 // tile by the forward (the backward reuses its masks); kept out of line, the
@@ -93,16 +98,17 @@ inline uint32_t BoxSegments(int lx0, int lx1, int ly0, int ly1) {
 template <typename T>
 __attribute__((noinline)) uint32_t SpanSegments(const T conic[3], const T shape[3], T mx, T my, int x0, int y0) {
   alignas(64) int32_t bits[kTileSize];
+  constexpr T kMargin = T(1e-3);
+  // dx over half h: [mx - x0 - 8h - 7, mx - x0 - 8h], widened by the margin.
+  const T hi0 = mx - T(x0) + kMargin, lo0 = hi0 - T(kSegment - 1) - T(2) * kMargin;
+  const T hi1 = hi0 - T(kSegment), lo1 = lo0 - T(kSegment);
+  const T a = conic[0], b2 = T(2) * conic[1];
   for (int ly = 0; ly < kTileSize; ++ly) {
     const T dy = my - T(y0 + ly);
-    const T disc = shape[0] - dy * dy * shape[1];
-    const T root = std::sqrt(disc > T(0) ? disc : T(0));
-    const T a = (conic[1] * dy - root) * shape[2], b = (conic[1] * dy + root) * shape[2];
-    const T l = std::ceil(mx + a - T(x0) - T(1e-3)), h = std::floor(mx + b - T(x0) + T(1e-3));
-    const int row = disc >= T(0) ? 1 : 0;
-    const int left = l <= T(kSegment - 1) && h >= T(0) ? 1 : 0;
-    const int right = h >= T(kSegment) && l <= T(2 * kSegment - 1) ? 2 : 0;
-    bits[ly] = row * (left | right);
+    const T at = shape[1] * dy, cyy = shape[2] * dy * dy, by = b2 * dy;
+    const T d0 = std::min(std::max(at, lo0), hi0), d1 = std::min(std::max(at, lo1), hi1);
+    const T q0 = (a * d0 + by) * d0 + cyy, q1 = (a * d1 + by) * d1 + cyy;
+    bits[ly] = (q0 <= shape[0] ? 1 : 0) | (q1 <= shape[0] ? 2 : 0);
   }
   uint32_t mask = 0;
   for (int ly = 0; ly < kTileSize; ++ly) mask |= static_cast<uint32_t>(bits[ly]) << (2 * ly);
