@@ -57,10 +57,14 @@ void AdamUpdate(const AdamOptions& options, double lr, const float* grads, size_
   // formed in double once, then m, v, the denominator and the step are float
   // operations that vectorise. Chunks on the pool give the serial result bit
   // for bit. Chunks start on multiples of the rate period, so a chunk walks
-  // the per-value step sizes without a division per element.
-  const size_t period = lrs_period > 0 ? lrs_period : 1;
+  // the per-value step sizes without a division per element; the period is
+  // widened to a multiple of itself of at least kMinSpan values (the sizes
+  // repeated), so that each span is long enough to vectorise.
+  constexpr size_t kMinSpan = 1024;
+  const size_t rates = lrs_period > 0 ? lrs_period : 1;
+  const size_t period = rates * ((kMinSpan + rates - 1) / rates);
   std::vector<float> step_sizes(period);  // lr / (1 - beta1^t) per value of the period
-  for (size_t j = 0; j < period; ++j) step_sizes[j] = static_cast<float>((lrs_period > 0 ? lrs[j] : lr) / correction1);
+  for (size_t j = 0; j < period; ++j) step_sizes[j] = static_cast<float>((lrs_period > 0 ? lrs[j % rates] : lr) / correction1);
   const AdamScalars k{static_cast<float>(b1), static_cast<float>(1.0 - b1), static_cast<float>(b2),
                       static_cast<float>(1.0 - b2), static_cast<float>(1.0 / sqrt_c2),
                       static_cast<float>(options.epsilon)};
