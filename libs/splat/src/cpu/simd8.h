@@ -110,6 +110,18 @@ inline Simd8<float>::V Fma8(const Simd8<float>::V& a, const Simd8<float>::V& b, 
 }
 #endif
 
+// c - a * b per lane: one fused operation in the AVX2 + FMA unit (as Fma8).
+template <typename V>
+inline V Fnma8(const V& a, const V& b, const V& c) {
+  return c - a * b;
+}
+#if defined(CARF_SIMD8_AVX)
+template <>
+inline Simd8<float>::V Fnma8(const Simd8<float>::V& a, const Simd8<float>::V& b, const Simd8<float>::V& c) {
+  return __builtin_ia32_vfnmaddps256(a, b, c);
+}
+#endif
+
 // True when some lane of the mask is set.
 template <typename M>
 inline bool Any8(const M& m) {

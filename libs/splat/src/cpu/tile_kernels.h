@@ -539,7 +539,8 @@ struct BackwardScratch {
   // sum over the Gaussians j behind the current one of (c_j . dL/dpix) w_j,
   // plus T_final (bg . dL/dpix) (see BackwardGaussianFused).
   alignas(64) T behind[kTilePixels];
-  // Generic width: per-lane values of the current Gaussian.
+  // Generic width: per-lane values of the current Gaussian (alpha: also the
+  // fused path's, 0 where the Gaussian does not contribute).
   alignas(64) T ok[kTilePixels];
   alignas(64) T alpha[kTilePixels];
   alignas(64) T trans_i[kTilePixels];
@@ -621,10 +622,11 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
   // fixed order: the result is deterministic).
   arg.ForEachRow(todo, [&](int seg, const V& g, const M& ok) {
     const int p0 = seg * kSegment;
-    // opacity G (G = exp(power)) where Gaussian i may contribute, else 0.
-    const V raw_alpha = Select8((vk < Load8<M>(s.last + p0)) & ok, g, zero);
-    Store8(s.gauss + p0, raw_alpha);
-    Store8(s.inv_one_minus + p0, one / (one - Min8(raw_alpha, max_alpha)));  // one division for both uses
+    // alpha = min(0.99, opacity G) (G = exp(power)) where Gaussian i may
+    // contribute, else 0.
+    const V alpha = Min8(Select8((vk < Load8<M>(s.last + p0)) & ok, g, zero), max_alpha);
+    Store8(s.alpha + p0, alpha);
+    Store8(s.inv_one_minus + p0, one / (one - alpha));  // one division for both uses
   });
   V l_val[kN], s_t[2], s_ty[2], s_tyy[2];
   for (int c = 0; c < kN; ++c) l_val[c] = zero;
@@ -632,11 +634,10 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
     V a_t = zero, a_ty = zero, a_tyy = zero;
     for (uint32_t m = todo & HalfSegments(h); m != 0; m &= m - 1) {
       const int seg = __builtin_ctz(m), p0 = seg * kSegment;
-      // Lanes where Gaussian i does not contribute have raw_alpha = 0, so
+      // Lanes where Gaussian i does not contribute have alpha = 0, so
       // 1 / (1 - alpha) = 1 there: T stays, w = 0 and t = 0 without selects
       // (the same bits; a zero may change its sign, which no sum sees).
-      const V raw_alpha = Load8<V>(s.gauss + p0);
-      const V alpha = Min8(raw_alpha, max_alpha);
+      const V alpha = Load8<V>(s.alpha + p0);
       const V inv_one_minus = Load8<V>(s.inv_one_minus + p0);
       const V trans = Load8<V>(s.trans + p0);
       const V trans_i = trans * inv_one_minus;
@@ -648,11 +649,12 @@ inline void BackwardGaussianFused(BackwardScratch<T>& s, const SegmentArg<T>& ar
         l_val[c] = Fma8(w, dp, l_val[c]);
       }
       const V behind = Load8<V>(s.behind + p0);
-      const V dl_da = Fma8(trans_i, cdot, -(behind * inv_one_minus));
+      const V dl_da = Fnma8(behind, inv_one_minus, trans_i * cdot);
       Store8(s.behind + p0, Fma8(w, cdot, behind));
       Store8(s.trans + p0, trans_i);
-      // alpha = min(0.99, opacity G): no gradient through the clamp.
-      const V t = Select8(raw_alpha < max_alpha, raw_alpha * dl_da, zero);  // dL/dpower; dL/dopacity = t / opacity
+      // alpha = min(0.99, opacity G): no gradient through the clamp (and
+      // alpha < 0.99 is opacity G < 0.99, where alpha = opacity G).
+      const V t = Select8(alpha < max_alpha, alpha * dl_da, zero);  // dL/dpower; dL/dopacity = t / opacity
       const V dy = Splat8<V>(arg.dy[seg >> 1]);
       const V ty = t * dy;
       a_t += t;
