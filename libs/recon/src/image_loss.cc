@@ -59,42 +59,15 @@ CARF_LOSS_CLONES void HorizontalRow(const std::array<T, kWindow>& g, const T* __
   }
 }
 
-// One output row of the vertical pass from the kWindow cached rows around it:
-// g[5] r5 + sum over the tap pairs g[k] (r_k + r_{10-k}), in that order (the
-// horizontal pass's), in registers over one sweep of the row.
-template <typename T>
-CARF_LOSS_CLONES void VerticalRow(const std::array<T, kWindow>& g, const T* const* rows, int w, T* __restrict out) {
-  static_assert(kWindow == 11, "five tap pairs");
-  const T* __restrict r0 = rows[0];
-  const T* __restrict r1 = rows[1];
-  const T* __restrict r2 = rows[2];
-  const T* __restrict r3 = rows[3];
-  const T* __restrict r4 = rows[4];
-  const T* __restrict r5 = rows[5];
-  const T* __restrict r6 = rows[6];
-  const T* __restrict r7 = rows[7];
-  const T* __restrict r8 = rows[8];
-  const T* __restrict r9 = rows[9];
-  const T* __restrict r10 = rows[10];
-  const T g0 = g[0], g1 = g[1], g2 = g[2], g3 = g[3], g4 = g[4], g5 = g[5];
-  for (int x = 0; x < w; ++x) {
-    T acc = g5 * r5[x];
-    acc += g0 * (r0[x] + r10[x]);
-    acc += g1 * (r1[x] + r9[x]);
-    acc += g2 * (r2[x] + r8[x]);
-    acc += g3 * (r3[x] + r7[x]);
-    acc += g4 * (r4[x] + r6[x]);
-    out[x] = acc;
-  }
-}
-
 // Two consecutive output rows of the vertical pass from the kWindow + 1
 // cached rows around them (rows[0 .. 10] for the first, rows[1 .. 11] for
-// the second), each exactly as VerticalRow computes it; one sweep loads each
-// input row once for both.
+// the second): per output g[5] r5 + sum over the tap pairs g[k] (r_k +
+// r_{10-k}), in that order (the horizontal pass's), in registers over one
+// sweep of the rows.
 template <typename T>
 CARF_LOSS_CLONES void VerticalRowPair(const std::array<T, kWindow>& g, const T* const* rows, int w, T* __restrict out0,
                                       T* __restrict out1) {
+  static_assert(kWindow == 11, "five tap pairs");
   const T* __restrict r0 = rows[0];
   const T* __restrict r1 = rows[1];
   const T* __restrict r2 = rows[2];
@@ -192,13 +165,12 @@ void BlurBand(int h, int w, int y0, int y1, const std::array<T, kWindow>& g, std
       const T* rows[kRing];
       for (int t = 0; t < kRing; ++t) {
         const int yy = y + t - kRadius;
-        rows[t] = yy >= 0 && yy < h ? ring + W * (static_cast<size_t>(k) * kRing + yy % kRing) : zeros;
+        // A band's last row alone: its pair's extra row reads zeros, and that
+        // output is not emitted.
+        rows[t] = yy >= 0 && yy < h && (pair || t < kWindow) ? ring + W * (static_cast<size_t>(k) * kRing + yy % kRing)
+                                                               : zeros;
       }
-      if (pair) {
-        VerticalRowPair(g, rows, w, out_rows[0][k], out_rows[1][k]);
-      } else {
-        VerticalRow(g, rows, w, out_rows[0][k]);
-      }
+      VerticalRowPair(g, rows, w, out_rows[0][k], out_rows[1][k]);
     }
     emit(y, static_cast<const T* const*>(out_rows[0]));
     if (pair) emit(y + 1, static_cast<const T* const*>(out_rows[1]));
