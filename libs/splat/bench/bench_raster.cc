@@ -50,6 +50,15 @@ using Clock = std::chrono::steady_clock;
 
 double ms(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
 
+// The fixed pseudo-random dL/dpixel of every measurement: n values in [-1, 1).
+std::vector<float> PixelGradients(size_t n) {
+  std::vector<float> v(n);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-1, 1);
+  for (float& x : v) x = u(rng);
+  return v;
+}
+
 RasterCamera BenchCamera(int size) {
   RasterCamera c;
   c.width = c.height = size;
@@ -114,10 +123,7 @@ Result Measure(const GaussianSet& g, int size, int C, int runs) {
   RasterContext<float> ctx;
   RasterOutput<float> out;
   RasterGradients<float> grads;
-  std::vector<float> dimage(static_cast<size_t>(C) * size * size);
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<float> u(-1, 1);
-  for (float& v : dimage) v = u(rng);
+  const std::vector<float> dimage = PixelGradients(static_cast<size_t>(C) * size * size);
   std::vector<double> fwd, both;
   for (int r = 0; r <= runs; ++r) {  // run 0 warms up the buffers
     const auto t0 = Clock::now();
@@ -158,10 +164,7 @@ FrozenResult MeasureFrozen(const GaussianSet& g, int size, int runs) {
   RasterContext<float> ctx;
   RasterOutput<float> out;
   RasterGradients<float> grads;
-  std::vector<float> dimage(static_cast<size_t>(size) * size);
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<float> u(-1, 1);
-  for (float& v : dimage) v = u(rng);
+  const std::vector<float> dimage = PixelGradients(static_cast<size_t>(size) * size);
   std::vector<double> both, capture, render, render_both;
   CompositingWeights w;
   WeightsBackwardScratch scratch;
@@ -218,12 +221,7 @@ PlyResult MeasurePly(const GaussianSet& g, const NamedCameras& cameras, int runs
     double f = 0, fb = 0;
     for (const auto& [name, cam] : cameras) {
       const size_t n = static_cast<size_t>(3) * cam.width * cam.height;
-      if (dimage.size() != n) {
-        dimage.resize(n);
-        std::mt19937 rng(5);
-        std::uniform_real_distribution<float> u(-1, 1);
-        for (float& v : dimage) v = u(rng);
-      }
+      if (dimage.size() != n) dimage = PixelGradients(n);
       const auto t0 = Clock::now();
       RasterizeForward(in, cam, opt, &ctx, &out);
       const auto t1 = Clock::now();
