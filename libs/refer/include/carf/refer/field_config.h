@@ -1,0 +1,47 @@
+// The referring field's dimensions and switches (design notes §6): what a
+// field is, as opposed to how it is trained (train_options.h). Stored in
+// field/config.json so that inference rebuilds the same model.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+namespace carf::refer {
+
+// How the camera embedding enters (--cam-fusion; --no-cam is kNone).
+enum class CamFusion { kNone, kMlp, kPost, kLang };
+// How the contrastive loss ranks Gaussians for its top-tau pooling (--selection).
+enum class Selection { kCosine, kLerf };
+
+const char* CamFusionName(CamFusion f);
+const char* SelectionName(Selection s);
+// InputError naming the flag for an unknown name.
+CamFusion ParseCamFusion(const std::string& name);
+Selection ParseSelection(const std::string& name);
+
+inline constexpr int kCameraDescriptorSize = 16;  // vec(R) 9, t 3, fx/W, fy/H, cx/W, cy/H
+
+struct FieldConfig {
+  int feature_dim = 16;                 // per-Gaussian referring feature f_i
+  int dim = 128;                        // d: G, P, E, g
+  int text_hidden = 384;                // H of the text encoder (384 MiniLM, 768 / 1024 BERT base / large)
+  std::vector<int> feature_mlp = {32, 64};   // hidden widths of 16 -> 32 -> 64 -> d
+  std::vector<int> position_mlp = {16, 64};  // 3 -> 16 -> 64 -> d
+  std::vector<int> text_mlp = {512, 256};    // H -> 512 -> 256 -> d
+  std::vector<int> camera_mlp = {64, 128};   // 16 -> 64 -> 128 -> d
+  CamFusion cam_fusion = CamFusion::kMlp;
+  Selection selection = Selection::kCosine;
+  double layer_norm_eps = 1e-5;
+  double contrastive_temperature = 0.1;
+
+  bool uses_camera() const { return cam_fusion != CamFusion::kNone; }
+  // InputError for non-positive sizes.
+  void Check() const;
+  nlohmann::json ToJson() const;
+  // InputError naming `source` for missing or bad fields.
+  static FieldConfig FromJson(const nlohmann::json& j, const std::string& source);
+};
+
+}  // namespace carf::refer

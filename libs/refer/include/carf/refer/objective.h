@@ -1,0 +1,98 @@
+// One training step's loss and gradient (design notes §6): the field's
+// logits for the step's query in each GCLA view, their renders, BCE against
+// the pseudo masks, and the contrastive loss over all queries:
+//
+//   L = lambda_2view * sum_v w_v BCE(render_v(m^(v)), y_v) + lambda_con * L_con
+//
+// Rendering is behind LogitRenderer: the trainer composites with captured
+// weights or the rasterizer; the tests use a dense matrix in double precision.
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+#include "carf/refer/field_model.h"
+
+namespace carf::refer {
+
+// Renders per-Gaussian logits (N) of one view into an image (pixels) and
+// back: a linear map, so Backward is its transpose.
+template <typename T>
+class LogitRenderer {
+ public:
+  virtual ~LogitRenderer() = default;
+  virtual size_t Pixels(int view) const = 0;
+  virtual void Render(int view, const T* logits, std::vector<T>* image) = 0;
+  virtual void Backward(int view, const T* dimage, std::vector<T>* dlogits) = 0;
+};
+
+template <typename T>
+struct ViewTerm {
+  int view = 0;         // the renderer's view id
+  double weight = 1.0;  // alpha for the anchor, the rest share 1 - alpha
+  const T* mask = nullptr;  // Pixels(view) soft targets in [0, 1]
+  RowVec<T> camera;     // standardised descriptor (kCameraDescriptorSize), unused with --no-cam
+};
+
+template <typename T>
+struct StepProblem {
+  const Mat<T>* positions = nullptr;      // N x 3, normalised
+  std::vector<const Mat<T>*> word_states; // per query: L_k x H (no [CLS]/[SEP], no padding)
+  std::vector<int> objects;               // per query: object index (positives share it)
+  int query = 0;                          // the step's query
+  std::vector<ViewTerm<T>> views;
+  std::vector<const Mat<T>*> canonical_states;  // --selection lerf: "object", "things", ...
+  double tau = 0.1;                       // top fraction pooled by the contrastive loss
+  double lambda_2view = 1.0, lambda_con = 1.0;
+};
+
+struct StepLosses {
+  double total = 0, two_view = 0, contrastive = 0;
+  std::vector<double> bce;  // per view
+  size_t pooled = 0;        // Gaussians in the contrastive pooling
+};
+
+// Scratch and tapes of a step, reused across steps.
+template <typename T>
+class FieldObjective {
+ public:
+  FieldObjective(const FieldLayout& layout, int num_blocks = 0);
+
+  // Forward, and with grads != nullptr (a zeroed, full-size vector) the backward too.
+  StepLosses Evaluate(const T* params, const StepProblem<T>& problem, LogitRenderer<T>& renderer, T* grads);
+
+  // Per-Gaussian logits of one text (L x H word states) for each camera
+  // (standardised descriptors; ignored with --no-cam): inference.
+  std::vector<std::vector<T>> Logits(const T* params, const Mat<T>& positions, const Mat<T>& word_states,
+                                     const std::vector<RowVec<T>>& cameras);
+
+  FieldModel<T>& model() { return model_; }
+
+ private:
+  struct Pass {  // one interaction pass (one per view with --cam-fusion lang)
+    InteractionTape<T> tape;
+    RowVec<T> ebar;  // sum of the words that entered
+  };
+  void Forward(const T* params, const Mat<T>& positions, const Mat<T>& word_states, int num_views,
+               const std::vector<RowVec<T>>& cameras);
+  void ViewLogits(int v, std::vector<T>* logits) const;
+
+  const FieldLayout* layout_;
+  FieldModel<T> model_;
+  GaussianTape<T> gaussians_;
+  MlpTape<T> camera_tape_;
+  Mat<T> camera_in_;
+  std::vector<MlpTape<T>> text_tapes_;
+  Mat<T> E_;  // the step's query's words
+  std::vector<Pass> passes_;
+  std::vector<T> offsets_;  // per view: the camera's scalar logit offset (mlp, post)
+  // Backward scratch.
+  Mat<T> dg_, dG_, dP_;
+  std::vector<std::vector<T>> logits_, dlogits_;
+  std::vector<T> image_, dimage_, dview_;
+};
+
+// Indices of the k largest scores (ties: the lower index), ascending.
+std::vector<size_t> TopIndices(const std::vector<double>& scores, size_t k);
+
+}  // namespace carf::refer

@@ -1,0 +1,79 @@
+// Dense algebra of the referring field: row-major Eigen aliases, the flat
+// parameter vector's layout, and the fixed partition of Gaussians into blocks.
+//
+// Every trainable tensor lives in one flat vector (params), in a layout of
+// named slots; gradients, Adam moments and checkpoints use the same layout.
+// Slots of one learning-rate group are contiguous, so an optimiser treats a
+// group as one array.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace carf::refer {
+
+template <typename T>
+using Mat = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+template <typename T>
+using RowVec = Eigen::Matrix<T, 1, Eigen::Dynamic>;
+template <typename T>
+using MatMap = Eigen::Map<Mat<T>>;
+template <typename T>
+using ConstMatMap = Eigen::Map<const Mat<T>>;
+template <typename T>
+using RowVecMap = Eigen::Map<RowVec<T>>;
+template <typename T>
+using ConstRowVecMap = Eigen::Map<const RowVec<T>>;
+
+// Learning-rate groups, in layout order.
+enum class LrGroup : int { kField = 0, kText = 1, kCamera = 2 };
+inline constexpr int kNumLrGroups = 3;
+const char* LrGroupName(LrGroup group);
+
+struct TensorSlot {
+  std::string name;
+  std::vector<int64_t> shape;
+  size_t offset = 0;
+  size_t size = 0;
+  LrGroup group = LrGroup::kField;
+};
+
+class ParamLayout {
+ public:
+  // Appends a slot; groups must be added in non-decreasing order (InternalError otherwise).
+  size_t Add(const std::string& name, std::vector<int64_t> shape, LrGroup group);
+  const std::vector<TensorSlot>& slots() const { return slots_; }
+  const TensorSlot* Find(const std::string& name) const;
+  size_t total() const { return total_; }
+  // [begin, end) of a group's values.
+  size_t GroupBegin(LrGroup group) const { return group_begin_[static_cast<int>(group)]; }
+  size_t GroupEnd(LrGroup group) const;
+
+ private:
+  std::vector<TensorSlot> slots_;
+  size_t total_ = 0;
+  size_t group_begin_[kNumLrGroups] = {0, 0, 0};
+  int last_group_ = 0;
+};
+
+// Rows [begin(b), end(b)) of block b: a fixed, even split of n rows into
+// `blocks` parts, independent of thread scheduling.
+struct BlockPartition {
+  size_t rows = 0;
+  int blocks = 1;
+  BlockPartition() = default;
+  BlockPartition(size_t n, int num_blocks);
+  size_t begin(int b) const { return rows * static_cast<size_t>(b) / static_cast<size_t>(blocks); }
+  size_t end(int b) const { return rows * static_cast<size_t>(b + 1) / static_cast<size_t>(blocks); }
+  size_t size(int b) const { return end(b) - begin(b); }
+};
+
+// Runs fn(block) for every block of `part` on the global pool.
+void ForEachBlock(const BlockPartition& part, const std::function<void(int)>& fn);
+
+}  // namespace carf::refer

@@ -1,0 +1,114 @@
+#include "carf/refer/layers.h"
+
+#include <cmath>
+
+namespace carf::refer {
+
+template <typename T>
+void MlpTape<T>::Resize(const MlpSlots& mlp, size_t rows) {
+  outs.resize(mlp.size());
+  for (size_t k = 0; k < mlp.size(); ++k) outs[k].resize(static_cast<Eigen::Index>(rows), mlp[k].out);
+}
+
+template <typename T>
+void MlpForward(const MlpSlots& mlp, const T* params, const Mat<T>& x, size_t r0, size_t r1, MlpTape<T>* tape) {
+  const Eigen::Index n = static_cast<Eigen::Index>(r1 - r0);
+  if (n == 0) return;
+  for (size_t k = 0; k < mlp.size(); ++k) {
+    const LinearSlot& s = mlp[k];
+    ConstMatMap<T> w(params + s.w, s.in, s.out);
+    auto out = tape->outs[k].middleRows(static_cast<Eigen::Index>(r0), n);
+    if (k == 0) {
+      out.noalias() = x.middleRows(static_cast<Eigen::Index>(r0), n) * w;
+    } else {
+      out.noalias() = tape->outs[k - 1].middleRows(static_cast<Eigen::Index>(r0), n) * w;
+    }
+    if (s.has_bias) out.rowwise() += ConstRowVecMap<T>(params + s.b, s.out);
+    if (k + 1 < mlp.size()) out = out.cwiseMax(T(0));
+  }
+}
+
+template <typename T>
+void MlpBackward(const MlpSlots& mlp, const T* params, const Mat<T>& x, const MlpTape<T>& tape, size_t r0,
+                 size_t r1, const Eigen::Ref<const Mat<T>>& dy, T* grads, size_t grad_base, MlpScratch<T>* scratch,
+                 Mat<T>* dx) {
+  const Eigen::Index n = static_cast<Eigen::Index>(r1 - r0);
+  const Eigen::Index row0 = static_cast<Eigen::Index>(r0);
+  if (n == 0) {
+    if (dx) dx->resize(0, mlp.front().in);
+    return;
+  }
+  Mat<T>& d = scratch->d;
+  Mat<T>& dprev = scratch->dprev;
+  d = dy;
+  for (size_t kk = mlp.size(); kk-- > 0;) {
+    const LinearSlot& s = mlp[kk];
+    // d is dL/d(output of layer kk); below the last layer the ReLU passes it where the output is positive.
+    if (kk + 1 < mlp.size()) {
+      d.array() *= (tape.outs[kk].middleRows(row0, n).array() > T(0)).template cast<T>();
+    }
+    MatMap<T> dw(grads + (s.w - grad_base), s.in, s.out);
+    if (kk == 0) {
+      dw.noalias() += x.middleRows(row0, n).transpose() * d;
+    } else {
+      dw.noalias() += tape.outs[kk - 1].middleRows(row0, n).transpose() * d;
+    }
+    if (s.has_bias) RowVecMap<T>(grads + (s.b - grad_base), s.out) += d.colwise().sum();
+    if (kk > 0 || dx) {
+      ConstMatMap<T> w(params + s.w, s.in, s.out);
+      dprev.noalias() = d * w.transpose();
+      d.swap(dprev);
+    }
+  }
+  if (dx) dx->swap(d);
+}
+
+template <typename T>
+void LayerNormForward(const T* gamma, const T* beta, double eps, const Mat<T>& h, size_t r0, size_t r1,
+                      LayerNormTape<T>* tape, Mat<T>* y) {
+  const Eigen::Index d = h.cols();
+  ConstRowVecMap<T> g(gamma, d), b(beta, d);
+  for (size_t r = r0; r < r1; ++r) {
+    const Eigen::Index i = static_cast<Eigen::Index>(r);
+    const T mean = h.row(i).mean();
+    const T var = (h.row(i).array() - mean).square().mean();
+    const T rstd = T(1) / std::sqrt(var + static_cast<T>(eps));
+    tape->rstd[i] = rstd;
+    tape->xhat.row(i) = (h.row(i).array() - mean) * rstd;
+    y->row(i) = tape->xhat.row(i).cwiseProduct(g) + b;
+  }
+}
+
+template <typename T>
+void LayerNormBackward(const T* gamma, const LayerNormTape<T>& tape, size_t r0, size_t r1, const Mat<T>& dy,
+                       Mat<T>* dh, T* dgamma, T* dbeta) {
+  const Eigen::Index d = tape.xhat.cols();
+  ConstRowVecMap<T> g(gamma, d);
+  RowVecMap<T> dg(dgamma, d), db(dbeta, d);
+  RowVec<T> dxhat(d);
+  for (size_t r = r0; r < r1; ++r) {
+    const Eigen::Index i = static_cast<Eigen::Index>(r);
+    const auto xhat = tape.xhat.row(i);
+    dg += dy.row(i).cwiseProduct(xhat);
+    db += dy.row(i);
+    dxhat = dy.row(i).cwiseProduct(g);
+    const T mean_d = dxhat.mean();
+    const T mean_dx = dxhat.dot(xhat) / static_cast<T>(d);
+    dh->row(i) = (dxhat.array() - mean_d - xhat.array() * mean_dx) * tape.rstd[i];
+  }
+}
+
+#define CARF_INSTANTIATE(T)                                                                                  \
+  template struct MlpTape<T>;                                                                                \
+  template void MlpForward<T>(const MlpSlots&, const T*, const Mat<T>&, size_t, size_t, MlpTape<T>*);       \
+  template void MlpBackward<T>(const MlpSlots&, const T*, const Mat<T>&, const MlpTape<T>&, size_t, size_t, \
+                               const Eigen::Ref<const Mat<T>>&, T*, size_t, MlpScratch<T>*, Mat<T>*);               \
+  template void LayerNormForward<T>(const T*, const T*, double, const Mat<T>&, size_t, size_t,              \
+                                    LayerNormTape<T>*, Mat<T>*);                                             \
+  template void LayerNormBackward<T>(const T*, const LayerNormTape<T>&, size_t, size_t, const Mat<T>&,      \
+                                     Mat<T>*, T*, T*);
+CARF_INSTANTIATE(float)
+CARF_INSTANTIATE(double)
+#undef CARF_INSTANTIATE
+
+}  // namespace carf::refer

@@ -1,0 +1,1 @@
+carf_add_test(NAME refer SOURCES objective_test.cc DEPS carf::refer)

@@ -1,0 +1,200 @@
+// The field's forward against the naive dense reference, and its backward
+// against central finite differences in double precision, for every camera
+// fusion, both selections and 1-3 GCLA views.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <string>
+#include <tuple>
+
+#include "refer_test_util.h"
+
+namespace carf::refer {
+namespace {
+
+using testing::MakeTinyProblem;
+using testing::MatD;
+using testing::TinyConfig;
+
+double RefCos(const Eigen::RowVectorXd& a, const Eigen::RowVectorXd& b) {
+  return a.dot(b) / (std::max(a.norm(), 1e-12) * std::max(b.norm(), 1e-12));
+}
+
+// The whole loss from the naive reference: BCE of every view plus the contrastive loss.
+double RefLoss(testing::TinyProblem& t) {
+  const FieldLayout& l = *t.layout;
+  const StepProblem<double>& pb = t.problem;
+  std::vector<Eigen::RowVectorXd> cams;
+  for (const auto& v : pb.views) cams.push_back(v.camera);
+  MatD g0;
+  const auto logits = testing::RefLogits(l, t.params.data(), t.positions, t.words[static_cast<size_t>(pb.query)], cams, &g0);
+  double two_view = 0;
+  for (size_t v = 0; v < pb.views.size(); ++v) {
+    const Eigen::VectorXd M = t.renderer.weights[v] * logits[v];
+    double bce = 0;
+    for (int p = 0; p < M.size(); ++p) {
+      bce += std::log1p(std::exp(M[p])) - pb.views[v].mask[p] * M[p];
+    }
+    two_view += pb.views[v].weight * bce / static_cast<double>(M.size());
+  }
+  const size_t nq = t.words.size();
+  std::vector<Eigen::RowVectorXd> et;
+  for (size_t k = 0; k < nq; ++k) et.push_back(testing::RefMlp(l.text_mlp, t.params.data(), t.words[k]).colwise().mean());
+  std::vector<Eigen::RowVectorXd> canon;
+  for (const MatD& c : t.canonical) canon.push_back(testing::RefMlp(l.text_mlp, t.params.data(), c).colwise().mean());
+  const size_t n = l.num_gaussians;
+  std::vector<double> score(n);
+  for (size_t i = 0; i < n; ++i) {
+    const Eigen::RowVectorXd gi = g0.row(static_cast<int>(i));
+    score[i] = RefCos(gi, et[static_cast<size_t>(pb.query)]);
+    if (l.config.selection == Selection::kLerf) {
+      double worst = -1e300;
+      for (const auto& c : canon) worst = std::max(worst, RefCos(gi, c));
+      score[i] -= worst;
+    }
+  }
+  std::vector<size_t> order(n);
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return score[a] > score[b]; });
+  const size_t k = static_cast<size_t>(std::ceil(pb.tau * static_cast<double>(n)));
+  Eigen::RowVectorXd fg = Eigen::RowVectorXd::Zero(l.config.dim);
+  for (size_t j = 0; j < k; ++j) fg += g0.row(static_cast<int>(order[j]));
+  fg /= static_cast<double>(k);
+  double z = 0;
+  const int obj = pb.objects[static_cast<size_t>(pb.query)];
+  for (size_t p = 0; p < nq; ++p) {
+    for (size_t q = 0; q < nq; ++q) {
+      if (pb.objects[p] == obj && pb.objects[q] != obj) z += std::exp((RefCos(fg, et[q]) - RefCos(fg, et[p])) / 0.1);
+    }
+  }
+  return pb.lambda_2view * two_view + pb.lambda_con * std::log1p(z);
+}
+
+using Case = std::tuple<CamFusion, Selection, int>;
+
+class ObjectiveTest : public ::testing::TestWithParam<Case> {};
+
+TEST_P(ObjectiveTest, LossMatchesNaiveReference) {
+  const auto [fusion, selection, views] = GetParam();
+  auto t = MakeTinyProblem(TinyConfig(fusion, selection), views);
+  FieldObjective<double> objective(*t->layout, 3);
+  const StepLosses losses = objective.Evaluate(t->params.data(), t->problem, t->renderer, nullptr);
+  EXPECT_NEAR(losses.total, RefLoss(*t), 1e-10 * std::max(1.0, std::abs(losses.total)));
+  EXPECT_GT(losses.contrastive, 0.0);
+  EXPECT_EQ(losses.bce.size(), static_cast<size_t>(views));
+}
+
+TEST_P(ObjectiveTest, GradientMatchesFiniteDifferences) {
+  const auto [fusion, selection, views] = GetParam();
+  auto t = MakeTinyProblem(TinyConfig(fusion, selection), views);
+  FieldObjective<double> objective(*t->layout, 3);
+  std::vector<double> grads(t->params.size(), 0.0);
+  objective.Evaluate(t->params.data(), t->problem, t->renderer, grads.data());
+  auto loss = [&](std::vector<double>& p) {
+    return objective.Evaluate(p.data(), t->problem, t->renderer, nullptr).total;
+  };
+  std::vector<double> p = t->params;
+  int checked = 0, skipped = 0;
+  for (const TensorSlot& slot : t->layout->params.slots()) {
+    double worst = 0;
+    for (size_t j = 0; j < slot.size; ++j) {
+      const size_t i = slot.offset + j;
+      auto central = [&](double h) {
+        p[i] = t->params[i] + h;
+        const double up = loss(p);
+        p[i] = t->params[i] - h;
+        const double down = loss(p);
+        p[i] = t->params[i];
+        return (up - down) / (2 * h);
+      };
+      const double fd = central(1e-5), fd2 = central(2e-5);
+      // A top-tau membership or ReLU kink inside the step: not differentiable there.
+      // (Relative errors are taken above a floor of 1e-5: the round-off of the
+      // differences is about 1e-11, so smaller gradients are compared absolutely.)
+      if (std::abs(fd - fd2) > 1e-6 * std::max(1.0, std::abs(fd))) {
+        ++skipped;
+        continue;
+      }
+      const double err = std::abs(fd - grads[i]) / std::max(1e-5, std::abs(fd) + std::abs(grads[i]));
+      worst = std::max(worst, err);
+      ++checked;
+    }
+    EXPECT_LT(worst, 1e-4) << slot.name;
+  }
+  EXPECT_GT(checked, static_cast<int>(t->params.size() * 9 / 10)) << "skipped " << skipped;
+}
+
+TEST_P(ObjectiveTest, BlocksOnlyChangeRounding) {
+  const auto [fusion, selection, views] = GetParam();
+  auto t = MakeTinyProblem(TinyConfig(fusion, selection), views, 100);
+  FieldObjective<double> one(*t->layout, 1), three(*t->layout, 3);
+  std::vector<double> g1(t->params.size(), 0.0), g3(t->params.size(), 0.0);
+  const double l1 = one.Evaluate(t->params.data(), t->problem, t->renderer, g1.data()).total;
+  const double l3 = three.Evaluate(t->params.data(), t->problem, t->renderer, g3.data()).total;
+  EXPECT_NEAR(l1, l3, 1e-12 * std::abs(l1));
+  double scale = 0, diff = 0;
+  for (size_t i = 0; i < g1.size(); ++i) {
+    scale = std::max(scale, std::abs(g1[i]));
+    diff = std::max(diff, std::abs(g1[i] - g3[i]));
+  }
+  EXPECT_LT(diff, 1e-12 * scale);
+}
+
+std::string CaseName(const ::testing::TestParamInfo<Case>& info) {
+  return std::string(CamFusionName(std::get<0>(info.param))) + "_" + SelectionName(std::get<1>(info.param)) +
+         "_" + std::to_string(std::get<2>(info.param)) + "views";
+}
+
+INSTANTIATE_TEST_SUITE_P(Fusions, ObjectiveTest,
+                         ::testing::Values(Case{CamFusion::kNone, Selection::kCosine, 1},
+                                           Case{CamFusion::kNone, Selection::kLerf, 1},
+                                           Case{CamFusion::kMlp, Selection::kCosine, 2},
+                                           Case{CamFusion::kMlp, Selection::kLerf, 3},
+                                           Case{CamFusion::kPost, Selection::kCosine, 2},
+                                           Case{CamFusion::kLang, Selection::kCosine, 2}),
+                         CaseName);
+
+TEST(ObjectiveTest, LogitsMatchNaiveReference) {
+  for (CamFusion fusion : {CamFusion::kNone, CamFusion::kMlp, CamFusion::kPost, CamFusion::kLang}) {
+    auto t = MakeTinyProblem(TinyConfig(fusion), 2, 50);
+    FieldObjective<double> objective(*t->layout, 4);
+    std::vector<RowVec<double>> cams;
+    std::vector<Eigen::RowVectorXd> ref_cams;
+    for (const auto& v : t->problem.views) {
+      cams.push_back(v.camera);
+      ref_cams.push_back(v.camera);
+    }
+    const auto got = objective.Logits(t->params.data(), t->positions, t->words[2], cams);
+    const auto want = testing::RefLogits(*t->layout, t->params.data(), t->positions, t->words[2], ref_cams);
+    ASSERT_EQ(got.size(), want.size());
+    for (size_t v = 0; v < got.size(); ++v) {
+      for (size_t i = 0; i < got[v].size(); ++i) {
+        EXPECT_NEAR(got[v][i], want[v][static_cast<int>(i)], 1e-11) << CamFusionName(fusion) << " view " << v;
+      }
+    }
+  }
+}
+
+// With --no-cam the logits do not depend on the camera at all; with mlp the
+// camera moves every Gaussian's logit by the same amount.
+TEST(ObjectiveTest, CameraTermIsOneOffsetPerView) {
+  auto t = MakeTinyProblem(TinyConfig(CamFusion::kMlp), 2, 30);
+  FieldObjective<double> objective(*t->layout, 2);
+  const auto m = objective.Logits(t->params.data(), t->positions, t->words[0],
+                                  {t->problem.views[0].camera, t->problem.views[1].camera});
+  const double offset = m[1][0] - m[0][0];
+  EXPECT_GT(std::abs(offset), 1e-6);
+  for (size_t i = 0; i < m[0].size(); ++i) EXPECT_NEAR(m[1][i] - m[0][i], offset, 1e-12);
+}
+
+TEST(TopIndicesTest, LargestScoresWithTiesToTheLowerIndex) {
+  EXPECT_EQ(TopIndices({0.1, 0.9, 0.5, 0.9, -1.0}, 2), (std::vector<size_t>{1, 3}));
+  EXPECT_EQ(TopIndices({0.2, 0.2, 0.2}, 2), (std::vector<size_t>{0, 1}));
+  EXPECT_EQ(TopIndices({3, 1, 2}, 1), (std::vector<size_t>{0}));
+  EXPECT_EQ(TopIndices({3, 1, 2}, 5).size(), 3u);
+}
+
+}  // namespace
+}  // namespace carf::refer
