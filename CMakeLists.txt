@@ -18,6 +18,30 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 # ---------------------------------------------------------------------------
+# Instruction set. The referring field's dense algebra (Eigen GEMMs) runs
+# about twice as fast with AVX2 + FMA, and Eigen selects its kernels at compile
+# time, so the whole build targets x86-64-v3 when the build machine has it
+# (AUTO). Build with -DCARF_ARCH=baseline for an older CPU; the rasterizer
+# still picks its AVX2 kernels at run time there.
+set(CARF_ARCH "AUTO" CACHE STRING "x86-64 instruction set: AUTO, v3 (AVX2 + FMA) or baseline")
+set_property(CACHE CARF_ARCH PROPERTY STRINGS AUTO v3 baseline)
+set(CARF_ARCH_V3 OFF)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  if(CARF_ARCH STREQUAL "v3")
+    set(CARF_ARCH_V3 ON)
+  elseif(CARF_ARCH STREQUAL "AUTO")
+    include(CheckCXXSourceRuns)
+    check_cxx_source_runs("int main() { return __builtin_cpu_supports(\"avx2\") && __builtin_cpu_supports(\"fma\") ? 0 : 1; }"
+                          CARF_HOST_HAS_AVX2_FMA)
+    set(CARF_ARCH_V3 ${CARF_HOST_HAS_AVX2_FMA})
+  endif()
+endif()
+if(CARF_ARCH_V3)
+  add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-march=x86-64-v3>)
+endif()
+message(STATUS "CaRF instruction set: ${CARF_ARCH} (x86-64-v3: ${CARF_ARCH_V3})")
+
+# ---------------------------------------------------------------------------
 # CUDA (optional): compiled whenever nvcc is present, used at run time only
 # when a device exists.
 set(CARF_CUDA_ENABLED OFF)

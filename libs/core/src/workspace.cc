@@ -210,4 +210,16 @@ void Workspace::SaveManifest() {
   WriteFileAtomic(root_ / kManifestName, manifest_.dump(2) + "\n");
 }
 
+nlohmann::json Workspace::Entry(const std::string& key) const {
+  const auto it = manifest_.find(key);
+  return it == manifest_.end() ? nlohmann::json() : *it;
+}
+
+void Workspace::SetEntry(const std::string& key, nlohmann::json value) {
+  CARF_ASSERT(key != "stages" && key != "format" && key != "version");
+  RequireWritable();
+  manifest_[key] = std::move(value);
+  SaveManifest();
+}
+
 }  // namespace carf

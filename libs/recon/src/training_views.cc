@@ -64,7 +64,10 @@ ViewSet ViewSet::Load(const fs::path& images_dir, const fs::path& model_dir, con
     TrainingView view;
     view.name = image.name;
     view.image_path = images_dir / image.name;
-    view.is_test = options.test_every > 0 && i % static_cast<size_t>(options.test_every) == 0;
+    view.is_test = options.use_test_views
+                       ? std::find(options.test_views.begin(), options.test_views.end(), image.name) !=
+                             options.test_views.end()
+                       : options.test_every > 0 && i % static_cast<size_t>(options.test_every) == 0;
     if (!fs::is_regular_file(view.image_path)) {
       ThrowInput("image {} of the model is missing on disk ({})", image.name, view.image_path.string());
     }

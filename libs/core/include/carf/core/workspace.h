@@ -106,6 +106,11 @@ class Workspace {
   // Writes the manifest now (done by the Record* calls).
   void SaveManifest();
 
+  // A top-level manifest entry other than the stage records (e.g. "split"):
+  // null when absent; setting one rewrites the manifest atomically.
+  nlohmann::json Entry(const std::string& key) const;
+  void SetEntry(const std::string& key, nlohmann::json value);
+
  private:
   Workspace() = default;
   void RequireWritable() const;

@@ -29,6 +29,10 @@ namespace fs = std::filesystem;
 
 struct ViewLoadOptions {
   int test_every = 8;          // every n-th image (sorted by name) is held out; 0 = none
+  // When set, exactly these image names are held out (test_every is then
+  // ignored): the workspace's recorded split (core/test_split.h).
+  bool use_test_views = false;
+  std::vector<std::string> test_views;
   double downscale = 1.0;      // >= 1: divide the image size by this
   int max_side = 1600;         // longest side after scaling; 0 = no limit (the reference caps at 1600)
   size_t max_cached_images = 64;  // decoded images kept in memory (LRU)

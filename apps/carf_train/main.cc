@@ -1,0 +1,141 @@
+// carf_train: the CaRF referring field over the workspace's pretrained
+// Gaussians (docs/refer.md). Writes WS/field/.
+#include <atomic>
+#include <csignal>
+#include <iostream>
+#include <optional>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include "carf/core/app.h"
+#include "carf/core/device.h"
+#include "carf/core/error.h"
+#include "carf/core/log.h"
+#include "carf/core/progress.h"
+#include "carf/refer/train_stage.h"
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+
+extern "C" void OnSigint(int) { g_stop.store(true); }
+
+// A flag that overrides the preset only when given on the command line.
+template <typename T>
+struct Override {
+  T value{};
+  CLI::Option* option = nullptr;
+  void Add(CLI::App& app, const std::string& name, const std::string& help) { option = app.add_option(name, value, help); }
+  void ApplyTo(T* target) const {
+    if (option && option->count() > 0) *target = value;
+  }
+};
+
+int RunTrain(int argc, char** argv) {
+  std::signal(SIGINT, OnSigint);  // first: a Ctrl-C at any point saves a checkpoint
+  CLI::App app{"Train the CaRF referring field (camera-aware, cross-view aligned) over WS/gaussians; writes "
+               "WS/field/{field.safetensors,config.json,log.csv,checkpoint/}."};
+  carf::CommonFlags common;
+  std::string workspace, preset = "paper", device = "auto", fusion = "mlp", selection = "cosine", test_views,
+                         text_model;
+  bool no_cam = false, resume = false, force = false;
+  double cache_mb = -1;
+  int64_t checkpoint_every = 500, log_every = 10;
+  Override<int64_t> steps;
+  Override<int> views, max_side;
+  Override<double> pair_weight, lambda_2view, lambda_con, min_overlap, lr_field, lr_text, lr_camera;
+  Override<uint64_t> seed;
+  app.add_option("-w,--workspace", workspace, "Workspace folder")->required();
+  app.add_option("--preset", preset, "quick (1500 steps, for CPUs and small scenes) or paper (30000 steps)")
+      ->check(CLI::IsMember({"quick", "paper"}))
+      ->capture_default_str();
+  steps.Add(app, "--steps", "Training steps (paper 30000, quick 1500)");
+  views.Add(app, "--views", "GCLA views per step: 1 = single view (ReferSplat), 2 = the paper (default 2)");
+  pair_weight.Add(app, "--pair-weight", "alpha: the anchor view's share of L_2view (default 0.5)");
+  lambda_2view.Add(app, "--lambda-2view", "Weight of L_2view (default 1)");
+  lambda_con.Add(app, "--lambda-con", "Weight of the contrastive loss (default 1)");
+  min_overlap.Add(app, "--min-overlap", "Least covisibility overlap of a GCLA pair (default 0.3)");
+  lr_field.Add(app, "--lr", "Learning rate of the features and the interaction (default 2.5e-3)");
+  lr_text.Add(app, "--lr-text", "Learning rate of the text MLP (default 1e-4)");
+  lr_camera.Add(app, "--lr-camera", "Learning rate of the camera MLP (default 1e-4)");
+  max_side.Add(app, "--max-side", "Longest side of the training renders, 0 = the undistorted size (default 0)");
+  seed.Add(app, "--seed", "Random seed (default 0)");
+  app.add_flag("--no-cam", no_cam, "No camera conditioning (CAM off)");
+  app.add_option("--cam-fusion", fusion, "How the camera enters: mlp (the paper), post (after the logit), lang (into the words)")
+      ->check(CLI::IsMember({"mlp", "post", "lang"}))
+      ->capture_default_str();
+  app.add_option("--selection", selection, "Contrastive pooling's ranking: cosine (CaRF) or lerf (ReferSplat)")
+      ->check(CLI::IsMember({"cosine", "lerf"}))
+      ->capture_default_str();
+  app.add_option("--test-views", test_views,
+                 "Held-out image names, one a line; recorded in workspace.json (default: the recorded split, "
+                 "else every 8th image by name)");
+  app.add_option("--text-model", text_model, "Text model folder (default: $CARF_TEXT_MODEL or the installed MiniLM)");
+  app.add_option("--cache-mb", cache_mb, "Memory for captured compositing weights in MB (default: a quarter of RAM)");
+  app.add_option("--checkpoint-every", checkpoint_every, "Steps between checkpoints, 0 = only at the end")
+      ->capture_default_str();
+  app.add_option("--log-every", log_every, "Steps between rows of field/log.csv")->capture_default_str();
+  app.add_flag("--resume", resume, "Continue from WS/field/checkpoint/state.bin (same flags and thread count)");
+  app.add_flag("--force", force, "Retrain even when up to date; with --test-views, re-split");
+  app.add_option("--device", device, "cpu, cuda or auto")->capture_default_str();
+  common.Add(app);
+  int exit_code = 0;
+  if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;
+  common.Apply();
+
+  carf::refer::TrainStageOptions options;
+  options.workspace = workspace;
+  options.train = preset == "quick" ? carf::refer::TrainOptions::Quick() : carf::refer::TrainOptions::Paper();
+  carf::refer::TrainOptions& t = options.train;
+  steps.ApplyTo(&t.steps);
+  views.ApplyTo(&t.views);
+  pair_weight.ApplyTo(&t.pair_weight);
+  lambda_2view.ApplyTo(&t.lambda_2view);
+  lambda_con.ApplyTo(&t.lambda_con);
+  min_overlap.ApplyTo(&t.min_overlap);
+  lr_field.ApplyTo(&t.lr_field);
+  lr_text.ApplyTo(&t.lr_text);
+  lr_camera.ApplyTo(&t.lr_camera);
+  max_side.ApplyTo(&t.max_side);
+  seed.ApplyTo(&t.seed);
+  t.Check();
+  options.model.cam_fusion = no_cam ? carf::refer::CamFusion::kNone : carf::refer::ParseCamFusion(fusion);
+  options.model.selection = carf::refer::ParseSelection(selection);
+  options.test_views_file = test_views;
+  options.text_model_dir = text_model;
+  options.resume = resume;
+  options.force = force;
+  options.cache_mb = cache_mb;
+  options.checkpoint_every = checkpoint_every;
+  options.log_every = log_every;
+  if (carf::ResolveDevice(device) == carf::Device::kCuda) {
+    if (device == "cuda") throw carf::InputError("--device cuda: the referring field has no CUDA backend in this build yet");
+    carf::log::Info("a CUDA device exists but the referring field trains on the CPU in this build");
+  }
+  options.device = carf::splat::RasterDevice::kCpu;
+
+  carf::ProgressBar bar("train", t.steps);
+  std::optional<int64_t> first;
+  options.stop_requested = &g_stop;
+  options.on_step = [&](const carf::refer::StepReport& r, double) {
+    if (!first) {
+      first = r.step - 1;
+      bar.SetTotal(t.steps - *first);
+    }
+    bar.Set(r.step - *first);
+    bar.SetStatus(fmt::format("step {} loss {:.4f} (2view {:.4f} con {:.4f})", r.step, r.losses.total,
+                              r.losses.two_view, r.losses.contrastive));
+  };
+  const carf::refer::TrainStageResult result = carf::refer::RunTrainStage(options);
+  bar.Finish();
+  std::cout << carf::refer::FormatTrainSummary(result) << std::flush;
+  return result.interrupted ? 130 : 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return carf::RunApp("carf_train", [&] { return RunTrain(argc, argv); });
+}

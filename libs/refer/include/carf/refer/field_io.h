@@ -1,0 +1,68 @@
+// field/ on disk (docs/refer.md):
+//   field/field.safetensors  every trained tensor by its layout name (F32,
+//                            weights in x out), plus camera_stats.mean /
+//                            camera_stats.scale (16) and positions.center (3) /
+//                            positions.scale (1): what inference standardises with
+//   field/config.json        {"format": "carf-field", "version": 1, "model": FieldConfig,
+//                            "num_gaussians", "text_model": {...}, "queries": [...],
+//                            "training": {...}, ...}
+//   field/checkpoint/state.bin  the TrainerState for --resume (below)
+// The safetensors file is standard, so the weights load in any framework.
+//
+// Checkpoint layout (little-endian): "CARFFCK1", u32 version (1), i64 step,
+// u64 P, f32 params[P]; per lr group: u64 n, f32 m[n], f32 v[n], i64 step;
+// u64 length + the random engine's state as text; u64 length + a JSON string
+// that must match on resume (options, inputs).
+#pragma once
+
+#include <array>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "carf/refer/camera_descriptor.h"
+#include "carf/refer/field_params.h"
+#include "carf/refer/trainer.h"
+
+namespace carf::refer {
+
+namespace fs = std::filesystem;
+
+inline constexpr const char* kFieldWeightsFile = "field.safetensors";
+inline constexpr const char* kFieldConfigFile = "config.json";
+
+struct PositionNormalisation {
+  std::array<float, 3> center{0, 0, 0};
+  float scale = 1;
+};
+
+struct FieldFiles {
+  FieldConfig config;
+  size_t num_gaussians = 0;
+  std::vector<float> params;  // layout order
+  CameraStats camera_stats;
+  PositionNormalisation positions;
+  nlohmann::json info = nlohmann::json::object();  // text model, queries, training, inputs
+};
+
+// Writes both files into `dir` (created), each atomically.
+void WriteField(const fs::path& dir, const FieldFiles& field);
+// InputError naming the file when missing, corrupt, or inconsistent with its config.
+FieldFiles ReadField(const fs::path& dir);
+
+// Minimal safetensors writer (F32 tensors, row-major), atomic.
+struct NamedTensor {
+  std::string name;
+  std::vector<int64_t> shape;
+  const float* data = nullptr;
+};
+void WriteSafetensors(const fs::path& path, const std::vector<NamedTensor>& tensors);
+
+void WriteTrainerCheckpoint(const fs::path& path, const TrainerState& state, const nlohmann::json& match);
+// InputError when the file is damaged or `match` differs from the stored JSON
+// (the message says which), or the parameter count differs from `num_params`.
+TrainerState ReadTrainerCheckpoint(const fs::path& path, const nlohmann::json& match, size_t num_params);
+
+}  // namespace carf::refer

@@ -1,0 +1,39 @@
+// How a field is trained (design notes §6; carf_train's flags). The model's
+// own switches (--no-cam, --cam-fusion, --selection) live in FieldConfig.
+#pragma once
+
+#include <cstdint>
+
+#include <nlohmann/json.hpp>
+
+namespace carf::refer {
+
+struct TrainOptions {
+  int64_t steps = 30000;
+  int views = 2;               // GCLA views per step (1 = single-view ReferSplat)
+  double pair_weight = 0.5;    // alpha: the anchor view's share of L_2view
+  double lambda_2view = 1.0;
+  double lambda_con = 1.0;
+  double lr_field = 2.5e-3;    // features, feature/position MLPs, interaction
+  double lr_text = 1e-4;       // text MLP
+  double lr_camera = 1e-4;     // camera MLP
+  double clip_norm = 1.0;      // global gradient norm; <= 0: off
+  double tau = 0.1;            // contrastive top fraction: tau * decay^(step / tau_every), >= tau_floor
+  double tau_decay = 0.6;
+  int64_t tau_every = 2000;
+  double tau_floor = 0.005;
+  double min_overlap = 0.3;    // pairs below this covisibility overlap are not GCLA partners
+  int max_side = 0;            // longest side of the training renders (0 = the undistorted size)
+  uint64_t seed = 0;
+
+  static TrainOptions Paper() { return {}; }
+  // Small scenes on a CPU: see docs/refer.md for the measurements behind it.
+  static TrainOptions Quick();
+
+  double TauAt(int64_t step) const;  // step counts from 0
+  // InputError naming the flag.
+  void Check() const;
+  nlohmann::json ToJson() const;
+};
+
+}  // namespace carf::refer

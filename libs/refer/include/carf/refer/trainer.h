@@ -1,0 +1,99 @@
+// The referring field's training loop, one step at a time: sample a query
+// and its GCLA views, evaluate the objective, clip, and take an Adam step.
+// Everything a step reads lives in TrainingSet (built by the train stage from
+// a workspace, or by tests directly); everything it changes lives in
+// TrainerState (what a checkpoint stores).
+//
+// Sampling, from the state's random engine (so --resume repeats it):
+//   query  uniform over the queries with at least one masked training view
+//   views  --views 1: one of the query's masked views, uniform. Otherwise a
+//          pair drawn uniformly from the query's valid pairs (both views
+//          masked, overlap >= the threshold; the order by a coin flip), then
+//          for --views N > 2 further views drawn uniformly among the masked
+//          partners of the chosen ones; a query without a valid pair trains
+//          on one view. Weights: the anchor pair_weight, the others share the rest.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "carf/recon/adam.h"
+#include "carf/recon/random.h"
+#include "carf/refer/objective.h"
+#include "carf/refer/train_options.h"
+
+namespace carf::refer {
+
+struct TrainView {
+  std::string name;        // image name in the model
+  int width = 0, height = 0;
+  RowVec<float> camera;    // standardised descriptor
+  size_t pixels() const { return static_cast<size_t>(width) * static_cast<size_t>(height); }
+};
+
+struct TrainQuery {
+  std::string id, text;
+  int object = 0;                          // index into TrainingSet::objects
+  Mat<float> words;                        // L x H word states
+  std::vector<int> mask_views;             // training views with a pseudo mask
+  std::vector<std::vector<uint8_t>> masks; // parallel to mask_views, 0..255, at the view's size
+  std::vector<std::pair<int, int>> pairs;  // valid GCLA pairs (view indices, both in mask_views)
+};
+
+struct TrainingSet {
+  Mat<float> positions;                    // N x 3, normalised
+  std::vector<TrainView> views;            // the renderer's view ids are indices here
+  std::vector<TrainQuery> queries;
+  std::vector<std::string> objects;
+  std::vector<Mat<float>> canonical;       // word states of the LERF canonical phrases
+  std::vector<std::vector<int>> partners;  // per view: views paired with it (overlap >= threshold)
+};
+
+struct TrainerState {
+  int64_t step = 0;
+  std::vector<float> params;
+  std::array<recon::AdamMoments, kNumLrGroups> adam;
+  recon::Rng rng;
+};
+
+struct StepReport {
+  int64_t step = 0;        // after the step
+  int query = 0;
+  std::vector<int> views;
+  StepLosses losses;
+  double grad_norm = 0;    // before clipping
+  double tau = 0;
+};
+
+// Fresh parameters and optimiser state for `layout`.
+TrainerState InitialTrainerState(const FieldLayout& layout, uint64_t seed);
+
+class Trainer {
+ public:
+  Trainer(const FieldLayout& layout, const TrainOptions& options, const TrainingSet& data,
+          LogitRenderer<float>& renderer, int num_blocks = 0);
+
+  // One step. Throws Error naming the step and the loss when a loss or the
+  // gradient is not finite; the state is then unchanged.
+  StepReport Step(TrainerState* state);
+
+  FieldObjective<float>& objective() { return objective_; }
+
+ private:
+  std::vector<int> SampleViews(const TrainQuery& q, recon::Rng& rng) const;
+
+  const FieldLayout* layout_;
+  TrainOptions options_;
+  const TrainingSet* data_;
+  LogitRenderer<float>* renderer_;
+  FieldObjective<float> objective_;
+  std::vector<int> trainable_;  // queries with masks
+  std::vector<float> grads_;
+  std::vector<std::vector<float>> mask_buffers_;
+  std::vector<int> objects_;
+};
+
+}  // namespace carf::refer

@@ -1,0 +1,53 @@
+// Renders of per-Gaussian logits over frozen geometry, per training view, by
+// one of two exact paths (design notes §5, docs/refer.md):
+//   cached   the view's compositing weights, captured once: a sparse product
+//            and its transpose (splat/weight_cache.h);
+//   raster   the rasterizer with one feature channel and channel_grads_only.
+// CaptureWeights caches views in the order given until a memory budget is
+// used; the rest are re-rasterised. Both paths give the same values up to
+// float rounding.
+#pragma once
+
+#include <cstddef>
+#include <memory>
+#include <vector>
+
+#include "carf/refer/objective.h"
+#include "carf/splat/rasterizer.h"
+#include "carf/splat/weight_cache.h"
+
+namespace carf::refer {
+
+class ViewRenderer : public LogitRenderer<float> {
+ public:
+  // `gaussians` must outlive the renderer.
+  ViewRenderer(const splat::GaussianSet& gaussians, std::vector<splat::RasterCamera> cameras,
+               splat::RasterDevice device = splat::RasterDevice::kCpu);
+
+  // Captures the weights of `views` in order while the total stays within
+  // budget_bytes; returns the number cached.
+  size_t CaptureWeights(const std::vector<int>& views, size_t budget_bytes);
+  bool cached(int view) const { return weights_[static_cast<size_t>(view)] != nullptr; }
+  size_t num_cached() const;
+  size_t cache_bytes() const { return cache_bytes_; }
+
+  size_t Pixels(int view) const override;
+  void Render(int view, const float* logits, std::vector<float>* image) override;
+  void Backward(int view, const float* dimage, std::vector<float>* dlogits) override;
+
+ private:
+  const splat::GaussianSet* gaussians_;
+  std::vector<splat::RasterCamera> cameras_;
+  splat::RasterOptions options_;
+  std::vector<std::unique_ptr<splat::CompositingWeights>> weights_;
+  size_t cache_bytes_ = 0;
+  splat::WeightsBackwardScratch scratch_;
+  // Re-rasterising: the context of the last forward and the logits it used.
+  splat::RasterContext<float> context_;
+  splat::RasterOutput<float> output_;
+  splat::RasterGradients<float> grads_;
+  std::vector<float> logits_;
+  int context_view_ = -1;
+};
+
+}  // namespace carf::refer

@@ -1,0 +1,244 @@
+#include "carf/refer/field_io.h"
+
+#include <cmath>
+#include <cstring>
+#include <optional>
+#include <sstream>
+
+#include "carf/core/error.h"
+#include "carf/core/files.h"
+#include "carf/text/safetensors.h"
+
+namespace carf::refer {
+
+namespace {
+
+using nlohmann::json;
+
+constexpr char kCheckpointMagic[8] = {'C', 'A', 'R', 'F', 'F', 'C', 'K', '1'};
+constexpr uint32_t kCheckpointVersion = 1;
+
+template <typename V>
+void Put(std::ostream& out, const V& v) {
+  out.write(reinterpret_cast<const char*>(&v), sizeof(V));
+}
+void PutFloats(std::ostream& out, const std::vector<float>& v) {
+  Put(out, static_cast<uint64_t>(v.size()));
+  out.write(reinterpret_cast<const char*>(v.data()), static_cast<std::streamsize>(v.size() * sizeof(float)));
+}
+void PutString(std::ostream& out, const std::string& s) {
+  Put(out, static_cast<uint64_t>(s.size()));
+  out.write(s.data(), static_cast<std::streamsize>(s.size()));
+}
+
+class Reader {
+ public:
+  Reader(std::string data, std::string name) : data_(std::move(data)), name_(std::move(name)) {}
+  template <typename V>
+  V Get() {
+    V v;
+    Need(sizeof(V));
+    std::memcpy(&v, data_.data() + pos_, sizeof(V));
+    pos_ += sizeof(V);
+    return v;
+  }
+  std::vector<float> Floats(std::optional<size_t> expected) {
+    const uint64_t n = Get<uint64_t>();
+    if (n > num_params_limit_) ThrowInput("{}: an array of {} values (checkpoint damaged)", name_, n);
+    if (expected && n != *expected) ThrowInput("{}: an array holds {} values where {} were expected", name_, n, *expected);
+    Need(n * sizeof(float));
+    std::vector<float> v(n);
+    std::memcpy(v.data(), data_.data() + pos_, n * sizeof(float));
+    pos_ += n * sizeof(float);
+    return v;
+  }
+  std::string String() {
+    const uint64_t n = Get<uint64_t>();
+    Need(n);
+    std::string s = data_.substr(pos_, n);
+    pos_ += n;
+    return s;
+  }
+  bool AtEnd() const { return pos_ == data_.size(); }
+  const std::string& name() const { return name_; }
+
+ private:
+  void Need(uint64_t n) const {
+    if (n > data_.size() - pos_) ThrowInput("{}: truncated (checkpoint damaged)", name_);
+  }
+  std::string data_;
+  std::string name_;
+  size_t pos_ = 0;
+  uint64_t num_params_limit_ = uint64_t{1} << 40;
+};
+
+}  // namespace
+
+void WriteSafetensors(const fs::path& path, const std::vector<NamedTensor>& tensors) {
+  json header = json::object();
+  size_t offset = 0;
+  for (const NamedTensor& t : tensors) {
+    size_t numel = 1;
+    for (int64_t d : t.shape) numel *= static_cast<size_t>(d);
+    header[t.name] = {{"dtype", "F32"}, {"shape", t.shape}, {"data_offsets", {offset, offset + numel * 4}}};
+    offset += numel * 4;
+  }
+  header["__metadata__"] = {{"format", "pt"}, {"producer", "carf"}};
+  std::string text = header.dump();
+  while ((text.size() + 8) % 8 != 0) text.push_back(' ');  // the data starts 8-byte aligned
+  AtomicOutputFile file(path);
+  std::ostream& out = file.stream();
+  Put(out, static_cast<uint64_t>(text.size()));
+  out.write(text.data(), static_cast<std::streamsize>(text.size()));
+  for (const NamedTensor& t : tensors) {
+    size_t numel = 1;
+    for (int64_t d : t.shape) numel *= static_cast<size_t>(d);
+    out.write(reinterpret_cast<const char*>(t.data), static_cast<std::streamsize>(numel * 4));
+  }
+  if (!out) ThrowError("{}: write failed", path.string());
+  file.Commit();
+}
+
+void WriteField(const fs::path& dir, const FieldFiles& field) {
+  const FieldLayout layout = FieldLayout::Build(field.config, field.num_gaussians);
+  CARF_ASSERT(field.params.size() == layout.params.total());
+  fs::create_directories(dir);
+  std::vector<NamedTensor> tensors;
+  for (const TensorSlot& s : layout.params.slots()) tensors.push_back({s.name, s.shape, field.params.data() + s.offset});
+  std::array<float, kCameraDescriptorSize> mean{}, scale{};
+  for (int k = 0; k < kCameraDescriptorSize; ++k) {
+    mean[static_cast<size_t>(k)] = static_cast<float>(field.camera_stats.mean[static_cast<size_t>(k)]);
+    scale[static_cast<size_t>(k)] = static_cast<float>(field.camera_stats.scale[static_cast<size_t>(k)]);
+  }
+  tensors.push_back({"camera_stats.mean", {kCameraDescriptorSize}, mean.data()});
+  tensors.push_back({"camera_stats.scale", {kCameraDescriptorSize}, scale.data()});
+  tensors.push_back({"positions.center", {3}, field.positions.center.data()});
+  tensors.push_back({"positions.scale", {1}, &field.positions.scale});
+  WriteSafetensors(dir / kFieldWeightsFile, tensors);
+  json config = field.info;
+  config["format"] = "carf-field";
+  config["version"] = 1;
+  config["model"] = field.config.ToJson();
+  config["num_gaussians"] = field.num_gaussians;
+  WriteFileAtomic(dir / kFieldConfigFile, config.dump(2) + "\n");
+}
+
+FieldFiles ReadField(const fs::path& dir) {
+  const fs::path config_path = dir / kFieldConfigFile;
+  if (!fs::is_regular_file(config_path)) ThrowInput("{}: no trained field (run carf_train)", config_path.string());
+  json config;
+  try {
+    config = json::parse(ReadFile(config_path));
+  } catch (const json::exception& e) {
+    ThrowInput("{}: not valid JSON: {}", config_path.string(), e.what());
+  }
+  if (config.value("format", "") != "carf-field" || config.value("version", 0) != 1) {
+    ThrowInput("{}: not a carf-field version 1 file", config_path.string());
+  }
+  FieldFiles field;
+  field.config = FieldConfig::FromJson(config.value("model", json::object()), config_path.string());
+  try {
+    field.num_gaussians = config.at("num_gaussians").get<size_t>();
+  } catch (const json::exception&) {
+    ThrowInput("{}: missing num_gaussians", config_path.string());
+  }
+  field.info = config;
+  const FieldLayout layout = FieldLayout::Build(field.config, field.num_gaussians);
+  const auto st = text::SafetensorsFile::Open(dir / kFieldWeightsFile);
+  auto read = [&](const std::string& name, size_t numel) {
+    const text::TensorInfo* info = st->Find(name);
+    if (!info) ThrowInput("{}: tensor {} is missing", st->path().string(), name);
+    if (static_cast<size_t>(info->numel()) != numel) {
+      ThrowInput("{}: tensor {} has shape {}, expected {} values", st->path().string(), name, info->ShapeString(),
+                 numel);
+    }
+    std::vector<float> v = st->ReadFloats(*info);
+    for (size_t i = 0; i < v.size(); ++i) {
+      if (!std::isfinite(v[i])) ThrowInput("{}: tensor {} holds a non-finite value at index {}", st->path().string(), name, i);
+    }
+    return v;
+  };
+  field.params.resize(layout.params.total());
+  for (const TensorSlot& s : layout.params.slots()) {
+    const std::vector<float> v = read(s.name, s.size);
+    std::copy(v.begin(), v.end(), field.params.begin() + static_cast<std::ptrdiff_t>(s.offset));
+  }
+  const std::vector<float> mean = read("camera_stats.mean", kCameraDescriptorSize);
+  const std::vector<float> scale = read("camera_stats.scale", kCameraDescriptorSize);
+  for (size_t k = 0; k < mean.size(); ++k) {
+    field.camera_stats.mean[k] = mean[k];
+    field.camera_stats.scale[k] = scale[k];
+    if (!(scale[k] > 0)) ThrowInput("{}: camera_stats.scale must be positive", st->path().string());
+  }
+  const std::vector<float> center = read("positions.center", 3);
+  const std::vector<float> pscale = read("positions.scale", 1);
+  field.positions.center = {center[0], center[1], center[2]};
+  field.positions.scale = pscale[0];
+  if (!(field.positions.scale > 0)) ThrowInput("{}: positions.scale must be positive", st->path().string());
+  return field;
+}
+
+void WriteTrainerCheckpoint(const fs::path& path, const TrainerState& state, const json& match) {
+  fs::create_directories(path.parent_path());
+  AtomicOutputFile file(path);
+  std::ostream& out = file.stream();
+  out.write(kCheckpointMagic, sizeof(kCheckpointMagic));
+  Put(out, kCheckpointVersion);
+  Put(out, static_cast<int64_t>(state.step));
+  PutFloats(out, state.params);
+  for (const recon::AdamMoments& m : state.adam) {
+    PutFloats(out, m.m);
+    PutFloats(out, m.v);
+    Put(out, static_cast<int64_t>(m.step));
+  }
+  std::ostringstream rng;
+  rng << state.rng;
+  PutString(out, rng.str());
+  PutString(out, match.dump());
+  if (!out) ThrowError("{}: write failed", path.string());
+  file.Commit();
+}
+
+TrainerState ReadTrainerCheckpoint(const fs::path& path, const json& match, size_t num_params) {
+  if (!fs::is_regular_file(path)) ThrowInput("--resume: no checkpoint at {}", path.string());
+  Reader r(ReadFile(path), path.string());
+  char magic[8];
+  for (char& c : magic) c = r.Get<char>();
+  if (std::memcmp(magic, kCheckpointMagic, 8) != 0) ThrowInput("{}: not a field checkpoint", path.string());
+  if (r.Get<uint32_t>() != kCheckpointVersion) ThrowInput("{}: unsupported checkpoint version", path.string());
+  TrainerState s;
+  s.step = r.Get<int64_t>();
+  s.params = r.Floats(num_params);
+  for (recon::AdamMoments& m : s.adam) {
+    m.m = r.Floats(std::nullopt);  // sized by its group
+    m.v = r.Floats(m.m.size());
+    m.step = r.Get<int64_t>();
+  }
+  std::istringstream rng(r.String());
+  rng >> s.rng;
+  if (!rng) ThrowInput("{}: damaged random-engine state", path.string());
+  json stored;
+  try {
+    stored = json::parse(r.String());
+  } catch (const json::exception&) {
+    ThrowInput("{}: damaged options record", path.string());
+  }
+  if (!r.AtEnd()) ThrowInput("{}: trailing bytes (checkpoint damaged)", path.string());
+  if (stored != match) {
+    std::string what = "options or inputs";
+    for (auto it = match.begin(); it != match.end(); ++it) {
+      if (!stored.contains(it.key()) || stored[it.key()] != it.value()) {
+        what = it.key();
+        break;
+      }
+    }
+    ThrowInput("--resume: {} was written with another {}; rerun without --resume or with the same flags",
+               path.string(), what);
+  }
+  for (const float p : s.params) {
+    if (!std::isfinite(p)) ThrowInput("{}: non-finite parameter (checkpoint damaged)", path.string());
+  }
+  return s;
+}
+
+}  // namespace carf::refer

@@ -1,0 +1,48 @@
+#include "carf/refer/train_options.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "carf/core/error.h"
+
+namespace carf::refer {
+
+TrainOptions TrainOptions::Quick() {
+  TrainOptions o;
+  o.steps = 1500;
+  o.tau_every = 500;  // the paper's decay schedule compressed to the shorter run
+  return o;
+}
+
+double TrainOptions::TauAt(int64_t step) const {
+  const double t = tau * std::pow(tau_decay, static_cast<double>(step / std::max<int64_t>(1, tau_every)));
+  return std::max(t, tau_floor);
+}
+
+void TrainOptions::Check() const {
+  if (steps < 1) ThrowInput("--steps must be at least 1 (got {})", steps);
+  if (views < 1 || views > 8) ThrowInput("--views must be in 1..8 (got {})", views);
+  if (!(pair_weight > 0 && pair_weight <= 1)) ThrowInput("--pair-weight must be in (0, 1] (got {})", pair_weight);
+  if (!(lambda_2view >= 0) || !(lambda_con >= 0) || lambda_2view + lambda_con <= 0) {
+    ThrowInput("--lambda-2view and --lambda-con must be non-negative, not both zero");
+  }
+  for (double lr : {lr_field, lr_text, lr_camera}) {
+    if (!(lr >= 0) || !std::isfinite(lr)) ThrowInput("learning rates must be finite and non-negative");
+  }
+  if (!(tau > 0 && tau <= 1) || !(tau_floor > 0) || !(tau_decay > 0 && tau_decay <= 1) || tau_every < 1) {
+    ThrowInput("bad contrastive pooling schedule (tau in (0, 1], decay in (0, 1], floor > 0, every >= 1)");
+  }
+  if (!(min_overlap >= 0 && min_overlap <= 1)) ThrowInput("--min-overlap must be in [0, 1]");
+  if (max_side < 0) ThrowInput("--max-side must be >= 0");
+}
+
+nlohmann::json TrainOptions::ToJson() const {
+  return {{"steps", steps},         {"views", views},           {"pair_weight", pair_weight},
+          {"lambda_2view", lambda_2view}, {"lambda_con", lambda_con}, {"lr_field", lr_field},
+          {"lr_text", lr_text},     {"lr_camera", lr_camera},   {"clip_norm", clip_norm},
+          {"tau", tau},             {"tau_decay", tau_decay},   {"tau_every", tau_every},
+          {"tau_floor", tau_floor}, {"min_overlap", min_overlap}, {"max_side", max_side},
+          {"seed", seed}};
+}
+
+}  // namespace carf::refer

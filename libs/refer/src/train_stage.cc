@@ -1,0 +1,287 @@
+#include "carf/refer/train_stage.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <deque>
+#include <numeric>
+#include <set>
+#include <sstream>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "carf/core/error.h"
+#include "carf/core/files.h"
+#include "carf/core/fingerprint.h"
+#include "carf/core/log.h"
+#include "carf/core/test_split.h"
+#include "carf/core/thread_pool.h"
+#include "carf/core/workspace.h"
+#include "carf/refer/field_io.h"
+#include "carf/refer/training_data.h"
+#include "carf/refer/view_renderer.h"
+#include "carf/text/model_location.h"
+#include "carf/text/text_encoder.h"
+
+namespace carf::refer {
+
+namespace {
+
+using nlohmann::json;
+
+constexpr const char* kCheckpointFile = "field/checkpoint/state.bin";
+constexpr const char* kCheckpointLog = "field/checkpoint/log.csv";
+constexpr const char* kLogHeader = "step,loss,l_2view,l_con,tau,grad_norm,steps_per_s,seconds\n";
+
+std::string InputFingerprint(const Workspace& ws, const char* relative) {
+  return fs::exists(ws.Path(relative)) ? FingerprintFile(ws.Path(relative)) : "absent";
+}
+
+// The masks' fingerprint: the manifest plus every mask file it lists.
+std::string MasksFingerprint(const Workspace& ws) {
+  std::vector<fs::path> files = {"manifest.json"};
+  for (const auto& entry : fs::recursive_directory_iterator(ws.Path("masks"))) {
+    if (entry.is_regular_file() && entry.path().filename() != "manifest.json") {
+      files.push_back(fs::relative(entry.path(), ws.Path("masks")));
+    }
+  }
+  std::sort(files.begin() + 1, files.end());
+  return FingerprintFiles(ws.Path("masks"), files);
+}
+
+// The last value of the seconds column of a log (0 when absent or damaged).
+double LastSeconds(const std::string& rows) {
+  const size_t end = rows.find_last_not_of('\n');
+  if (end == std::string::npos) return 0;
+  const size_t comma = rows.rfind(',', end);
+  const size_t line = rows.rfind('\n', end);
+  if (comma == std::string::npos || (line != std::string::npos && comma < line)) return 0;
+  try {
+    return std::stod(rows.substr(comma + 1, end - comma));
+  } catch (const std::exception&) {
+    return 0;
+  }
+}
+
+}  // namespace
+
+size_t CacheBudgetBytes(double cache_mb) {
+  if (cache_mb >= 0) return static_cast<size_t>(cache_mb * 1024.0 * 1024.0);
+  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGE_SIZE);
+  const double physical = pages > 0 && page > 0 ? static_cast<double>(pages) * static_cast<double>(page) : 4e9;
+  return static_cast<size_t>(physical / 4);
+}
+
+TrainStageResult RunTrainStage(const TrainStageOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+  options.train.Check();
+  if (options.checkpoint_every < 0 || options.log_every < 1) ThrowInput("bad --checkpoint-every or --log-every");
+  Workspace ws = Workspace::Open(options.workspace, Workspace::Mode::kExisting);
+
+  // Inputs: everything is checked before the first write (the split record).
+  for (const auto& [rel, what, stage] : {std::tuple{"gaussians/point_cloud.ply", "pretrained Gaussians", "carf_pretrain"},
+                                         std::tuple{"queries.json", "queries", "carf_import_masks"},
+                                         std::tuple{"masks/manifest.json", "pseudo masks", "carf_import_masks"}}) {
+    if (!fs::exists(ws.Path(rel))) ThrowInput("{}: no {} ({}); run {} first", ws.root().string(), what, rel, stage);
+  }
+  const bool need_pairs = options.train.views > 1;
+  if (need_pairs && !fs::exists(ws.Path("pairs/pairs.tsv"))) {
+    ThrowInput("{}: no view pairs (pairs/pairs.tsv); run carf_mine_pairs first, or train with --views 1",
+               ws.root().string());
+  }
+  const auto encoder = text::TextEncoder::Load(text::ResolveTextModelDir(options.text_model_dir.string()));
+  const std::vector<std::string> names = WorkspaceImageNames(ws);
+  const TestSplit split = ResolveTestSplit(ws, names, options.test_views_file, options.force);
+  TrainDataOptions dopt;
+  dopt.max_side = options.train.max_side;
+  dopt.min_overlap = options.train.min_overlap;
+  dopt.need_pairs = need_pairs;
+  dopt.test_views = split.test_views;
+  TrainingData data = LoadTrainingData(ws, dopt, *encoder);
+
+  FieldConfig config = options.model;
+  config.text_hidden = encoder->hidden_size();
+  const FieldLayout layout = FieldLayout::Build(config, data.gaussians.size());
+
+  TrainStageResult result;
+  result.num_gaussians = data.gaussians.size();
+  result.num_train_views = data.set.views.size();
+  result.num_test_views = split.test_views.size();
+  result.num_queries = data.set.queries.size();
+  result.num_trained_queries = data.set.queries.size() - data.skipped_queries.size();
+  result.num_masks = data.num_masks;
+  result.num_pairs = data.num_pairs;
+  result.skipped_queries = data.skipped_queries;
+  result.unpaired_queries = data.unpaired_queries;
+  result.field_dir = ws.Path("field");
+  result.checkpoint_path = ws.Path(kCheckpointFile);
+
+  const json flags = {{"model", config.ToJson()}, {"training", options.train.ToJson()}};
+  const json inputs = {{"gaussians", InputFingerprint(ws, "gaussians/point_cloud.ply")},
+                       {"queries", InputFingerprint(ws, "queries.json")},
+                       {"masks", MasksFingerprint(ws)},
+                       {"pairs", need_pairs ? InputFingerprint(ws, "pairs/pairs.tsv") : "unused"},
+                       {"text_model", encoder->Fingerprint()},
+                       {"test_views", split.test_views}};
+  if (!options.force && !options.resume && ws.IsUpToDate(kTrainStageName, inputs, flags) &&
+      fs::is_regular_file(ws.Path("field/config.json"))) {
+    result.skipped_up_to_date = true;
+    const StageRecord rec = ws.Stage(kTrainStageName);
+    result.final_step = rec.results.value("steps", int64_t{0});
+    result.final_loss = rec.results.value("final_loss", 0.0);
+    return result;
+  }
+
+  // The state: fresh, or the checkpoint of the same flags and inputs.
+  const json match = {{"flags", flags}, {"inputs", inputs}, {"threads", ThreadPool::Global().num_threads()}};
+  TrainerState state;
+  std::string log_rows;
+  double seconds_offset = 0;
+  if (options.resume) {
+    state = ReadTrainerCheckpoint(result.checkpoint_path, match, layout.params.total());
+    if (fs::is_regular_file(ws.Path(kCheckpointLog))) {
+      log_rows = ReadFile(ws.Path(kCheckpointLog));
+      if (log_rows.rfind(kLogHeader, 0) == 0) log_rows.erase(0, std::string(kLogHeader).size());
+      seconds_offset = LastSeconds(log_rows);
+    }
+    log::Info("resuming from step {}", state.step);
+  } else {
+    state = InitialTrainerState(layout, options.train.seed);
+  }
+  result.start_step = state.step;
+
+  // Renders: captured weights for as many trained views as the budget holds.
+  ViewRenderer renderer(data.gaussians, data.cameras, options.device);
+  std::set<int> used;
+  for (const TrainQuery& q : data.set.queries) used.insert(q.mask_views.begin(), q.mask_views.end());
+  const std::vector<int> used_views(used.begin(), used.end());
+  const size_t budget = CacheBudgetBytes(options.cache_mb);
+  result.cached_views = renderer.CaptureWeights(used_views, budget);
+  result.rasterised_views = used_views.size() - result.cached_views;
+  result.cache_bytes = renderer.cache_bytes();
+  log::Info("renders: {} views from captured weights ({:.1f} MB), {} re-rasterised (budget {:.0f} MB)",
+            result.cached_views, static_cast<double>(result.cache_bytes) / 1048576.0, result.rasterised_views,
+            static_cast<double>(budget) / 1048576.0);
+
+  Trainer trainer(layout, options.train, data.set, renderer);
+  auto save_checkpoint = [&] {
+    WriteTrainerCheckpoint(result.checkpoint_path, state, match);
+    WriteFileAtomic(ws.Path(kCheckpointLog), std::string(kLogHeader) + log_rows);
+  };
+  std::deque<double> recent;
+  double recent_sum = 0;
+  const int64_t first_step = state.step;
+  while (state.step < options.train.steps) {
+    if (options.stop_requested && options.stop_requested->load()) {
+      save_checkpoint();
+      result.interrupted = true;
+      break;
+    }
+    StepReport report;
+    try {
+      report = trainer.Step(&state);
+    } catch (const InputError&) {
+      throw;
+    } catch (const Error& e) {
+      save_checkpoint();  // the state is the last good one: a failed step leaves it unchanged
+      const std::string message =
+          fmt::format("{}; the last good state (step {}) is kept at {}", e.what(), state.step, result.checkpoint_path.string());
+      ws.RecordFailure(kTrainStageName, message);
+      throw Error(message);
+    }
+    recent.push_back(report.losses.total);
+    recent_sum += report.losses.total;
+    if (recent.size() > 100) {
+      recent_sum -= recent.front();
+      recent.pop_front();
+    }
+    const double run_seconds = elapsed();
+    if (report.step % options.log_every == 0 || report.step == options.train.steps) {
+      const double rate = static_cast<double>(report.step - first_step) / std::max(run_seconds, 1e-9);
+      log_rows += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.5f},{:.5f},{:.3f},{:.3f}\n", report.step,
+                              report.losses.total, report.losses.two_view, report.losses.contrastive, report.tau,
+                              report.grad_norm, rate, seconds_offset + run_seconds);
+    }
+    if (options.on_step) options.on_step(report, run_seconds);
+    if (options.checkpoint_every > 0 && state.step % options.checkpoint_every == 0 && state.step < options.train.steps) {
+      save_checkpoint();
+    }
+  }
+  result.final_step = state.step;
+  result.seconds = elapsed();
+  result.steps_per_second = static_cast<double>(state.step - first_step) / std::max(result.seconds, 1e-9);
+  result.final_loss = recent.empty() ? 0.0 : recent_sum / static_cast<double>(recent.size());
+  if (result.interrupted) return result;
+
+  // Outputs, staged and swapped in as one folder.
+  Workspace::Staging staging = ws.MakeStaging(kTrainStageName);
+  const fs::path out = staging.Path("field");
+  FieldFiles field;
+  field.config = config;
+  field.num_gaussians = data.gaussians.size();
+  field.params = state.params;
+  field.camera_stats = data.camera_stats;
+  field.positions = data.positions;
+  json queries = json::array();
+  for (const TrainQuery& q : data.set.queries) {
+    queries.push_back({{"id", q.id},
+                       {"text", q.text},
+                       {"object", data.set.objects[static_cast<size_t>(q.object)]},
+                       {"num_masks", q.mask_views.size()},
+                       {"num_pairs", q.pairs.size()}});
+  }
+  field.info = {{"text_model", {{"fingerprint", encoder->Fingerprint()},
+                                {"dir", encoder->model_dir().string()},
+                                {"hidden_size", encoder->hidden_size()}}},
+                {"queries", queries},
+                {"training", options.train.ToJson()},
+                {"steps", state.step},
+                {"split", {{"test_views", split.test_views}, {"source", split.source}}},
+                {"inputs", inputs},
+                {"renders", {{"cached_views", result.cached_views}, {"rasterised_views", result.rasterised_views},
+                             {"cache_bytes", result.cache_bytes}}}};
+  WriteField(out, field);
+  WriteTrainerCheckpoint(out / "checkpoint" / "state.bin", state, match);
+  WriteFileAtomic(out / "checkpoint" / "log.csv", std::string(kLogHeader) + log_rows);
+  WriteFileAtomic(out / "log.csv", std::string(kLogHeader) + log_rows);
+  ws.Commit(staging, "field");
+
+  StageRecord record;
+  record.status = StageStatus::kDone;
+  record.flags = flags;
+  record.inputs = inputs;
+  record.seconds = result.seconds;
+  record.results = {{"steps", state.step},
+                    {"final_loss", result.final_loss},
+                    {"steps_per_second", result.steps_per_second},
+                    {"num_gaussians", result.num_gaussians},
+                    {"cached_views", result.cached_views},
+                    {"rasterised_views", result.rasterised_views},
+                    {"resumed_from", result.start_step}};
+  ws.RecordSuccess(kTrainStageName, record);
+  return result;
+}
+
+std::string FormatTrainSummary(const TrainStageResult& r) {
+  if (r.skipped_up_to_date) {
+    return fmt::format("train: up to date ({} steps, final loss {:.4f}); --force retrains\n", r.final_step, r.final_loss);
+  }
+  if (r.interrupted) {
+    return fmt::format("train: interrupted at step {}; checkpoint saved to {} (continue with --resume)\n",
+                       r.final_step, r.checkpoint_path.string());
+  }
+  std::string s = fmt::format(
+      "train: {} steps (from {}), {} Gaussians, {} of {} queries on {} train views ({} test held out), "
+      "{:.2f} steps/s, final loss {:.4f}, {:.1f} s\n",
+      r.final_step, r.start_step, r.num_gaussians, r.num_trained_queries, r.num_queries, r.num_train_views,
+      r.num_test_views, r.steps_per_second, r.final_loss, r.seconds);
+  s += fmt::format("  renders: {} views from captured weights ({:.1f} MB), {} re-rasterised\n", r.cached_views,
+                   static_cast<double>(r.cache_bytes) / 1048576.0, r.rasterised_views);
+  s += fmt::format("  field: {}\n", r.field_dir.string());
+  return s;
+}
+
+}  // namespace carf::refer

@@ -1,0 +1,123 @@
+#include "carf/refer/trainer.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "carf/core/error.h"
+
+namespace carf::refer {
+
+TrainerState InitialTrainerState(const FieldLayout& layout, uint64_t seed) {
+  TrainerState s;
+  InitialiseParams(layout, seed, &s.params);
+  for (int g = 0; g < kNumLrGroups; ++g) {
+    const size_t n = layout.params.GroupEnd(static_cast<LrGroup>(g)) - layout.params.GroupBegin(static_cast<LrGroup>(g));
+    s.adam[static_cast<size_t>(g)].m.assign(n, 0.0f);
+    s.adam[static_cast<size_t>(g)].v.assign(n, 0.0f);
+  }
+  s.rng.seed(seed);
+  return s;
+}
+
+Trainer::Trainer(const FieldLayout& layout, const TrainOptions& options, const TrainingSet& data,
+                 LogitRenderer<float>& renderer, int num_blocks)
+    : layout_(&layout), options_(options), data_(&data), renderer_(&renderer), objective_(layout, num_blocks) {
+  options_.Check();
+  for (size_t q = 0; q < data.queries.size(); ++q) {
+    if (!data.queries[q].mask_views.empty()) trainable_.push_back(static_cast<int>(q));
+    objects_.push_back(data.queries[q].object);
+  }
+  if (trainable_.empty()) ThrowInput("no query has a pseudo mask on a training view");
+  grads_.assign(layout.params.total(), 0.0f);
+}
+
+std::vector<int> Trainer::SampleViews(const TrainQuery& q, recon::Rng& rng) const {
+  if (options_.views == 1 || q.pairs.empty()) {
+    return {q.mask_views[recon::UniformIndex(rng, q.mask_views.size())]};
+  }
+  const auto& pair = q.pairs[recon::UniformIndex(rng, q.pairs.size())];
+  std::vector<int> chosen = (rng() & 1) ? std::vector<int>{pair.first, pair.second}
+                                        : std::vector<int>{pair.second, pair.first};
+  while (static_cast<int>(chosen.size()) < options_.views) {
+    std::vector<int> candidates;
+    for (int v : chosen) {
+      for (int p : data_->partners[static_cast<size_t>(v)]) {
+        const bool masked = std::find(q.mask_views.begin(), q.mask_views.end(), p) != q.mask_views.end();
+        const bool fresh = std::find(chosen.begin(), chosen.end(), p) == chosen.end() &&
+                           std::find(candidates.begin(), candidates.end(), p) == candidates.end();
+        if (masked && fresh) candidates.push_back(p);
+      }
+    }
+    if (candidates.empty()) break;
+    std::sort(candidates.begin(), candidates.end());
+    chosen.push_back(candidates[recon::UniformIndex(rng, candidates.size())]);
+  }
+  return chosen;
+}
+
+StepReport Trainer::Step(TrainerState* state) {
+  recon::Rng rng = state->rng;  // committed only after a good step
+  StepReport report;
+  report.step = state->step + 1;
+  report.tau = options_.TauAt(state->step);
+  report.query = trainable_[recon::UniformIndex(rng, trainable_.size())];
+  const TrainQuery& q = data_->queries[static_cast<size_t>(report.query)];
+  report.views = SampleViews(q, rng);
+
+  StepProblem<float> pb;
+  pb.positions = &data_->positions;
+  for (const TrainQuery& k : data_->queries) pb.word_states.push_back(&k.words);
+  for (const Mat<float>& c : data_->canonical) pb.canonical_states.push_back(&c);
+  pb.objects = objects_;
+  pb.query = report.query;
+  pb.tau = report.tau;
+  pb.lambda_2view = options_.lambda_2view;
+  pb.lambda_con = options_.lambda_con;
+  mask_buffers_.resize(report.views.size());
+  for (size_t i = 0; i < report.views.size(); ++i) {
+    const int v = report.views[i];
+    const size_t slot = static_cast<size_t>(std::find(q.mask_views.begin(), q.mask_views.end(), v) - q.mask_views.begin());
+    const std::vector<uint8_t>& mask = q.masks[slot];
+    mask_buffers_[i].resize(mask.size());
+    for (size_t p = 0; p < mask.size(); ++p) mask_buffers_[i][p] = static_cast<float>(mask[p]) * (1.0f / 255.0f);
+    ViewTerm<float> term;
+    term.view = v;
+    term.weight = report.views.size() == 1 ? 1.0
+                  : i == 0                 ? options_.pair_weight
+                                           : (1.0 - options_.pair_weight) / static_cast<double>(report.views.size() - 1);
+    term.mask = mask_buffers_[i].data();
+    term.camera = data_->views[static_cast<size_t>(v)].camera;
+    pb.views.push_back(std::move(term));
+  }
+
+  std::fill(grads_.begin(), grads_.end(), 0.0f);
+  report.losses = objective_.Evaluate(state->params.data(), pb, *renderer_, grads_.data());
+  double norm2 = 0;
+  for (float g : grads_) norm2 += static_cast<double>(g) * g;
+  report.grad_norm = std::sqrt(norm2);
+  auto bad = [](double x) { return !std::isfinite(x); };
+  if (bad(report.losses.total) || bad(report.grad_norm)) {
+    const char* which = bad(report.losses.two_view) ? "L_2view" : bad(report.losses.contrastive) ? "L_con" : "gradient";
+    ThrowError("step {}: the {} is not finite (L_2view {}, L_con {}, query {})", report.step, which,
+               report.losses.two_view, report.losses.contrastive, q.id);
+  }
+  if (options_.clip_norm > 0 && report.grad_norm > options_.clip_norm) {
+    const float s = static_cast<float>(options_.clip_norm / report.grad_norm);
+    for (float& g : grads_) g *= s;
+  }
+  recon::AdamOptions adam;
+  adam.epsilon = 1e-8;  // torch's default (the field's optimiser is torch.optim.Adam)
+  const double lrs[kNumLrGroups] = {options_.lr_field, options_.lr_text, options_.lr_camera};
+  for (int g = 0; g < kNumLrGroups; ++g) {
+    const size_t begin = layout_->params.GroupBegin(static_cast<LrGroup>(g));
+    const size_t end = layout_->params.GroupEnd(static_cast<LrGroup>(g));
+    if (end == begin) continue;
+    recon::AdamUpdate(adam, lrs[g], grads_.data() + begin, end - begin, state->params.data() + begin,
+                      &state->adam[static_cast<size_t>(g)]);
+  }
+  state->rng = rng;
+  state->step = report.step;
+  return report;
+}
+
+}  // namespace carf::refer

@@ -1,0 +1,265 @@
+#include "carf/refer/training_data.h"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <set>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "carf/colmap/reconstruction_io.h"
+#include "carf/core/error.h"
+#include "carf/core/files.h"
+#include "carf/core/log.h"
+#include "carf/core/workspace.h"
+#include "carf/masks/queries.h"
+#include "carf/pairs/pairs_io.h"
+#include "carf/recon/training_views.h"
+#include "carf/splat/ply_io.h"
+#include "carf/text/embedding_cache.h"
+#include "carf/text/text_encoder.h"
+
+namespace carf::refer {
+
+namespace {
+
+using nlohmann::json;
+
+constexpr const char* kModelDir = "colmap/undistorted/sparse";
+constexpr const char* kImagesDir = "colmap/undistorted/images";
+
+void Require(const Workspace& ws, const char* relative, const char* what, const char* stage) {
+  if (!fs::exists(ws.Path(relative))) {
+    ThrowInput("{}: no {} ({}); run {} first", ws.root().string(), what, relative, stage);
+  }
+}
+
+// A mask file at the view's training size, 0..255.
+std::vector<uint8_t> LoadMask(const fs::path& path, int source_w, int source_h, int w, int h) {
+  cv::Mat m = cv::imread(path.string(), cv::IMREAD_GRAYSCALE);
+  if (m.empty()) ThrowInput("{}: not a readable mask image", path.string());
+  if (m.cols != source_w || m.rows != source_h) {
+    ThrowInput("{}: mask is {}x{} but its undistorted image is {}x{} (re-run carf_import_masks)", path.string(),
+               m.cols, m.rows, source_w, source_h);
+  }
+  if (m.cols != w || m.rows != h) {
+    cv::Mat r;
+    cv::resize(m, r, cv::Size(w, h), 0, 0, cv::INTER_AREA);  // a soft target at the coarser resolution
+    m = r;
+  }
+  std::vector<uint8_t> out(static_cast<size_t>(w) * static_cast<size_t>(h));
+  for (int y = 0; y < h; ++y) std::copy(m.ptr<uint8_t>(y), m.ptr<uint8_t>(y) + w, out.begin() + static_cast<std::ptrdiff_t>(y) * w);
+  return out;
+}
+
+}  // namespace
+
+std::vector<std::string> WorkspaceImageNames(const Workspace& ws) {
+  const fs::path model = ws.Path(kModelDir);
+  if (!colmap::IsModelDirectory(model)) {
+    ThrowInput("{}: no undistorted sparse model ({}); run carf_sfm first", ws.root().string(), kModelDir);
+  }
+  const colmap::Reconstruction rec = colmap::ReadReconstruction(model);
+  std::vector<std::string> names;
+  for (const auto& [id, image] : rec.images) names.push_back(image.name);
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+PositionNormalisation NormalisationOf(const splat::GaussianSet& g) {
+  PositionNormalisation n;
+  const size_t count = g.size();
+  if (count == 0) return n;
+  float half = 0;
+  for (int a = 0; a < 3; ++a) {
+    std::vector<float> v(count);
+    for (size_t i = 0; i < count; ++i) v[i] = g.means[i * 3 + static_cast<size_t>(a)];
+    const size_t lo = count / 100, hi = count - 1 - count / 100;
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(lo), v.end());
+    const float vlo = v[lo];
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(hi), v.end());
+    const float vhi = v[hi];
+    n.center[static_cast<size_t>(a)] = 0.5f * (vlo + vhi);
+    half = std::max(half, 0.5f * (vhi - vlo));
+  }
+  n.scale = half > 1e-6f ? half : 1.0f;
+  return n;
+}
+
+Mat<float> NormalisedPositions(const splat::GaussianSet& g, const PositionNormalisation& n) {
+  Mat<float> p(static_cast<Eigen::Index>(g.size()), 3);
+  for (size_t i = 0; i < g.size(); ++i) {
+    for (int a = 0; a < 3; ++a) {
+      p(static_cast<Eigen::Index>(i), a) = (g.means[i * 3 + static_cast<size_t>(a)] - n.center[static_cast<size_t>(a)]) / n.scale;
+    }
+  }
+  return p;
+}
+
+RowVec<float> StandardisedCamera(const CameraStats& stats, const splat::RasterCamera& camera) {
+  const CameraDescriptor c = stats.Standardise(DescribeCamera(camera));
+  RowVec<float> r(kCameraDescriptorSize);
+  for (int k = 0; k < kCameraDescriptorSize; ++k) r[k] = static_cast<float>(c[static_cast<size_t>(k)]);
+  return r;
+}
+
+Mat<float> WordStates(const text::TextEncoder& encoder, const fs::path& cache_dir, const std::string& text) {
+  const text::TextEmbedding e = cache_dir.empty()
+                                    ? encoder.Encode(text)
+                                    : text::EncodeWithCache(encoder, text::EmbeddingCache(cache_dir), text);
+  if (e.num_tokens() <= 2) ThrowInput("query '{}' has no word the text model knows", text);
+  return e.WordStates();
+}
+
+TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& options, const text::TextEncoder& encoder) {
+  Require(ws, "gaussians/point_cloud.ply", "pretrained Gaussians", "carf_pretrain");
+  Require(ws, "queries.json", "queries", "carf_import_masks");
+  Require(ws, "masks/manifest.json", "pseudo masks", "carf_import_masks");
+  if (options.need_pairs) Require(ws, "pairs/pairs.tsv", "view pairs", "carf_mine_pairs (or train with --views 1)");
+  TrainingData data;
+  data.gaussians = splat::ReadGaussiansPly(ws.Path("gaussians/point_cloud.ply"));
+  if (data.gaussians.size() == 0) ThrowInput("{}: no Gaussians", ws.Path("gaussians/point_cloud.ply").string());
+
+  // Training views at the training resolution.
+  recon::ViewLoadOptions vo;
+  vo.use_test_views = true;
+  vo.test_views = options.test_views;
+  vo.max_side = options.max_side;
+  const recon::ViewSet views = recon::ViewSet::Load(ws.Path(kImagesDir), ws.Path(kModelDir), vo);
+  std::map<std::string, int> view_index;  // name -> TrainingSet view
+  std::map<std::string, std::string> stem_to_name;
+  std::vector<CameraDescriptor> descriptors;
+  std::set<std::string> test_names(options.test_views.begin(), options.test_views.end());
+  for (size_t i : views.TrainIndices()) {
+    const recon::TrainingView& v = views.views()[i];
+    TrainView tv;
+    tv.name = v.name;
+    tv.width = v.camera.width;
+    tv.height = v.camera.height;
+    view_index[v.name] = static_cast<int>(data.set.views.size());
+    data.set.views.push_back(tv);
+    data.cameras.push_back(v.camera);
+    descriptors.push_back(DescribeCamera(v.camera));
+  }
+  if (data.set.views.empty()) ThrowInput("no training view: every image is a test view");
+  data.camera_stats = CameraStats::Of(descriptors);
+  for (auto* arr : {&data.camera_stats.mean, &data.camera_stats.scale}) {
+    for (double& x : *arr) x = static_cast<float>(x);  // what field.safetensors stores
+  }
+  for (size_t v = 0; v < data.set.views.size(); ++v) {
+    data.set.views[v].camera = StandardisedCamera(data.camera_stats, data.cameras[v]);
+  }
+
+  // Queries and their word states.
+  const fs::path queries_path = ws.Path("queries.json");
+  json qj;
+  try {
+    qj = json::parse(ReadFile(queries_path));
+  } catch (const json::exception& e) {
+    ThrowInput("{}: not valid JSON: {}", queries_path.string(), e.what());
+  }
+  const masks::QuerySet queries = masks::ParseQueriesJson(qj, queries_path.string());
+  if (queries.empty()) ThrowInput("{}: no queries", queries_path.string());
+  std::map<std::string, int> object_index;
+  std::map<std::string, int> query_index;
+  const fs::path cache = ws.writable() ? ws.Path(text::kWorkspaceTextCacheDir) : fs::path();
+  for (const masks::Query& q : queries.queries()) {
+    TrainQuery tq;
+    tq.id = q.id;
+    tq.text = q.text;
+    const std::string object = q.object ? *q.object : "query:" + q.id;  // no object: its own
+    const auto [it, fresh] = object_index.emplace(object, static_cast<int>(data.set.objects.size()));
+    if (fresh) data.set.objects.push_back(object);
+    tq.object = it->second;
+    tq.words = WordStates(encoder, cache, q.text);
+    query_index[q.id] = static_cast<int>(data.set.queries.size());
+    data.set.queries.push_back(std::move(tq));
+  }
+  for (const std::string& phrase : kCanonicalPhrases) data.set.canonical.push_back(WordStates(encoder, cache, phrase));
+
+  // Pseudo masks of the training views (the manifest lists every stored mask).
+  const fs::path manifest_path = ws.Path("masks/manifest.json");
+  json manifest;
+  try {
+    manifest = json::parse(ReadFile(manifest_path));
+  } catch (const json::exception& e) {
+    ThrowInput("{}: not valid JSON: {}", manifest_path.string(), e.what());
+  }
+  if (!manifest.contains("masks") || !manifest["masks"].is_array()) {
+    ThrowInput("{}: no \"masks\" list", manifest_path.string());
+  }
+  for (const json& m : manifest["masks"]) {
+    std::string query, image, file;
+    try {
+      query = m.at("query").get<std::string>();
+      image = m.at("image").get<std::string>();
+      file = m.at("file").get<std::string>();
+    } catch (const json::exception&) {
+      ThrowInput("{}: a mask entry lacks query, image or file", manifest_path.string());
+    }
+    const auto qit = query_index.find(query);
+    if (qit == query_index.end()) ThrowInput("{}: mask of unknown query '{}'", manifest_path.string(), query);
+    if (test_names.count(image)) {
+      ++data.num_test_masks_ignored;
+      continue;
+    }
+    const auto vit = view_index.find(image);
+    if (vit == view_index.end()) ThrowInput("{}: mask of unknown image '{}'", manifest_path.string(), image);
+    const int v = vit->second;
+    const recon::TrainingView* source = nullptr;
+    for (const recon::TrainingView& tv : views.views()) {
+      if (tv.name == image) source = &tv;
+    }
+    TrainQuery& tq = data.set.queries[static_cast<size_t>(qit->second)];
+    const TrainView& view = data.set.views[static_cast<size_t>(v)];
+    tq.masks.push_back(LoadMask(ws.Path("masks") / file, source->source_width, source->source_height, view.width,
+                                view.height));
+    tq.mask_views.push_back(v);
+    ++data.num_masks;
+  }
+  if (data.num_test_masks_ignored > 0) {
+    log::Info("{} pseudo masks on test views are not used in training", data.num_test_masks_ignored);
+  }
+
+  // GCLA pairs: both views training views, overlap at least the threshold.
+  data.set.partners.assign(data.set.views.size(), {});
+  std::vector<std::pair<int, int>> pairs;
+  if (options.need_pairs) {
+    std::ifstream in(ws.Path("pairs/pairs.tsv"));
+    for (const pairs::PairRow& row : pairs::ReadPairsTsv(in, ws.Path("pairs/pairs.tsv").string())) {
+      const auto a = view_index.find(row.view_a), b = view_index.find(row.view_b);
+      if (a == view_index.end() || b == view_index.end() || row.overlap < options.min_overlap) continue;
+      pairs.emplace_back(a->second, b->second);
+      data.set.partners[static_cast<size_t>(a->second)].push_back(b->second);
+      data.set.partners[static_cast<size_t>(b->second)].push_back(a->second);
+    }
+    data.num_pairs = pairs.size();
+  }
+  for (TrainQuery& q : data.set.queries) {
+    if (q.mask_views.empty()) {
+      data.skipped_queries.push_back(q.id);
+      continue;
+    }
+    std::set<int> masked(q.mask_views.begin(), q.mask_views.end());
+    for (const auto& [a, b] : pairs) {
+      if (masked.count(a) && masked.count(b)) q.pairs.emplace_back(a, b);
+    }
+    if (options.need_pairs && q.pairs.empty()) data.unpaired_queries.push_back(q.id);
+  }
+  if (data.skipped_queries.size() == data.set.queries.size()) {
+    ThrowInput("{}: no query has a pseudo mask on a training view", manifest_path.string());
+  }
+  for (const std::string& id : data.skipped_queries) log::Warn("query {} has no pseudo mask on a training view: skipped", id);
+  for (const std::string& id : data.unpaired_queries) {
+    log::Warn("query {}: no pair of its masked views overlaps by >= {}; it trains on single views", id, options.min_overlap);
+  }
+
+  data.positions = NormalisationOf(data.gaussians);
+  data.set.positions = NormalisedPositions(data.gaussians, data.positions);
+  return data;
+}
+
+}  // namespace carf::refer
