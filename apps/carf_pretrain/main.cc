@@ -101,6 +101,10 @@ int RunPretrain(int argc, char** argv) {
   eval_at.option->delimiter(',');
   checkpoint_every.Add(app, "--checkpoint-every", "Steps between checkpoints, 0 = only at the end (default 1000)");
   log_every.Add(app, "--log-every", "Steps between rows of gaussians/log.csv (default 10)");
+  std::string test_views;
+  app.add_option("--test-views", test_views,
+                 "Held-out image names, one a line; recorded in workspace.json for every later stage "
+                 "(default: the recorded split, else --test-every)");
   app.add_flag("--resume", resume, "Continue from WS/gaussians/checkpoint/state.bin (same flags; --steps may grow)");
   app.add_flag("--force", force, "Retrain even when the outputs are up to date");
   app.add_flag("--no-renders", no_renders, "Do not save renders of the held-out views");
@@ -114,6 +118,7 @@ int RunPretrain(int argc, char** argv) {
   options.workspace = workspace;
   options.resume = resume;
   options.force = force;
+  options.test_views_file = test_views;
   options.device = carf::ResolveDevice(device) == carf::Device::kCuda ? carf::splat::RasterDevice::kCuda
                                                                      : carf::splat::RasterDevice::kCpu;
   if (device == "auto" && options.device == carf::splat::RasterDevice::kCuda && !RasterizerHasCuda()) {

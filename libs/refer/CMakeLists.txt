@@ -1,6 +1,9 @@
 carf_add_library(NAME refer
   SOURCES src/tensor.cc src/field_config.cc src/field_params.cc src/layers.cc src/field_model.cc
           src/objective.cc src/camera_descriptor.cc src/train_options.cc src/trainer.cc src/view_renderer.cc
-          src/field_io.cc src/training_data.cc src/train_stage.cc
+          src/field_io.cc src/training_data.cc src/train_stage.cc src/query.cc
   DEPS carf::core carf::colmap carf::splat carf::recon carf::masks carf::pairs carf::text Eigen3::Eigen
        nlohmann_json::nlohmann_json ${OpenCV_LIBS})
+
+# Scores a field against ground-truth masks (scripts/bench_refer.sh runs it).
+carf_add_app(NAME carf_bench_refer SOURCES bench/bench_refer.cc DEPS carf::refer CLI11::CLI11)

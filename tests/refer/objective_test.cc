@@ -92,10 +92,10 @@ TEST_P(ObjectiveTest, GradientMatchesFiniteDifferences) {
   FieldObjective<double> objective(*t->layout, 3);
   std::vector<double> grads(t->params.size(), 0.0);
   objective.Evaluate(t->params.data(), t->problem, t->renderer, grads.data());
-  auto loss = [&](std::vector<double>& p) {
+  auto loss = [&](AlignedVector<double>& p) {
     return objective.Evaluate(p.data(), t->problem, t->renderer, nullptr).total;
   };
-  std::vector<double> p = t->params;
+  AlignedVector<double> p = t->params;
   int checked = 0, skipped = 0;
   for (const TensorSlot& slot : t->layout->params.slots()) {
     double worst = 0;

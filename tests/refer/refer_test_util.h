@@ -58,7 +58,7 @@ class DenseRenderer : public LogitRenderer<double> {
 
 struct TinyProblem {
   std::unique_ptr<FieldLayout> layout;
-  std::vector<double> params;
+  AlignedVector<double> params;
   MatD positions;
   std::vector<MatD> words, canonical;
   std::vector<std::vector<double>> masks;

@@ -15,6 +15,7 @@
 #include "carf/core/files.h"
 #include "carf/core/fingerprint.h"
 #include "carf/core/log.h"
+#include "carf/core/test_split.h"
 #include "carf/core/workspace.h"
 #include "carf/recon/checkpoint_io.h"
 #include "carf/recon/init_gaussians.h"
@@ -115,7 +116,15 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
   if (!colmap::IsModelDirectory(model_dir)) {
     ThrowInput("{}: no undistorted sparse model in {}; run carf_sfm first", ws.root().string(), kModelDir);
   }
-  const ViewSet views = ViewSet::Load(ws.Path(kImagesDir), model_dir, po.views);
+  ViewLoadOptions view_options = po.views;
+  {
+    std::vector<std::string> names;
+    for (const auto& [id, image] : colmap::ReadReconstruction(model_dir).images) names.push_back(image.name);
+    const TestSplit split = ResolveTestSplit(ws, names, options.test_views_file, options.force, po.views.test_every);
+    view_options.use_test_views = true;
+    view_options.test_views = split.test_views;
+  }
+  const ViewSet views = ViewSet::Load(ws.Path(kImagesDir), model_dir, view_options);
   const std::vector<size_t> train = views.TrainIndices();
   if (train.empty()) ThrowInput("no training view: all {} images are held out (--test-every)", views.views().size());
 

@@ -22,7 +22,8 @@ template <typename V>
 void Put(std::ostream& out, const V& v) {
   out.write(reinterpret_cast<const char*>(&v), sizeof(V));
 }
-void PutFloats(std::ostream& out, const std::vector<float>& v) {
+template <typename V>
+void PutFloats(std::ostream& out, const V& v) {
   Put(out, static_cast<uint64_t>(v.size()));
   out.write(reinterpret_cast<const char*>(v.data()), static_cast<std::streamsize>(v.size() * sizeof(float)));
 }
@@ -208,7 +209,10 @@ TrainerState ReadTrainerCheckpoint(const fs::path& path, const json& match, size
   if (r.Get<uint32_t>() != kCheckpointVersion) ThrowInput("{}: unsupported checkpoint version", path.string());
   TrainerState s;
   s.step = r.Get<int64_t>();
-  s.params = r.Floats(num_params);
+  {
+    const std::vector<float> p = r.Floats(num_params);
+    s.params.assign(p.begin(), p.end());
+  }
   for (recon::AdamMoments& m : s.adam) {
     m.m = r.Floats(std::nullopt);  // sized by its group
     m.v = r.Floats(m.m.size());

@@ -64,8 +64,10 @@ void FieldModel<T>::InteractionForward(const T* params, const GaussianTape<T>& g
   const Mat<T>& G = gt.G();
   const Mat<T>& P = gt.P;
   it->E = E;
-  it->exp_scores.resize(n, words);
-  it->B.resize(n, words);
+  it->exp_scores.Resize(n, words);
+  it->B.Resize(n, words);
+  MatMap<T> exp_scores = it->exp_scores.map();
+  MatMap<T> B_all = it->B.map();
   it->H.resize(n, d);
   it->g.resize(n, d);
   it->ln.xhat.resize(n, d);
@@ -78,7 +80,7 @@ void FieldModel<T>::InteractionForward(const T* params, const GaussianTape<T>& g
     const Index r0 = static_cast<Index>(part_.begin(b)), rows = static_cast<Index>(part_.size(b));
     blk.max.setConstant(words, -std::numeric_limits<T>::infinity());
     if (rows == 0) return;
-    auto s = it->exp_scores.middleRows(r0, rows);
+    auto s = exp_scores.middleRows(r0, rows);
     s.noalias() = G.middleRows(r0, rows) * E.transpose();
     blk.max = s.colwise().maxCoeff();
   });
@@ -90,7 +92,7 @@ void FieldModel<T>::InteractionForward(const T* params, const GaussianTape<T>& g
     blk.sum.setZero(words);
     blk.AP.setZero(words, d);
     if (rows == 0) return;
-    auto s = it->exp_scores.middleRows(r0, rows);
+    auto s = exp_scores.middleRows(r0, rows);
     s = (s.rowwise() - max).array().exp().matrix();
     blk.sum = s.colwise().sum();
     blk.AP.noalias() = s.transpose() * P.middleRows(r0, rows);
@@ -124,7 +126,7 @@ void FieldModel<T>::InteractionForward(const T* params, const GaussianTape<T>& g
   ForEachBlock(part_, [&](int b) {
     const Index r0 = static_cast<Index>(part_.begin(b)), rows = static_cast<Index>(part_.size(b));
     if (rows == 0) return;
-    auto B = it->B.middleRows(r0, rows);
+    auto B = B_all.middleRows(r0, rows);
     B.noalias() = G.middleRows(r0, rows) * it->Kq.transpose();
     B.noalias() += P.middleRows(r0, rows) * it->Kqp.transpose();
     B.rowwise() += it->c;
@@ -152,7 +154,10 @@ void FieldModel<T>::InteractionBackward(const T* params, const GaussianTape<T>& 
   const Mat<T>& P = gt.P;
   const T scale = T(1) / std::sqrt(static_cast<T>(d));
   dH_.resize(n, d);
-  dA_.resize(n, words);
+  dA_.Resize(n, words);
+  MatMap<T> dA_all = dA_.map();
+  const ConstMatMap<T> B_all = it.B.map();
+  const ConstMatMap<T> exp_scores = it.exp_scores.map();
   T* dgamma = grads + l.ln_gamma;
   T* dbeta = grads + l.ln_beta;
 
@@ -173,19 +178,23 @@ void FieldModel<T>::InteractionBackward(const T* params, const GaussianTape<T>& 
     if (rows == 0) return;
     LayerNormBackward(params + l.ln_gamma, it.ln, r0, r1, dg, &dH_, dgam[b].data(), dbet[b].data());
     auto dH = dH_.middleRows(i0, rows);
-    auto B = it.B.middleRows(i0, rows);
+    auto B = B_all.middleRows(i0, rows);
     dG->middleRows(i0, rows) += dH;
     blk.dV.noalias() = B.transpose() * dH;
-    blk.dB.noalias() = dH * it.V.transpose();
+    blk.dB.Resize(rows, words);
+    blk.dS.Resize(rows, words);
+    MatMap<T> dB = blk.dB.map(), dS = blk.dS.map();
+    dB.noalias() = dH * it.V.transpose();
     // Softmax over words: dS = B (dB - sum(B dB)), then the 1 / sqrt(d) scale.
-    blk.dS = B.cwiseProduct(blk.dB);
-    const ColVec<T> dots = blk.dS.rowwise().sum();
-    blk.dS = (B.array() * (blk.dB.colwise() - dots).array() * scale).matrix();
-    dG->middleRows(i0, rows).noalias() += blk.dS * it.Kq;
-    dP->middleRows(i0, rows).noalias() += blk.dS * it.Kqp;
-    blk.dKq.noalias() = blk.dS.transpose() * G.middleRows(i0, rows);
-    blk.dKqp.noalias() = blk.dS.transpose() * P.middleRows(i0, rows);
-    blk.dc = blk.dS.colwise().sum();
+    for (Index i = 0; i < rows; ++i) {
+      const T dot = B.row(i).dot(dB.row(i));
+      dS.row(i) = (B.row(i).array() * (dB.row(i).array() - dot) * scale).matrix();
+    }
+    dG->middleRows(i0, rows).noalias() += dS * it.Kq;
+    dP->middleRows(i0, rows).noalias() += dS * it.Kqp;
+    blk.dKq.noalias() = dS.transpose() * G.middleRows(i0, rows);
+    blk.dKqp.noalias() = dS.transpose() * P.middleRows(i0, rows);
+    blk.dc = dS.colwise().sum();
   });
   Mat<T> dKq = Mat<T>::Zero(words, d), dKqp = Mat<T>::Zero(words, d), dV = Mat<T>::Zero(words, d);
   RowVec<T> dc = RowVec<T>::Zero(words);
@@ -226,11 +235,13 @@ void FieldModel<T>::InteractionBackward(const T* params, const GaussianTape<T>& 
     const Index i0 = static_cast<Index>(part_.begin(b)), rows = static_cast<Index>(part_.size(b));
     blk.dots.setZero(words);
     if (rows == 0) return;
-    auto dA = dA_.middleRows(i0, rows);
+    auto dA = dA_all.middleRows(i0, rows);
     dA.noalias() = P.middleRows(i0, rows) * dAP.transpose();
-    blk.S = it.exp_scores.middleRows(i0, rows) * it.inv_sum.asDiagonal();  // A of the block
-    dP->middleRows(i0, rows).noalias() += blk.S * dAP;
-    blk.dots = blk.S.cwiseProduct(dA).colwise().sum();
+    blk.S.Resize(rows, words);
+    MatMap<T> A = blk.S.map();
+    A = exp_scores.middleRows(i0, rows) * it.inv_sum.asDiagonal();  // A of the block
+    dP->middleRows(i0, rows).noalias() += A * dAP;
+    blk.dots = A.cwiseProduct(dA).colwise().sum();
   });
   RowVec<T> dots = RowVec<T>::Zero(words);
   for (const Block& blk : blocks_) dots += blk.dots;
@@ -240,9 +251,12 @@ void FieldModel<T>::InteractionBackward(const T* params, const GaussianTape<T>& 
     blk.dE.setZero(words, d);
     if (rows == 0) return;
     // blk.S still holds this block's A.
-    blk.dS = blk.S.cwiseProduct(dA_.middleRows(i0, rows).rowwise() - dots);  // dL/d(E G^T), N x L
-    dG->middleRows(i0, rows).noalias() += blk.dS * it.E;
-    blk.dE.noalias() = blk.dS.transpose() * G.middleRows(i0, rows);
+    const MatMap<T> A = blk.S.map();
+    blk.dS.Resize(rows, words);
+    MatMap<T> dSg = blk.dS.map();
+    dSg = A.cwiseProduct(dA_all.middleRows(i0, rows).rowwise() - dots);  // dL/d(E G^T), N x L
+    dG->middleRows(i0, rows).noalias() += dSg * it.E;
+    blk.dE.noalias() = dSg.transpose() * G.middleRows(i0, rows);
   });
   for (const Block& blk : blocks_) *dE += blk.dE;
 }

@@ -60,7 +60,7 @@ FieldLayout FieldLayout::Build(const FieldConfig& config, size_t num_gaussians) 
 }
 
 template <typename T>
-void InitialiseParams(const FieldLayout& layout, uint64_t seed, std::vector<T>* params) {
+void InitialiseParams(const FieldLayout& layout, uint64_t seed, AlignedVector<T>* params) {
   params->assign(layout.params.total(), T(0));
   recon::Rng rng(seed ^ 0x5eedf1e1dULL);
   // Slots in layout order: each linear layer's weight then bias uses bound 1/sqrt(in).
@@ -80,7 +80,7 @@ void InitialiseParams(const FieldLayout& layout, uint64_t seed, std::vector<T>* 
   }
 }
 
-template void InitialiseParams<float>(const FieldLayout&, uint64_t, std::vector<float>*);
-template void InitialiseParams<double>(const FieldLayout&, uint64_t, std::vector<double>*);
+template void InitialiseParams<float>(const FieldLayout&, uint64_t, AlignedVector<float>*);
+template void InitialiseParams<double>(const FieldLayout&, uint64_t, AlignedVector<double>*);
 
 }  // namespace carf::refer

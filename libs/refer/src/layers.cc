@@ -38,12 +38,16 @@ void MlpBackward(const MlpSlots& mlp, const T* params, const Mat<T>& x, const Ml
     if (dx) dx->resize(0, mlp.front().in);
     return;
   }
-  Mat<T>& d = scratch->d;
-  Mat<T>& dprev = scratch->dprev;
-  d = dy;
+  // dout[k] = dL/d(output of layer k) for the block's rows; same shapes every
+  // call, so no allocation after the first.
+  std::vector<Mat<T>>& dout = scratch->dout;
+  if (dout.size() < mlp.size()) dout.resize(mlp.size());
+  for (size_t k = 0; k < mlp.size(); ++k) dout[k].resize(n, mlp[k].out);
+  dout.back() = dy;
   for (size_t kk = mlp.size(); kk-- > 0;) {
     const LinearSlot& s = mlp[kk];
-    // d is dL/d(output of layer kk); below the last layer the ReLU passes it where the output is positive.
+    Mat<T>& d = dout[kk];
+    // Below the last layer the ReLU passes the gradient where the output is positive.
     if (kk + 1 < mlp.size()) {
       d.array() *= (tape.outs[kk].middleRows(row0, n).array() > T(0)).template cast<T>();
     }
@@ -54,13 +58,14 @@ void MlpBackward(const MlpSlots& mlp, const T* params, const Mat<T>& x, const Ml
       dw.noalias() += tape.outs[kk - 1].middleRows(row0, n).transpose() * d;
     }
     if (s.has_bias) RowVecMap<T>(grads + (s.b - grad_base), s.out) += d.colwise().sum();
-    if (kk > 0 || dx) {
-      ConstMatMap<T> w(params + s.w, s.in, s.out);
-      dprev.noalias() = d * w.transpose();
-      d.swap(dprev);
+    ConstMatMap<T> w(params + s.w, s.in, s.out);
+    if (kk > 0) {
+      dout[kk - 1].noalias() = d * w.transpose();
+    } else if (dx) {
+      dx->resize(n, s.in);
+      dx->noalias() = d * w.transpose();
     }
   }
-  if (dx) dx->swap(d);
 }
 
 template <typename T>

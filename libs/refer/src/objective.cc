@@ -179,21 +179,25 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
   if (contrastive) {
     for (size_t k = 0; k < nq + ncanon; ++k) et[k] = text_tapes_[k].output().colwise().mean().template cast<double>();
     const Eigen::RowVectorXd& eq = et[static_cast<size_t>(pb.query)];
-    std::vector<double> scores(static_cast<size_t>(n));
-    for (Index i = 0; i < n; ++i) {
-      const Eigen::RowVectorXd gi = g0.row(i).template cast<double>();
-      const double cq = Cosine(gi, eq);
-      if (lerf) {
-        // LERF relevancy min_k exp(cq) / (exp(cq) + exp(ck)) = sigmoid(cq - max_k ck): rank by cq - max ck.
+    scores_.resize(static_cast<size_t>(n));
+    // Cosines against unit text vectors: per Gaussian one norm and 1 + |canonical| dots, no temporaries.
+    const Eigen::RowVectorXd uq = eq / std::max(eq.norm(), 1e-12);
+    std::vector<Eigen::RowVectorXd> ucanon;
+    for (size_t c = 0; c < ncanon; ++c) ucanon.push_back(et[nq + c] / std::max(et[nq + c].norm(), 1e-12));
+    const BlockPartition& part = model_.partition();
+    ForEachBlock(part, [&](int b) {
+      for (size_t r = part.begin(b); r < part.end(b); ++r) {
+        const auto gi = g0.row(static_cast<Index>(r)).template cast<double>();
+        const double inv = 1.0 / std::max(gi.norm(), 1e-12);
+        const double cq = gi.dot(uq) * inv;
         double worst = -1e300;
-        for (size_t c = 0; c < ncanon; ++c) worst = std::max(worst, Cosine(gi, et[nq + c]));
-        scores[static_cast<size_t>(i)] = cq - worst;
-      } else {
-        scores[static_cast<size_t>(i)] = cq;
+        // LERF relevancy min_k exp(cq) / (exp(cq) + exp(ck)) = sigmoid(cq - max_k ck): rank by cq - max ck.
+        for (const Eigen::RowVectorXd& u : ucanon) worst = std::max(worst, gi.dot(u) * inv);
+        scores_[r] = lerf ? cq - worst : cq;
       }
-    }
+    });
     const size_t k = std::max<size_t>(1, static_cast<size_t>(std::ceil(pb.tau * static_cast<double>(n))));
-    top = TopIndices(scores, k);
+    top = TopIndices(scores_, k);
     losses.pooled = top.size();
     Eigen::RowVectorXd fg = Eigen::RowVectorXd::Zero(d);
     for (size_t i : top) fg += g0.row(static_cast<Index>(i)).template cast<double>();
@@ -249,13 +253,20 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
   Mat<T> dEq = Mat<T>::Zero(E_.rows(), d);
   for (size_t p = 0; p < passes_.size(); ++p) {
     Pass& pass = passes_[p];
-    ColVec<T> dm = ColVec<T>::Zero(n);
+    ColVec<T>& dm = dm_;
+    dm.setZero(n);
     RowVec<T> debar = RowVec<T>::Zero(d);
     for (int v = 0; v < num_views; ++v) {
       if (passes_.size() > 1 && static_cast<size_t>(v) != p) continue;
-      const Eigen::Map<const ColVec<T>> dmv(dlogits_[static_cast<size_t>(v)].data(), n);
-      dm += dmv;
-      const T total = dmv.sum();
+      // dlogits_ are plain vectors: summed in index order (an Eigen reduction over
+      // a mapped, arbitrarily aligned array would round by its address).
+      const std::vector<T>& dmv = dlogits_[static_cast<size_t>(v)];
+      double sum = 0;
+      for (Index i = 0; i < n; ++i) {
+        dm[i] += dmv[static_cast<size_t>(i)];
+        sum += dmv[static_cast<size_t>(i)];
+      }
+      const T total = static_cast<T>(sum);
       if (fusion == CamFusion::kMlp) {
         debar += total * camera_tape_.output().row(v);
         dfcam.row(v) += total * pass.ebar;
@@ -271,7 +282,8 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
       const RowVec<T> share = (dfg / static_cast<double>(top.size())).template cast<T>();
       for (size_t i : top) dg_.row(static_cast<Index>(i)) += share;
     }
-    Mat<T> dE(pass.tape.E.rows(), d);
+    Mat<T>& dE = dE_;
+    dE.resize(pass.tape.E.rows(), d);
     dE.rowwise() = debar;
     model_.InteractionBackward(params, gaussians_, pass.tape, dg_, &dG_, &dP_, &dE, grads);
     if (fusion == CamFusion::kLang) dfcam.row(static_cast<Index>(p)) += dE.colwise().sum();

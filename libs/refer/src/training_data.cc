@@ -174,11 +174,9 @@ TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& optio
     const auto [it, fresh] = object_index.emplace(object, static_cast<int>(data.set.objects.size()));
     if (fresh) data.set.objects.push_back(object);
     tq.object = it->second;
-    tq.words = WordStates(encoder, cache, q.text);
     query_index[q.id] = static_cast<int>(data.set.queries.size());
     data.set.queries.push_back(std::move(tq));
   }
-  for (const std::string& phrase : kCanonicalPhrases) data.set.canonical.push_back(WordStates(encoder, cache, phrase));
 
   // Pseudo masks of the training views (the manifest lists every stored mask).
   const fs::path manifest_path = ws.Path("masks/manifest.json");
@@ -256,6 +254,10 @@ TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& optio
   for (const std::string& id : data.unpaired_queries) {
     log::Warn("query {}: no pair of its masked views overlaps by >= {}; it trains on single views", id, options.min_overlap);
   }
+
+  // Word states last: every check above runs before the text cache is written.
+  for (TrainQuery& q : data.set.queries) q.words = WordStates(encoder, cache, q.text);
+  for (const std::string& phrase : kCanonicalPhrases) data.set.canonical.push_back(WordStates(encoder, cache, phrase));
 
   data.positions = NormalisationOf(data.gaussians);
   data.set.positions = NormalisedPositions(data.gaussians, data.positions);

@@ -35,7 +35,11 @@ struct PretrainStageOptions {
   fs::path workspace;
   PretrainOptions pretrain;
   bool resume = false;  // continue from gaussians/checkpoint/state.bin
-  bool force = false;   // retrain even when up to date
+  bool force = false;   // retrain even when up to date (with test_views_file: re-split)
+  // --test-views: held-out image names, recorded in workspace.json by the
+  // first stage that receives them (core/test_split.h); empty: the recorded
+  // split, else every pretrain.views.test_every-th image.
+  fs::path test_views_file;
   splat::RasterDevice device = splat::RasterDevice::kCpu;
   // Polled once per step: when it becomes true, a checkpoint is saved and the
   // stage returns with interrupted = true.

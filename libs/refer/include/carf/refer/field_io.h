@@ -41,7 +41,7 @@ struct PositionNormalisation {
 struct FieldFiles {
   FieldConfig config;
   size_t num_gaussians = 0;
-  std::vector<float> params;  // layout order
+  AlignedVector<float> params;  // layout order
   CameraStats camera_stats;
   PositionNormalisation positions;
   nlohmann::json info = nlohmann::json::object();  // text model, queries, training, inputs

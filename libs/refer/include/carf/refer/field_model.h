@@ -37,11 +37,11 @@ struct GaussianTape {
 template <typename T>
 struct InteractionTape {
   Mat<T> E;            // L x d word embeddings that entered
-  Mat<T> exp_scores;   // N x L: exp(E G^T - max over Gaussians), transposed
+  GrowMat<T> exp_scores;  // N x L: exp(E G^T - max over Gaussians), transposed
   RowVec<T> inv_sum;   // L: 1 / sum over Gaussians (A = exp_scores * inv_sum)
   Mat<T> AP, K, V, Kq, Kqp;  // L x d
   RowVec<T> c;         // L: K bq
-  Mat<T> B;            // N x L: softmax over words
+  GrowMat<T> B;        // N x L: softmax over words
   Mat<T> H;            // N x d: B V + G
   LayerNormTape<T> ln;
   Mat<T> g;            // N x d
@@ -76,10 +76,11 @@ class FieldModel {
 
  private:
   struct Block {
-    std::vector<T> mlp_grads;  // [shared_begin, mlp_end) of the layout
+    AlignedVector<T> mlp_grads;  // [shared_begin, mlp_end) of the layout
     RowVec<T> max, sum, dc, dots;
     Mat<T> AP, dKq, dKqp, dV, dE;
-    Mat<T> S, dB, dS, dA, draw;
+    GrowMat<T> S, dB, dS;
+    Mat<T> draw;
     MlpScratch<T> mlp;
     Mat<T> dx;
   };
@@ -88,7 +89,8 @@ class FieldModel {
   BlockPartition part_;
   size_t mlp_begin_ = 0, mlp_end_ = 0;
   std::vector<Block> blocks_;
-  Mat<T> dH_, dA_;  // N x d, N x L
+  Mat<T> dH_;      // N x d
+  GrowMat<T> dA_;  // N x L
   MlpScratch<T> small_;
 };
 

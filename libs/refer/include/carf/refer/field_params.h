@@ -43,6 +43,6 @@ struct FieldLayout {
 // Torch's nn.Linear initialisation (weights and biases uniform in +-1/sqrt(in)),
 // LayerNorm gamma 1 and beta 0, features 0 (design §6), from `seed`.
 template <typename T>
-void InitialiseParams(const FieldLayout& layout, uint64_t seed, std::vector<T>* params);
+void InitialiseParams(const FieldLayout& layout, uint64_t seed, AlignedVector<T>* params);
 
 }  // namespace carf::refer

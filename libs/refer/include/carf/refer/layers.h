@@ -25,9 +25,10 @@ struct MlpTape {
 };
 
 // Per-thread scratch of a backward pass.
+// (one gradient buffer per layer output, so that a step reuses its memory).
 template <typename T>
 struct MlpScratch {
-  Mat<T> d, dprev;
+  std::vector<Mat<T>> dout;
 };
 
 template <typename T>

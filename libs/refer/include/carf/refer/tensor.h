@@ -14,6 +14,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/StdVector>
 
 namespace carf::refer {
 
@@ -29,6 +30,35 @@ template <typename T>
 using RowVecMap = Eigen::Map<RowVec<T>>;
 template <typename T>
 using ConstRowVecMap = Eigen::Map<const RowVec<T>>;
+
+// Flat arrays that Eigen maps: aligned as Eigen's own allocations, because
+// Eigen's vectorised reductions and matrix-vector products split a mapped
+// array at its first aligned element, so their rounding (and a run's bits)
+// would otherwise depend on where malloc put the array.
+template <typename T>
+using AlignedVector = std::vector<T, Eigen::aligned_allocator<T>>;
+
+// A row-major matrix whose storage only grows: a shape seen before (or a
+// smaller one) allocates nothing, so per-step shapes that vary with the
+// query's word count keep the step allocation-free.
+template <typename T>
+class GrowMat {
+ public:
+  void Resize(Eigen::Index rows, Eigen::Index cols) {
+    rows_ = rows;
+    cols_ = cols;
+    const size_t n = static_cast<size_t>(rows) * static_cast<size_t>(cols);
+    if (buf_.size() < n) buf_.resize(n);
+  }
+  MatMap<T> map() { return MatMap<T>(buf_.data(), rows_, cols_); }
+  ConstMatMap<T> map() const { return ConstMatMap<T>(buf_.data(), rows_, cols_); }
+  Eigen::Index rows() const { return rows_; }
+  Eigen::Index cols() const { return cols_; }
+
+ private:
+  AlignedVector<T> buf_;
+  Eigen::Index rows_ = 0, cols_ = 0;
+};
 
 // Learning-rate groups, in layout order.
 enum class LrGroup : int { kField = 0, kText = 1, kCamera = 2 };

@@ -54,7 +54,7 @@ struct TrainingSet {
 
 struct TrainerState {
   int64_t step = 0;
-  std::vector<float> params;
+  AlignedVector<float> params;
   std::array<recon::AdamMoments, kNumLrGroups> adam;
   recon::Rng rng;
 };
@@ -91,7 +91,7 @@ class Trainer {
   LogitRenderer<float>* renderer_;
   FieldObjective<float> objective_;
   std::vector<int> trainable_;  // queries with masks
-  std::vector<float> grads_;
+  AlignedVector<float> grads_;
   std::vector<std::vector<float>> mask_buffers_;
   std::vector<int> objects_;
 };

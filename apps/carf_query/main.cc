@@ -1,0 +1,64 @@
+// carf_query: masks, heat maps and overlays of a trained referring field for
+// any text, and the Gaussians it selects (docs/refer.md).
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include "carf/core/app.h"
+#include "carf/core/error.h"
+#include "carf/refer/query.h"
+
+int main(int argc, char** argv) {
+  return carf::RunApp("carf_query", [&]() -> int {
+    CLI::App app{"Render the referring field of WS/field for free-form text: per view a mask (logit >= 0), a heat "
+                 "map and an overlay; optionally the selected Gaussians as a PLY."};
+    carf::CommonFlags common;
+    carf::refer::QueryOptions o;
+    std::string workspace, views, camera, out, ply, text_model;
+    bool test_views = false, train_views = false, no_images = false;
+    app.add_option("-w,--workspace", workspace, "Workspace with a trained field")->required();
+    app.add_option("-t,--text", o.texts, "Query text (repeatable; any text, trained or not)")->required();
+    auto* v = app.add_option("--views", views, "Comma-separated image names (or names without extension)");
+    auto* tv = app.add_flag("--test-views", test_views, "The workspace's test views (the default)");
+    auto* trv = app.add_flag("--train-views", train_views, "The workspace's training views");
+    auto* c = app.add_option("--camera", camera, "A COLMAP cameras.txt (PINHOLE/SIMPLE_PINHOLE) with images.txt beside it");
+    v->excludes(tv)->excludes(trv)->excludes(c);
+    tv->excludes(trv)->excludes(c);
+    trv->excludes(c);
+    app.add_option("--out", out, "Output folder (default WS/query)");
+    app.add_option("--export-ply", ply, "Write the Gaussians the query selects (Inria PLY)");
+    app.add_option("--text-model", text_model, "Text model folder (must be the one the field was trained with)");
+    app.add_flag("--no-images", no_images, "Print the area fractions only");
+    common.Add(app);
+    int exit_code = 0;
+    if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;
+    common.Apply();
+    o.workspace = workspace;
+    std::string item;
+    for (char ch : views + ",") {
+      if (ch == ',') {
+        if (!item.empty()) o.views.push_back(item);
+        item.clear();
+      } else {
+        item.push_back(ch);
+      }
+    }
+    o.train_views = train_views;
+    o.camera_file = camera;
+    o.out_dir = out;
+    o.export_ply = ply;
+    o.text_model_dir = text_model;
+    o.write_images = !no_images;
+    const carf::refer::QueryResult r = carf::refer::RunQuery(o);
+    for (const auto& row : r.rows) {
+      std::cout << fmt::format("{}\t{}\tarea {:.4f}\tmax logit {:.3f}\t{}\n", row.query_id, row.view, row.area_fraction,
+                               row.max_logit, row.text);
+    }
+    for (const auto& [path, count] : r.exported) std::cout << fmt::format("exported {} Gaussians to {}\n", count, path.string());
+    if (o.write_images) std::cout << "renders in " << r.out_dir.string() << "\n";
+    return 0;
+  });
+}

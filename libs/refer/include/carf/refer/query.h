@@ -1,0 +1,53 @@
+// Inference with a trained field (carf_query): for any text, including text
+// never seen in training (embedded with the field's own text model), the
+// per-Gaussian logits under each camera, their renders and the Gaussians a
+// query selects.
+//
+// Per (text, view), under OUT/<id>/ (id: the trained query with that text, else t000, t001, ...):
+//   <view>_mask.png     255 where the rendered logit >= 0 (pixels no Gaussian covers are outside)
+//   <view>_heat.png     sigmoid(logit) through a colour map
+//   <view>_overlay.png  the photo with the mask tinted (a black photo for cameras without one)
+// --export-ply writes the Gaussians whose logit is >= 0 under the training
+// cameras' mean camera (standardised descriptor 0): the object in 3D, in the
+// Inria layout.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "carf/masks/mask_image.h"
+
+namespace carf::refer {
+
+namespace fs = std::filesystem;
+
+struct QueryOptions {
+  fs::path workspace;
+  std::vector<std::string> texts;
+  std::vector<std::string> views;  // image names or stems; empty with neither flag below: the test views
+  bool train_views = false;        // every training view
+  fs::path camera_file;            // a COLMAP cameras.txt with images.txt beside it
+  fs::path out_dir;                // default WS/query
+  fs::path export_ply;             // with several texts: one file per text, <stem>_<id>.ply
+  fs::path text_model_dir;         // empty: the default
+  bool write_images = true;
+  bool keep_masks = false;         // return each mask in QueryViewResult::mask
+};
+
+struct QueryViewResult {
+  std::string query_id, text, view;
+  double area_fraction = 0;  // mask pixels / all pixels
+  double max_logit = 0;
+  masks::MaskImage mask;  // with keep_masks: 255 inside
+};
+
+struct QueryResult {
+  std::vector<QueryViewResult> rows;
+  std::vector<std::pair<fs::path, size_t>> exported;  // file, Gaussians written
+  fs::path out_dir;
+};
+
+QueryResult RunQuery(const QueryOptions& options);
+
+}  // namespace carf::refer

@@ -1,0 +1,252 @@
+// The train stage and inference end to end on a small synthetic workspace:
+// training drives the test-view IoU up, resume and seeds are bit-exact, the
+// export selects the object, and bad input fails cleanly.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+
+#include "carf/core/error.h"
+#include "carf/core/files.h"
+#include "carf/core/workspace.h"
+#include "carf/masks/mask_image.h"
+#include "carf/refer/field_io.h"
+#include "carf/refer/query.h"
+#include "carf/refer/train_stage.h"
+#include "carf/refer/view_renderer.h"
+#include "carf/splat/ply_io.h"
+#include "testing/test_util.h"
+#include "workspace_scene.h"
+
+namespace carf::refer {
+namespace {
+
+namespace fs = std::filesystem;
+using carf::testing::TempDir;
+
+TrainStageOptions SmallRun(const testing::SceneWorkspace& s, int64_t steps) {
+  TrainStageOptions o;
+  o.workspace = s.ws;
+  o.text_model_dir = s.text_model;
+  o.train.steps = steps;
+  o.train.tau_every = 100;
+  o.checkpoint_every = 0;
+  return o;
+}
+
+double TestViewIoU(const testing::SceneWorkspace& s, const std::string& text, const std::string& object) {
+  QueryOptions q;
+  q.workspace = s.ws;
+  q.texts = {text};
+  q.text_model_dir = s.text_model;
+  q.write_images = false;
+  q.keep_masks = true;
+  const QueryResult r = RunQuery(q);  // the test views: view_00 and view_08
+  EXPECT_EQ(r.rows.size(), 2u);
+  double sum = 0;
+  for (const QueryViewResult& row : r.rows) {
+    const size_t v = static_cast<size_t>(std::find(s.view_names.begin(), s.view_names.end(), row.view) - s.view_names.begin());
+    sum += masks::MaskIoU(row.mask, s.truth.at(object)[v]);
+  }
+  return sum / static_cast<double>(r.rows.size());
+}
+
+class TrainStageTest : public ::testing::Test {
+ protected:
+  void SetUp() override { scene_ = testing::MakeSceneWorkspace(dir_.path()); }
+  TempDir dir_;
+  testing::SceneWorkspace scene_;
+};
+
+TEST_F(TrainStageTest, TrainingSegmentsTheQueriedObjectOnTestViews) {
+  const TrainStageResult r = RunTrainStage(SmallRun(scene_, 300));
+  EXPECT_EQ(r.final_step, 300);
+  EXPECT_EQ(r.num_trained_queries, 5u);
+  EXPECT_EQ(r.num_test_views, 2u);
+  EXPECT_EQ(r.cached_views, 14u);
+  EXPECT_TRUE(fs::is_regular_file(scene_.ws / "field/field.safetensors"));
+  EXPECT_TRUE(fs::is_regular_file(scene_.ws / "field/log.csv"));
+  EXPECT_TRUE(fs::is_regular_file(scene_.ws / "field/checkpoint/state.bin"));
+  const double chair = TestViewIoU(scene_, "the red chair", "chair");
+  const double table = TestViewIoU(scene_, "the wooden table", "table");
+  EXPECT_GT(chair, 0.7);
+  EXPECT_GT(table, 0.7);
+
+  // Text never seen in training still renders (embedded on the fly), under a new id.
+  QueryOptions q;
+  q.workspace = scene_.ws;
+  q.texts = {"the small red chair near the window"};
+  q.text_model_dir = scene_.text_model;
+  q.views = {"view_03"};
+  q.out_dir = dir_ / "renders";
+  q.export_ply = dir_ / "chair.ply";
+  const QueryResult unseen = RunQuery(q);
+  ASSERT_EQ(unseen.rows.size(), 1u);
+  EXPECT_EQ(unseen.rows[0].query_id, "t000");
+  EXPECT_TRUE(fs::is_regular_file(dir_ / "renders/t000/view_03_mask.png"));
+  EXPECT_TRUE(fs::is_regular_file(dir_ / "renders/t000/view_03_overlay.png"));
+
+  // The exported Gaussians reload as a PLY, and those a test view sees project inside the object's mask.
+  q.texts = {"the red chair"};
+  q.export_ply = dir_ / "chair.ply";
+  RunQuery(q);
+  const splat::GaussianSet chair_set = splat::ReadGaussiansPly(dir_ / "chair.ply");
+  ASSERT_GT(chair_set.size(), 30u);
+  const splat::RasterCamera& cam = scene_.cameras[0];
+  const masks::MaskImage& truth = scene_.truth.at("chair")[0];
+  int inside = 0, seen = 0;
+  for (size_t i = 0; i < chair_set.size(); ++i) {
+    double pc[3];
+    for (int r0 = 0; r0 < 3; ++r0) {
+      pc[r0] = cam.cam_from_world_translation[r0];
+      for (int c = 0; c < 3; ++c) pc[r0] += cam.cam_from_world_rotation[r0 * 3 + c] * chair_set.means[i * 3 + c];
+    }
+    const int x = static_cast<int>(std::floor(cam.fx * pc[0] / pc[2] + cam.cx));
+    const int y = static_cast<int>(std::floor(cam.fy * pc[1] / pc[2] + cam.cy));
+    if (pc[2] <= 0 || x < 0 || y < 0 || x >= cam.width || y >= cam.height) continue;
+    ++seen;
+    inside += truth.at(x, y) > 0;
+  }
+  ASSERT_GT(seen, 20);
+  EXPECT_GT(static_cast<double>(inside) / seen, 0.8) << inside << " of " << seen;
+}
+
+TEST_F(TrainStageTest, ResumeContinuesBitForBit) {
+  TrainStageOptions straight = SmallRun(scene_, 40);
+  RunTrainStage(straight);
+  const AlignedVector<float> want = ReadField(scene_.ws / "field").params;
+
+  std::atomic<bool> stop{false};
+  TrainStageOptions first = SmallRun(scene_, 40);
+  first.force = true;
+  first.stop_requested = &stop;
+  first.on_step = [&](const StepReport& r, double) {
+    if (r.step == 17) stop = true;
+  };
+  const TrainStageResult interrupted = RunTrainStage(first);
+  EXPECT_TRUE(interrupted.interrupted);
+  EXPECT_EQ(interrupted.final_step, 17);
+  TrainStageOptions second = SmallRun(scene_, 40);
+  second.resume = true;
+  const TrainStageResult resumed = RunTrainStage(second);
+  EXPECT_EQ(resumed.start_step, 17);
+  EXPECT_EQ(resumed.final_step, 40);
+  EXPECT_EQ(ReadField(scene_.ws / "field").params, want);
+}
+
+TEST_F(TrainStageTest, SameSeedSameFieldAndUpToDateSkips) {
+  RunTrainStage(SmallRun(scene_, 15));
+  const AlignedVector<float> a = ReadField(scene_.ws / "field").params;
+  EXPECT_TRUE(RunTrainStage(SmallRun(scene_, 15)).skipped_up_to_date);
+  TrainStageOptions again = SmallRun(scene_, 15);
+  again.force = true;
+  RunTrainStage(again);
+  EXPECT_EQ(ReadField(scene_.ws / "field").params, a);
+  TrainStageOptions other = SmallRun(scene_, 15);
+  other.train.seed = 5;
+  RunTrainStage(other);
+  EXPECT_NE(ReadField(scene_.ws / "field").params, a);
+}
+
+TEST_F(TrainStageTest, CachedAndRasterisedRendersAgree) {
+  const std::vector<splat::RasterCamera> cams(scene_.cameras.begin(), scene_.cameras.begin() + 2);
+  ViewRenderer cached(scene_.gaussians, cams), raster(scene_.gaussians, cams);
+  EXPECT_EQ(cached.CaptureWeights({0, 1}, size_t{1} << 30), 2u);
+  EXPECT_EQ(raster.CaptureWeights({0, 1}, 0), 0u);  // a zero budget caches nothing
+  recon::Rng rng(3);
+  std::vector<float> logits(scene_.gaussians.size()), dimage(cams[0].width * cams[0].height);
+  for (float& v : logits) v = static_cast<float>(4 * recon::Uniform01(rng) - 2);
+  for (float& v : dimage) v = static_cast<float>(recon::Uniform01(rng) - 0.5);
+  for (int view : {0, 1}) {
+    std::vector<float> a, b, da, db;
+    cached.Render(view, logits.data(), &a);
+    cached.Backward(view, dimage.data(), &da);
+    raster.Render(view, logits.data(), &b);
+    raster.Backward(view, dimage.data(), &db);
+    ASSERT_EQ(a.size(), b.size());
+    for (size_t p = 0; p < a.size(); ++p) EXPECT_NEAR(a[p], b[p], 1e-4);
+    for (size_t i = 0; i < da.size(); ++i) EXPECT_NEAR(da[i], db[i], 1e-4);
+  }
+}
+
+TEST_F(TrainStageTest, ANonFiniteLossStopsAndKeepsTheLastGoodState) {
+  TrainStageOptions o = SmallRun(scene_, 30);
+  o.train.lr_field = 1e30;
+  o.train.clip_norm = 0;
+  try {
+    RunTrainStage(o);
+    FAIL() << "expected an error";
+  } catch (const InputError&) {
+    FAIL() << "a diverged run is not bad input";
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("step "), std::string::npos) << what;
+    EXPECT_NE(what.find("not finite"), std::string::npos) << what;
+  }
+  EXPECT_TRUE(fs::is_regular_file(scene_.ws / "field/checkpoint/state.bin"));
+  EXPECT_FALSE(fs::exists(scene_.ws / "field/config.json"));
+  const Workspace ws = Workspace::Open(scene_.ws, Workspace::Mode::kReadOnly);
+  EXPECT_TRUE(ws.manifest()["stages"]["train"].contains("last_failure"));
+}
+
+TEST_F(TrainStageTest, MissingInputsAreNamedAndNothingIsWritten) {
+  const std::string before = ReadFile(scene_.ws / "workspace.json");
+  auto expect_input_error = [&](const std::string& needle) {
+    try {
+      RunTrainStage(SmallRun(scene_, 5));
+      FAIL() << "expected an InputError mentioning " << needle;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+    EXPECT_FALSE(fs::exists(scene_.ws / "field"));
+    EXPECT_EQ(ReadFile(scene_.ws / "workspace.json"), before);
+  };
+  fs::rename(scene_.ws / "pairs", dir_ / "pairs");
+  expect_input_error("carf_mine_pairs");
+  fs::rename(dir_ / "pairs", scene_.ws / "pairs");
+  fs::rename(scene_.ws / "gaussians", dir_ / "gaussians");
+  expect_input_error("carf_pretrain");
+  fs::rename(dir_ / "gaussians", scene_.ws / "gaussians");
+  fs::rename(scene_.ws / "queries.json", dir_ / "queries.json");
+  expect_input_error("queries");
+  fs::rename(dir_ / "queries.json", scene_.ws / "queries.json");
+  // Every mask gone: no query is left to train.
+  WriteFileAtomic(scene_.ws / "masks/manifest.json", R"({"format": "carf-masks", "version": 1, "masks": []})");
+  expect_input_error("no query has a pseudo mask");
+}
+
+TEST_F(TrainStageTest, AQueryWithoutMasksIsSkipped) {
+  nlohmann::json manifest = nlohmann::json::parse(ReadFile(scene_.ws / "masks/manifest.json"));
+  nlohmann::json kept = nlohmann::json::array();
+  for (const auto& m : manifest["masks"]) {
+    if (m["query"] != "q004") kept.push_back(m);
+  }
+  manifest["masks"] = kept;
+  WriteFileAtomic(scene_.ws / "masks/manifest.json", manifest.dump());
+  const TrainStageResult r = RunTrainStage(SmallRun(scene_, 5));
+  EXPECT_EQ(r.skipped_queries, std::vector<std::string>{"q004"});
+  EXPECT_EQ(r.num_trained_queries, 4u);
+}
+
+TEST_F(TrainStageTest, QueryRefusesAnotherTextModel) {
+  RunTrainStage(SmallRun(scene_, 3));
+  const fs::path other = dir_ / "other_bert";
+  text::testing::TinyBertSpec spec;
+  spec.seed = 99;
+  text::testing::WriteTinyBert(other, spec);
+  QueryOptions q;
+  q.workspace = scene_.ws;
+  q.texts = {"the red chair"};
+  q.text_model_dir = other;
+  try {
+    RunQuery(q);
+    FAIL() << "expected an InputError";
+  } catch (const InputError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find(scene_.text_model.string()), std::string::npos) << what;
+    EXPECT_NE(what.find(other.string()), std::string::npos) << what;
+  }
+}
+
+}  // namespace
+}  // namespace carf::refer
