@@ -44,7 +44,7 @@ int RunTrain(int argc, char** argv) {
   double cache_mb = -1;
   int64_t checkpoint_every = 500, log_every = 10;
   Override<int64_t> steps;
-  Override<int> views, max_side;
+  Override<int> views, max_side, queries_per_step;
   Override<double> pair_weight, lambda_2view, lambda_con, min_overlap, lr_field, lr_text, lr_camera;
   Override<uint64_t> seed;
   app.add_option("-w,--workspace", workspace, "Workspace folder")->required();
@@ -53,6 +53,9 @@ int RunTrain(int argc, char** argv) {
       ->capture_default_str();
   steps.Add(app, "--steps", "Training steps (paper 30000, quick 1500)");
   views.Add(app, "--views", "GCLA views per step: 1 = single view (ReferSplat), 2 = the paper (default 2)");
+  queries_per_step.Add(app, "--queries-per-step",
+                       "Queries per step, each with its GCLA views (paper 1, quick 4): they share one pass of the "
+                       "per-Gaussian MLPs");
   pair_weight.Add(app, "--pair-weight", "alpha: the anchor view's share of L_2view (default 0.5)");
   lambda_2view.Add(app, "--lambda-2view", "Weight of L_2view (default 1)");
   lambda_con.Add(app, "--lambda-con", "Weight of the contrastive loss (default 1)");
@@ -91,6 +94,7 @@ int RunTrain(int argc, char** argv) {
   carf::refer::TrainOptions& t = options.train;
   steps.ApplyTo(&t.steps);
   views.ApplyTo(&t.views);
+  queries_per_step.ApplyTo(&t.queries_per_step);
   pair_weight.ApplyTo(&t.pair_weight);
   lambda_2view.ApplyTo(&t.lambda_2view);
   lambda_con.ApplyTo(&t.lambda_con);

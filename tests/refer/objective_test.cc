@@ -22,22 +22,22 @@ double RefCos(const Eigen::RowVectorXd& a, const Eigen::RowVectorXd& b) {
   return a.dot(b) / (std::max(a.norm(), 1e-12) * std::max(b.norm(), 1e-12));
 }
 
-// The whole loss from the naive reference: BCE of every view plus the contrastive loss.
-double RefLoss(testing::TinyProblem& t) {
+// The loss of one term from the naive reference: BCE of every view plus the contrastive loss.
+double RefTermLoss(testing::TinyProblem& t, const QueryTerm<double>& term) {
   const FieldLayout& l = *t.layout;
   const StepProblem<double>& pb = t.problem;
   std::vector<Eigen::RowVectorXd> cams;
-  for (const auto& v : pb.views) cams.push_back(v.camera);
+  for (const auto& v : term.views) cams.push_back(v.camera);
   MatD g0;
-  const auto logits = testing::RefLogits(l, t.params.data(), t.positions, t.words[static_cast<size_t>(pb.query)], cams, &g0);
+  const auto logits = testing::RefLogits(l, t.params.data(), t.positions, t.words[static_cast<size_t>(term.query)], cams, &g0);
   double two_view = 0;
-  for (size_t v = 0; v < pb.views.size(); ++v) {
-    const Eigen::VectorXd M = t.renderer.weights[v] * logits[v];
+  for (size_t v = 0; v < term.views.size(); ++v) {
+    const Eigen::VectorXd M = t.renderer.weights[static_cast<size_t>(term.views[v].view)] * logits[v];
     double bce = 0;
     for (int p = 0; p < M.size(); ++p) {
-      bce += std::log1p(std::exp(M[p])) - pb.views[v].mask[p] * M[p];
+      bce += std::log1p(std::exp(M[p])) - term.views[v].mask[p] * M[p];
     }
-    two_view += pb.views[v].weight * bce / static_cast<double>(M.size());
+    two_view += term.views[v].weight * bce / static_cast<double>(M.size());
   }
   const size_t nq = t.words.size();
   std::vector<Eigen::RowVectorXd> et;
@@ -48,7 +48,7 @@ double RefLoss(testing::TinyProblem& t) {
   std::vector<double> score(n);
   for (size_t i = 0; i < n; ++i) {
     const Eigen::RowVectorXd gi = g0.row(static_cast<int>(i));
-    score[i] = RefCos(gi, et[static_cast<size_t>(pb.query)]);
+    score[i] = RefCos(gi, et[static_cast<size_t>(term.query)]);
     if (l.config.selection == Selection::kLerf) {
       double worst = -1e300;
       for (const auto& c : canon) worst = std::max(worst, RefCos(gi, c));
@@ -63,7 +63,7 @@ double RefLoss(testing::TinyProblem& t) {
   for (size_t j = 0; j < k; ++j) fg += g0.row(static_cast<int>(order[j]));
   fg /= static_cast<double>(k);
   double z = 0;
-  const int obj = pb.objects[static_cast<size_t>(pb.query)];
+  const int obj = pb.objects[static_cast<size_t>(term.query)];
   for (size_t p = 0; p < nq; ++p) {
     for (size_t q = 0; q < nq; ++q) {
       if (pb.objects[p] == obj && pb.objects[q] != obj) z += std::exp((RefCos(fg, et[q]) - RefCos(fg, et[p])) / 0.1);
@@ -72,23 +72,30 @@ double RefLoss(testing::TinyProblem& t) {
   return pb.lambda_2view * two_view + pb.lambda_con * std::log1p(z);
 }
 
-using Case = std::tuple<CamFusion, Selection, int>;
+// A step's loss: the mean over its terms.
+double RefLoss(testing::TinyProblem& t) {
+  double sum = 0;
+  for (const auto& term : t.problem.terms) sum += RefTermLoss(t, term);
+  return sum / static_cast<double>(t.problem.terms.size());
+}
+
+using Case = std::tuple<CamFusion, Selection, int, int>;  // fusion, selection, views, query terms
 
 class ObjectiveTest : public ::testing::TestWithParam<Case> {};
 
 TEST_P(ObjectiveTest, LossMatchesNaiveReference) {
-  const auto [fusion, selection, views] = GetParam();
-  auto t = MakeTinyProblem(TinyConfig(fusion, selection), views);
+  const auto [fusion, selection, views, terms] = GetParam();
+  auto t = MakeTinyProblem(TinyConfig(fusion, selection), views, 24, 3, terms);
   FieldObjective<double> objective(*t->layout, 3);
   const StepLosses losses = objective.Evaluate(t->params.data(), t->problem, t->renderer, nullptr);
   EXPECT_NEAR(losses.total, RefLoss(*t), 1e-10 * std::max(1.0, std::abs(losses.total)));
   EXPECT_GT(losses.contrastive, 0.0);
-  EXPECT_EQ(losses.bce.size(), static_cast<size_t>(views));
+  EXPECT_EQ(losses.bce.size(), static_cast<size_t>(views * terms));
 }
 
 TEST_P(ObjectiveTest, GradientMatchesFiniteDifferences) {
-  const auto [fusion, selection, views] = GetParam();
-  auto t = MakeTinyProblem(TinyConfig(fusion, selection), views);
+  const auto [fusion, selection, views, terms] = GetParam();
+  auto t = MakeTinyProblem(TinyConfig(fusion, selection), views, 24, 3, terms);
   FieldObjective<double> objective(*t->layout, 3);
   std::vector<double> grads(t->params.size(), 0.0);
   objective.Evaluate(t->params.data(), t->problem, t->renderer, grads.data());
@@ -127,8 +134,8 @@ TEST_P(ObjectiveTest, GradientMatchesFiniteDifferences) {
 }
 
 TEST_P(ObjectiveTest, BlocksOnlyChangeRounding) {
-  const auto [fusion, selection, views] = GetParam();
-  auto t = MakeTinyProblem(TinyConfig(fusion, selection), views, 100);
+  const auto [fusion, selection, views, terms] = GetParam();
+  auto t = MakeTinyProblem(TinyConfig(fusion, selection), views, 100, 3, terms);
   FieldObjective<double> one(*t->layout, 1), three(*t->layout, 3);
   std::vector<double> g1(t->params.size(), 0.0), g3(t->params.size(), 0.0);
   const double l1 = one.Evaluate(t->params.data(), t->problem, t->renderer, g1.data()).total;
@@ -144,16 +151,18 @@ TEST_P(ObjectiveTest, BlocksOnlyChangeRounding) {
 
 std::string CaseName(const ::testing::TestParamInfo<Case>& info) {
   return std::string(CamFusionName(std::get<0>(info.param))) + "_" + SelectionName(std::get<1>(info.param)) +
-         "_" + std::to_string(std::get<2>(info.param)) + "views";
+         "_" + std::to_string(std::get<2>(info.param)) + "views_" + std::to_string(std::get<3>(info.param)) + "terms";
 }
 
 INSTANTIATE_TEST_SUITE_P(Fusions, ObjectiveTest,
-                         ::testing::Values(Case{CamFusion::kNone, Selection::kCosine, 1},
-                                           Case{CamFusion::kNone, Selection::kLerf, 1},
-                                           Case{CamFusion::kMlp, Selection::kCosine, 2},
-                                           Case{CamFusion::kMlp, Selection::kLerf, 3},
-                                           Case{CamFusion::kPost, Selection::kCosine, 2},
-                                           Case{CamFusion::kLang, Selection::kCosine, 2}),
+                         ::testing::Values(Case{CamFusion::kNone, Selection::kCosine, 1, 1},
+                                           Case{CamFusion::kNone, Selection::kLerf, 1, 1},
+                                           Case{CamFusion::kMlp, Selection::kCosine, 2, 1},
+                                           Case{CamFusion::kMlp, Selection::kLerf, 3, 1},
+                                           Case{CamFusion::kPost, Selection::kCosine, 2, 1},
+                                           Case{CamFusion::kLang, Selection::kCosine, 2, 1},
+                                           Case{CamFusion::kMlp, Selection::kCosine, 2, 3},
+                                           Case{CamFusion::kLang, Selection::kLerf, 2, 2}),
                          CaseName);
 
 TEST(ObjectiveTest, LogitsMatchNaiveReference) {
@@ -162,7 +171,7 @@ TEST(ObjectiveTest, LogitsMatchNaiveReference) {
     FieldObjective<double> objective(*t->layout, 4);
     std::vector<RowVec<double>> cams;
     std::vector<Eigen::RowVectorXd> ref_cams;
-    for (const auto& v : t->problem.views) {
+    for (const auto& v : t->problem.terms[0].views) {
       cams.push_back(v.camera);
       ref_cams.push_back(v.camera);
     }
@@ -183,7 +192,7 @@ TEST(ObjectiveTest, CameraTermIsOneOffsetPerView) {
   auto t = MakeTinyProblem(TinyConfig(CamFusion::kMlp), 2, 30);
   FieldObjective<double> objective(*t->layout, 2);
   const auto m = objective.Logits(t->params.data(), t->positions, t->words[0],
-                                  {t->problem.views[0].camera, t->problem.views[1].camera});
+                                  {t->problem.terms[0].views[0].camera, t->problem.terms[0].views[1].camera});
   const double offset = m[1][0] - m[0][0];
   EXPECT_GT(std::abs(offset), 1e-6);
   for (size_t i = 0; i < m[0].size(); ++i) EXPECT_NEAR(m[1][i] - m[0][i], offset, 1e-12);

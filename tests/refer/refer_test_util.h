@@ -67,7 +67,7 @@ struct TinyProblem {
 };
 
 inline std::unique_ptr<TinyProblem> MakeTinyProblem(const FieldConfig& config, int num_views, size_t n = 24,
-                                                    uint64_t seed = 3) {
+                                                    uint64_t seed = 3, int num_terms = 1) {
   auto t = std::make_unique<TinyProblem>();
   std::mt19937_64 rng(seed);
   t->layout = std::make_unique<FieldLayout>(FieldLayout::Build(config, n));
@@ -79,8 +79,8 @@ inline std::unique_ptr<TinyProblem> MakeTinyProblem(const FieldConfig& config, i
   const int lengths[] = {3, 2, 4, 1};
   for (int len : lengths) t->words.push_back(RandomMat(rng, len, config.text_hidden));
   for (int c = 0; c < 2; ++c) t->canonical.push_back(RandomMat(rng, 2, config.text_hidden));
-  const int pixels[] = {7, 9, 6, 8};
-  for (int v = 0; v < num_views; ++v) {
+  const int pixels[] = {7, 9, 6, 8, 5, 7, 8, 6};
+  for (int v = 0; v < num_views * num_terms; ++v) {
     t->renderer.weights.push_back(RandomMat(rng, pixels[v], static_cast<int>(n), 0.0, 0.3));
     std::vector<double> mask(static_cast<size_t>(pixels[v]));
     for (double& m : mask) m = u(rng) > 0 ? 1.0 : 0.25 * (u(rng) + 1);
@@ -91,17 +91,22 @@ inline std::unique_ptr<TinyProblem> MakeTinyProblem(const FieldConfig& config, i
   for (const MatD& w : t->words) p.word_states.push_back(&w);
   for (const MatD& w : t->canonical) p.canonical_states.push_back(&w);
   p.objects = {0, 0, 1, 2};
-  p.query = 0;
   p.tau = 0.25;
   p.lambda_2view = 1.0;
   p.lambda_con = 0.7;
-  for (int v = 0; v < num_views; ++v) {
-    ViewTerm<double> term;
-    term.view = v;
-    term.weight = num_views == 1 ? 1.0 : (v == 0 ? 0.5 : 0.5 / (num_views - 1));
-    term.mask = t->masks[static_cast<size_t>(v)].data();
-    term.camera = RandomMat(rng, 1, kCameraDescriptorSize);
-    p.views.push_back(term);
+  const int term_queries[] = {0, 2, 3};
+  for (int k = 0; k < num_terms; ++k) {
+    QueryTerm<double> qt;
+    qt.query = term_queries[k];
+    for (int v = 0; v < num_views; ++v) {
+      ViewTerm<double> term;
+      term.view = k * num_views + v;
+      term.weight = num_views == 1 ? 1.0 : (v == 0 ? 0.5 : 0.5 / (num_views - 1));
+      term.mask = t->masks[static_cast<size_t>(term.view)].data();
+      term.camera = RandomMat(rng, 1, kCameraDescriptorSize);
+      qt.views.push_back(term);
+    }
+    p.terms.push_back(qt);
   }
   return t;
 }

@@ -28,6 +28,18 @@ void MlpForward(const MlpSlots& mlp, const T* params, const Mat<T>& x, size_t r0
   }
 }
 
+namespace {
+
+// Column sums of a row-major block, row by row (vectorised along the row; a
+// colwise() reduction would stride down the columns).
+template <typename T, typename M>
+void AddColumnSums(const M& d, T* out) {
+  RowVecMap<T> acc(out, d.cols());
+  for (Eigen::Index i = 0; i < d.rows(); ++i) acc += d.row(i);
+}
+
+}  // namespace
+
 template <typename T>
 void MlpBackward(const MlpSlots& mlp, const T* params, const Mat<T>& x, const MlpTape<T>& tape, size_t r0,
                  size_t r1, const Eigen::Ref<const Mat<T>>& dy, T* grads, size_t grad_base, MlpScratch<T>* scratch,
@@ -38,34 +50,33 @@ void MlpBackward(const MlpSlots& mlp, const T* params, const Mat<T>& x, const Ml
     if (dx) dx->resize(0, mlp.front().in);
     return;
   }
-  // dout[k] = dL/d(output of layer k) for the block's rows; same shapes every
-  // call, so no allocation after the first.
+  // dout[k] = dL/d(output of layer k < last) for the block's rows (the last
+  // layer's is dy itself); same shapes every call, so no allocation after the first.
   std::vector<Mat<T>>& dout = scratch->dout;
   if (dout.size() < mlp.size()) dout.resize(mlp.size());
-  for (size_t k = 0; k < mlp.size(); ++k) dout[k].resize(n, mlp[k].out);
-  dout.back() = dy;
-  for (size_t kk = mlp.size(); kk-- > 0;) {
+  for (size_t k = 0; k + 1 < mlp.size(); ++k) dout[k].resize(n, mlp[k].out);
+  auto layer = [&](size_t kk, const auto& d) {
     const LinearSlot& s = mlp[kk];
-    Mat<T>& d = dout[kk];
-    // Below the last layer the ReLU passes the gradient where the output is positive.
-    if (kk + 1 < mlp.size()) {
-      d.array() *= (tape.outs[kk].middleRows(row0, n).array() > T(0)).template cast<T>();
-    }
     MatMap<T> dw(grads + (s.w - grad_base), s.in, s.out);
     if (kk == 0) {
       dw.noalias() += x.middleRows(row0, n).transpose() * d;
     } else {
       dw.noalias() += tape.outs[kk - 1].middleRows(row0, n).transpose() * d;
     }
-    if (s.has_bias) RowVecMap<T>(grads + (s.b - grad_base), s.out) += d.colwise().sum();
+    if (s.has_bias) AddColumnSums<T>(d, grads + (s.b - grad_base));
     ConstMatMap<T> w(params + s.w, s.in, s.out);
     if (kk > 0) {
-      dout[kk - 1].noalias() = d * w.transpose();
+      Mat<T>& prev = dout[kk - 1];
+      prev.noalias() = d * w.transpose();
+      // Below the last layer the ReLU passes the gradient where the output is positive.
+      prev = (tape.outs[kk - 1].middleRows(row0, n).array() > T(0)).select(prev, T(0));
     } else if (dx) {
       dx->resize(n, s.in);
       dx->noalias() = d * w.transpose();
     }
-  }
+  };
+  layer(mlp.size() - 1, dy);
+  for (size_t kk = mlp.size() - 1; kk-- > 0;) layer(kk, dout[kk]);
 }
 
 template <typename T>

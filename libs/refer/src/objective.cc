@@ -57,27 +57,26 @@ FieldObjective<T>::FieldObjective(const FieldLayout& layout, int num_blocks)
     : layout_(&layout), model_(layout, num_blocks) {}
 
 template <typename T>
-void FieldObjective<T>::Forward(const T* params, const Mat<T>& positions, const Mat<T>& E, int num_views,
-                                const std::vector<RowVec<T>>& cameras) {
+void FieldObjective<T>::CameraForward(const T* params, const std::vector<RowVec<T>>& cameras) {
+  if (!layout_->config.uses_camera()) return;
+  camera_in_.resize(static_cast<Index>(cameras.size()), kCameraDescriptorSize);
+  for (size_t v = 0; v < cameras.size(); ++v) camera_in_.row(static_cast<Index>(v)) = cameras[v];
+  model_.SmallMlpForward(layout_->camera_mlp, params, camera_in_, &camera_tape_);
+}
+
+template <typename T>
+void FieldObjective<T>::QueryForward(const T* params, const Mat<T>& E, int row0, int num_views) {
   const FieldLayout& l = *layout_;
   const CamFusion fusion = l.config.cam_fusion;
   const Index d = l.config.dim;
-  // Camera embeddings of the step's views (one MLP call over all of them).
-  const Mat<T>* fcam = nullptr;
-  if (l.config.uses_camera()) {
-    camera_in_.resize(num_views, kCameraDescriptorSize);
-    for (int v = 0; v < num_views; ++v) camera_in_.row(v) = cameras[static_cast<size_t>(v)];
-    model_.SmallMlpForward(l.camera_mlp, params, camera_in_, &camera_tape_);
-    fcam = &camera_tape_.output();
-  }
-  model_.GaussiansForward(params, positions, &gaussians_);
+  const Mat<T>* fcam = l.config.uses_camera() ? &camera_tape_.output() : nullptr;
   const int num_passes = fusion == CamFusion::kLang ? num_views : 1;
   passes_.resize(static_cast<size_t>(num_passes));
   for (int p = 0; p < num_passes; ++p) {
     Pass& pass = passes_[static_cast<size_t>(p)];
     if (fusion == CamFusion::kLang) {
       Mat<T> words = E;
-      words.rowwise() += fcam->row(p);
+      words.rowwise() += fcam->row(row0 + p);
       model_.InteractionForward(params, gaussians_, words, &pass.tape);
     } else {
       model_.InteractionForward(params, gaussians_, E, &pass.tape);
@@ -87,9 +86,10 @@ void FieldObjective<T>::Forward(const T* params, const Mat<T>& positions, const 
   offsets_.assign(static_cast<size_t>(num_views), T(0));
   for (int v = 0; v < num_views; ++v) {
     if (fusion == CamFusion::kMlp) {
-      offsets_[static_cast<size_t>(v)] = fcam->row(v).dot(passes_[0].ebar);
+      offsets_[static_cast<size_t>(v)] = fcam->row(row0 + v).dot(passes_[0].ebar);
     } else if (fusion == CamFusion::kPost) {
-      offsets_[static_cast<size_t>(v)] = fcam->row(v).dot(ConstRowVecMap<T>(params + l.post.w, d)) + params[l.post.b];
+      offsets_[static_cast<size_t>(v)] =
+          fcam->row(row0 + v).dot(ConstRowVecMap<T>(params + l.post.w, d)) + params[l.post.b];
     }
   }
   logits_.resize(static_cast<size_t>(num_views));
@@ -115,8 +115,79 @@ std::vector<std::vector<T>> FieldObjective<T>::Logits(const T* params, const Mat
   E_ = text_tapes_[0].output();
   std::vector<RowVec<T>> cams = cameras;
   if (cams.empty()) cams.push_back(RowVec<T>::Zero(kCameraDescriptorSize));
-  Forward(params, positions, E_, static_cast<int>(cams.size()), cams);
+  CameraForward(params, cams);
+  model_.GaussiansForward(params, positions, &gaussians_);
+  QueryForward(params, E_, 0, static_cast<int>(cams.size()));
   return logits_;
+}
+
+template <typename T>
+double FieldObjective<T>::Contrastive(const StepProblem<T>& pb, int query, bool lerf, bool want_grads,
+                                      Eigen::RowVectorXd* dfg, std::vector<Eigen::RowVectorXd>* det,
+                                      std::vector<size_t>* top) {
+  const Index d = layout_->config.dim;
+  const Index n = static_cast<Index>(layout_->num_gaussians);
+  const size_t nq = pb.word_states.size();
+  const size_t ncanon = et_.size() - nq;
+  const Mat<T>& g0 = passes_[0].tape.g;
+  const Eigen::RowVectorXd& eq = et_[static_cast<size_t>(query)];
+  scores_.resize(static_cast<size_t>(n));
+  // Cosines against unit text vectors: per Gaussian one norm and 1 + |canonical| dots, no temporaries.
+  const Eigen::RowVectorXd uq = eq / std::max(eq.norm(), 1e-12);
+  std::vector<Eigen::RowVectorXd> ucanon;
+  for (size_t c = 0; c < ncanon; ++c) ucanon.push_back(et_[nq + c] / std::max(et_[nq + c].norm(), 1e-12));
+  const BlockPartition& part = model_.partition();
+  ForEachBlock(part, [&](int b) {
+    for (size_t r = part.begin(b); r < part.end(b); ++r) {
+      const auto gi = g0.row(static_cast<Index>(r)).template cast<double>();
+      const double inv = 1.0 / std::max(gi.norm(), 1e-12);
+      const double cq = gi.dot(uq) * inv;
+      double worst = -1e300;
+      // LERF relevancy min_k exp(cq) / (exp(cq) + exp(ck)) = sigmoid(cq - max_k ck): rank by cq - max ck.
+      for (const Eigen::RowVectorXd& u : ucanon) worst = std::max(worst, gi.dot(u) * inv);
+      scores_[r] = lerf ? cq - worst : cq;
+    }
+  });
+  const size_t k = std::max<size_t>(1, static_cast<size_t>(std::ceil(pb.tau * static_cast<double>(n))));
+  *top = TopIndices(scores_, k);
+  Eigen::RowVectorXd fg = Eigen::RowVectorXd::Zero(d);
+  for (size_t i : *top) fg += g0.row(static_cast<Index>(i)).template cast<double>();
+  fg /= static_cast<double>(top->size());
+  const double temp = layout_->config.contrastive_temperature;
+  std::vector<double> s(nq);
+  for (size_t q = 0; q < nq; ++q) s[q] = Cosine(fg, et_[q]) / temp;
+  const int obj = pb.objects[static_cast<size_t>(query)];
+  double amax = -1e300;
+  for (size_t p = 0; p < nq; ++p) {
+    if (pb.objects[p] != obj) continue;
+    for (size_t q = 0; q < nq; ++q) {
+      if (pb.objects[q] != obj) amax = std::max(amax, s[q] - s[p]);
+    }
+  }
+  double sum = 0;
+  for (size_t p = 0; p < nq; ++p) {
+    if (pb.objects[p] != obj) continue;
+    for (size_t q = 0; q < nq; ++q) {
+      if (pb.objects[q] != obj) sum += std::exp(s[q] - s[p] - amax);
+    }
+  }
+  const double loss = Softplus(amax + std::log(sum));
+  if (!want_grads) return loss;
+  // dL/d(s_n - s_p) = exp(s_n - s_p) / (1 + Z) = exp(s_n - s_p - L).
+  std::vector<double> ds(nq, 0.0);
+  for (size_t p = 0; p < nq; ++p) {
+    if (pb.objects[p] != obj) continue;
+    for (size_t q = 0; q < nq; ++q) {
+      if (pb.objects[q] == obj) continue;
+      const double w = std::exp(s[q] - s[p] - loss);
+      ds[q] += w;
+      ds[p] -= w;
+    }
+  }
+  *dfg = Eigen::RowVectorXd::Zero(d);
+  det->assign(nq, Eigen::RowVectorXd::Zero(d));
+  for (size_t q = 0; q < nq; ++q) CosineBackward(fg, et_[q], ds[q] / temp, dfg, &(*det)[q]);
+  return loss;
 }
 
 template <typename T>
@@ -127,182 +198,151 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
   const Index d = l.config.dim;
   const Index n = static_cast<Index>(l.num_gaussians);
   const size_t nq = pb.word_states.size();
-  const int num_views = static_cast<int>(pb.views.size());
-  CARF_ASSERT(pb.query >= 0 && static_cast<size_t>(pb.query) < nq && pb.objects.size() == nq && num_views > 0);
-  const bool contrastive = pb.lambda_con > 0 && nq > 1 &&
-                           std::any_of(pb.objects.begin(), pb.objects.end(),
-                                       [&](int o) { return o != pb.objects[static_cast<size_t>(pb.query)]; });
-  const bool lerf = contrastive && l.config.selection == Selection::kLerf;
+  const size_t num_terms = pb.terms.size();
+  CARF_ASSERT(num_terms > 0 && pb.objects.size() == nq);
+  // The contrastive loss needs a negative: a query of another object.
+  auto has_negative = [&](int q) {
+    return std::any_of(pb.objects.begin(), pb.objects.end(), [&](int o) { return o != pb.objects[static_cast<size_t>(q)]; });
+  };
+  bool any_contrastive = false;
+  for (const QueryTerm<T>& t : pb.terms) {
+    CARF_ASSERT(t.query >= 0 && static_cast<size_t>(t.query) < nq && !t.views.empty());
+    any_contrastive |= pb.lambda_con > 0 && has_negative(t.query);
+  }
+  const bool lerf = any_contrastive && l.config.selection == Selection::kLerf;
+  const double term_scale = 1.0 / static_cast<double>(num_terms);
   StepLosses losses;
 
-  // Text branch: the step's query always; every query for the contrastive
-  // loss, and the canonical phrases for LERF-style selection.
+  // Text branch: the terms' queries; every query for the contrastive loss,
+  // and the canonical phrases for LERF-style selection.
   const size_t ncanon = lerf ? pb.canonical_states.size() : 0;
+  std::vector<bool> needed(nq + ncanon, any_contrastive);
+  for (size_t c = nq; c < nq + ncanon; ++c) needed[c] = true;
+  for (const QueryTerm<T>& t : pb.terms) needed[static_cast<size_t>(t.query)] = true;
   text_tapes_.resize(nq + ncanon);
+  et_.assign(nq + ncanon, Eigen::RowVectorXd());
   for (size_t k = 0; k < nq + ncanon; ++k) {
-    if (!contrastive && k != static_cast<size_t>(pb.query)) continue;
+    if (!needed[k]) continue;
     const Mat<T>& states = k < nq ? *pb.word_states[k] : *pb.canonical_states[k - nq];
     model_.SmallMlpForward(l.text_mlp, params, states, &text_tapes_[k]);
+    et_[k] = text_tapes_[k].output().colwise().mean().template cast<double>();
   }
-  E_ = text_tapes_[static_cast<size_t>(pb.query)].output();
   std::vector<RowVec<T>> cameras;
-  for (const ViewTerm<T>& v : pb.views) cameras.push_back(v.camera);
-  Forward(params, *pb.positions, E_, num_views, cameras);
-
-  // Renders and BCE-with-logits against the soft masks.
-  dlogits_.resize(static_cast<size_t>(num_views));
-  for (int v = 0; v < num_views; ++v) {
-    const ViewTerm<T>& term = pb.views[static_cast<size_t>(v)];
-    renderer.Render(term.view, logits_[static_cast<size_t>(v)].data(), &image_);
-    const size_t pixels = image_.size();
-    CARF_ASSERT(pixels == renderer.Pixels(term.view) && pixels > 0);
-    double bce = 0;
-    dimage_.resize(pixels);
-    const T scale = static_cast<T>(pb.lambda_2view * term.weight / static_cast<double>(pixels));
-    for (size_t p = 0; p < pixels; ++p) {
-      const T m = image_[p], y = term.mask[p];
-      bce += static_cast<double>(SoftplusT(m) - y * m);
-      dimage_[p] = (Sigmoid(m) - y) * scale;
+  for (const QueryTerm<T>& t : pb.terms) {
+    for (const ViewTerm<T>& v : t.views) cameras.push_back(v.camera);
+  }
+  CameraForward(params, cameras);
+  model_.GaussiansForward(params, *pb.positions, &gaussians_);
+  if (grads) {
+    dG_.setZero(n, d);
+    dP_.setZero(n, d);
+    if (l.config.uses_camera()) dfcam_.setZero(static_cast<Index>(cameras.size()), d);
+    dE_text_.resize(nq);
+    for (size_t k = 0; k < nq; ++k) {
+      if (needed[k]) dE_text_[k].setZero(pb.word_states[k]->rows(), d);
     }
-    bce /= static_cast<double>(pixels);
-    losses.bce.push_back(bce);
-    losses.two_view += term.weight * bce;
-    if (grads) renderer.Backward(term.view, dimage_.data(), &dlogits_[static_cast<size_t>(v)]);
   }
 
-  // Contrastive loss over the queries, pooled over the top-tau Gaussians of pass 0.
-  const Mat<T>& g0 = passes_[0].tape.g;
-  std::vector<Eigen::RowVectorXd> et(nq + ncanon);
-  std::vector<Eigen::RowVectorXd> det;
-  Eigen::RowVectorXd dfg;
-  std::vector<size_t> top;
-  if (contrastive) {
-    for (size_t k = 0; k < nq + ncanon; ++k) et[k] = text_tapes_[k].output().colwise().mean().template cast<double>();
-    const Eigen::RowVectorXd& eq = et[static_cast<size_t>(pb.query)];
-    scores_.resize(static_cast<size_t>(n));
-    // Cosines against unit text vectors: per Gaussian one norm and 1 + |canonical| dots, no temporaries.
-    const Eigen::RowVectorXd uq = eq / std::max(eq.norm(), 1e-12);
-    std::vector<Eigen::RowVectorXd> ucanon;
-    for (size_t c = 0; c < ncanon; ++c) ucanon.push_back(et[nq + c] / std::max(et[nq + c].norm(), 1e-12));
-    const BlockPartition& part = model_.partition();
-    ForEachBlock(part, [&](int b) {
-      for (size_t r = part.begin(b); r < part.end(b); ++r) {
-        const auto gi = g0.row(static_cast<Index>(r)).template cast<double>();
-        const double inv = 1.0 / std::max(gi.norm(), 1e-12);
-        const double cq = gi.dot(uq) * inv;
-        double worst = -1e300;
-        // LERF relevancy min_k exp(cq) / (exp(cq) + exp(ck)) = sigmoid(cq - max_k ck): rank by cq - max ck.
-        for (const Eigen::RowVectorXd& u : ucanon) worst = std::max(worst, gi.dot(u) * inv);
-        scores_[r] = lerf ? cq - worst : cq;
+  int row0 = 0;
+  for (const QueryTerm<T>& term : pb.terms) {
+    const int num_views = static_cast<int>(term.views.size());
+    E_ = text_tapes_[static_cast<size_t>(term.query)].output();
+    QueryForward(params, E_, row0, num_views);
+
+    // Renders and BCE-with-logits against the soft masks.
+    dlogits_.resize(static_cast<size_t>(num_views));
+    double two_view = 0;
+    for (int v = 0; v < num_views; ++v) {
+      const ViewTerm<T>& vt = term.views[static_cast<size_t>(v)];
+      renderer.Render(vt.view, logits_[static_cast<size_t>(v)].data(), &image_);
+      const size_t pixels = image_.size();
+      CARF_ASSERT(pixels == renderer.Pixels(vt.view) && pixels > 0);
+      double bce = 0;
+      dimage_.resize(pixels);
+      const T scale = static_cast<T>(pb.lambda_2view * vt.weight * term_scale / static_cast<double>(pixels));
+      for (size_t p = 0; p < pixels; ++p) {
+        const T m = image_[p], y = vt.mask[p];
+        bce += static_cast<double>(SoftplusT(m) - y * m);
+        dimage_[p] = (Sigmoid(m) - y) * scale;
       }
-    });
-    const size_t k = std::max<size_t>(1, static_cast<size_t>(std::ceil(pb.tau * static_cast<double>(n))));
-    top = TopIndices(scores_, k);
-    losses.pooled = top.size();
-    Eigen::RowVectorXd fg = Eigen::RowVectorXd::Zero(d);
-    for (size_t i : top) fg += g0.row(static_cast<Index>(i)).template cast<double>();
-    fg /= static_cast<double>(top.size());
-    const double temp = l.config.contrastive_temperature;
-    std::vector<double> s(nq);
-    for (size_t q = 0; q < nq; ++q) s[q] = Cosine(fg, et[q]) / temp;
-    const int obj = pb.objects[static_cast<size_t>(pb.query)];
-    double amax = -1e300;
-    for (size_t p = 0; p < nq; ++p) {
-      if (pb.objects[p] != obj) continue;
-      for (size_t q = 0; q < nq; ++q) {
-        if (pb.objects[q] != obj) amax = std::max(amax, s[q] - s[p]);
-      }
+      bce /= static_cast<double>(pixels);
+      losses.bce.push_back(bce);
+      two_view += vt.weight * bce;
+      if (grads) renderer.Backward(vt.view, dimage_.data(), &dlogits_[static_cast<size_t>(v)]);
     }
-    double sum = 0;
-    for (size_t p = 0; p < nq; ++p) {
-      if (pb.objects[p] != obj) continue;
-      for (size_t q = 0; q < nq; ++q) {
-        if (pb.objects[q] != obj) sum += std::exp(s[q] - s[p] - amax);
-      }
+    losses.two_view += term_scale * two_view;
+
+    // Contrastive loss, pooled over the top-tau Gaussians of pass 0.
+    const bool contrastive = pb.lambda_con > 0 && has_negative(term.query);
+    Eigen::RowVectorXd dfg;
+    std::vector<Eigen::RowVectorXd> det;
+    std::vector<size_t> top;
+    if (contrastive) {
+      losses.contrastive += term_scale * Contrastive(pb, term.query, lerf, grads != nullptr, &dfg, &det, &top);
+      losses.pooled = top.size();
     }
-    const double log_z = amax + std::log(sum);
-    losses.contrastive = Softplus(log_z);
     if (grads) {
-      // dL/d(s_n - s_p) = exp(s_n - s_p) / (1 + Z) = exp(s_n - s_p - L).
-      std::vector<double> ds(nq, 0.0);
-      for (size_t p = 0; p < nq; ++p) {
-        if (pb.objects[p] != obj) continue;
-        for (size_t q = 0; q < nq; ++q) {
-          if (pb.objects[q] == obj) continue;
-          const double w = std::exp(s[q] - s[p] - losses.contrastive);
-          ds[q] += w;
-          ds[p] -= w;
+      // Backward: logits -> g, word sums and camera embeddings, then the interaction.
+      const double con_scale = pb.lambda_con * term_scale;
+      Mat<T>& dEq = dE_text_[static_cast<size_t>(term.query)];
+      for (size_t p = 0; p < passes_.size(); ++p) {
+        Pass& pass = passes_[p];
+        ColVec<T>& dm = dm_;
+        dm.setZero(n);
+        RowVec<T> debar = RowVec<T>::Zero(d);
+        for (int v = 0; v < num_views; ++v) {
+          if (passes_.size() > 1 && static_cast<size_t>(v) != p) continue;
+          // dlogits_ are plain vectors: summed in index order (an Eigen reduction over
+          // a mapped, arbitrarily aligned array would round by its address).
+          const std::vector<T>& dmv = dlogits_[static_cast<size_t>(v)];
+          double sum = 0;
+          for (Index i = 0; i < n; ++i) {
+            dm[i] += dmv[static_cast<size_t>(i)];
+            sum += dmv[static_cast<size_t>(i)];
+          }
+          const T total = static_cast<T>(sum);
+          const Index row = row0 + v;
+          if (fusion == CamFusion::kMlp) {
+            debar += total * camera_tape_.output().row(row);
+            dfcam_.row(row) += total * pass.ebar;
+          } else if (fusion == CamFusion::kPost) {
+            RowVecMap<T>(grads + l.post.w, d) += total * camera_tape_.output().row(row);
+            grads[l.post.b] += total;
+            dfcam_.row(row) += total * ConstRowVecMap<T>(params + l.post.w, d);
+          }
+        }
+        dg_.noalias() = dm * pass.ebar;
+        debar.noalias() += dm.transpose() * pass.tape.g;
+        if (p == 0 && contrastive) {
+          const RowVec<T> share = (dfg * (con_scale / static_cast<double>(top.size()))).template cast<T>();
+          for (size_t i : top) dg_.row(static_cast<Index>(i)) += share;
+        }
+        Mat<T>& dE = dE_;
+        dE.resize(pass.tape.E.rows(), d);
+        dE.rowwise() = debar;
+        model_.InteractionBackward(params, gaussians_, pass.tape, dg_, &dG_, &dP_, &dE, grads);
+        if (fusion == CamFusion::kLang) dfcam_.row(row0 + static_cast<Index>(p)) += dE.colwise().sum();
+        dEq += dE;
+      }
+      if (contrastive) {
+        for (size_t k = 0; k < nq; ++k) {
+          const Index rows = dE_text_[k].rows();
+          dE_text_[k].rowwise() += (det[k] * (con_scale / static_cast<double>(rows))).template cast<T>();
         }
       }
-      dfg = Eigen::RowVectorXd::Zero(d);
-      det.assign(nq, Eigen::RowVectorXd());
-      for (size_t q = 0; q < nq; ++q) {
-        det[q] = Eigen::RowVectorXd::Zero(d);
-        CosineBackward(fg, et[q], pb.lambda_con * ds[q] / temp, &dfg, &det[q]);
-      }
     }
+    row0 += num_views;
   }
   losses.total = pb.lambda_2view * losses.two_view + pb.lambda_con * losses.contrastive;
   if (!grads) return losses;
 
-  // Backward: logits -> g, word sums and camera embeddings.
-  Mat<T> dfcam;
-  if (l.config.uses_camera()) dfcam.setZero(num_views, d);
-  dG_.setZero(n, d);
-  dP_.setZero(n, d);
-  Mat<T> dEq = Mat<T>::Zero(E_.rows(), d);
-  for (size_t p = 0; p < passes_.size(); ++p) {
-    Pass& pass = passes_[p];
-    ColVec<T>& dm = dm_;
-    dm.setZero(n);
-    RowVec<T> debar = RowVec<T>::Zero(d);
-    for (int v = 0; v < num_views; ++v) {
-      if (passes_.size() > 1 && static_cast<size_t>(v) != p) continue;
-      // dlogits_ are plain vectors: summed in index order (an Eigen reduction over
-      // a mapped, arbitrarily aligned array would round by its address).
-      const std::vector<T>& dmv = dlogits_[static_cast<size_t>(v)];
-      double sum = 0;
-      for (Index i = 0; i < n; ++i) {
-        dm[i] += dmv[static_cast<size_t>(i)];
-        sum += dmv[static_cast<size_t>(i)];
-      }
-      const T total = static_cast<T>(sum);
-      if (fusion == CamFusion::kMlp) {
-        debar += total * camera_tape_.output().row(v);
-        dfcam.row(v) += total * pass.ebar;
-      } else if (fusion == CamFusion::kPost) {
-        RowVecMap<T>(grads + l.post.w, d) += total * camera_tape_.output().row(v);
-        grads[l.post.b] += total;
-        dfcam.row(v) += total * ConstRowVecMap<T>(params + l.post.w, d);
-      }
-    }
-    dg_.noalias() = dm * pass.ebar;
-    debar.noalias() += dm.transpose() * pass.tape.g;
-    if (p == 0 && contrastive) {
-      const RowVec<T> share = (dfg / static_cast<double>(top.size())).template cast<T>();
-      for (size_t i : top) dg_.row(static_cast<Index>(i)) += share;
-    }
-    Mat<T>& dE = dE_;
-    dE.resize(pass.tape.E.rows(), d);
-    dE.rowwise() = debar;
-    model_.InteractionBackward(params, gaussians_, pass.tape, dg_, &dG_, &dP_, &dE, grads);
-    if (fusion == CamFusion::kLang) dfcam.row(static_cast<Index>(p)) += dE.colwise().sum();
-    dEq += dE;
-  }
   model_.GaussiansBackward(params, *pb.positions, gaussians_, dG_, dP_, grads);
-
-  // Text branch: the step's query gets its interaction gradient; every query
-  // its share of the contrastive gradient through the mean of its words.
   for (size_t k = 0; k < nq; ++k) {
-    const bool is_query = k == static_cast<size_t>(pb.query);
-    if (!is_query && !contrastive) continue;
-    const Mat<T>& out = text_tapes_[k].output();
-    Mat<T> dE = is_query ? dEq : Mat<T>::Zero(out.rows(), d);
-    if (contrastive) dE.rowwise() += (det[k] / static_cast<double>(out.rows())).template cast<T>();
-    model_.SmallMlpBackward(l.text_mlp, params, *pb.word_states[k], text_tapes_[k], dE, grads, nullptr);
+    if (!needed[k]) continue;
+    model_.SmallMlpBackward(l.text_mlp, params, *pb.word_states[k], text_tapes_[k], dE_text_[k], grads, nullptr);
   }
   if (l.config.uses_camera()) {
-    model_.SmallMlpBackward(l.camera_mlp, params, camera_in_, camera_tape_, dfcam, grads, nullptr);
+    model_.SmallMlpBackward(l.camera_mlp, params, camera_in_, camera_tape_, dfcam_, grads, nullptr);
   }
   return losses;
 }

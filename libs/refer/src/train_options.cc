@@ -22,6 +22,9 @@ double TrainOptions::TauAt(int64_t step) const {
 void TrainOptions::Check() const {
   if (steps < 1) ThrowInput("--steps must be at least 1 (got {})", steps);
   if (views < 1 || views > 8) ThrowInput("--views must be in 1..8 (got {})", views);
+  if (queries_per_step < 1 || queries_per_step > 64) {
+    ThrowInput("--queries-per-step must be in 1..64 (got {})", queries_per_step);
+  }
   if (!(pair_weight > 0 && pair_weight <= 1)) ThrowInput("--pair-weight must be in (0, 1] (got {})", pair_weight);
   if (!(lambda_2view >= 0) || !(lambda_con >= 0) || lambda_2view + lambda_con <= 0) {
     ThrowInput("--lambda-2view and --lambda-con must be non-negative, not both zero");
@@ -37,7 +40,7 @@ void TrainOptions::Check() const {
 }
 
 nlohmann::json TrainOptions::ToJson() const {
-  return {{"steps", steps},         {"views", views},           {"pair_weight", pair_weight},
+  return {{"steps", steps},         {"views", views},  {"queries_per_step", queries_per_step},           {"pair_weight", pair_weight},
           {"lambda_2view", lambda_2view}, {"lambda_con", lambda_con}, {"lr_field", lr_field},
           {"lr_text", lr_text},     {"lr_camera", lr_camera},   {"clip_norm", clip_norm},
           {"tau", tau},             {"tau_decay", tau_decay},   {"tau_every", tau_every},

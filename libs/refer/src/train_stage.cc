@@ -166,6 +166,22 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
             result.cached_views, static_cast<double>(result.cache_bytes) / 1048576.0, result.rasterised_views,
             static_cast<double>(budget) / 1048576.0);
 
+  {
+    // How many Gaussians any captured training render uses (the rest only enter the global softmax).
+    std::vector<float> best(data.gaussians.size(), 0.0f);
+    for (int v : used_views) {
+      if (const splat::CompositingWeights* w = renderer.weights(v)) {
+        for (size_t e = 0; e < w->ids.size(); ++e) best[w->ids[e]] = std::max(best[w->ids[e]], w->weights[e]);
+      }
+    }
+    size_t any = 0, visible = 0;
+    for (float b : best) {
+      any += b > 0;
+      visible += b >= 1.0f / 255.0f;
+    }
+    log::Info("{} of {} Gaussians appear in a captured training render ({} with a weight >= 1/255)", any,
+              best.size(), visible);
+  }
   Trainer trainer(layout, options.train, data.set, renderer);
   auto save_checkpoint = [&] {
     WriteTrainerCheckpoint(result.checkpoint_path, state, match);

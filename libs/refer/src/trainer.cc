@@ -60,34 +60,50 @@ StepReport Trainer::Step(TrainerState* state) {
   StepReport report;
   report.step = state->step + 1;
   report.tau = options_.TauAt(state->step);
-  report.query = trainable_[recon::UniformIndex(rng, trainable_.size())];
-  const TrainQuery& q = data_->queries[static_cast<size_t>(report.query)];
-  report.views = SampleViews(q, rng);
+  // Distinct queries, drawn one after the other from those not yet drawn.
+  std::vector<int> pool = trainable_;
+  const size_t count = std::min<size_t>(static_cast<size_t>(options_.queries_per_step), pool.size());
+  for (size_t k = 0; k < count; ++k) {
+    const size_t pick = recon::UniformIndex(rng, pool.size());
+    report.queries.push_back(pool[pick]);
+    pool.erase(pool.begin() + static_cast<std::ptrdiff_t>(pick));
+    report.views.push_back(SampleViews(data_->queries[static_cast<size_t>(report.queries.back())], rng));
+  }
 
   StepProblem<float> pb;
   pb.positions = &data_->positions;
   for (const TrainQuery& k : data_->queries) pb.word_states.push_back(&k.words);
   for (const Mat<float>& c : data_->canonical) pb.canonical_states.push_back(&c);
   pb.objects = objects_;
-  pb.query = report.query;
   pb.tau = report.tau;
   pb.lambda_2view = options_.lambda_2view;
   pb.lambda_con = options_.lambda_con;
-  mask_buffers_.resize(report.views.size());
-  for (size_t i = 0; i < report.views.size(); ++i) {
-    const int v = report.views[i];
-    const size_t slot = static_cast<size_t>(std::find(q.mask_views.begin(), q.mask_views.end(), v) - q.mask_views.begin());
-    const std::vector<uint8_t>& mask = q.masks[slot];
-    mask_buffers_[i].resize(mask.size());
-    for (size_t p = 0; p < mask.size(); ++p) mask_buffers_[i][p] = static_cast<float>(mask[p]) * (1.0f / 255.0f);
-    ViewTerm<float> term;
-    term.view = v;
-    term.weight = report.views.size() == 1 ? 1.0
-                  : i == 0                 ? options_.pair_weight
-                                           : (1.0 - options_.pair_weight) / static_cast<double>(report.views.size() - 1);
-    term.mask = mask_buffers_[i].data();
-    term.camera = data_->views[static_cast<size_t>(v)].camera;
-    pb.views.push_back(std::move(term));
+  size_t total_views = 0;
+  for (const auto& v : report.views) total_views += v.size();
+  mask_buffers_.resize(total_views);
+  size_t buffer = 0;
+  for (size_t t = 0; t < report.queries.size(); ++t) {
+    const TrainQuery& q = data_->queries[static_cast<size_t>(report.queries[t])];
+    const std::vector<int>& views = report.views[t];
+    QueryTerm<float> qt;
+    qt.query = report.queries[t];
+    for (size_t i = 0; i < views.size(); ++i) {
+      const int v = views[i];
+      const size_t slot = static_cast<size_t>(std::find(q.mask_views.begin(), q.mask_views.end(), v) - q.mask_views.begin());
+      const std::vector<uint8_t>& mask = q.masks[slot];
+      std::vector<float>& target = mask_buffers_[buffer++];
+      target.resize(mask.size());
+      for (size_t p = 0; p < mask.size(); ++p) target[p] = static_cast<float>(mask[p]) * (1.0f / 255.0f);
+      ViewTerm<float> term;
+      term.view = v;
+      term.weight = views.size() == 1 ? 1.0
+                    : i == 0          ? options_.pair_weight
+                                      : (1.0 - options_.pair_weight) / static_cast<double>(views.size() - 1);
+      term.mask = target.data();
+      term.camera = data_->views[static_cast<size_t>(v)].camera;
+      qt.views.push_back(std::move(term));
+    }
+    pb.terms.push_back(std::move(qt));
   }
 
   std::fill(grads_.begin(), grads_.end(), 0.0f);
@@ -99,7 +115,8 @@ StepReport Trainer::Step(TrainerState* state) {
   if (bad(report.losses.total) || bad(report.grad_norm)) {
     const char* which = bad(report.losses.two_view) ? "L_2view" : bad(report.losses.contrastive) ? "L_con" : "gradient";
     ThrowError("step {}: the {} is not finite (L_2view {}, L_con {}, query {})", report.step, which,
-               report.losses.two_view, report.losses.contrastive, q.id);
+               report.losses.two_view, report.losses.contrastive,
+               data_->queries[static_cast<size_t>(report.queries.front())].id);
   }
   if (options_.clip_norm > 0 && report.grad_norm > options_.clip_norm) {
     const float s = static_cast<float>(options_.clip_norm / report.grad_norm);

@@ -34,22 +34,30 @@ struct ViewTerm {
   RowVec<T> camera;     // standardised descriptor (kCameraDescriptorSize), unused with --no-cam
 };
 
+// One query of a step with its GCLA views.
+template <typename T>
+struct QueryTerm {
+  int query = 0;
+  std::vector<ViewTerm<T>> views;
+};
+
+// A step: one or more query terms over the same Gaussians; the loss is the
+// mean of the terms' losses (so one term is exactly the paper's step).
 template <typename T>
 struct StepProblem {
   const Mat<T>* positions = nullptr;      // N x 3, normalised
   std::vector<const Mat<T>*> word_states; // per query: L_k x H (no [CLS]/[SEP], no padding)
   std::vector<int> objects;               // per query: object index (positives share it)
-  int query = 0;                          // the step's query
-  std::vector<ViewTerm<T>> views;
+  std::vector<QueryTerm<T>> terms;
   std::vector<const Mat<T>*> canonical_states;  // --selection lerf: "object", "things", ...
   double tau = 0.1;                       // top fraction pooled by the contrastive loss
   double lambda_2view = 1.0, lambda_con = 1.0;
 };
 
 struct StepLosses {
-  double total = 0, two_view = 0, contrastive = 0;
-  std::vector<double> bce;  // per view
-  size_t pooled = 0;        // Gaussians in the contrastive pooling
+  double total = 0, two_view = 0, contrastive = 0;  // means over the terms
+  std::vector<double> bce;  // per view, the terms' views in order
+  size_t pooled = 0;        // Gaussians in each contrastive pooling
 };
 
 // Scratch and tapes of a step, reused across steps.
@@ -73,9 +81,13 @@ class FieldObjective {
     InteractionTape<T> tape;
     RowVec<T> ebar;  // sum of the words that entered
   };
-  void Forward(const T* params, const Mat<T>& positions, const Mat<T>& word_states, int num_views,
-               const std::vector<RowVec<T>>& cameras);
+  void CameraForward(const T* params, const std::vector<RowVec<T>>& cameras);
+  // Passes, offsets and logits_ of one query for camera rows [row0, row0 + views).
+  void QueryForward(const T* params, const Mat<T>& E, int row0, int views);
   void ViewLogits(int v, std::vector<T>* logits) const;
+  // The contrastive loss of `query` over pass 0; with want_grads, dfg and det (per query) filled.
+  double Contrastive(const StepProblem<T>& pb, int query, bool lerf, bool want_grads, Eigen::RowVectorXd* dfg,
+                     std::vector<Eigen::RowVectorXd>* det, std::vector<size_t>* top);
 
   const FieldLayout* layout_;
   FieldModel<T> model_;
@@ -83,7 +95,10 @@ class FieldObjective {
   MlpTape<T> camera_tape_;
   Mat<T> camera_in_;
   std::vector<MlpTape<T>> text_tapes_;
-  Mat<T> E_;  // the step's query's words
+  Mat<T> E_;  // the current query's words
+  std::vector<Mat<T>> dE_text_;  // per query: dL/dE (L_k x d)
+  Mat<T> dfcam_;
+  std::vector<Eigen::RowVectorXd> et_;  // mean word embedding per query (+ canonical)
   std::vector<Pass> passes_;
   std::vector<T> offsets_;  // per view: the camera's scalar logit offset (mlp, post)
   // Backward scratch.

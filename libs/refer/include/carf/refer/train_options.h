@@ -11,6 +11,10 @@ namespace carf::refer {
 struct TrainOptions {
   int64_t steps = 30000;
   int views = 2;               // GCLA views per step (1 = single-view ReferSplat)
+  // Queries per step, each with its own GCLA views; the loss is their mean. 1
+  // is the paper's step. More share one pass of the Gaussian branch (the
+  // costly part on a CPU) among several queries.
+  int queries_per_step = 1;
   double pair_weight = 0.5;    // alpha: the anchor view's share of L_2view
   double lambda_2view = 1.0;
   double lambda_con = 1.0;

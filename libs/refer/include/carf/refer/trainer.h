@@ -6,6 +6,7 @@
 //
 // Sampling, from the state's random engine (so --resume repeats it):
 //   query  uniform over the queries with at least one masked training view
+//          (queries_per_step distinct ones, in the order drawn)
 //   views  --views 1: one of the query's masked views, uniform. Otherwise a
 //          pair drawn uniformly from the query's valid pairs (both views
 //          masked, overlap >= the threshold; the order by a coin flip), then
@@ -61,8 +62,8 @@ struct TrainerState {
 
 struct StepReport {
   int64_t step = 0;        // after the step
-  int query = 0;
-  std::vector<int> views;
+  std::vector<int> queries;             // the step's queries
+  std::vector<std::vector<int>> views;  // per query: its GCLA views (anchor first)
   StepLosses losses;
   double grad_norm = 0;    // before clipping
   double tau = 0;

@@ -28,6 +28,7 @@ class ViewRenderer : public LogitRenderer<float> {
   // budget_bytes; returns the number cached.
   size_t CaptureWeights(const std::vector<int>& views, size_t budget_bytes);
   bool cached(int view) const { return weights_[static_cast<size_t>(view)] != nullptr; }
+  const splat::CompositingWeights* weights(int view) const { return weights_[static_cast<size_t>(view)].get(); }
   size_t num_cached() const;
   size_t cache_bytes() const { return cache_bytes_; }
 
