@@ -82,6 +82,12 @@ void FieldObjective<T>::QueryForward(const T* params, const Mat<T>& E, int row0,
       model_.InteractionForward(params, gaussians_, E, &pass.tape);
     }
     pass.ebar = pass.tape.E.colwise().sum();
+    pass.base.resize(static_cast<Index>(l.num_gaussians));
+    const BlockPartition& part = model_.partition();
+    ForEachBlock(part, [&](int b) {
+      const Index r0 = static_cast<Index>(part.begin(b)), rows = static_cast<Index>(part.size(b));
+      pass.base.segment(r0, rows).noalias() = pass.tape.g.middleRows(r0, rows) * pass.ebar.transpose();
+    });
   }
   offsets_.assign(static_cast<size_t>(num_views), T(0));
   for (int v = 0; v < num_views; ++v) {
@@ -102,8 +108,22 @@ void FieldObjective<T>::ViewLogits(int v, std::vector<T>* logits) const {
   const Index n = static_cast<Index>(layout_->num_gaussians);
   logits->resize(static_cast<size_t>(n));
   Eigen::Map<ColVec<T>> m(logits->data(), n);
-  m.noalias() = pass.tape.g * pass.ebar.transpose();
-  m.array() += offsets_[static_cast<size_t>(v)];
+  m = pass.base.array() + offsets_[static_cast<size_t>(v)];
+}
+
+template <typename T>
+RowVec<T> FieldObjective<T>::BlockedVecTimesMat(const ColVec<T>& v, const Mat<T>& mat) {
+  const BlockPartition& part = model_.partition();
+  std::vector<RowVec<T>> partial(static_cast<size_t>(part.blocks));
+  ForEachBlock(part, [&](int b) {
+    const Index r0 = static_cast<Index>(part.begin(b)), rows = static_cast<Index>(part.size(b));
+    partial[static_cast<size_t>(b)].noalias() = v.segment(r0, rows).transpose() * mat.middleRows(r0, rows);
+  });
+  RowVec<T> out = RowVec<T>::Zero(mat.cols());
+  for (const RowVec<T>& p : partial) {
+    if (p.size() == out.size()) out += p;
+  }
+  return out;
 }
 
 template <typename T>
@@ -132,20 +152,24 @@ double FieldObjective<T>::Contrastive(const StepProblem<T>& pb, int query, bool 
   const Mat<T>& g0 = passes_[0].tape.g;
   const Eigen::RowVectorXd& eq = et_[static_cast<size_t>(query)];
   scores_.resize(static_cast<size_t>(n));
-  // Cosines against unit text vectors: per Gaussian one norm and 1 + |canonical| dots, no temporaries.
-  const Eigen::RowVectorXd uq = eq / std::max(eq.norm(), 1e-12);
-  std::vector<Eigen::RowVectorXd> ucanon;
-  for (size_t c = 0; c < ncanon; ++c) ucanon.push_back(et_[nq + c] / std::max(et_[nq + c].norm(), 1e-12));
+  // Cosines against unit text vectors, one small GEMM per block: column 0 the
+  // query, the others the canonical phrases (LERF relevancy min_k exp(cq) /
+  // (exp(cq) + exp(ck)) = sigmoid(cq - max_k ck), so Gaussians rank by cq - max ck).
+  Mat<T> units(d, static_cast<Index>(1 + ncanon));
+  units.col(0) = (eq / std::max(eq.norm(), 1e-12)).transpose().template cast<T>();
+  for (size_t c = 0; c < ncanon; ++c) {
+    units.col(static_cast<Index>(1 + c)) = (et_[nq + c] / std::max(et_[nq + c].norm(), 1e-12)).transpose().template cast<T>();
+  }
   const BlockPartition& part = model_.partition();
   ForEachBlock(part, [&](int b) {
-    for (size_t r = part.begin(b); r < part.end(b); ++r) {
-      const auto gi = g0.row(static_cast<Index>(r)).template cast<double>();
-      const double inv = 1.0 / std::max(gi.norm(), 1e-12);
-      const double cq = gi.dot(uq) * inv;
+    const Index r0 = static_cast<Index>(part.begin(b)), rows = static_cast<Index>(part.size(b));
+    if (rows == 0) return;
+    const Mat<T> dots = g0.middleRows(r0, rows) * units;
+    for (Index i = 0; i < rows; ++i) {
+      const double inv = 1.0 / std::max(static_cast<double>(g0.row(r0 + i).norm()), 1e-12);
       double worst = -1e300;
-      // LERF relevancy min_k exp(cq) / (exp(cq) + exp(ck)) = sigmoid(cq - max_k ck): rank by cq - max ck.
-      for (const Eigen::RowVectorXd& u : ucanon) worst = std::max(worst, gi.dot(u) * inv);
-      scores_[r] = lerf ? cq - worst : cq;
+      for (Index c = 1; c < dots.cols(); ++c) worst = std::max(worst, static_cast<double>(dots(i, c)));
+      scores_[static_cast<size_t>(r0 + i)] = (static_cast<double>(dots(i, 0)) - (lerf ? worst : 0.0)) * inv;
     }
   });
   const size_t k = std::max<size_t>(1, static_cast<size_t>(std::ceil(pb.tau * static_cast<double>(n))));
@@ -311,16 +335,18 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
             dfcam_.row(row) += total * ConstRowVecMap<T>(params + l.post.w, d);
           }
         }
-        dg_.noalias() = dm * pass.ebar;
-        debar.noalias() += dm.transpose() * pass.tape.g;
+        typename FieldModel<T>::OutputGrad og;
+        og.dm = &dm;
+        og.ebar = pass.ebar;
+        debar += BlockedVecTimesMat(dm, pass.tape.g);
         if (p == 0 && contrastive) {
-          const RowVec<T> share = (dfg * (con_scale / static_cast<double>(top.size()))).template cast<T>();
-          for (size_t i : top) dg_.row(static_cast<Index>(i)) += share;
+          og.extra = top;  // ascending
+          og.share = (dfg * (con_scale / static_cast<double>(top.size()))).template cast<T>();
         }
         Mat<T>& dE = dE_;
         dE.resize(pass.tape.E.rows(), d);
         dE.rowwise() = debar;
-        model_.InteractionBackward(params, gaussians_, pass.tape, dg_, &dG_, &dP_, &dE, grads);
+        model_.InteractionBackward(params, gaussians_, pass.tape, og, &dG_, &dP_, &dE, grads);
         if (fusion == CamFusion::kLang) dfcam_.row(row0 + static_cast<Index>(p)) += dE.colwise().sum();
         dEq += dE;
       }

@@ -14,6 +14,7 @@
 // so results depend on the number of blocks, never on scheduling.
 #pragma once
 
+#include <cstddef>
 #include <vector>
 
 #include "carf/refer/field_params.h"
@@ -42,8 +43,7 @@ struct InteractionTape {
   Mat<T> AP, K, V, Kq, Kqp;  // L x d
   RowVec<T> c;         // L: K bq
   GrowMat<T> B;        // N x L: softmax over words
-  Mat<T> H;            // N x d: B V + G
-  LayerNormTape<T> ln;
+  LayerNormTape<T> ln; // of H = B V + G (H itself is not kept)
   Mat<T> g;            // N x d
   int words() const { return static_cast<int>(E.rows()); }
 };
@@ -60,10 +60,18 @@ class FieldModel {
   // positions: N x 3, already normalised by the scene's centre and extent.
   void GaussiansForward(const T* params, const Mat<T>& positions, GaussianTape<T>* tape);
   void InteractionForward(const T* params, const GaussianTape<T>& gt, const Mat<T>& E, InteractionTape<T>* it);
-  // dg: N x d. Adds into dG, dP (N x d) and dE (L x d), and into the
-  // interaction's weights in grads (a full gradient vector).
+  // dL/dg = dm ebar^T, plus `share` on the rows `extra` (the contrastive
+  // pooling): formed tile by tile, never as an N x d matrix. Adds into dG, dP
+  // (N x d) and dE (L x d), and into the interaction's weights in grads (a
+  // full gradient vector).
+  struct OutputGrad {
+    const ColVec<T>* dm = nullptr;
+    RowVec<T> ebar;
+    std::vector<size_t> extra;  // ascending
+    RowVec<T> share;
+  };
   void InteractionBackward(const T* params, const GaussianTape<T>& gt, const InteractionTape<T>& it,
-                           const Mat<T>& dg, Mat<T>* dG, Mat<T>* dP, Mat<T>* dE, T* grads);
+                           const OutputGrad& dg, Mat<T>* dG, Mat<T>* dP, Mat<T>* dE, T* grads);
   // Adds dF and the feature / position MLP weight gradients into grads.
   void GaussiansBackward(const T* params, const Mat<T>& positions, const GaussianTape<T>& gt, const Mat<T>& dG,
                          const Mat<T>& dP, T* grads);
@@ -79,8 +87,10 @@ class FieldModel {
     AlignedVector<T> mlp_grads;  // [shared_begin, mlp_end) of the layout
     RowVec<T> max, sum, dc, dots;
     Mat<T> AP, dKq, dKqp, dV, dE;
-    GrowMat<T> S, dB, dS;
     Mat<T> draw;
+    // Tile scratch (kTile rows).
+    Mat<T> H, dH, dy, dB, dS, A, dA;
+    RowVec<T> dgamma, dbeta;
     MlpScratch<T> mlp;
     Mat<T> dx;
   };
@@ -89,7 +99,6 @@ class FieldModel {
   BlockPartition part_;
   size_t mlp_begin_ = 0, mlp_end_ = 0;
   std::vector<Block> blocks_;
-  Mat<T> dH_;      // N x d
   GrowMat<T> dA_;  // N x L
   MlpScratch<T> small_;
 };

@@ -80,7 +80,10 @@ class FieldObjective {
   struct Pass {  // one interaction pass (one per view with --cam-fusion lang)
     InteractionTape<T> tape;
     RowVec<T> ebar;  // sum of the words that entered
+    ColVec<T> base;  // g ebar: the logits before the camera's offset
   };
+  // rows^T g summed per block, in block order (a long reduction on all threads).
+  RowVec<T> BlockedVecTimesMat(const ColVec<T>& v, const Mat<T>& m);
   void CameraForward(const T* params, const std::vector<RowVec<T>>& cameras);
   // Passes, offsets and logits_ of one query for camera rows [row0, row0 + views).
   void QueryForward(const T* params, const Mat<T>& E, int row0, int views);
