@@ -1,6 +1,7 @@
 #include "carf/refer/objective.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <numeric>
 
@@ -38,6 +39,40 @@ void CosineBackward(const A& a, const B& b, double upstream, DA* da, DB* db) {
   if (da) *da += upstream * (b / (na * nb) - c * a / (na * na));
   if (db) *db += upstream * (a / (na * nb) - c * b / (nb * nb));
 }
+
+}  // namespace
+
+void StepProfile::Add(const StepProfile& o) {
+  text += o.text;
+  camera += o.camera;
+  gaussians_forward += o.gaussians_forward;
+  interaction_forward += o.interaction_forward;
+  render += o.render;
+  contrastive += o.contrastive;
+  interaction_backward += o.interaction_backward;
+  gaussians_backward += o.gaussians_backward;
+  optimiser += o.optimiser;
+}
+
+double StepProfile::total() const {
+  return text + camera + gaussians_forward + interaction_forward + render + contrastive + interaction_backward +
+         gaussians_backward + optimiser;
+}
+
+namespace {
+
+// Adds the seconds since the last call to *slot.
+class Stopwatch {
+ public:
+  void Lap(double* slot) {
+    const auto now = std::chrono::steady_clock::now();
+    *slot += std::chrono::duration<double>(now - last_).count();
+    last_ = now;
+  }
+
+ private:
+  std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
+};
 
 }  // namespace
 
@@ -236,6 +271,8 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
   const bool lerf = any_contrastive && l.config.selection == Selection::kLerf;
   const double term_scale = 1.0 / static_cast<double>(num_terms);
   StepLosses losses;
+  StepProfile& prof = losses.profile;
+  Stopwatch clock;
 
   // Text branch: the terms' queries; every query for the contrastive loss,
   // and the canonical phrases for LERF-style selection.
@@ -251,11 +288,13 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
     model_.SmallMlpForward(l.text_mlp, params, states, &text_tapes_[k]);
     et_[k] = text_tapes_[k].output().colwise().mean().template cast<double>();
   }
+  clock.Lap(&prof.text);
   std::vector<RowVec<T>> cameras;
   for (const QueryTerm<T>& t : pb.terms) {
     for (const ViewTerm<T>& v : t.views) cameras.push_back(v.camera);
   }
   CameraForward(params, cameras);
+  clock.Lap(&prof.camera);
   model_.GaussiansForward(params, *pb.positions, &gaussians_);
   if (grads) {
     dG_.setZero(n, d);
@@ -270,8 +309,10 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
   int row0 = 0;
   for (const QueryTerm<T>& term : pb.terms) {
     const int num_views = static_cast<int>(term.views.size());
+    clock.Lap(&prof.gaussians_forward);
     E_ = text_tapes_[static_cast<size_t>(term.query)].output();
     QueryForward(params, E_, row0, num_views);
+    clock.Lap(&prof.interaction_forward);
 
     // Renders and BCE-with-logits against the soft masks.
     dlogits_.resize(static_cast<size_t>(num_views));
@@ -295,6 +336,7 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
       if (grads) renderer.Backward(vt.view, dimage_.data(), &dlogits_[static_cast<size_t>(v)]);
     }
     losses.two_view += term_scale * two_view;
+    clock.Lap(&prof.render);
 
     // Contrastive loss, pooled over the top-tau Gaussians of pass 0.
     const bool contrastive = pb.lambda_con > 0 && has_negative(term.query);
@@ -305,6 +347,7 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
       losses.contrastive += term_scale * Contrastive(pb, term.query, lerf, grads != nullptr, &dfg, &det, &top);
       losses.pooled = top.size();
     }
+    clock.Lap(&prof.contrastive);
     if (grads) {
       // Backward: logits -> g, word sums and camera embeddings, then the interaction.
       const double con_scale = pb.lambda_con * term_scale;
@@ -357,19 +400,23 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
         }
       }
     }
+    clock.Lap(&prof.interaction_backward);
     row0 += num_views;
   }
   losses.total = pb.lambda_2view * losses.two_view + pb.lambda_con * losses.contrastive;
   if (!grads) return losses;
 
   model_.GaussiansBackward(params, *pb.positions, gaussians_, dG_, dP_, grads);
+  clock.Lap(&prof.gaussians_backward);
   for (size_t k = 0; k < nq; ++k) {
     if (!needed[k]) continue;
     model_.SmallMlpBackward(l.text_mlp, params, *pb.word_states[k], text_tapes_[k], dE_text_[k], grads, nullptr);
   }
+  clock.Lap(&prof.text);
   if (l.config.uses_camera()) {
     model_.SmallMlpBackward(l.camera_mlp, params, camera_in_, camera_tape_, dfcam_, grads, nullptr);
   }
+  clock.Lap(&prof.camera);
   return losses;
 }
 

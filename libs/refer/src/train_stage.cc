@@ -208,6 +208,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
       ws.RecordFailure(kTrainStageName, message);
       throw Error(message);
     }
+    result.profile.Add(report.losses.profile);
     recent.push_back(report.losses.total);
     recent_sum += report.losses.total;
     if (recent.size() > 100) {
@@ -277,6 +278,12 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
                     {"cached_views", result.cached_views},
                     {"rasterised_views", result.rasterised_views},
                     {"resumed_from", result.start_step}};
+  const StepProfile& p = result.profile;
+  record.results["seconds_per_module"] = {
+      {"gaussians_forward", p.gaussians_forward}, {"gaussians_backward", p.gaussians_backward},
+      {"interaction_forward", p.interaction_forward}, {"interaction_backward", p.interaction_backward},
+      {"render", p.render}, {"contrastive", p.contrastive}, {"text", p.text}, {"camera", p.camera},
+      {"optimiser", p.optimiser}};
   ws.RecordSuccess(kTrainStageName, record);
   return result;
 }
@@ -296,6 +303,14 @@ std::string FormatTrainSummary(const TrainStageResult& r) {
       r.num_test_views, r.steps_per_second, r.final_loss, r.seconds);
   s += fmt::format("  renders: {} views from captured weights ({:.1f} MB), {} re-rasterised\n", r.cached_views,
                    static_cast<double>(r.cache_bytes) / 1048576.0, r.rasterised_views);
+  const StepProfile& p = r.profile;
+  const double t = std::max(p.total(), 1e-12);
+  s += fmt::format(
+      "  time per step: Gaussian MLPs {:.0f}% + {:.0f}% (fwd + bwd), interaction {:.0f}% + {:.0f}%, renders+BCE {:.0f}%, "
+      "contrastive {:.0f}%, text {:.0f}%, camera {:.0f}%, optimiser {:.0f}%\n",
+      100 * p.gaussians_forward / t, 100 * p.gaussians_backward / t, 100 * p.interaction_forward / t,
+      100 * p.interaction_backward / t, 100 * p.render / t, 100 * p.contrastive / t, 100 * p.text / t,
+      100 * p.camera / t, 100 * p.optimiser / t);
   s += fmt::format("  field: {}\n", r.field_dir.string());
   return s;
 }

@@ -1,6 +1,7 @@
 #include "carf/refer/trainer.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 
 #include "carf/core/error.h"
@@ -106,8 +107,11 @@ StepReport Trainer::Step(TrainerState* state) {
     pb.terms.push_back(std::move(qt));
   }
 
+  const auto t0 = std::chrono::steady_clock::now();
   std::fill(grads_.begin(), grads_.end(), 0.0f);
+  const auto t1 = std::chrono::steady_clock::now();
   report.losses = objective_.Evaluate(state->params.data(), pb, *renderer_, grads_.data());
+  const auto t2 = std::chrono::steady_clock::now();
   double norm2 = 0;
   for (float g : grads_) norm2 += static_cast<double>(g) * g;
   report.grad_norm = std::sqrt(norm2);
@@ -132,6 +136,8 @@ StepReport Trainer::Step(TrainerState* state) {
     recon::AdamUpdate(adam, lrs[g], grads_.data() + begin, end - begin, state->params.data() + begin,
                       &state->adam[static_cast<size_t>(g)]);
   }
+  report.losses.profile.optimiser += std::chrono::duration<double>(t1 - t0).count() +
+                                     std::chrono::duration<double>(std::chrono::steady_clock::now() - t2).count();
   state->rng = rng;
   state->step = report.step;
   return report;

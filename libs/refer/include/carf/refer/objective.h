@@ -54,10 +54,19 @@ struct StepProblem {
   double lambda_2view = 1.0, lambda_con = 1.0;
 };
 
+// Seconds of one step per module (a measurement, for the benchmark table).
+struct StepProfile {
+  double text = 0, camera = 0, gaussians_forward = 0, interaction_forward = 0, render = 0, contrastive = 0,
+         interaction_backward = 0, gaussians_backward = 0, optimiser = 0;
+  void Add(const StepProfile& o);
+  double total() const;
+};
+
 struct StepLosses {
   double total = 0, two_view = 0, contrastive = 0;  // means over the terms
   std::vector<double> bce;  // per view, the terms' views in order
   size_t pooled = 0;        // Gaussians in each contrastive pooling
+  StepProfile profile;
 };
 
 // Scratch and tapes of a step, reused across steps.

@@ -54,6 +54,7 @@ struct TrainStageResult {
   std::vector<std::string> skipped_queries, unpaired_queries;
   double seconds = 0, steps_per_second = 0;
   double final_loss = 0;  // mean total loss over the last 100 steps of this run
+  StepProfile profile;    // seconds per module, summed over this run's steps
   fs::path field_dir, checkpoint_path;
 };
 

@@ -1,0 +1,77 @@
+#!/usr/bin/env bash
+# Benchmark of the referring field (carf_train / carf_query, docs/refer.md) on
+# the sample scene: prints a table and writes docs/bench/refer.json.
+#
+#   1. the --preset quick field: wall time, peak RSS, steps/s, and its test-view
+#      mIoU beside the mIoU of the pseudo masks on the training views (both
+#      against the scene's ground truth, carf_bench_refer);
+#   2. steps/s and peak RSS of the same short run rendering from captured
+#      compositing weights and from re-rasterising (--cache-mb 0), side by side.
+#
+#   scripts/bench_refer.sh [BUILD_DIR]          (default: build)
+#   WS=ws_sample STEPS=20 QUICK_ARGS="..." scripts/bench_refer.sh
+#
+# WS must hold a pretrained sample workspace (scripts/run_sample.sh makes one);
+# it is copied, never modified. Targets (issue 18, 2 cores): a quick field in
+# under 3 minutes with test-view mIoU >= 0.80 and above the pseudo masks' mIoU.
+set -euo pipefail
+
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+build="${1:-$root/build}"
+bin="$build/bin"
+src_ws="${WS:-$root/ws_sample}"
+gt="$root/sample_data/tabletop/ground_truth"
+steps="${STEPS:-20}"
+out="${OUT:-$root/docs/bench/refer.json}"
+for exe in carf_train carf_query carf_bench_refer; do
+  [[ -x "$bin/$exe" ]] || { echo "bench_refer.sh: $bin/$exe not found; build first" >&2; exit 2; }
+done
+[[ -f "$src_ws/gaussians/point_cloud.ply" ]] || { echo "bench_refer.sh: $src_ws has no Gaussians; run scripts/run_sample.sh" >&2; exit 2; }
+work="$(mktemp -d /tmp/carf_bench_refer.XXXXXX)"
+trap 'rm -rf "$work"' EXIT
+cp -r "$src_ws" "$work/ws"
+rm -rf "$work/ws/field"
+
+run() {  # name args... -> "seconds rss_mb" of one carf_train run
+  local name="$1"; shift
+  /usr/bin/time -f "%e %M" -o "$work/$name.time" "$bin/carf_train" -w "$work/ws" --force -q "$@" > "$work/$name.out"
+  read -r secs kb < "$work/$name.time"
+  echo "$secs $((kb / 1024))"
+}
+rate() { tail -n 1 "$work/ws/field/log.csv" | cut -d, -f7; }
+
+read -r q_secs q_rss <<< "$(run quick --preset quick ${QUICK_ARGS:-})"
+q_rate="$(rate)"
+q_steps="$(tail -n 1 "$work/ws/field/log.csv" | cut -d, -f1)"
+"$bin/carf_bench_refer" -w "$work/ws" --ground-truth "$gt" --json "$work/scores.json" > "$work/scores.txt"
+field_miou="$(python3 -c "import json; print(round(json.load(open('$work/scores.json'))['field_test_miou'], 4))")"
+pseudo_miou="$(python3 -c "import json; print(round(json.load(open('$work/scores.json'))['pseudo_train_miou'], 4))")"
+
+read -r c_secs c_rss <<< "$(run cached --steps "$steps")"
+c_rate="$(rate)"
+read -r r_secs r_rss <<< "$(run raster --steps "$steps" --cache-mb 0)"
+r_rate="$(rate)"
+gaussians="$(python3 -c "import json; print(json.load(open('$work/ws/field/config.json'))['num_gaussians'])")"
+
+printf '%-34s %10s %10s %10s %10s\n' run steps seconds "steps/s" "RSS MB"
+printf '%-34s %10s %10s %10s %10s\n' "quick preset" "$q_steps" "$q_secs" "$q_rate" "$q_rss"
+printf '%-34s %10s %10s %10s %10s\n' "captured weights" "$steps" "$c_secs" "$c_rate" "$c_rss"
+printf '%-34s %10s %10s %10s %10s\n' "re-rasterising (--cache-mb 0)" "$steps" "$r_secs" "$r_rate" "$r_rss"
+echo
+cat "$work/scores.txt"
+python3 - "$out" <<PY
+import json, sys
+doc = {
+  "scene": "sample_data/tabletop", "gaussians": $gaussians, "machine_cores": $(nproc),
+  "quick": {"steps": $q_steps, "seconds": $q_secs, "steps_per_s": $q_rate, "peak_rss_mb": $q_rss,
+            "args": "${QUICK_ARGS:-}", "field_test_miou": $field_miou, "pseudo_train_miou": $pseudo_miou},
+  "renders": {"steps": $steps,
+              "captured_weights": {"seconds": $c_secs, "steps_per_s": $c_rate, "peak_rss_mb": $c_rss},
+              "rerasterising": {"seconds": $r_secs, "steps_per_s": $r_rate, "peak_rss_mb": $r_rss}},
+  "targets": {"quick_under_180_s": $q_secs < 180, "miou_at_least_0.80": $field_miou >= 0.80,
+              "field_above_pseudo": $field_miou > $pseudo_miou},
+  "per_query": json.load(open("$work/scores.json"))["per_query"],
+}
+json.dump(doc, open(sys.argv[1], "w"), indent=2)
+print("wrote", sys.argv[1])
+PY
