@@ -13,6 +13,7 @@
 #include "carf/core/app.h"
 #include "carf/core/device.h"
 #include "carf/core/error.h"
+#include "carf/core/flag_override.h"
 #include "carf/core/log.h"
 #include "carf/core/progress.h"
 #include "carf/recon/pretrain_stage.h"
@@ -42,18 +43,8 @@ bool RasterizerHasCuda() {
   return true;
 }
 
-// A flag that overrides the preset only when given on the command line.
 template <typename T>
-struct Override {
-  T value{};
-  CLI::Option* option = nullptr;
-  void Add(CLI::App& app, const std::string& name, const std::string& help) {
-    option = app.add_option(name, value, help);
-  }
-  void ApplyTo(T* target) const {
-    if (option && option->count() > 0) *target = value;
-  }
-};
+using Override = carf::FlagOverride<T>;
 
 int RunPretrain(int argc, char** argv) {
   // Installed first: a Ctrl-C at any point of a long run saves and exits.

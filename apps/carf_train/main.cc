@@ -12,6 +12,7 @@
 #include "carf/core/app.h"
 #include "carf/core/device.h"
 #include "carf/core/error.h"
+#include "carf/core/flag_override.h"
 #include "carf/core/log.h"
 #include "carf/core/progress.h"
 #include "carf/refer/train_stage.h"
@@ -22,16 +23,8 @@ std::atomic<bool> g_stop{false};
 
 extern "C" void OnSigint(int) { g_stop.store(true); }
 
-// A flag that overrides the preset only when given on the command line.
 template <typename T>
-struct Override {
-  T value{};
-  CLI::Option* option = nullptr;
-  void Add(CLI::App& app, const std::string& name, const std::string& help) { option = app.add_option(name, value, help); }
-  void ApplyTo(T* target) const {
-    if (option && option->count() > 0) *target = value;
-  }
-};
+using Override = carf::FlagOverride<T>;
 
 int RunTrain(int argc, char** argv) {
   std::signal(SIGINT, OnSigint);  // first: a Ctrl-C at any point saves a checkpoint
@@ -80,7 +73,7 @@ int RunTrain(int argc, char** argv) {
   app.add_option("--checkpoint-every", checkpoint_every, "Steps between checkpoints, 0 = only at the end")
       ->capture_default_str();
   app.add_option("--log-every", log_every, "Steps between rows of field/log.csv")->capture_default_str();
-  app.add_flag("--resume", resume, "Continue from WS/field/checkpoint/state.bin (same flags and thread count)");
+  app.add_flag("--resume", resume, "Continue from WS/field/checkpoint/state.bin (same flags and thread count; --steps may grow)");
   app.add_flag("--force", force, "Retrain even when up to date; with --test-views, re-split");
   app.add_option("--device", device, "cpu, cuda or auto")->capture_default_str();
   common.Add(app);

@@ -136,7 +136,10 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   }
 
   // The state: fresh, or the checkpoint of the same flags and inputs.
-  const json match = {{"flags", flags}, {"inputs", inputs}, {"threads", ThreadPool::Global().num_threads()}};
+  // A resume must match everything but the step count, which may grow.
+  json resumable = flags;
+  resumable["training"].erase("steps");
+  const json match = {{"flags", resumable}, {"inputs", inputs}, {"threads", ThreadPool::Global().num_threads()}};
   TrainerState state;
   std::string log_rows;
   double seconds_offset = 0;
