@@ -273,3 +273,67 @@ TEST_F(TrainStageTest, QueryRefusesAnotherTextModel) {
 
 }  // namespace
 }  // namespace carf::refer
+
+namespace carf::refer {
+namespace {
+
+TEST_F(TrainStageTest, TheTestSplitIsRecordedAndHonoured) {
+  WriteFileAtomic(dir_ / "test.txt", "view_05\nview_11.png\n");
+  WriteFileAtomic(dir_ / "other.txt", "view_04\n");
+  TrainStageOptions o = SmallRun(scene_, 3);
+  o.test_views_file = dir_ / "test.txt";
+  const TrainStageResult r = RunTrainStage(o);
+  EXPECT_EQ(r.num_test_views, 2u);
+  EXPECT_EQ(r.num_train_views, 14u);
+  // Later runs use the recorded split; another list is refused unless forced.
+  EXPECT_EQ(RunTrainStage(SmallRun(scene_, 4)).num_test_views, 2u);
+  TrainStageOptions other = SmallRun(scene_, 4);
+  other.test_views_file = dir_ / "other.txt";
+  EXPECT_THROW(RunTrainStage(other), InputError);
+  other.force = true;
+  EXPECT_EQ(RunTrainStage(other).num_test_views, 1u);
+  // The default query views are the recorded test views.
+  QueryOptions q;
+  q.workspace = scene_.ws;
+  q.texts = {"the small lamp"};
+  q.text_model_dir = scene_.text_model;
+  q.write_images = false;
+  const QueryResult rows = RunQuery(q);
+  ASSERT_EQ(rows.rows.size(), 1u);
+  EXPECT_EQ(rows.rows[0].view, "view_04.png");
+}
+
+TEST_F(TrainStageTest, QueryRendersNewCamerasFromAColmapTextModel) {
+  RunTrainStage(SmallRun(scene_, 30));
+  const colmap::Reconstruction model = colmap::ReadReconstruction(scene_.ws / "colmap/undistorted/sparse");
+  const fs::path cams = dir_ / "cams";
+  fs::create_directories(cams);
+  colmap::Reconstruction one;
+  one.cameras = model.cameras;
+  for (const auto& [id, image] : model.images) {
+    if (image.name == "view_03.png") one.images.emplace(id, image);
+  }
+  colmap::WriteReconstruction(one, cams, colmap::ModelFormat::kText);
+  QueryOptions q;
+  q.workspace = scene_.ws;
+  q.texts = {"the wooden table"};
+  q.text_model_dir = scene_.text_model;
+  q.camera_file = cams / "cameras.txt";
+  q.keep_masks = true;
+  q.out_dir = dir_ / "out";
+  const QueryResult from_file = RunQuery(q);
+  q.camera_file.clear();
+  q.views = {"view_03"};
+  const QueryResult from_ws = RunQuery(q);
+  ASSERT_EQ(from_file.rows.size(), 1u);
+  ASSERT_EQ(from_ws.rows.size(), 1u);
+  EXPECT_EQ(from_file.rows[0].view, "view_03.png");
+  EXPECT_EQ(from_file.rows[0].mask.pixels, from_ws.rows[0].mask.pixels);
+  EXPECT_TRUE(fs::is_regular_file(dir_ / "out/q002/view_03_overlay.png"));
+  q.camera_file = dir_ / "missing/cameras.txt";
+  q.views.clear();
+  EXPECT_THROW(RunQuery(q), InputError);
+}
+
+}  // namespace
+}  // namespace carf::refer
