@@ -41,19 +41,19 @@ int RunTrain(int argc, char** argv) {
   Override<double> pair_weight, lambda_2view, lambda_con, min_overlap, lr_field, lr_text, lr_camera;
   Override<uint64_t> seed;
   app.add_option("-w,--workspace", workspace, "Workspace folder")->required();
-  app.add_option("--preset", preset, "quick (1500 steps, for CPUs and small scenes) or paper (30000 steps)")
+  app.add_option("--preset", preset, "quick (400 steps of 8 queries at lr 1e-2, for CPUs and small scenes) or paper (30000 steps of one query)")
       ->check(CLI::IsMember({"quick", "paper"}))
       ->capture_default_str();
-  steps.Add(app, "--steps", "Training steps (paper 30000, quick 1500)");
+  steps.Add(app, "--steps", "Training steps (paper 30000, quick 400)");
   views.Add(app, "--views", "GCLA views per step: 1 = single view (ReferSplat), 2 = the paper (default 2)");
   queries_per_step.Add(app, "--queries-per-step",
-                       "Queries per step, each with its GCLA views (paper 1, quick 4): they share one pass of the "
+                       "Queries per step, each with its GCLA views (paper 1, quick 8): they share one pass of the "
                        "per-Gaussian MLPs");
   pair_weight.Add(app, "--pair-weight", "alpha: the anchor view's share of L_2view (default 0.5)");
   lambda_2view.Add(app, "--lambda-2view", "Weight of L_2view (default 1)");
   lambda_con.Add(app, "--lambda-con", "Weight of the contrastive loss (default 1)");
   min_overlap.Add(app, "--min-overlap", "Least covisibility overlap of a GCLA pair (default 0.3)");
-  lr_field.Add(app, "--lr", "Learning rate of the features and the interaction (default 2.5e-3)");
+  lr_field.Add(app, "--lr", "Learning rate of the features and the interaction (paper 2.5e-3, quick 1e-2)");
   lr_text.Add(app, "--lr-text", "Learning rate of the text MLP (default 1e-4)");
   lr_camera.Add(app, "--lr-camera", "Learning rate of the camera MLP (default 1e-4)");
   max_side.Add(app, "--max-side", "Longest side of the training renders, 0 = the undistorted size (default 0)");

@@ -8,9 +8,13 @@
 namespace carf::refer {
 
 TrainOptions TrainOptions::Quick() {
+  // Measured on the sample (docs/refer.md): with one query per step a 300-step
+  // run reached a test-view mIoU of 0.10 (0.02 at lr 1e-2), with 8 queries per
+  // step sharing the Gaussian branch and lr 1e-2, 200 steps reached 0.66.
   TrainOptions o;
-  o.steps = 1500;
-  o.tau_every = 500;  // the paper's decay schedule compressed to the shorter run
+  o.steps = 400;
+  o.queries_per_step = 8;
+  o.lr_field = 1e-2;
   return o;
 }
 
