@@ -47,9 +47,9 @@ q_steps="$(tail -n 1 "$work/ws/field/log.csv" | cut -d, -f1)"
 field_miou="$(python3 -c "import json; print(round(json.load(open('$work/scores.json'))['field_test_miou'], 4))")"
 pseudo_miou="$(python3 -c "import json; print(round(json.load(open('$work/scores.json'))['pseudo_train_miou'], 4))")"
 
-read -r c_secs c_rss <<< "$(run cached --steps "$steps")"
+read -r c_secs c_rss <<< "$(run cached --preset quick --steps "$steps")"
 c_rate="$(rate)"
-read -r r_secs r_rss <<< "$(run raster --steps "$steps" --cache-mb 0)"
+read -r r_secs r_rss <<< "$(run raster --preset quick --steps "$steps" --cache-mb 0)"
 r_rate="$(rate)"
 gaussians="$(python3 -c "import json; print(json.load(open('$work/ws/field/config.json'))['num_gaussians'])")"
 

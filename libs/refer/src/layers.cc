@@ -79,50 +79,11 @@ void MlpBackward(const MlpSlots& mlp, const T* params, const Mat<T>& x, const Ml
   for (size_t kk = mlp.size() - 1; kk-- > 0;) layer(kk, dout[kk]);
 }
 
-template <typename T>
-void LayerNormForward(const T* gamma, const T* beta, double eps, const Mat<T>& h, size_t r0, size_t r1,
-                      LayerNormTape<T>* tape, Mat<T>* y) {
-  const Eigen::Index d = h.cols();
-  ConstRowVecMap<T> g(gamma, d), b(beta, d);
-  for (size_t r = r0; r < r1; ++r) {
-    const Eigen::Index i = static_cast<Eigen::Index>(r);
-    const T mean = h.row(i).mean();
-    const T var = (h.row(i).array() - mean).square().mean();
-    const T rstd = T(1) / std::sqrt(var + static_cast<T>(eps));
-    tape->rstd[i] = rstd;
-    tape->xhat.row(i) = (h.row(i).array() - mean) * rstd;
-    y->row(i) = tape->xhat.row(i).cwiseProduct(g) + b;
-  }
-}
-
-template <typename T>
-void LayerNormBackward(const T* gamma, const LayerNormTape<T>& tape, size_t r0, size_t r1, const Mat<T>& dy,
-                       Mat<T>* dh, T* dgamma, T* dbeta) {
-  const Eigen::Index d = tape.xhat.cols();
-  ConstRowVecMap<T> g(gamma, d);
-  RowVecMap<T> dg(dgamma, d), db(dbeta, d);
-  RowVec<T> dxhat(d);
-  for (size_t r = r0; r < r1; ++r) {
-    const Eigen::Index i = static_cast<Eigen::Index>(r);
-    const auto xhat = tape.xhat.row(i);
-    dg += dy.row(i).cwiseProduct(xhat);
-    db += dy.row(i);
-    dxhat = dy.row(i).cwiseProduct(g);
-    const T mean_d = dxhat.mean();
-    const T mean_dx = dxhat.dot(xhat) / static_cast<T>(d);
-    dh->row(i) = (dxhat.array() - mean_d - xhat.array() * mean_dx) * tape.rstd[i];
-  }
-}
-
 #define CARF_INSTANTIATE(T)                                                                                  \
   template struct MlpTape<T>;                                                                                \
   template void MlpForward<T>(const MlpSlots&, const T*, const Mat<T>&, size_t, size_t, MlpTape<T>*);       \
   template void MlpBackward<T>(const MlpSlots&, const T*, const Mat<T>&, const MlpTape<T>&, size_t, size_t, \
-                               const Eigen::Ref<const Mat<T>>&, T*, size_t, MlpScratch<T>*, Mat<T>*);               \
-  template void LayerNormForward<T>(const T*, const T*, double, const Mat<T>&, size_t, size_t,              \
-                                    LayerNormTape<T>*, Mat<T>*);                                             \
-  template void LayerNormBackward<T>(const T*, const LayerNormTape<T>&, size_t, size_t, const Mat<T>&,      \
-                                     Mat<T>*, T*, T*);
+                               const Eigen::Ref<const Mat<T>>&, T*, size_t, MlpScratch<T>*, Mat<T>*);
 CARF_INSTANTIATE(float)
 CARF_INSTANTIATE(double)
 #undef CARF_INSTANTIATE

@@ -193,6 +193,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   std::deque<double> recent;
   double recent_sum = 0;
   const int64_t first_step = state.step;
+  const double loop_start = elapsed();  // steps/s counts training steps only, not loading and capture
   while (state.step < options.train.steps) {
     if (options.stop_requested && options.stop_requested->load()) {
       save_checkpoint();
@@ -220,7 +221,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
     }
     const double run_seconds = elapsed();
     if (report.step % options.log_every == 0 || report.step == options.train.steps) {
-      const double rate = static_cast<double>(report.step - first_step) / std::max(run_seconds, 1e-9);
+      const double rate = static_cast<double>(report.step - first_step) / std::max(run_seconds - loop_start, 1e-9);
       log_rows += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.5f},{:.5f},{:.3f},{:.3f}\n", report.step,
                               report.losses.total, report.losses.two_view, report.losses.contrastive, report.tau,
                               report.grad_norm, rate, seconds_offset + run_seconds);
@@ -232,7 +233,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   }
   result.final_step = state.step;
   result.seconds = elapsed();
-  result.steps_per_second = static_cast<double>(state.step - first_step) / std::max(result.seconds, 1e-9);
+  result.steps_per_second = static_cast<double>(state.step - first_step) / std::max(result.seconds - loop_start, 1e-9);
   result.final_loss = recent.empty() ? 0.0 : recent_sum / static_cast<double>(recent.size());
   if (result.interrupted) return result;
 

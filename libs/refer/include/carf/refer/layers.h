@@ -1,7 +1,7 @@
 // The field's building blocks over row blocks: a ReLU MLP (ReLU between
-// layers, none after the last) and LayerNorm over the last axis. Each has a
-// forward that keeps what its backward needs (a tape) and a backward that
-// adds weight gradients into a flat gradient buffer laid out as the params.
+// layers, none after the last) with a forward that keeps what its backward
+// needs (a tape) and a backward that adds weight gradients into a flat
+// gradient buffer laid out as the params; and LayerNorm's tape.
 //
 // Rows [r0, r1) of full-height matrices are processed, so blocks of Gaussians
 // run on different threads with disjoint outputs; weight gradients go to the
@@ -43,21 +43,12 @@ void MlpBackward(const MlpSlots& mlp, const T* params, const Mat<T>& x, const Ml
                  size_t r1, const Eigen::Ref<const Mat<T>>& dy, T* grads, size_t grad_base, MlpScratch<T>* scratch,
                  Mat<T>* dx);
 
-// LayerNorm over the columns of each row: y = (h - mean) / sqrt(var + eps) * gamma + beta.
+// What the backward of LayerNorm over each row needs (y = (h - mean) /
+// sqrt(var + eps) * gamma + beta; interaction.cc computes both passes per tile).
 template <typename T>
 struct LayerNormTape {
   Mat<T> xhat;          // rows x d
   Eigen::Matrix<T, Eigen::Dynamic, 1> rstd;  // rows
 };
-
-template <typename T>
-void LayerNormForward(const T* gamma, const T* beta, double eps, const Mat<T>& h, size_t r0, size_t r1,
-                      LayerNormTape<T>* tape, Mat<T>* y);
-
-// dy: rows [r0, r1) of dL/dy. dh (full height) receives rows [r0, r1);
-// dgamma, dbeta (d values each) are accumulated.
-template <typename T>
-void LayerNormBackward(const T* gamma, const LayerNormTape<T>& tape, size_t r0, size_t r1, const Mat<T>& dy,
-                       Mat<T>* dh, T* dgamma, T* dbeta);
 
 }  // namespace carf::refer

@@ -114,7 +114,7 @@ class FieldObjective {
   std::vector<Pass> passes_;
   std::vector<T> offsets_;  // per view: the camera's scalar logit offset (mlp, post)
   // Backward scratch.
-  Mat<T> dg_, dG_, dP_, dE_;
+  Mat<T> dG_, dP_, dE_;
   ColVec<T> dm_;
   std::vector<double> scores_;
   std::vector<std::vector<T>> logits_, dlogits_;
