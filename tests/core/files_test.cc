@@ -81,3 +81,18 @@ TEST(Files, LinkOrCopyFileProducesSameBytes) {
 
 }  // namespace
 }  // namespace carf
+
+namespace carf {
+namespace {
+
+TEST(LastCsvNumberTest, LastFieldOfTheLastLine) {
+  EXPECT_DOUBLE_EQ(LastCsvNumber("10,0.5,1.25\n20,0.4,2.5\n"), 2.5);
+  EXPECT_DOUBLE_EQ(LastCsvNumber("10,0.5,1.25\n20,0.4,2.5\n\n\n"), 2.5);
+  EXPECT_DOUBLE_EQ(LastCsvNumber("10,0.5,7"), 7.0);
+  EXPECT_DOUBLE_EQ(LastCsvNumber(""), 0.0);
+  EXPECT_DOUBLE_EQ(LastCsvNumber("no commas here\n"), 0.0);
+  EXPECT_DOUBLE_EQ(LastCsvNumber("1,2,3\nbroken,x\n"), 0.0);  // unparsable: the offset is lost, nothing throws
+}
+
+}  // namespace
+}  // namespace carf

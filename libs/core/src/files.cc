@@ -145,4 +145,17 @@ std::vector<fs::path> ListImageFiles(const fs::path& dir) {
   return files;
 }
 
+double LastCsvNumber(const std::string& rows) {
+  const size_t end = rows.find_last_not_of('\n');
+  if (end == std::string::npos) return 0;
+  const size_t comma = rows.rfind(',', end);
+  const size_t line = rows.rfind('\n', end);
+  if (comma == std::string::npos || (line != std::string::npos && comma < line)) return 0;
+  try {
+    return std::stod(rows.substr(comma + 1, end - comma));
+  } catch (const std::exception&) {
+    return 0;
+  }
+}
+
 }  // namespace carf

@@ -170,18 +170,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
       log_rows = ReadFile(ws.Path(kCheckpointLog));
       if (log_rows.rfind(kLogHeader, 0) == 0) log_rows.erase(0, std::string(kLogHeader).size());
       // The seconds column counts training time over all runs: continue from its last value.
-      const size_t end = log_rows.find_last_not_of('\n');
-      if (end != std::string::npos) {
-        const size_t line = log_rows.rfind('\n', end);
-        const size_t comma = log_rows.rfind(',', end);
-        if (comma != std::string::npos && (line == std::string::npos || comma > line)) {
-          try {
-            log_seconds_offset = std::stod(log_rows.substr(comma + 1, end - comma));
-          } catch (const std::exception&) {
-            log_seconds_offset = 0;  // a damaged log only loses the offset
-          }
-        }
-      }
+      log_seconds_offset = LastCsvNumber(log_rows);
     }
     log::Info("resuming from step {} ({} Gaussians)", state.step, state.gaussians.size());
   } else {

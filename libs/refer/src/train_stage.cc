@@ -51,20 +51,6 @@ std::string MasksFingerprint(const Workspace& ws) {
   return FingerprintFiles(ws.Path("masks"), files);
 }
 
-// The last value of the seconds column of a log (0 when absent or damaged).
-double LastSeconds(const std::string& rows) {
-  const size_t end = rows.find_last_not_of('\n');
-  if (end == std::string::npos) return 0;
-  const size_t comma = rows.rfind(',', end);
-  const size_t line = rows.rfind('\n', end);
-  if (comma == std::string::npos || (line != std::string::npos && comma < line)) return 0;
-  try {
-    return std::stod(rows.substr(comma + 1, end - comma));
-  } catch (const std::exception&) {
-    return 0;
-  }
-}
-
 }  // namespace
 
 size_t CacheBudgetBytes(double cache_mb) {
@@ -148,7 +134,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
     if (fs::is_regular_file(ws.Path(kCheckpointLog))) {
       log_rows = ReadFile(ws.Path(kCheckpointLog));
       if (log_rows.rfind(kLogHeader, 0) == 0) log_rows.erase(0, std::string(kLogHeader).size());
-      seconds_offset = LastSeconds(log_rows);
+      seconds_offset = LastCsvNumber(log_rows);
     }
     log::Info("resuming from step {}", state.step);
   } else {

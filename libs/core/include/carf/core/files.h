@@ -51,6 +51,11 @@ void ReplaceDirectory(const fs::path& staged, const fs::path& target);
 // Hard-links `src` to `dst`, copying when linking is impossible.
 void LinkOrCopyFile(const fs::path& src, const fs::path& dst);
 
+// The number after the last comma of the last non-empty line of a CSV text
+// (a training log's running seconds, continued after --resume); 0 when there
+// is none or it does not parse (a damaged log only loses the offset).
+double LastCsvNumber(const std::string& rows);
+
 // Lower-case file extension without the dot ("JPG" -> "jpg").
 std::string LowerExtension(const fs::path& path);
 
