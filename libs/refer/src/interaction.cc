@@ -42,10 +42,6 @@ void AddTransposedProduct(const A& a, const B& b, Mat<T>* out) {
   }
 }
 
-template <typename T, typename M>
-void AddColumnSums(const M& m, RowVec<T>* acc) {
-  for (Index i = 0; i < m.rows(); ++i) *acc += m.row(i);
-}
 
 }  // namespace
 
@@ -87,7 +83,7 @@ void FieldModel<T>::InteractionForward(const T* params, const GaussianTape<T>& g
     ForEachTile(part_, b, [&](Index r0, Index rows) {
       auto s = exp_scores.middleRows(r0, rows);
       s = (s.rowwise() - max).array().exp().matrix();
-      AddColumnSums<T>(s, &blk.sum);
+      AddColumnSums<T>(s, blk.sum.data());
       AddTransposedProduct<T>(s, P.middleRows(r0, rows), &blk.AP);
     });
   });
@@ -207,7 +203,7 @@ void FieldModel<T>::InteractionBackward(const T* params, const GaussianTape<T>& 
       dP->middleRows(r0, rows).noalias() += dS * it.Kqp;
       AddTransposedProduct<T>(dS, G.middleRows(r0, rows), &blk.dKq);
       AddTransposedProduct<T>(dS, P.middleRows(r0, rows), &blk.dKqp);
-      AddColumnSums<T>(dS, &blk.dc);
+      AddColumnSums<T>(dS, blk.dc.data());
     });
   });
   Mat<T> dKq = Mat<T>::Zero(words, d), dKqp = Mat<T>::Zero(words, d), dV = Mat<T>::Zero(words, d);
@@ -252,7 +248,7 @@ void FieldModel<T>::InteractionBackward(const T* params, const GaussianTape<T>& 
       dA.noalias() = P.middleRows(r0, rows).lazyProduct(dAP.transpose());
       blk.A = exp_scores.middleRows(r0, rows) * it.inv_sum.asDiagonal();
       dP->middleRows(r0, rows).noalias() += blk.A * dAP;
-      AddColumnSums<T>(blk.A.cwiseProduct(dA), &blk.dots);
+      AddColumnSums<T>(blk.A.cwiseProduct(dA), blk.dots.data());
     });
   });
   RowVec<T> dots = RowVec<T>::Zero(words);

@@ -28,18 +28,6 @@ void MlpForward(const MlpSlots& mlp, const T* params, const Mat<T>& x, size_t r0
   }
 }
 
-namespace {
-
-// Column sums of a row-major block, row by row (vectorised along the row; a
-// colwise() reduction would stride down the columns).
-template <typename T, typename M>
-void AddColumnSums(const M& d, T* out) {
-  RowVecMap<T> acc(out, d.cols());
-  for (Eigen::Index i = 0; i < d.rows(); ++i) acc += d.row(i);
-}
-
-}  // namespace
-
 template <typename T>
 void MlpBackward(const MlpSlots& mlp, const T* params, const Mat<T>& x, const MlpTape<T>& tape, size_t r0,
                  size_t r1, const Eigen::Ref<const Mat<T>>& dy, T* grads, size_t grad_base, MlpScratch<T>* scratch,

@@ -130,7 +130,7 @@ TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& optio
   vo.max_side = options.max_side;
   const recon::ViewSet views = recon::ViewSet::Load(ws.Path(kImagesDir), ws.Path(kModelDir), vo);
   std::map<std::string, int> view_index;  // name -> TrainingSet view
-  std::map<std::string, std::string> stem_to_name;
+  std::map<std::string, const recon::TrainingView*> source_of;  // name -> its view at the source size
   std::vector<CameraDescriptor> descriptors;
   std::set<std::string> test_names(options.test_views.begin(), options.test_views.end());
   for (size_t i : views.TrainIndices()) {
@@ -140,6 +140,7 @@ TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& optio
     tv.width = v.camera.width;
     tv.height = v.camera.height;
     view_index[v.name] = static_cast<int>(data.set.views.size());
+    source_of[v.name] = &v;
     data.set.views.push_back(tv);
     data.cameras.push_back(v.camera);
     descriptors.push_back(DescribeCamera(v.camera));
@@ -207,10 +208,7 @@ TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& optio
     const auto vit = view_index.find(image);
     if (vit == view_index.end()) ThrowInput("{}: mask of unknown image '{}'", manifest_path.string(), image);
     const int v = vit->second;
-    const recon::TrainingView* source = nullptr;
-    for (const recon::TrainingView& tv : views.views()) {
-      if (tv.name == image) source = &tv;
-    }
+    const recon::TrainingView* source = source_of.at(image);
     TrainQuery& tq = data.set.queries[static_cast<size_t>(qit->second)];
     const TrainView& view = data.set.views[static_cast<size_t>(v)];
     tq.masks.push_back(LoadMask(ws.Path("masks") / file, source->source_width, source->source_height, view.width,

@@ -60,6 +60,14 @@ class GrowMat {
   Eigen::Index rows_ = 0, cols_ = 0;
 };
 
+// out[0, cols) += the column sums of a row-major block, row by row
+// (vectorised along the row; a colwise() reduction would stride down columns).
+template <typename T, typename M>
+void AddColumnSums(const M& m, T* out) {
+  Eigen::Map<Eigen::Matrix<T, 1, Eigen::Dynamic>> acc(out, m.cols());
+  for (Eigen::Index i = 0; i < m.rows(); ++i) acc += m.row(i);
+}
+
 // Learning-rate groups, in layout order.
 enum class LrGroup : int { kField = 0, kText = 1, kCamera = 2 };
 inline constexpr int kNumLrGroups = 3;
