@@ -1,0 +1,67 @@
+// A trained field ready for inference: the field, its Gaussians and its text
+// model, loaded and checked against each other once (carf_query, carf_eval).
+// For a text and a set of cameras it gives the per-Gaussian logits under each
+// camera (they differ with CAM) and renders them as a logit image.
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "carf/core/workspace.h"
+#include "carf/masks/mask_image.h"
+#include "carf/refer/field_io.h"
+#include "carf/refer/objective.h"
+#include "carf/splat/gaussians.h"
+#include "carf/splat/rasterizer.h"
+#include "carf/text/text_encoder.h"
+
+namespace carf::refer {
+
+// One rendered logit image: logit[p] is the composited per-Gaussian logit,
+// covered[p] whether any Gaussian reached the pixel (alpha > 0); radii[i] > 0
+// for the Gaussians the camera sees.
+struct LogitImage {
+  int width = 0, height = 0;
+  std::vector<float> logit, alpha;
+  std::vector<int> radii;
+  // 255 where logit >= 0 on a covered pixel (the mask at the fixed threshold).
+  masks::MaskImage Mask() const;
+};
+
+class FieldPredictor {
+ public:
+  // Reads WS/field and WS/gaussians/point_cloud.ply and loads the text model
+  // (empty dir: the default). InputError when the field is missing or was
+  // trained on other Gaussians or with another text model (naming both).
+  static std::unique_ptr<FieldPredictor> Load(const Workspace& ws, const fs::path& text_model_dir);
+
+  const FieldFiles& field() const { return field_; }
+  const splat::GaussianSet& gaussians() const { return gaussians_; }
+  const text::TextEncoder& encoder() const { return *encoder_; }
+  // The trained query whose text equals `text` (ASCII case-folded): its id, else "".
+  std::string TrainedId(const std::string& text) const;
+
+  // Per-Gaussian logits of `text` under each camera (a camera's standardised
+  // descriptor comes from the field's training statistics).
+  std::vector<std::vector<float>> Logits(const std::string& text, const std::vector<splat::RasterCamera>& cameras);
+  // Under the training cameras' mean camera (standardised descriptor 0).
+  std::vector<float> MeanCameraLogits(const std::string& text);
+  LogitImage Render(const std::vector<float>& logits, const splat::RasterCamera& camera);
+
+ private:
+  FieldPredictor() = default;
+  std::vector<std::vector<float>> LogitsFor(const std::string& text, const std::vector<RowVec<float>>& cameras);
+
+  FieldFiles field_;
+  splat::GaussianSet gaussians_;
+  std::unique_ptr<text::TextEncoder> encoder_;
+  std::unique_ptr<FieldLayout> layout_;
+  std::unique_ptr<FieldObjective<float>> model_;
+  Mat<float> positions_;
+  splat::RasterContext<float> context_;
+  splat::RasterOutput<float> output_;
+};
+
+}  // namespace carf::refer

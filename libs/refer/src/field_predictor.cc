@@ -1,0 +1,88 @@
+#include "carf/refer/field_predictor.h"
+
+#include <cctype>
+
+#include "carf/core/error.h"
+#include "carf/refer/training_data.h"
+#include "carf/splat/ply_io.h"
+#include "carf/text/model_location.h"
+
+namespace carf::refer {
+
+namespace {
+
+std::string Lower(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+}  // namespace
+
+masks::MaskImage LogitImage::Mask() const {
+  masks::MaskImage m(width, height);
+  for (size_t p = 0; p < m.pixels.size(); ++p) m.pixels[p] = alpha[p] > 0 && logit[p] >= 0 ? 255 : 0;
+  return m;
+}
+
+std::unique_ptr<FieldPredictor> FieldPredictor::Load(const Workspace& ws, const fs::path& text_model_dir) {
+  std::unique_ptr<FieldPredictor> p(new FieldPredictor());
+  p->field_ = ReadField(ws.Path("field"));
+  p->encoder_ = text::TextEncoder::Load(text::ResolveTextModelDir(text_model_dir.string()));
+  const auto& info = p->field_.info;
+  const std::string trained_with = info.value("text_model", nlohmann::json::object()).value("fingerprint", "");
+  if (p->encoder_->Fingerprint() != trained_with) {
+    ThrowInput("the field was trained with the text model {} ({}) but {} ({}) is loaded; pass --text-model",
+               info.value("text_model", nlohmann::json::object()).value("dir", "?"), trained_with,
+               p->encoder_->model_dir().string(), p->encoder_->Fingerprint());
+  }
+  if (p->encoder_->hidden_size() != p->field_.config.text_hidden) ThrowInput("text model width differs from the field's");
+  p->gaussians_ = splat::ReadGaussiansPly(ws.Path("gaussians/point_cloud.ply"));
+  if (p->gaussians_.size() != p->field_.num_gaussians) {
+    ThrowInput("gaussians/point_cloud.ply holds {} Gaussians but the field was trained on {}; run carf_train again",
+               p->gaussians_.size(), p->field_.num_gaussians);
+  }
+  p->layout_ = std::make_unique<FieldLayout>(FieldLayout::Build(p->field_.config, p->field_.num_gaussians));
+  p->model_ = std::make_unique<FieldObjective<float>>(*p->layout_);
+  p->positions_ = NormalisedPositions(p->gaussians_, p->field_.positions);
+  return p;
+}
+
+std::string FieldPredictor::TrainedId(const std::string& text) const {
+  const std::string want = Lower(text);
+  for (const auto& q : field_.info.value("queries", nlohmann::json::array())) {
+    if (Lower(q.value("text", "")) == want) return q.value("id", "");
+  }
+  return "";
+}
+
+std::vector<std::vector<float>> FieldPredictor::LogitsFor(const std::string& text,
+                                                          const std::vector<RowVec<float>>& cameras) {
+  const Mat<float> words = WordStates(*encoder_, {}, text);
+  return model_->Logits(field_.params.data(), positions_, words, cameras);
+}
+
+std::vector<std::vector<float>> FieldPredictor::Logits(const std::string& text,
+                                                       const std::vector<splat::RasterCamera>& cameras) {
+  std::vector<RowVec<float>> descriptors;
+  for (const splat::RasterCamera& c : cameras) descriptors.push_back(StandardisedCamera(field_.camera_stats, c));
+  return LogitsFor(text, descriptors);
+}
+
+std::vector<float> FieldPredictor::MeanCameraLogits(const std::string& text) {
+  return LogitsFor(text, {RowVec<float>::Zero(kCameraDescriptorSize)}).front();
+}
+
+LogitImage FieldPredictor::Render(const std::vector<float>& logits, const splat::RasterCamera& camera) {
+  splat::RasterOptions raster;
+  raster.render_depth = false;
+  splat::RasterizeForward(splat::FeatureInputs(gaussians_, logits.data(), 1), camera, raster, &context_, &output_);
+  LogitImage out;
+  out.width = output_.width;
+  out.height = output_.height;
+  out.logit = output_.image;
+  out.alpha = output_.alpha;
+  out.radii = output_.radii;
+  return out;
+}
+
+}  // namespace carf::refer
