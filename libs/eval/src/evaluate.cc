@@ -1,0 +1,430 @@
+#include "carf/eval/evaluate.h"
+
+#include <algorithm>
+#include <chrono>
+#include <fstream>
+#include <map>
+#include <optional>
+#include <set>
+
+#include <fmt/format.h>
+
+#include "carf/core/error.h"
+#include "carf/core/files.h"
+#include "carf/core/log.h"
+#include "carf/core/progress.h"
+#include "carf/core/workspace.h"
+#include "carf/eval/ground_truth.h"
+#include "carf/eval/report.h"
+#include "carf/eval/scores.h"
+#include "carf/masks/mask_io.h"
+#include "carf/masks/workspace_images.h"
+#include "carf/pairs/pairs_io.h"
+#include "carf/refer/field_predictor.h"
+#include "carf/refer/query_images.h"
+
+namespace carf::eval {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+const char* ViewChoiceName(refer::ViewChoice choice) {
+  switch (choice) {
+    case refer::ViewChoice::kTest: return "test";
+    case refer::ViewChoice::kTrain: return "train";
+    case refer::ViewChoice::kAll: return "all";
+  }
+  return "?";
+}
+
+namespace {
+
+constexpr std::array<float, 3> kTruthTint{0.0f, 1.0f, 0.0f}, kPredictionTint{1.0f, 0.0f, 0.0f};
+
+std::string Stem(const std::string& name) { return fs::path(name).replace_extension().string(); }
+
+// Everything the field part needs, loaded and checked before any render.
+struct FieldInputs {
+  std::unique_ptr<refer::FieldPredictor> predictor;
+  masks::QuerySet query_set;
+  std::vector<QueryInfo> queries;
+  std::optional<GroundTruth> truth;
+  masks::WorkspaceImages images;
+  std::vector<refer::QueryView> views;
+  // (query, view) -> ground truth warped into the undistorted frame; absent: none given.
+  std::map<std::pair<std::string, std::string>, masks::MaskImage> truth_masks;
+  std::vector<pairs::PairRow> pairs;  // the view pairs of the cross-view analysis
+  std::vector<refer::QueryView> pair_views;  // their cameras (no photos)
+};
+
+const masks::WorkspaceImage& RequireImage(const masks::WorkspaceImages& images, const std::string& name) {
+  const masks::WorkspaceImage* wi = images.Find(name);
+  if (!wi) ThrowInput("{} is not an image of the workspace", name);
+  return *wi;
+}
+
+// The ground truth of (query, image) in the undistorted frame, or nullopt.
+std::optional<masks::MaskImage> WarpedTruth(const GroundTruth& gt, const masks::WorkspaceImages& images,
+                                            const std::string& query, const std::string& image) {
+  const masks::WorkspaceImage& wi = RequireImage(images, image);
+  std::optional<masks::MaskImage> m = gt.Mask(query, image, wi.original.width, wi.original.height);
+  if (!m) return std::nullopt;
+  return images.Warp(wi).Apply(*m);
+}
+
+std::vector<pairs::PairRow> ChoosePairs(const fs::path& pairs_file, const std::vector<refer::QueryView>& views,
+                                        int max_pairs, std::string* source) {
+  if (!fs::is_regular_file(pairs_file) || max_pairs <= 0) return {};
+  std::ifstream in(pairs_file);
+  std::vector<pairs::PairRow> rows = pairs::ReadPairsTsv(in, pairs_file.string());
+  std::set<std::string> evaluated;
+  for (const refer::QueryView& v : views) evaluated.insert(v.name);
+  std::vector<pairs::PairRow> inside;
+  for (const pairs::PairRow& r : rows) {
+    if (evaluated.count(r.view_a) && evaluated.count(r.view_b)) inside.push_back(r);
+  }
+  *source = inside.empty() ? "all pairs of pairs.tsv" : "pairs of evaluated views";
+  if (!inside.empty()) rows = inside;
+  std::stable_sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) { return a.overlap > b.overlap; });
+  if (rows.size() > static_cast<size_t>(max_pairs)) rows.resize(static_cast<size_t>(max_pairs));
+  return rows;
+}
+
+FieldInputs LoadFieldInputs(Workspace& ws, const EvalOptions& o, json* summary, std::vector<std::string>* warnings) {
+  if (!fs::is_regular_file(ws.Path("field/config.json"))) {
+    ThrowInput("{} has no trained field (field/config.json); run carf_train first", ws.root().string());
+  }
+  FieldInputs in;
+  in.predictor = refer::FieldPredictor::Load(ws, o.text_model_dir);
+  std::vector<masks::Query> qs;
+  for (const json& q : in.predictor->field().info.value("queries", json::array())) {
+    masks::Query query{q.value("id", ""), q.value("text", ""), std::nullopt};
+    if (q.contains("object") && q["object"].is_string()) query.object = q["object"].get<std::string>();
+    qs.push_back(query);
+  }
+  in.query_set = masks::QuerySet(qs);
+  in.truth.emplace(GroundTruth::Open(o.ground_truth, in.query_set));
+  for (const std::string& w : in.truth->warnings()) warnings->push_back(w);
+  const std::map<std::string, LanguageLevel> levels = ReadLevels(o.ground_truth);
+  for (const masks::Query& q : in.query_set.queries()) {
+    const auto it = levels.find(q.id);
+    in.queries.push_back({q.id, q.text, q.object.value_or(q.id), it != levels.end() ? it->second : LevelFromText(q.text)});
+  }
+  (*summary)["levels_from"] = levels.empty() ? "text rule" : "ground truth metadata";
+  in.images = masks::WorkspaceImages::Load(ws.root());
+  in.views = refer::LoadWorkspaceViews(ws, {}, o.views);
+
+  // A ground-truth test list that disagrees with the split the field honoured is a protocol breach.
+  const json split = in.predictor->field().info.value("split", json::object());
+  std::set<std::string> trained_test;
+  for (const json& v : split.value("test_views", json::array())) trained_test.insert(v.get<std::string>());
+  std::vector<std::string> trained_on;
+  for (const std::string& v : in.truth->test_views()) {
+    const masks::WorkspaceImage* wi = in.images.Find(v);
+    if (wi && !trained_test.count(wi->name)) trained_on.push_back(wi->name);
+  }
+  if (!trained_on.empty()) {
+    warnings->push_back(fmt::format("{} of the ground truth's test views ({}, ...) were training views of the field; "
+                                    "train with --test-views {} for a clean split",
+                                    trained_on.size(), trained_on.front(), (o.ground_truth / "test_views.txt").string()));
+  }
+  // Ground truth of the evaluated views, decoded and size-checked now.
+  for (const refer::QueryView& v : in.views) {
+    for (const QueryInfo& q : in.queries) {
+      std::optional<masks::MaskImage> m = WarpedTruth(*in.truth, in.images, q.id, v.name);
+      if (m) in.truth_masks.emplace(std::make_pair(q.id, v.name), std::move(*m));
+    }
+  }
+  std::string pair_source;
+  in.pairs = ChoosePairs(ws.Path("pairs/pairs.tsv"), in.views, o.max_pairs, &pair_source);
+  (*summary)["pairs_from"] = pair_source;
+  std::set<std::string> pair_names;
+  for (const pairs::PairRow& p : in.pairs) {
+    pair_names.insert(p.view_a);
+    pair_names.insert(p.view_b);
+  }
+  if (!pair_names.empty()) {
+    // Cameras only: loading their photos would be wasted.
+    std::vector<refer::QueryView> all = refer::LoadWorkspaceViews(ws, {pair_names.begin(), pair_names.end()}, refer::ViewChoice::kAll);
+    for (refer::QueryView& v : all) v.rgb.clear();
+    in.pair_views = std::move(all);
+  }
+  return in;
+}
+
+struct FieldScores {
+  std::vector<ViewScore> rows, pseudo_rows;
+  std::vector<PairScore> pairs;
+  std::vector<ReportView> report_views;
+  size_t skipped_no_truth = 0, skipped_empty_truth = 0;
+  double false_positive_area = 0;  // summed, / skipped_empty_truth
+  size_t queries_without_truth = 0;
+};
+
+// The pseudo masks of the training views against the same ground truth.
+void ScorePseudoMasks(Workspace& ws, const FieldInputs& in, FieldScores* s) {
+  if (!fs::is_regular_file(ws.Path("masks/manifest.json"))) return;
+  const json manifest = json::parse(ReadFile(ws.Path("masks/manifest.json")));
+  std::set<std::string> test;
+  for (const json& v : in.predictor->field().info.value("split", json::object()).value("test_views", json::array())) {
+    test.insert(v.get<std::string>());
+  }
+  for (const json& m : manifest.value("masks", json::array())) {
+    const std::string q = m.value("query", ""), image = m.value("image", "");
+    if (test.count(image) || !in.query_set.Find(q) || m.value("file", "").empty()) continue;
+    const std::optional<masks::MaskImage> truth = WarpedTruth(*in.truth, in.images, q, image);
+    if (!truth || masks::MaskArea(*truth) == 0) continue;
+    const masks::MaskImage pseudo = masks::ReadMaskFile(ws.Path("masks") / m.value("file", "")).mask;
+    s->pseudo_rows.push_back({q, image, CountMasks(pseudo, *truth)});
+  }
+}
+
+// Visibility (radius > 0) of every Gaussian under a camera, by rendering zeros.
+std::vector<int> Radii(refer::FieldPredictor& p, const splat::RasterCamera& camera) {
+  return p.Render(std::vector<float>(p.gaussians().size(), 0.0f), camera).radii;
+}
+
+void ScoreField(const FieldInputs& in, const EvalOptions& o, const fs::path& out, FieldScores* s) {
+  refer::FieldPredictor& p = *in.predictor;
+  std::vector<splat::RasterCamera> cameras, pair_cameras;
+  for (const refer::QueryView& v : in.views) cameras.push_back(v.camera);
+  for (const refer::QueryView& v : in.pair_views) pair_cameras.push_back(v.camera);
+  std::map<std::string, size_t> pair_index;
+  std::vector<std::vector<int>> pair_radii;
+  for (size_t i = 0; i < in.pair_views.size(); ++i) {
+    pair_index[in.pair_views[i].name] = i;
+    pair_radii.push_back(Radii(p, in.pair_views[i].camera));
+  }
+  std::set<std::string> photos_written;
+  ProgressBar bar("eval", static_cast<int64_t>(in.queries.size()));
+  for (const QueryInfo& q : in.queries) {
+    bar.SetStatus(q.id);
+    if (!in.truth->HasQuery(q.id)) {
+      ++s->queries_without_truth;
+      bar.Advance();
+      continue;
+    }
+    const std::vector<std::vector<float>> logits = p.Logits(q.text, cameras);
+    for (size_t v = 0; v < in.views.size(); ++v) {
+      const refer::QueryView& view = in.views[v];
+      const auto truth = in.truth_masks.find({q.id, view.name});
+      if (truth == in.truth_masks.end()) {
+        ++s->skipped_no_truth;
+        continue;
+      }
+      const refer::LogitImage image = p.Render(logits[v], view.camera);
+      const masks::MaskImage mask = image.Mask();
+      if (masks::MaskArea(truth->second) == 0) {
+        ++s->skipped_empty_truth;
+        s->false_positive_area += masks::MaskAreaFraction(mask);
+        continue;
+      }
+      const MaskCounts counts = CountMasks(mask, truth->second);
+      s->rows.push_back({q.id, view.name, counts});
+      ReportView rv{q.id, view.name, counts.IoU(), counts.Precision(), counts.Recall(), "", "", "", ""};
+      const std::string stem = Stem(view.name);
+      rv.photo = "report_files/photos/" + stem + ".png";
+      if (photos_written.insert(view.name).second) {
+        refer::WritePngFile(out / rv.photo, refer::PhotoMat(view.rgb, mask.width, mask.height));
+      }
+      rv.truth = "report_files/" + q.id + "/" + stem + "_truth.png";
+      rv.predicted = "report_files/" + q.id + "/" + stem + "_mask.png";
+      rv.heat = "report_files/" + q.id + "/" + stem + "_heat.png";
+      refer::WritePngFile(out / rv.truth, refer::Overlay(view.rgb, truth->second, kTruthTint));
+      refer::WritePngFile(out / rv.predicted, refer::Overlay(view.rgb, mask, kPredictionTint));
+      refer::WritePngFile(out / rv.heat, refer::HeatMap(image));
+      s->report_views.push_back(rv);
+    }
+    if (!in.pairs.empty()) {
+      const std::vector<std::vector<float>> pl = p.Logits(q.text, pair_cameras);
+      for (const pairs::PairRow& pr : in.pairs) {
+        const size_t a = pair_index.at(pr.view_a), b = pair_index.at(pr.view_b);
+        const std::vector<uint32_t> visible = JointlyVisible(pair_radii[a], pair_radii[b]);
+        s->pairs.push_back({q.id, pr.view_a, pr.view_b, ScoreCrossView(pl[a], pl[b], visible, o.top_k)});
+      }
+    }
+    bar.Advance();
+  }
+  bar.Finish();
+}
+
+json LevelsJson(const std::map<LanguageLevel, double>& m) {
+  json j = json::object();
+  for (const auto& [level, v] : m) j[LanguageLevelName(level)] = v;
+  return j;
+}
+
+std::string PerViewCsv(const FieldScores& s, const FieldInputs& in) {
+  std::map<std::string, std::string> object_of;
+  for (const QueryInfo& q : in.queries) object_of[q.id] = q.object;
+  std::string csv = "query,object,view,iou,precision,recall,predicted_fraction,truth_fraction\n";
+  for (const ViewScore& r : s.rows) {
+    const double px = static_cast<double>(r.counts.pixels);
+    csv += fmt::format("{},{},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f}\n", r.query, object_of[r.query], r.view, r.counts.IoU(),
+                       r.counts.Precision(), r.counts.Recall(), r.counts.predicted / px, r.counts.truth / px);
+  }
+  return csv;
+}
+
+std::string CsvText(const std::string& s) {
+  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  std::string out = "\"";
+  for (char c : s) out += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return out + "\"";
+}
+
+std::string PerQueryCsv(const std::vector<QueryInfo>& queries, const std::map<std::string, QueryAggregate>& field,
+                        const std::map<std::string, QueryAggregate>& pseudo, const std::map<std::string, PairAggregate>& pairs) {
+  std::string csv = "query,text,object,level,views,miou,precision,recall,pseudo_miou,pseudo_views,gv_iou,pearson,pairs\n";
+  for (const QueryInfo& q : queries) {
+    const auto f = field.find(q.id);
+    const auto p = pseudo.find(q.id);
+    const auto c = pairs.find(q.id);
+    auto num = [](bool has, double v) { return has ? fmt::format("{:.6f}", v) : std::string(); };
+    csv += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{}\n", q.id, CsvText(q.text), CsvText(q.object), LanguageLevelName(q.level),
+                       f != field.end() ? f->second.views : 0, num(f != field.end(), f != field.end() ? f->second.miou : 0),
+                       num(f != field.end(), f != field.end() ? f->second.precision : 0),
+                       num(f != field.end(), f != field.end() ? f->second.recall : 0),
+                       num(p != pseudo.end(), p != pseudo.end() ? p->second.miou : 0), p != pseudo.end() ? p->second.views : 0,
+                       num(c != pairs.end(), c != pairs.end() ? c->second.gv_iou : 0),
+                       num(c != pairs.end(), c != pairs.end() ? c->second.pearson : 0), c != pairs.end() ? c->second.pairs : 0);
+  }
+  return csv;
+}
+
+json PosesJson(const PoseAlignment& a) {
+  return {{"reference_images", a.reference_images},
+          {"estimated_images", a.estimated_images},
+          {"registered", a.images.size()},
+          {"registered_fraction", a.registered_fraction()},
+          {"scale", a.scale},
+          {"extent", a.extent},
+          {"median_rotation_deg", a.median_rotation_deg},
+          {"median_position", a.median_position},
+          {"median_position_rel", a.median_position_rel},
+          {"unregistered", a.unregistered}};
+}
+
+std::string PosesCsv(const PoseAlignment& a) {
+  std::string csv = "image,rotation_error_deg,position_error,position_error_rel\n";
+  for (const ImagePoseError& e : a.images) {
+    csv += fmt::format("{},{:.6f},{:.6g},{:.6f}\n", CsvText(e.name), e.rotation_deg, e.position, e.position_rel);
+  }
+  return csv;
+}
+
+}  // namespace
+
+EvalResult RunEval(const EvalOptions& o) {
+  const auto start = std::chrono::steady_clock::now();
+  if (o.ground_truth.empty() && o.reference_poses.empty()) ThrowInput("give --ground-truth DIR, --reference-poses DIR or both");
+  if (!(o.top_k > 0 && o.top_k <= 1)) ThrowInput("--top-k must be in (0, 1], got {}", o.top_k);
+  const bool default_out = o.out_dir.empty();
+  Workspace ws = Workspace::Open(o.workspace, default_out ? Workspace::Mode::kExisting : Workspace::Mode::kReadOnly);
+  EvalResult result;
+  result.out_dir = default_out ? ws.Path("eval") : o.out_dir;
+  json summary = {{"format", "carf-eval"}, {"version", 1}, {"workspace", fs::absolute(ws.root()).string()},
+                  {"scene", fs::absolute(ws.root()).filename().string()}, {"views", ViewChoiceName(o.views)},
+                  {"threshold", "logit >= 0"}};
+
+  // 1. Inputs, all checked before anything is written.
+  std::optional<PoseAlignment> poses;
+  if (!o.reference_poses.empty()) {
+    if (!fs::is_directory(ws.Path("colmap/sparse/0"))) ThrowInput("{} has no sparse model (colmap/sparse/0); run carf_sfm first", ws.root().string());
+    poses = AlignPoses(ReadModelPoses(ws.Path("colmap/sparse/0")), ReadModelPoses(o.reference_poses), o.pose);
+  }
+  std::optional<FieldInputs> field;
+  if (!o.ground_truth.empty()) {
+    field.emplace(LoadFieldInputs(ws, o, &summary, &result.warnings));
+    summary["ground_truth"] = {{"dir", fs::absolute(o.ground_truth).string()}, {"layout", TruthLayoutName(field->truth->layout())}};
+  }
+  for (const std::string& w : result.warnings) log::Warn("{}", w);
+
+  // 2. Scores and pictures, into a staging folder.
+  std::optional<Workspace::Staging> staging;
+  fs::path out;
+  if (default_out) {
+    staging.emplace(ws.MakeStaging("eval"));
+    out = staging->Path("eval");
+  } else {
+    out = TempSiblingPath(o.out_dir);
+  }
+  struct RemoveOnThrow {
+    fs::path dir;
+    bool keep = false;
+    ~RemoveOnThrow() {
+      std::error_code ec;
+      if (!keep && !dir.empty()) fs::remove_all(dir, ec);
+    }
+  } guard{default_out ? fs::path() : out};
+  fs::create_directories(out);
+  ReportInput report;
+  report.title = "CaRF evaluation: " + summary["scene"].get<std::string>();
+  if (field) {
+    FieldScores s;
+    ScorePseudoMasks(ws, *field, &s);
+    ScoreField(*field, o, out, &s);
+    const auto per_query = AggregateByQuery(s.rows), pseudo = AggregateByQuery(s.pseudo_rows);
+    const auto pair_agg = AggregatePairs(s.pairs);
+    double gv = 0, rho = 0;
+    for (const PairScore& p : s.pairs) {
+      gv += p.score.gv_iou;
+      rho += p.score.pearson;
+    }
+    summary["field"] = {{"miou_queries", MeanOverQueries(per_query)},
+                        {"miou_objects", MeanOverObjects(per_query, field->queries)},
+                        {"miou_by_level", LevelsJson(MeanByLevel(per_query, field->queries))},
+                        {"queries_scored", per_query.size()},
+                        {"queries_without_truth", s.queries_without_truth},
+                        {"scored", s.rows.size()},
+                        {"skipped_no_truth", s.skipped_no_truth},
+                        {"skipped_empty_truth", s.skipped_empty_truth},
+                        {"false_positive_area", s.skipped_empty_truth ? s.false_positive_area / static_cast<double>(s.skipped_empty_truth) : 0.0}};
+    summary["pseudo_masks"] = {{"miou_queries", MeanOverQueries(pseudo)},
+                               {"miou_objects", MeanOverObjects(pseudo, field->queries)},
+                               {"scored", s.pseudo_rows.size()}};
+    summary["cross_view"] = {{"top_k", o.top_k},
+                             {"pairs", field->pairs.size()},
+                             {"gv_iou", s.pairs.empty() ? json() : json(gv / static_cast<double>(s.pairs.size()))},
+                             {"pearson", s.pairs.empty() ? json() : json(rho / static_cast<double>(s.pairs.size()))}};
+    summary["model"] = field->predictor->field().info.value("training", json::object());
+    WriteFileAtomic(out / "per_view.csv", PerViewCsv(s, *field));
+    WriteFileAtomic(out / "per_query.csv", PerQueryCsv(field->queries, per_query, pseudo, pair_agg));
+    report.queries = field->queries;
+    report.field = per_query;
+    report.pseudo = pseudo;
+    report.pairs = pair_agg;
+    report.views = std::move(s.report_views);
+    if (fs::is_regular_file(ws.Path("field/log.csv"))) report.curves = ReadTrainingCurves(ReadFile(ws.Path("field/log.csv")));
+  }
+  if (poses) {
+    summary["poses"] = PosesJson(*poses);
+    WriteFileAtomic(out / "poses.csv", PosesCsv(*poses));
+    report.poses = &*poses;
+  }
+  summary["warnings"] = result.warnings;
+  summary["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  report.summary = summary;
+  WriteFileAtomic(out / "summary.json", summary.dump(2) + "\n");
+  WriteFileAtomic(out / "report.html", RenderReportHtml(report));
+
+  // 3. Swap the whole folder in.
+  if (default_out) {
+    ws.Commit(*staging, "eval");
+    StageRecord record;
+    record.status = StageStatus::kDone;
+    record.seconds = summary["seconds"].get<double>();
+    record.flags = {{"ground_truth", o.ground_truth.string()}, {"reference_poses", o.reference_poses.string()},
+                    {"views", ViewChoiceName(o.views)}, {"top_k", o.top_k}, {"max_pairs", o.max_pairs}};
+    if (summary.contains("field")) record.results["miou_queries"] = summary["field"]["miou_queries"];
+    if (summary.contains("poses")) record.results["median_rotation_deg"] = summary["poses"]["median_rotation_deg"];
+    ws.RecordSuccess("eval", record);
+  } else {
+    ReplaceDirectory(out, o.out_dir);
+    guard.keep = true;
+  }
+  result.summary = summary;
+  return result;
+}
+
+}  // namespace carf::eval
