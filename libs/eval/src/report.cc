@@ -129,7 +129,8 @@ std::string SummaryTable(const nlohmann::json& s) {
   const nlohmann::json f = s.value("field", nlohmann::json::object());
   row("mIoU over queries (field, " + s.value("views", std::string("test")) + " views)", f.value("miou_queries", nlohmann::json()));
   row("mIoU over objects (field)", f.value("miou_objects", nlohmann::json()));
-  for (const auto& [level, v] : f.value("miou_by_level", nlohmann::json::object()).items()) row("mIoU, " + level + " queries", v);
+  const nlohmann::json levels = f.value("miou_by_level", nlohmann::json::object());  // outlives the loop
+  for (const auto& [level, v] : levels.items()) row("mIoU, " + level + " queries", v);
   row("scored (query, view)", f.value("scored", nlohmann::json()));
   row("skipped: no ground truth", f.value("skipped_no_truth", nlohmann::json()));
   row("skipped: empty ground truth", f.value("skipped_empty_truth", nlohmann::json()));

@@ -1,0 +1,300 @@
+// carf_eval end to end on the small synthetic workspace of the field tests:
+// the scores equal a direct computation, layouts agree, views without ground
+// truth are skipped, the cross-view measures behave (exactly 1 without CAM),
+// the pose check finds the identity, bad input leaves the workspace as it
+// was, and the report renders in headless Chromium with every picture.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <regex>
+
+#include "carf/core/error.h"
+#include "carf/core/files.h"
+#include "carf/eval/evaluate.h"
+#include "carf/masks/mask_io.h"
+#include "carf/refer/query.h"
+#include "carf/refer/train_stage.h"
+#include "refer/workspace_scene.h"
+#include "testing/test_util.h"
+
+namespace carf::eval {
+namespace {
+
+namespace fs = std::filesystem;
+using carf::testing::BinDir;
+using carf::testing::Quote;
+using carf::testing::RunCommand;
+using carf::testing::TempDir;
+
+const std::vector<std::string> kTestViews = {"view_00.png", "view_08.png"};  // every 8th of 16
+
+// One trained field for the whole suite (training is the slow part).
+class EvalStageTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir();
+    scene_ = new refer::testing::SceneWorkspace(refer::testing::MakeSceneWorkspace(dir_->path()));
+    // The original-frame model the mask warps read: the same cameras (identity warp).
+    fs::create_directories(scene_->ws / "colmap/sparse/0");
+    fs::copy(scene_->ws / "colmap/undistorted/sparse", scene_->ws / "colmap/sparse/0", fs::copy_options::recursive);
+    refer::TrainStageOptions o;
+    o.workspace = scene_->ws;
+    o.text_model_dir = scene_->text_model;
+    o.train.steps = 200;
+    o.train.tau_every = 100;
+    o.train.lr_field = 1e-2;
+    o.checkpoint_every = 0;
+    refer::RunTrainStage(o);
+    // Ground truth as carf_synth writes it: instance_masks/<object>/<image>.png.
+    for (const auto& [object, per_view] : scene_->truth) {
+      for (size_t v = 0; v < per_view.size(); ++v) {
+        const fs::path f = truth_dir() / "instance_masks" / object / fs::path(scene_->view_names[v]).replace_extension(".png");
+        fs::create_directories(f.parent_path());
+        masks::WriteMaskPng(per_view[v], f);
+      }
+    }
+  }
+  static void TearDownTestSuite() {
+    delete scene_;
+    delete dir_;
+  }
+  static fs::path truth_dir() { return dir_->path() / "truth"; }
+  EvalOptions Options() const {
+    EvalOptions o;
+    o.workspace = scene_->ws;
+    o.ground_truth = truth_dir();
+    o.text_model_dir = scene_->text_model;
+    return o;
+  }
+  // Mean over queries of the IoU of carf_query's test-view masks against the truth.
+  static double DirectMiou() {
+    refer::QueryOptions q;
+    q.workspace = scene_->ws;
+    q.text_model_dir = scene_->text_model;
+    q.write_images = false;
+    q.keep_masks = true;
+    const std::map<std::string, std::string> object = {{"the red chair", "chair"}, {"the chair left of the table", "chair"},
+                                                       {"the wooden table", "table"}, {"the table near the window", "table"},
+                                                       {"the small lamp", "lamp"}};
+    double sum = 0;
+    for (const auto& [text, obj] : object) {
+      q.texts = {text};
+      double s = 0;
+      const refer::QueryResult r = refer::RunQuery(q);
+      for (const auto& row : r.rows) {
+        const size_t v = static_cast<size_t>(std::find(scene_->view_names.begin(), scene_->view_names.end(), row.view) -
+                                             scene_->view_names.begin());
+        s += masks::MaskIoU(row.mask, scene_->truth.at(obj)[v]);
+      }
+      sum += s / static_cast<double>(r.rows.size());
+    }
+    return sum / static_cast<double>(object.size());
+  }
+  static TempDir* dir_;
+  static refer::testing::SceneWorkspace* scene_;
+};
+
+TempDir* EvalStageTest::dir_ = nullptr;
+refer::testing::SceneWorkspace* EvalStageTest::scene_ = nullptr;
+
+size_t Lines(const fs::path& f) {
+  std::ifstream in(f);
+  size_t n = 0;
+  std::string line;
+  while (std::getline(in, line)) ++n;
+  return n;
+}
+
+TEST_F(EvalStageTest, ScoresEqualADirectComputationAndEveryFileIsWritten) {
+  const EvalResult r = RunEval(Options());
+  const nlohmann::json& f = r.summary["field"];
+  EXPECT_EQ(r.out_dir, scene_->ws / "eval");
+  EXPECT_EQ(r.summary["ground_truth"]["layout"], "instance_masks");
+  EXPECT_EQ(f["scored"].get<size_t>(), 10u);  // 5 queries x 2 test views, every object in view
+  EXPECT_EQ(f["skipped_no_truth"].get<size_t>(), 0u);
+  EXPECT_NEAR(f["miou_queries"].get<double>(), DirectMiou(), 1e-9);
+  EXPECT_GT(f["miou_queries"].get<double>(), 0.6);  // the field learnt something
+  // The pseudo masks of this workspace are the truth itself.
+  EXPECT_DOUBLE_EQ(r.summary["pseudo_masks"]["miou_queries"].get<double>(), 1.0);
+  EXPECT_GT(r.summary["pseudo_masks"]["scored"].get<size_t>(), 50u);
+  // The test views have no pairs among themselves: the cross-view analysis uses pairs.tsv's best ones.
+  EXPECT_EQ(r.summary["pairs_from"], "all pairs of pairs.tsv");
+  EXPECT_EQ(r.summary["cross_view"]["pairs"].get<size_t>(), 16u);
+  const double gv = r.summary["cross_view"]["gv_iou"].get<double>();
+  EXPECT_GT(gv, 0.0);
+  EXPECT_LE(gv, 1.0);
+  EXPECT_EQ(Lines(r.out_dir / "per_view.csv"), 11u);
+  EXPECT_EQ(Lines(r.out_dir / "per_query.csv"), 6u);
+  for (const char* file : {"summary.json", "report.html", "report_files/photos/view_00.png", "report_files/q000/view_08_heat.png"}) {
+    EXPECT_TRUE(fs::is_regular_file(r.out_dir / file)) << file;
+  }
+  // Recorded as a stage, nothing left in the staging area.
+  const Workspace ws = Workspace::Open(scene_->ws, Workspace::Mode::kReadOnly);
+  EXPECT_EQ(ws.Stage("eval").status, StageStatus::kDone);
+  EXPECT_NEAR(ws.Stage("eval").results["miou_queries"].get<double>(), f["miou_queries"].get<double>(), 1e-12);
+  // Every <img> of the page names a file that exists.
+  const std::string html = ReadFile(r.out_dir / "report.html");
+  const std::regex img("<img src='([^']+)'");
+  size_t images = 0;
+  for (auto it = std::sregex_iterator(html.begin(), html.end(), img); it != std::sregex_iterator(); ++it, ++images) {
+    EXPECT_TRUE(fs::is_regular_file(r.out_dir / (*it)[1].str())) << (*it)[1].str();
+  }
+  EXPECT_EQ(images, 40u);  // 10 scored (query, view) x 4 pictures
+}
+
+TEST_F(EvalStageTest, AnotherLayoutGivesTheSameScoresAndMissingTruthIsSkipped) {
+  const EvalResult a = RunEval(Options());
+  // The same masks as one folder per query id, into --out (no stage record).
+  const fs::path plain = dir_->path() / "plain";
+  const std::map<std::string, std::string> object = {{"q000", "chair"}, {"q001", "chair"}, {"q002", "table"},
+                                                     {"q003", "table"}, {"q004", "lamp"}};
+  for (const auto& [q, obj] : object) {
+    fs::create_directories(plain / q);
+    for (const std::string& v : kTestViews) {
+      fs::copy_file(truth_dir() / "instance_masks" / obj / v, plain / q / v, fs::copy_options::overwrite_existing);
+    }
+  }
+  fs::create_directories(plain / "q777");  // a query the field does not know: warned, skipped
+  fs::copy_file(truth_dir() / "instance_masks/chair/view_00.png", plain / "q777/view_00.png", fs::copy_options::overwrite_existing);
+  fs::remove(plain / "q004/view_08.png");  // one view without ground truth
+  EvalOptions o = Options();
+  o.ground_truth = plain;
+  o.out_dir = dir_->path() / "eval_plain";
+  o.max_pairs = 0;
+  const EvalResult b = RunEval(o);
+  EXPECT_EQ(b.summary["ground_truth"]["layout"], "query_folders");
+  EXPECT_EQ(b.summary["field"]["scored"].get<size_t>(), 9u);
+  EXPECT_EQ(b.summary["field"]["skipped_no_truth"].get<size_t>(), 1u);
+  ASSERT_FALSE(b.warnings.empty());
+  EXPECT_NE(b.warnings.front().find("q777"), std::string::npos);
+  EXPECT_TRUE(b.summary["cross_view"]["gv_iou"].is_null());
+  EXPECT_TRUE(fs::is_regular_file(o.out_dir / "report.html"));
+  // Queries q000..q003 have the same rows in both runs; their mean is unchanged.
+  const std::string pa = ReadFile(a.out_dir / "per_view.csv"), pb = ReadFile(o.out_dir / "per_view.csv");
+  for (const std::string& row : {"q000,chair,view_00.png", "q003,table,view_08.png"}) {
+    const size_t ia = pa.find(row), ib = pb.find(row);
+    ASSERT_NE(ia, std::string::npos);
+    ASSERT_NE(ib, std::string::npos);
+    EXPECT_EQ(pa.substr(ia, pa.find('\n', ia) - ia), pb.substr(ib, pb.find('\n', ib) - ib));
+  }
+}
+
+TEST_F(EvalStageTest, WithoutCamTheCrossViewMeasuresAreExactlyOne) {
+  TempDir copy;
+  fs::copy(scene_->ws, copy / "ws", fs::copy_options::recursive);
+  refer::TrainStageOptions t;
+  t.workspace = copy / "ws";
+  t.text_model_dir = scene_->text_model;
+  t.train.steps = 10;
+  t.train.tau_every = 100;
+  t.checkpoint_every = 0;
+  t.force = true;
+  t.model.cam_fusion = refer::CamFusion::kNone;
+  refer::RunTrainStage(t);
+  EvalOptions o = Options();
+  o.workspace = copy / "ws";
+  o.max_pairs = 4;
+  const EvalResult r = RunEval(o);
+  EXPECT_DOUBLE_EQ(r.summary["cross_view"]["gv_iou"].get<double>(), 1.0);
+  EXPECT_NEAR(r.summary["cross_view"]["pearson"].get<double>(), 1.0, 1e-9);
+}
+
+TEST_F(EvalStageTest, PoseCheckNeedsNoFieldAndFindsTheIdentity) {
+  EvalOptions o;
+  o.workspace = scene_->ws;
+  o.reference_poses = scene_->ws / "colmap/undistorted/sparse";
+  o.out_dir = dir_->path() / "eval_poses";
+  const EvalResult r = RunEval(o);
+  const nlohmann::json& p = r.summary["poses"];
+  EXPECT_DOUBLE_EQ(p["registered_fraction"].get<double>(), 1.0);
+  EXPECT_NEAR(p["scale"].get<double>(), 1.0, 1e-6);
+  EXPECT_LT(p["median_rotation_deg"].get<double>(), 1e-3);
+  EXPECT_FALSE(r.summary.contains("field"));
+  EXPECT_EQ(Lines(o.out_dir / "poses.csv"), 17u);
+}
+
+TEST_F(EvalStageTest, BadInputLeavesTheWorkspaceAsItWas) {
+  RunEval(Options());
+  const std::string manifest = ReadFile(scene_->ws / "workspace.json");
+  const std::string summary = ReadFile(scene_->ws / "eval/summary.json");
+  auto expect_refused = [&](EvalOptions o, const std::string& part) {
+    try {
+      RunEval(o);
+      ADD_FAILURE() << "expected InputError containing '" << part << "'";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(part), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(ReadFile(scene_->ws / "workspace.json"), manifest);
+    EXPECT_EQ(ReadFile(scene_->ws / "eval/summary.json"), summary);
+    EXPECT_TRUE(!fs::exists(scene_->ws / ".staging") || fs::is_empty(scene_->ws / ".staging"));
+  };
+  EvalOptions o = Options();
+  o.ground_truth = dir_->path() / "empty_truth";
+  fs::create_directories(o.ground_truth);
+  expect_refused(o, "no known layout");
+  // A mask of the wrong size.
+  const fs::path wrong = dir_->path() / "wrong_size";
+  fs::create_directories(wrong / "q000");
+  masks::WriteMaskPng(masks::MaskImage(10, 10, 255), wrong / "q000/view_00.png");
+  o.ground_truth = wrong;
+  expect_refused(o, "10x10");
+  o = Options();
+  o.ground_truth.clear();
+  expect_refused(o, "--ground-truth");
+  o = Options();
+  o.top_k = 0;
+  expect_refused(o, "--top-k");
+  // A workspace without a field.
+  TempDir bare;
+  fs::copy(scene_->ws, bare / "ws", fs::copy_options::recursive);
+  fs::remove_all(bare / "ws/field");
+  fs::remove_all(bare / "ws/eval");
+  o = Options();
+  o.workspace = bare / "ws";
+  EXPECT_THROW(RunEval(o), InputError);
+  EXPECT_FALSE(fs::exists(bare / "ws/eval"));
+}
+
+TEST_F(EvalStageTest, TheReportRendersInHeadlessChromium) {
+  if (RunCommand("command -v chromium").exit_code != 0) GTEST_SKIP() << "chromium is not installed (scripts/setup.sh installs it)";
+  const EvalResult r = RunEval(Options());
+  auto dom = [](const fs::path& page) {
+    return RunCommand("timeout 120 chromium --headless --no-sandbox --disable-gpu --virtual-time-budget=5000 --dump-dom " +
+                      Quote("file://" + fs::absolute(page).string()) + " 2>/dev/null");
+  };
+  const auto good = dom(r.out_dir / "report.html");
+  ASSERT_EQ(good.exit_code, 0) << good.output.substr(0, 500);
+  EXPECT_NE(good.output.find("data-images-ok=\"40\""), std::string::npos) << good.output.substr(0, 800);
+  EXPECT_NE(good.output.find("data-images-broken=\"0\""), std::string::npos);
+  EXPECT_EQ(good.output.find("data-script-error"), std::string::npos);
+  // The check can fail: a copy of the report with one picture gone.
+  TempDir copy;
+  fs::copy(r.out_dir, copy / "eval", fs::copy_options::recursive);
+  fs::remove(copy / "eval/report_files/q000/view_00_heat.png");
+  const auto bad = dom(copy / "eval/report.html");
+  EXPECT_NE(bad.output.find("data-images-broken=\"1\""), std::string::npos) << bad.output.substr(0, 800);
+}
+
+TEST_F(EvalStageTest, CommandLineErrorsAreOneLineAndExitTwo) {
+  if (BinDir().empty()) GTEST_SKIP() << "CARF_BIN_DIR not set";
+  const std::string eval = Quote(BinDir() / "carf_eval");
+  auto one_line = [](const std::string& s) { return !s.empty() && s.find('\n') == s.size() - 1; };
+  auto r = RunCommand(eval + " -w " + Quote(scene_->ws));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(one_line(r.output)) << r.output;
+  r = RunCommand(eval + " -w " + Quote(scene_->ws) + " --ground-truth " + Quote(dir_->path() / "nowhere"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(one_line(r.output)) << r.output;
+  r = RunCommand(eval + " -w " + Quote(scene_->ws) + " --views sideways --ground-truth " + Quote(truth_dir()));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  // Success prints the table and the report's path.
+  r = RunCommand(eval + " -w " + Quote(scene_->ws) + " --ground-truth " + Quote(truth_dir()) + " --text-model " +
+                 Quote(scene_->text_model) + " --out " + Quote(dir_->path() / "eval_cli"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("mIoU over queries (test views)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("report: "), std::string::npos) << r.output;
+}
+
+}  // namespace
+}  // namespace carf::eval
