@@ -4,7 +4,7 @@
 #
 #   1. the --preset quick field: wall time, peak RSS, steps/s, and its test-view
 #      mIoU beside the mIoU of the pseudo masks on the training views (both
-#      against the scene's ground truth, carf_bench_refer);
+#      against the scene's ground truth, carf_eval);
 #   2. steps/s and peak RSS of the same short run rendering from captured
 #      compositing weights and from re-rasterising (--cache-mb 0), side by side.
 #
@@ -23,7 +23,7 @@ src_ws="${WS:-$root/ws_sample}"
 gt="$root/sample_data/tabletop/ground_truth"
 steps="${STEPS:-20}"
 out="${OUT:-$root/docs/bench/refer.json}"
-for exe in carf_train carf_query carf_bench_refer; do
+for exe in carf_train carf_query carf_eval; do
   [[ -x "$bin/$exe" ]] || { echo "bench_refer.sh: $bin/$exe not found; build first" >&2; exit 2; }
 done
 [[ -f "$src_ws/gaussians/point_cloud.ply" ]] || { echo "bench_refer.sh: $src_ws has no Gaussians; run scripts/run_sample.sh" >&2; exit 2; }
@@ -43,9 +43,9 @@ rate() { tail -n 1 "$work/ws/field/log.csv" | cut -d, -f7; }
 read -r q_secs q_rss <<< "$(run quick --preset quick ${QUICK_ARGS:-})"
 q_rate="$(rate)"
 q_steps="$(tail -n 1 "$work/ws/field/log.csv" | cut -d, -f1)"
-"$bin/carf_bench_refer" -w "$work/ws" --ground-truth "$gt" --json "$work/scores.json" > "$work/scores.txt"
-field_miou="$(python3 -c "import json; print(round(json.load(open('$work/scores.json'))['field_test_miou'], 4))")"
-pseudo_miou="$(python3 -c "import json; print(round(json.load(open('$work/scores.json'))['pseudo_train_miou'], 4))")"
+"$bin/carf_eval" -w "$work/ws" --ground-truth "$gt" --out "$work/eval" -q > "$work/scores.txt"
+field_miou="$(python3 -c "import json; print(round(json.load(open('$work/eval/summary.json'))['field']['miou_queries'], 4))")"
+pseudo_miou="$(python3 -c "import json; print(round(json.load(open('$work/eval/summary.json'))['pseudo_masks']['miou_queries'], 4))")"
 
 read -r c_secs c_rss <<< "$(run cached --preset quick --steps "$steps")"
 c_rate="$(rate)"
@@ -60,7 +60,7 @@ printf '%-34s %10s %10s %10s %10s\n' "re-rasterising (--cache-mb 0)" "$steps" "$
 echo
 cat "$work/scores.txt"
 python3 - "$out" <<PY
-import json, sys
+import csv, json, sys
 doc = {
   "scene": "sample_data/tabletop", "gaussians": $gaussians, "machine_cores": $(nproc),
   "quick": {"steps": $q_steps, "seconds": $q_secs, "steps_per_s": $q_rate, "peak_rss_mb": $q_rss,
@@ -70,7 +70,8 @@ doc = {
               "rerasterising": {"seconds": $r_secs, "steps_per_s": $r_rate, "peak_rss_mb": $r_rss}},
   "targets": {"quick_under_180_s": $q_secs < 180, "miou_at_least_0.80": $field_miou >= 0.80,
               "field_above_pseudo": $field_miou > $pseudo_miou},
-  "per_query": json.load(open("$work/scores.json"))["per_query"],
+  "per_query": {r["query"]: {"object": r["object"], "miou": float(r["miou"]), "views": int(r["views"])}
+                for r in csv.DictReader(open("$work/eval/per_query.csv")) if r["miou"]},
 }
 json.dump(doc, open(sys.argv[1], "w"), indent=2)
 print("wrote", sys.argv[1])

@@ -4,6 +4,3 @@ carf_add_library(NAME refer
           src/field_io.cc src/training_data.cc src/train_stage.cc src/field_predictor.cc src/query_images.cc src/query_views.cc src/query.cc
   DEPS carf::core carf::colmap carf::splat carf::recon carf::masks carf::pairs carf::text Eigen3::Eigen
        nlohmann_json::nlohmann_json ${OpenCV_LIBS})
-
-# Scores a field against ground-truth masks (scripts/bench_refer.sh runs it).
-carf_add_app(NAME carf_bench_refer SOURCES bench/bench_refer.cc DEPS carf::refer CLI11::CLI11)

@@ -6,10 +6,14 @@
 #include <fstream>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "carf/colmap/colmap_cli.h"
 #include "carf/colmap/database.h"
 #include "carf/colmap/reconstruction_io.h"
+#include "carf/core/files.h"
 #include "carf/core/workspace.h"
+#include "carf/eval/pose_alignment.h"
 #include "sfm_test_util.h"
 
 namespace carf::testing {
@@ -186,6 +190,17 @@ TEST(TempleRing, CameraCentresMatchGroundTruthAfterSimilarity) {
   RecordProperty("worst_relative_distance_error", std::to_string(worst));
   EXPECT_LT(mean, 0.02);
   EXPECT_LT(worst, 0.05);
+
+  // The same workspace through carf_eval against the published poses, as a user checks a new SfM setting.
+  const auto e = RunCommand(Quote(BinDir() / "carf_eval") + " -q -w " + Quote(tmp / "ws") + " --reference-poses " +
+                            Quote(data / "reference_poses"));
+  ASSERT_EQ(e.exit_code, 0) << e.output;
+  EXPECT_NE(e.output.find("poses: 19 of 19 registered"), std::string::npos) << e.output;
+  const nlohmann::json poses = nlohmann::json::parse(ReadFile(tmp / "ws" / "eval" / "summary.json"))["poses"];
+  RecordProperty("median_rotation_error_deg", std::to_string(poses["median_rotation_deg"].get<double>()));
+  RecordProperty("median_position_error_rel", std::to_string(poses["median_position_rel"].get<double>()));
+  EXPECT_LT(poses["median_rotation_deg"].get<double>(), 1.0);
+  EXPECT_LT(poses["median_position_rel"].get<double>(), 0.01);
 }
 
 // lund_street is a forward walk with little baseline. COLMAP 3.8's mapper is
@@ -240,24 +255,16 @@ TEST(SampleScene, AllViewsRegisterAndMatchTrueCameras) {
   const auto truth = colmap::ReadReconstruction(scene / "ground_truth" / "sparse");
   const auto rec = colmap::ReadReconstruction(tmp / "ws" / "colmap" / "sparse" / "0");
   EXPECT_EQ(rec.images.size(), truth.images.size()) << r.output;
-  Eigen::Matrix3Xd src(3, rec.images.size()), dst(3, rec.images.size());
-  int k = 0;
-  for (const auto& [id, im] : rec.images) {
-    const colmap::Image* gt = truth.FindImageByName(im.name);
-    ASSERT_NE(gt, nullptr) << im.name;
-    src.col(k) = im.ProjectionCenter();
-    dst.col(k) = gt->ProjectionCenter();
-    ++k;
-  }
-  const Eigen::Matrix4d sim = Eigen::umeyama(src, dst, true);
-  double extent = 0, worst = 0;
-  for (int i = 0; i < k; ++i) extent = std::max(extent, (dst.col(i) - dst.rowwise().mean()).norm());
-  for (int i = 0; i < k; ++i) {
-    const Eigen::Vector3d p = (sim * src.col(i).homogeneous()).hnormalized();
-    worst = std::max(worst, (p - dst.col(i)).norm());
-  }
-  RecordProperty("worst_centre_error_over_extent", std::to_string(worst / extent));
-  EXPECT_LT(worst / extent, 0.01);
+  // The pose check users run (carf_eval --reference-poses): a robust similarity, then per-image errors.
+  const eval::PoseAlignment a = eval::AlignPoses(eval::ReadModelPoses(tmp / "ws" / "colmap" / "sparse" / "0"),
+                                                 eval::ReadModelPoses(scene / "ground_truth" / "sparse"), {});
+  double worst = 0;
+  for (const eval::ImagePoseError& e : a.images) worst = std::max(worst, e.position_rel);
+  RecordProperty("worst_centre_error_over_extent", std::to_string(worst));
+  RecordProperty("median_rotation_error_deg", std::to_string(a.median_rotation_deg));
+  EXPECT_DOUBLE_EQ(a.registered_fraction(), 1.0);
+  EXPECT_LT(worst, 0.01);
+  EXPECT_LT(a.median_rotation_deg, 0.5);
 }
 
 }  // namespace

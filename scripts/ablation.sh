@@ -1,0 +1,131 @@
+#!/usr/bin/env bash
+# The paper's Table 4 on our synthetic benchmark: the referring field's
+# variants over several seeded carf_synth scenes and training seeds, scored by
+# carf_eval on each scene's test views; writes docs/bench/ablation.md (a
+# Markdown table, mean ± standard deviation over scenes x seeds) and
+# docs/bench/ablation.json (every run). A benchmark, not a test.
+#
+#   scripts/ablation.sh [BUILD_DIR]                      (default: build)
+#   SCENES="11 12 13" SEEDS="0 1 2" VARIANTS="refersplat gcla cam carf" STEPS=200 scripts/ablation.sh
+#
+# Variants (carf_train flags on top of --preset quick --steps $STEPS):
+#   refersplat  --no-cam --views 1 --selection lerf    the ReferSplat setting (the paper's baseline row)
+#   gcla        --no-cam --views 2 --selection lerf    + GCLA
+#   cam         --views 1 --selection lerf             + CAM
+#   carf        --views 2                              both, cosine selection: CaRF
+#   post, lang  --views 2 --cam-fusion post|lang       the other fusions
+#   views1, views3, views4   --views N                 1-4 GCLA views
+#   carf_lerf   --views 2 --selection lerf             CaRF with the LERF selection
+# The scenes are small on purpose (24 views at 240x180, 5 objects, pretraining
+# capped at 30k Gaussians) so that a CPU finishes the table in hours, not days;
+# SYNTH_ARGS / PRETRAIN_ARGS / TRAIN_ARGS change that.
+set -euo pipefail
+
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+build="${1:-$root/build}"
+bin="$build/bin"
+scenes="${SCENES:-11 12 13}"
+seeds="${SEEDS:-0 1 2}"
+variants="${VARIANTS:-refersplat gcla cam carf post lang views1 views3 views4 carf_lerf}"
+steps="${STEPS:-200}"
+work="${WORK:-/tmp/carf_ablation}"
+out_md="${OUT:-$root/docs/bench/ablation.md}"
+out_json="${out_md%.md}.json"
+synth_args="${SYNTH_ARGS:---views 24 --width 240 --height 180 --objects 5}"
+pretrain_args="${PRETRAIN_ARGS:---quick --max-gaussians 30000}"
+train_args="${TRAIN_ARGS:-}"
+for exe in carf_synth carf_sfm carf_mine_pairs carf_import_masks carf_pretrain carf_train carf_eval; do
+  [[ -x "$bin/$exe" ]] || { echo "ablation.sh: $bin/$exe not found; build first" >&2; exit 2; }
+done
+mkdir -p "$work"
+results="$work/results.jsonl"
+: > "$results"
+
+flags_of() {
+  case "$1" in
+    refersplat) echo "--no-cam --views 1 --selection lerf" ;;
+    gcla) echo "--no-cam --views 2 --selection lerf" ;;
+    cam) echo "--views 1 --selection lerf" ;;
+    carf) echo "--views 2" ;;
+    post) echo "--views 2 --cam-fusion post" ;;
+    lang) echo "--views 2 --cam-fusion lang" ;;
+    views1) echo "--views 1" ;;
+    views3) echo "--views 3" ;;
+    views4) echo "--views 4" ;;
+    carf_lerf) echo "--views 2 --selection lerf" ;;
+    *) echo "ablation.sh: unknown variant '$1'" >&2; exit 2 ;;
+  esac
+}
+
+start=$(date +%s)
+for scene in $scenes; do
+  data="$work/scene_$scene"
+  ws="$work/ws_$scene"
+  if [[ ! -f "$ws/gaussians/point_cloud.ply" ]]; then
+    echo "== scene $scene: synth, sfm, pairs, masks, pretrain"
+    rm -rf "$data" "$ws"
+    # shellcheck disable=SC2086
+    "$bin/carf_synth" --seed "$scene" --out "$data" $synth_args -q
+    "$bin/carf_sfm" --images "$data/images" --workspace "$ws" --single-camera -q
+    "$bin/carf_mine_pairs" --workspace "$ws" -q
+    "$bin/carf_import_masks" --workspace "$ws" --queries "$data/queries.txt" --masks "$data/masks" -q
+    # shellcheck disable=SC2086
+    "$bin/carf_pretrain" --workspace "$ws" --test-views "$data/ground_truth/test_views.txt" $pretrain_args -q
+  fi
+  for variant in $variants; do
+    for seed in $seeds; do
+      t0=$(date +%s)
+      # shellcheck disable=SC2046,SC2086
+      "$bin/carf_train" --workspace "$ws" --preset quick --steps "$steps" --seed "$seed" --force -q \
+        $(flags_of "$variant") $train_args
+      t1=$(date +%s)
+      eval_dir="$work/eval_${scene}_${variant}_${seed}"
+      "$bin/carf_eval" --workspace "$ws" --ground-truth "$data/ground_truth" --out "$eval_dir" --max-pairs 8 -q > /dev/null
+      python3 - "$eval_dir/summary.json" "$scene" "$variant" "$seed" "$((t1 - t0))" >> "$results" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+print(json.dumps({"scene": int(sys.argv[2]), "variant": sys.argv[3], "seed": int(sys.argv[4]),
+                  "train_seconds": int(sys.argv[5]), "miou": s["field"]["miou_queries"],
+                  "miou_objects": s["field"]["miou_objects"], "by_level": s["field"]["miou_by_level"],
+                  "pseudo_miou": s["pseudo_masks"]["miou_queries"], "gv_iou": s["cross_view"]["gv_iou"],
+                  "pearson": s["cross_view"]["pearson"]}))
+PY
+      tail -n 1 "$results"
+    done
+  done
+done
+elapsed=$(( $(date +%s) - start ))
+
+python3 - "$results" "$out_md" "$out_json" "$elapsed" "$steps" "$synth_args" "$pretrain_args" "$(nproc)" <<'PY'
+import json, statistics, sys
+rows = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
+out_md, out_json, elapsed, steps, synth, pretrain, cores = sys.argv[2:9]
+def ms(v):
+    v = [x for x in v if x is not None]
+    if not v: return "–"
+    return f"{statistics.mean(v):.3f} ± {statistics.stdev(v):.3f}" if len(v) > 1 else f"{v[0]:.3f}"
+order, seen = [], set()
+for r in rows:
+    if r["variant"] not in seen: seen.add(r["variant"]); order.append(r["variant"])
+scenes = sorted({r["scene"] for r in rows})
+lines = ["# Ablation on synthetic scenes (scripts/ablation.sh)", "",
+         f"carf_synth seeds {', '.join(map(str, scenes))} ({synth}); carf_pretrain {pretrain}; "
+         f"carf_train --preset quick --steps {steps}; test-view mIoU over queries (carf_eval, logit >= 0), "
+         f"mean ± standard deviation over scenes x training seeds; {len(rows)} runs in {int(elapsed) / 3600:.2f} h on {cores} cores.", "",
+         "| variant | runs | mIoU | mIoU noun | mIoU attribute | mIoU spatial | GV-IoU | Pearson | " +
+         " | ".join(f"scene {s}" for s in scenes) + " |",
+         "|---" * (8 + len(scenes)) + "|"]
+for v in order:
+    rs = [r for r in rows if r["variant"] == v]
+    lvl = lambda k: ms([r["by_level"].get(k) for r in rs])
+    per_scene = [ms([r["miou"] for r in rs if r["scene"] == s]) for s in scenes]
+    lines.append(f"| {v} | {len(rs)} | {ms([r['miou'] for r in rs])} | {lvl('noun')} | {lvl('attribute')} | {lvl('spatial')} | "
+                 f"{ms([r['gv_iou'] for r in rs])} | {ms([r['pearson'] for r in rs])} | " + " | ".join(per_scene) + " |")
+pseudo = ms([r["pseudo_miou"] for r in rows if r["variant"] == order[0]])
+lines += ["", f"Pseudo masks on the training views against the same ground truth: {pseudo}.", ""]
+open(out_md, "w").write("\n".join(lines))
+json.dump({"runs": rows, "elapsed_s": int(elapsed), "steps": int(steps), "synth_args": synth,
+           "pretrain_args": pretrain}, open(out_json, "w"), indent=1)
+print("\n".join(lines))
+print("wrote", out_md, "and", out_json)
+PY
