@@ -77,7 +77,7 @@ for scene in $scenes; do
       t0=$(date +%s)
       # shellcheck disable=SC2046,SC2086
       "$bin/carf_train" --workspace "$ws" --preset quick --steps "$steps" --seed "$seed" --force -q \
-        $(flags_of "$variant") $train_args
+        $(flags_of "$variant") $train_args > "$work/train_${scene}_${variant}_${seed}.log"
       t1=$(date +%s)
       eval_dir="$work/eval_${scene}_${variant}_${seed}"
       "$bin/carf_eval" --workspace "$ws" --ground-truth "$data/ground_truth" --out "$eval_dir" --max-pairs 8 -q > /dev/null
