@@ -30,7 +30,7 @@ void PrintSummary(const nlohmann::json& s, const carf::eval::EvalResult& r) {
     if (!c["gv_iou"].is_null()) {
       std::cout << fmt::format("{:<44} {:>8.4f}\n", fmt::format("GV-IoU (top {}, {} pairs)", c.value("top_k", 0.0), c.value("pairs", 0)),
                                c["gv_iou"].get<double>());
-      std::cout << fmt::format("{:<44} {:>8.4f}\n", "Pearson of per-Gaussian logits", c["pearson"].get<double>());
+      std::cout << fmt::format("{:<44} {:>8.4f}\n", "Pearson of per-Gaussian responses", c["pearson"].get<double>());
     }
     std::cout << fmt::format("{:<44} {:>8}\n", "scored (query, view)", f.value("scored", 0));
     std::cout << fmt::format("{:<44} {:>8}\n", "skipped: no / empty ground truth",

@@ -1,6 +1,7 @@
 // carf_eval end to end on the small synthetic workspace of the field tests:
 // the scores equal a direct computation, layouts agree, views without ground
-// truth are skipped, the cross-view measures behave (exactly 1 without CAM),
+// truth are skipped, the per-Gaussian responses of the cross-view analysis
+// match their naive definition,
 // the pose check finds the identity, bad input leaves the workspace as it
 // was, and the report renders in headless Chromium with every picture.
 #include <gtest/gtest.h>
@@ -13,9 +14,12 @@
 #include "carf/core/files.h"
 #include "carf/eval/evaluate.h"
 #include "carf/masks/mask_io.h"
+#include "carf/eval/cross_view.h"
+#include "carf/refer/field_predictor.h"
 #include "carf/refer/query.h"
 #include "carf/refer/train_stage.h"
 #include "refer/workspace_scene.h"
+#include "carf/splat/weight_cache.h"
 #include "testing/test_util.h"
 
 namespace carf::eval {
@@ -180,24 +184,38 @@ TEST_F(EvalStageTest, AnotherLayoutGivesTheSameScoresAndMissingTruthIsSkipped) {
   }
 }
 
-TEST_F(EvalStageTest, WithoutCamTheCrossViewMeasuresAreExactlyOne) {
-  TempDir copy;
-  fs::copy(scene_->ws, copy / "ws", fs::copy_options::recursive);
-  refer::TrainStageOptions t;
-  t.workspace = copy / "ws";
-  t.text_model_dir = scene_->text_model;
-  t.train.steps = 10;
-  t.train.tau_every = 100;
-  t.checkpoint_every = 0;
-  t.force = true;
-  t.model.cam_fusion = refer::CamFusion::kNone;
-  refer::RunTrainStage(t);
-  EvalOptions o = Options();
-  o.workspace = copy / "ws";
-  o.max_pairs = 4;
-  const EvalResult r = RunEval(o);
-  EXPECT_DOUBLE_EQ(r.summary["cross_view"]["gv_iou"].get<double>(), 1.0);
-  EXPECT_NEAR(r.summary["cross_view"]["pearson"].get<double>(), 1.0, 1e-9);
+TEST_F(EvalStageTest, RenderedResponsesAreTheWeightedMeansOfTheRenderedLogit) {
+  // The naive definition, from the forward's captured compositing weights:
+  // weight_i = sum_p w_i(p), response_i = sum_p w_i(p) M(p) / weight_i.
+  const Workspace ws = Workspace::Open(scene_->ws, Workspace::Mode::kReadOnly);
+  std::unique_ptr<refer::FieldPredictor> p = refer::FieldPredictor::Load(ws, scene_->text_model);
+  const splat::RasterCamera& cam = scene_->cameras[3];
+  const std::vector<float> logits = p->Logits("the wooden table", {cam}).front();
+  const refer::FieldPredictor::Responses r = p->RenderedResponses(logits, cam);
+  splat::RasterContext<float> ctx;
+  splat::RasterOutput<float> out;
+  splat::RasterizeForward(splat::FeatureInputs(p->gaussians(), logits.data(), 1), cam, splat::RasterOptions{}, &ctx, &out);
+  splat::CompositingWeights w;
+  splat::CaptureCompositingWeights(ctx, &w);
+  std::vector<double> weight(logits.size(), 0.0), weighted(logits.size(), 0.0);
+  for (size_t px = 0; px + 1 < w.offsets.size(); ++px) {
+    for (uint64_t e = w.offsets[px]; e < w.offsets[px + 1]; ++e) {
+      weight[w.ids[e]] += w.weights[e];
+      weighted[w.ids[e]] += w.weights[e] * out.image[px];
+    }
+  }
+  size_t visible = 0;
+  for (size_t i = 0; i < logits.size(); ++i) {
+    EXPECT_NEAR(r.weight[i], weight[i], 1e-4 * (1 + weight[i])) << i;
+    if (weight[i] < kMinVisibleWeight) continue;
+    ++visible;
+    EXPECT_NEAR(r.response[i], weighted[i] / weight[i], 1e-3 * (1 + std::abs(weighted[i] / weight[i]))) << i;
+  }
+  EXPECT_GT(visible, 100u);
+  // Across a view pair the cross-view measures are then below 1 even without CAM (occlusion, blending).
+  const nlohmann::json cv = RunEval(Options()).summary["cross_view"];
+  EXPECT_LT(cv["gv_iou"].get<double>(), 1.0);
+  EXPECT_GT(cv["pearson"].get<double>(), 0.3);
 }
 
 TEST_F(EvalStageTest, PoseCheckNeedsNoFieldAndFindsTheIdentity) {

@@ -60,8 +60,8 @@ TEST(CrossView, TopKTakesTheLargestWithTiesByIndex) {
 
 TEST(CrossView, GvIouAndPearsonOnCraftedLogits) {
   // 10 Gaussians; 8 and 9 are not visible in b. Top 40% of the 8 visible = 4 (ceil 3.2).
-  const std::vector<int> ra = {1, 1, 1, 1, 1, 1, 1, 1, 1, 1}, rb = {2, 2, 2, 2, 2, 2, 2, 2, 0, 0};
-  const std::vector<uint32_t> v = JointlyVisible(ra, rb);
+  const std::vector<float> wa = {1, 1, 1, 1, 1, 1, 1, 1, 1, 1}, wb = {2, 2, 2, 2, 2, 2, 2, 0.5, 0.01f, 0};
+  const std::vector<uint32_t> v = JointlyVisible(wa, wb);  // 0.01 is below the visibility weight
   ASSERT_EQ(v.size(), 8u);
   const std::vector<float> a = {8, 7, 6, 5, 4, 3, 2, 1, 100, 100};
   const std::vector<float> b = {8, 7, 1, 2, 6, 5, 4, 3, -100, -100};

@@ -8,11 +8,11 @@
 
 namespace carf::eval {
 
-std::vector<uint32_t> JointlyVisible(const std::vector<int>& radii_a, const std::vector<int>& radii_b) {
-  if (radii_a.size() != radii_b.size()) ThrowInput("radii of different lengths ({} and {})", radii_a.size(), radii_b.size());
+std::vector<uint32_t> JointlyVisible(const std::vector<float>& weight_a, const std::vector<float>& weight_b, float min_weight) {
+  if (weight_a.size() != weight_b.size()) ThrowInput("weights of different lengths ({} and {})", weight_a.size(), weight_b.size());
   std::vector<uint32_t> out;
-  for (size_t i = 0; i < radii_a.size(); ++i) {
-    if (radii_a[i] > 0 && radii_b[i] > 0) out.push_back(static_cast<uint32_t>(i));
+  for (size_t i = 0; i < weight_a.size(); ++i) {
+    if (weight_a[i] >= min_weight && weight_b[i] >= min_weight) out.push_back(static_cast<uint32_t>(i));
   }
   return out;
 }

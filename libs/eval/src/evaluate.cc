@@ -179,22 +179,13 @@ void ScorePseudoMasks(Workspace& ws, const FieldInputs& in, FieldScores* s) {
   }
 }
 
-// Visibility (radius > 0) of every Gaussian under a camera, by rendering zeros.
-std::vector<int> Radii(refer::FieldPredictor& p, const splat::RasterCamera& camera) {
-  return p.Render(std::vector<float>(p.gaussians().size(), 0.0f), camera).radii;
-}
-
 void ScoreField(const FieldInputs& in, const EvalOptions& o, const fs::path& out, FieldScores* s) {
   refer::FieldPredictor& p = *in.predictor;
   std::vector<splat::RasterCamera> cameras, pair_cameras;
   for (const refer::QueryView& v : in.views) cameras.push_back(v.camera);
   for (const refer::QueryView& v : in.pair_views) pair_cameras.push_back(v.camera);
   std::map<std::string, size_t> pair_index;
-  std::vector<std::vector<int>> pair_radii;
-  for (size_t i = 0; i < in.pair_views.size(); ++i) {
-    pair_index[in.pair_views[i].name] = i;
-    pair_radii.push_back(Radii(p, in.pair_views[i].camera));
-  }
+  for (size_t i = 0; i < in.pair_views.size(); ++i) pair_index[in.pair_views[i].name] = i;
   std::set<std::string> photos_written;
   ProgressBar bar("eval", static_cast<int64_t>(in.queries.size()));
   for (const QueryInfo& q : in.queries) {
@@ -237,10 +228,13 @@ void ScoreField(const FieldInputs& in, const EvalOptions& o, const fs::path& out
     }
     if (!in.pairs.empty()) {
       const std::vector<std::vector<float>> pl = p.Logits(q.text, pair_cameras);
+      std::vector<refer::FieldPredictor::Responses> responses;
+      for (size_t v = 0; v < in.pair_views.size(); ++v) responses.push_back(p.RenderedResponses(pl[v], pair_cameras[v]));
       for (const pairs::PairRow& pr : in.pairs) {
-        const size_t a = pair_index.at(pr.view_a), b = pair_index.at(pr.view_b);
-        const std::vector<uint32_t> visible = JointlyVisible(pair_radii[a], pair_radii[b]);
-        s->pairs.push_back({q.id, pr.view_a, pr.view_b, ScoreCrossView(pl[a], pl[b], visible, o.top_k)});
+        const auto& ra = responses[pair_index.at(pr.view_a)];
+        const auto& rb = responses[pair_index.at(pr.view_b)];
+        const std::vector<uint32_t> visible = JointlyVisible(ra.weight, rb.weight);
+        s->pairs.push_back({q.id, pr.view_a, pr.view_b, ScoreCrossView(ra.response, rb.response, visible, o.top_k)});
       }
     }
     bar.Advance();

@@ -68,7 +68,7 @@ constexpr const char* kStyle = R"(<style>
 body{font-family:system-ui,sans-serif;margin:24px;color:#222}
 table{border-collapse:collapse;margin:8px 0 20px}
 td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}
-td:first-child,th:first-child{text-align:left}
+td:first-child,th:first-child,td.t,th.t{text-align:left}
 .views{display:flex;flex-wrap:wrap;gap:12px}
 .view{border:1px solid #ddd;padding:6px}
 .view img{width:160px;margin-right:2px;image-rendering:pixelated}
@@ -139,13 +139,13 @@ std::string SummaryTable(const nlohmann::json& s) {
   row("mIoU over queries (pseudo masks, training views)", p.value("miou_queries", nlohmann::json()));
   const nlohmann::json c = s.value("cross_view", nlohmann::json::object());
   row("GV-IoU (top " + Num(c.value("top_k", 0.0), 2) + ")", c.value("gv_iou", nlohmann::json()));
-  row("Pearson ρ of per-Gaussian logits", c.value("pearson", nlohmann::json()));
+  row("Pearson ρ of per-Gaussian responses", c.value("pearson", nlohmann::json()));
   row("view pairs", c.value("pairs", nlohmann::json()));
   return t + "</table>";
 }
 
 std::string QueryTable(const ReportInput& in) {
-  std::string t = "<table><tr><th>query</th><th>text</th><th>object</th><th>level</th><th>views</th><th>mIoU</th>"
+  std::string t = "<table><tr><th>query</th><th class='t'>text</th><th class='t'>object</th><th class='t'>level</th><th>views</th><th>mIoU</th>"
                   "<th>precision</th><th>recall</th><th>pseudo mIoU</th><th>GV-IoU</th><th>ρ</th></tr>";
   std::vector<const QueryInfo*> order;
   for (const QueryInfo& q : in.queries) order.push_back(&q);
@@ -159,7 +159,7 @@ std::string QueryTable(const ReportInput& in) {
     const auto p = in.pseudo.find(q->id);
     const auto c = in.pairs.find(q->id);
     const bool scored = f != in.field.end();
-    t += fmt::format("<tr><td><a href='#{0}'>{0}</a></td><td>{1}</td><td>{2}</td><td>{3}</td><td>{4}</td><td{5}>{6}</td>"
+    t += fmt::format("<tr><td><a href='#{0}'>{0}</a></td><td class='t'>{1}</td><td class='t'>{2}</td><td class='t'>{3}</td><td>{4}</td><td{5}>{6}</td>"
                      "<td>{7}</td><td>{8}</td><td>{9}</td><td>{10}</td><td>{11}</td></tr>",
                      HtmlEscape(q->id), HtmlEscape(q->text), HtmlEscape(q->object), LanguageLevelName(q->level),
                      scored ? f->second.views : 0, scored && f->second.miou < 0.5 ? " class='bad'" : "",

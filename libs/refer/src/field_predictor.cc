@@ -85,4 +85,35 @@ LogitImage FieldPredictor::Render(const std::vector<float>& logits, const splat:
   return out;
 }
 
+FieldPredictor::Responses FieldPredictor::RenderedResponses(const std::vector<float>& logits,
+                                                             const splat::RasterCamera& camera) {
+  // Two channels (the logit and a constant 1): the backward of sum_p [M(p), 1] . image(p)
+  // with respect to the channel values is exactly [sum_p w_i M(p), sum_p w_i].
+  const size_t n = gaussians_.size();
+  std::vector<float> channels(2 * n);
+  for (size_t i = 0; i < n; ++i) {
+    channels[2 * i] = logits[i];
+    channels[2 * i + 1] = 1.0f;
+  }
+  splat::RasterOptions raster;
+  raster.render_depth = false;
+  raster.channel_grads_only = true;
+  const splat::RasterInputs<float> inputs = splat::FeatureInputs(gaussians_, channels.data(), 2);
+  splat::RasterizeForward(inputs, camera, raster, &context_, &output_);
+  const size_t plane = static_cast<size_t>(output_.width) * static_cast<size_t>(output_.height);
+  std::vector<float> image_grad(2 * plane, 1.0f);
+  std::copy_n(output_.image.begin(), plane, image_grad.begin());  // channel 0: M(p)
+  splat::RasterOutputGrads<float> og;
+  og.image = image_grad.data();
+  splat::RasterizeBackward(inputs, camera, raster, og, &context_, &grads_);
+  Responses r;
+  r.response.assign(n, 0.0f);
+  r.weight.assign(n, 0.0f);
+  for (size_t i = 0; i < n; ++i) {
+    r.weight[i] = grads_.features[2 * i + 1];
+    if (r.weight[i] > 0) r.response[i] = grads_.features[2 * i] / r.weight[i];
+  }
+  return r;
+}
+
 }  // namespace carf::refer

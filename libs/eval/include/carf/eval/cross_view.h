@@ -1,6 +1,8 @@
-// The paper's cross-view analysis (§5.4) on per-Gaussian logits predicted
-// under two cameras: GV-IoU of the top-k Gaussian sets and the Pearson
-// correlation of the logits, both over the Gaussians visible in both views.
+// The paper's cross-view analysis (§5.4) on per-Gaussian responses of two
+// views: GV-IoU of the top-k Gaussian sets and the Pearson correlation of the
+// responses, both over the Gaussians visible in both views. The responses are
+// the views' rendered logits taken back onto the Gaussians
+// (refer::FieldPredictor::RenderedResponses; docs/eval.md says why).
 #pragma once
 
 #include <cstddef>
@@ -9,8 +11,13 @@
 
 namespace carf::eval {
 
-// Indices i with visible_a[i] && visible_b[i], ascending.
-std::vector<uint32_t> JointlyVisible(const std::vector<int>& radii_a, const std::vector<int>& radii_b);
+// A Gaussian counts as visible in a view when its compositing weights there sum to at least this
+// (a twentieth of a pixel fully covered): occluded and off-screen ones fall below.
+inline constexpr float kMinVisibleWeight = 0.05f;
+
+// Indices i with weight_a[i] >= min_weight and weight_b[i] >= min_weight, ascending.
+std::vector<uint32_t> JointlyVisible(const std::vector<float>& weight_a, const std::vector<float>& weight_b,
+                                     float min_weight = kMinVisibleWeight);
 
 // The ceil(fraction * |candidates|) candidates (at least one when any) with
 // the largest logits, ties broken by the smaller index; sorted ascending.

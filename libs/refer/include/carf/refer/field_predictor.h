@@ -50,6 +50,18 @@ class FieldPredictor {
   std::vector<float> MeanCameraLogits(const std::string& text);
   LogitImage Render(const std::vector<float>& logits, const splat::RasterCamera& camera);
 
+  // The rendered mask logit of `camera` taken back onto the Gaussians: for each
+  // Gaussian i, weight[i] = sum over pixels of its compositing weight w_i(p),
+  // response[i] = sum_p w_i(p) M(p) / weight[i] (0 where weight is 0), with M
+  // the rendered logit image. Unlike the raw logits (which under the paper's
+  // additive CAM differ across views by one offset only), this is what the
+  // view's segmentation says about each Gaussian, occlusion and blending
+  // included: the per-Gaussian response of the cross-view analysis.
+  struct Responses {
+    std::vector<float> response, weight;
+  };
+  Responses RenderedResponses(const std::vector<float>& logits, const splat::RasterCamera& camera);
+
  private:
   FieldPredictor() = default;
   std::vector<std::vector<float>> LogitsFor(const std::string& text, const std::vector<RowVec<float>>& cameras);
@@ -62,6 +74,7 @@ class FieldPredictor {
   Mat<float> positions_;
   splat::RasterContext<float> context_;
   splat::RasterOutput<float> output_;
+  splat::RasterGradients<float> grads_;
 };
 
 }  // namespace carf::refer
