@@ -73,6 +73,9 @@ int main(int argc, char** argv) {
     app.add_option("--out", out, "Output folder (default WS/eval, recorded in workspace.json)");
     app.add_option("--text-model", text_model, "Text model folder (must be the one the field was trained with)");
     app.add_flag("--open", open, "Open the report in the desktop's browser when done");
+    app.add_flag("--force", o.force, "Evaluate even when WS/eval is up to date");
+    app.add_flag("--check", o.check,
+                 "Print whether WS/eval is up to date (exit 0) or would be rewritten and why (exit 3); change nothing");
     common.Add(app);
     int exit_code = 0;
     if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;

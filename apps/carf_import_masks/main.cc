@@ -28,6 +28,7 @@ int RunImportMasks(int argc, char** argv) {
                "Resample masks whose size matches neither the original nor the undistorted image (nearest neighbour)");
   app.add_flag("--keep-empty", options.keep_empty, "Store empty masks as \"no object in this view\" instead of skipping");
   app.add_flag("--force", options.force, "Import even when the masks are up to date");
+  app.add_flag("--check", options.check, "Print whether the stage is up to date (exit 0) or would run and why (exit 3); change nothing");
   common.Add(app);
   int exit_code = 0;
   if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;

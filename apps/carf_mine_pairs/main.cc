@@ -32,6 +32,7 @@ int RunMinePairs(int argc, char** argv) {
   app.add_option("--model", model,
                  "Sparse model folder to use instead of WS/colmap/undistorted/sparse or WS/colmap/sparse/0");
   app.add_flag("--force", options.force, "Recompute even when the pairs are up to date");
+  app.add_flag("--check", options.check, "Print whether the stage is up to date (exit 0) or would run and why (exit 3); change nothing");
   common.Add(app);
   int exit_code = 0;
   if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;

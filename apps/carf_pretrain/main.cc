@@ -53,7 +53,7 @@ int RunPretrain(int argc, char** argv) {
                "WS/gaussians/{point_cloud.ply,metrics.json,renders/,log.csv,checkpoint/}."};
   carf::CommonFlags common;
   std::string workspace, device = "auto";
-  bool quick = false, resume = false, force = false, no_renders = false;
+  bool quick = false, resume = false, force = false, no_renders = false, check = false;
   Override<int64_t> steps, densify_from, densify_until, densify_interval, opacity_reset, sh_interval,
       checkpoint_every, log_every, resolution_schedule;
   Override<double> images_scale, grad_threshold, prune_opacity, ssim_lambda;
@@ -98,6 +98,7 @@ int RunPretrain(int argc, char** argv) {
                  "(default: the recorded split, else --test-every)");
   app.add_flag("--resume", resume, "Continue from WS/gaussians/checkpoint/state.bin (same flags; --steps may grow)");
   app.add_flag("--force", force, "Retrain even when the outputs are up to date");
+  app.add_flag("--check", check, "Print whether the stage is up to date (exit 0) or would run and why (exit 3); change nothing");
   app.add_flag("--no-renders", no_renders, "Do not save renders of the held-out views");
   app.add_option("--device", device, "cpu, cuda or auto")->capture_default_str();
   common.Add(app);
@@ -109,6 +110,7 @@ int RunPretrain(int argc, char** argv) {
   options.workspace = workspace;
   options.resume = resume;
   options.force = force;
+  options.check = check;
   options.test_views_file = test_views;
   options.device = carf::ResolveDevice(device) == carf::Device::kCuda ? carf::splat::RasterDevice::kCuda
                                                                      : carf::splat::RasterDevice::kCpu;

@@ -43,8 +43,9 @@ int main(int argc, char** argv) {
         ->capture_default_str();
     app.add_option("--threads", sfm.num_threads, "COLMAP threads (-1 = all cores)")->capture_default_str();
     app.add_option("--colmap", sfm.colmap_binary, "COLMAP executable (default: $CARF_COLMAP or colmap on PATH)");
-    bool force = false;
+    bool force = false, check = false;
     app.add_flag("--force", force, "Rerun even when the workspace already holds results for these inputs and flags");
+    app.add_flag("--check", check, "Print whether the stage is up to date (exit 0) or would run and why (exit 3); change nothing");
     common.Add(app);
     int exit_code = 0;
     if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;
@@ -57,12 +58,14 @@ int main(int argc, char** argv) {
     if (!images.empty()) {
       sfm.images_dir = images;
       sfm.force = force;
+      sfm.check = check;
       if (max_image_size > 0) sfm.max_image_size = max_image_size;
       summary = carf::colmap::RunSfm(sfm, workspace);
     } else {
       import.colmap_dir = colmap_project;
       import.images_dir = import_images;
       import.force = force;
+      import.check = check;
       import.colmap_binary = sfm.colmap_binary;
       if (max_image_size > 0) import.max_image_size = max_image_size;
       summary = carf::colmap::ImportColmapProject(import, workspace);

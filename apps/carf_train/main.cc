@@ -33,7 +33,7 @@ int RunTrain(int argc, char** argv) {
   carf::CommonFlags common;
   std::string workspace, preset = "paper", device = "auto", fusion = "mlp", selection = "cosine", test_views,
                          text_model;
-  bool no_cam = false, resume = false, force = false;
+  bool no_cam = false, resume = false, force = false, check = false;
   double cache_mb = -1;
   int64_t checkpoint_every = 500, log_every = 10;
   Override<int64_t> steps;
@@ -75,6 +75,7 @@ int RunTrain(int argc, char** argv) {
   app.add_option("--log-every", log_every, "Steps between rows of field/log.csv")->capture_default_str();
   app.add_flag("--resume", resume, "Continue from WS/field/checkpoint/state.bin (same flags and thread count; --steps may grow)");
   app.add_flag("--force", force, "Retrain even when up to date; with --test-views, re-split");
+  app.add_flag("--check", check, "Print whether the stage is up to date (exit 0) or would run and why (exit 3); change nothing");
   app.add_option("--device", device, "cpu, cuda or auto")->capture_default_str();
   common.Add(app);
   int exit_code = 0;
@@ -104,6 +105,7 @@ int RunTrain(int argc, char** argv) {
   options.text_model_dir = text_model;
   options.resume = resume;
   options.force = force;
+  options.check = check;
   options.cache_mb = cache_mb;
   options.checkpoint_every = checkpoint_every;
   options.log_every = log_every;

@@ -31,6 +31,14 @@ TEST(Workspace, CreateWritesManifestAndReopens) {
   EXPECT_FALSE(ws.IsUpToDate("sfm", {{"images", "fnv1a64:1"}}, {{"a", 1}}));
   EXPECT_FALSE(ws.IsUpToDate("sfm", {{"images", "fnv1a64:0"}}, {{"a", 2}}));
   EXPECT_FALSE(ws.IsUpToDate("pretrain", {}, {}));
+  // The reasons name the first difference.
+  EXPECT_EQ(ws.WhyOutOfDate("sfm", {{"images", "fnv1a64:0"}}, {{"a", 1}}), "");
+  EXPECT_EQ(ws.WhyOutOfDate("pretrain", {}, {}), "never run");
+  EXPECT_EQ(ws.WhyOutOfDate("sfm", {{"images", "fnv1a64:0"}}, {{"a", 2}}), "flags changed: a (1 -> 2)");
+  EXPECT_EQ(ws.WhyOutOfDate("sfm", {{"images", "fnv1a64:1"}}, {{"a", 1}}),
+            "input changed: images (\"fnv1a64:0\" -> \"fnv1a64:1\")");
+  EXPECT_EQ(ws.WhyOutOfDate("sfm", {{"images", "fnv1a64:0"}}, {{"a", 1}, {"b", true}}), "flags changed: b (new)");
+  EXPECT_EQ(ws.WhyOutOfDate("sfm", nlohmann::json::object(), {{"a", 1}}), "input changed: images (gone)");
 }
 
 TEST(Workspace, FailureKeepsLastSuccess) {

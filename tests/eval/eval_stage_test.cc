@@ -12,6 +12,7 @@
 
 #include "carf/core/error.h"
 #include "carf/core/files.h"
+#include "carf/core/stage_check.h"
 #include "carf/eval/evaluate.h"
 #include "carf/masks/mask_io.h"
 #include "carf/eval/cross_view.h"
@@ -145,6 +146,24 @@ TEST_F(EvalStageTest, ScoresEqualADirectComputationAndEveryFileIsWritten) {
     EXPECT_TRUE(fs::is_regular_file(r.out_dir / (*it)[1].str())) << (*it)[1].str();
   }
   EXPECT_EQ(images, 40u);  // 10 scored (query, view) x 4 pictures
+
+  // Recorded with its inputs: --check says up to date until something it read changes.
+  auto outcome = [](EvalOptions o) -> std::string {
+    o.check = true;
+    try {
+      RunEval(o);
+    } catch (const StageCheckOutcome& c) {
+      return c.what();
+    }
+    return "no outcome";
+  };
+  EXPECT_EQ(outcome(Options()), "eval: up to date");
+  EvalOptions other = Options();
+  other.top_k = 0.1;
+  EXPECT_EQ(outcome(other), "eval: would run: flags changed: top_k (0.05 -> 0.1)");
+  const std::string before = ReadFile(r.out_dir / "summary.json");
+  EXPECT_EQ(RunEval(Options()).summary.dump(), nlohmann::json::parse(before).dump());  // skipped: same summary
+  EXPECT_EQ(ReadFile(r.out_dir / "summary.json"), before);
 }
 
 TEST_F(EvalStageTest, AnotherLayoutGivesTheSameScoresAndMissingTruthIsSkipped) {

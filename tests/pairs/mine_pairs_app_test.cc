@@ -145,7 +145,20 @@ TEST_F(MinePairsApp, PrefersUndistortedModel) {
 
 TEST_F(MinePairsApp, UpToDateRunIsSkippedUnlessForced) {
   WriteModel("colmap/sparse/0", AppModel());
+  // --check says what a run would do and changes nothing (what carf_pipeline plans with).
+  auto c = Mine("--check");
+  EXPECT_EQ(c.exit_code, 3) << c.output;
+  EXPECT_EQ(c.output, "pairs: would run: never run\n");
+  EXPECT_FALSE(fs::exists(ws_ / "pairs"));
   ASSERT_EQ(Mine("").exit_code, 0);
+  c = Mine("--check");
+  EXPECT_EQ(c.exit_code, 0) << c.output;
+  EXPECT_EQ(c.output, "pairs: up to date\n");
+  c = Mine("--check --min-overlap 0.5");
+  EXPECT_EQ(c.exit_code, 3) << c.output;
+  EXPECT_NE(c.output.find("pairs: would run: flags changed: min_overlap"), std::string::npos) << c.output;
+  c = Mine("--check --force");
+  EXPECT_EQ(c.output, "pairs: would run: forced (--force)\n");
   auto r = Mine("");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("up to date"), std::string::npos) << r.output;

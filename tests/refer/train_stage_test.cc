@@ -9,6 +9,7 @@
 
 #include "carf/core/error.h"
 #include "carf/core/files.h"
+#include "carf/core/stage_check.h"
 #include "carf/core/workspace.h"
 #include "carf/masks/mask_image.h"
 #include "carf/refer/field_io.h"
@@ -157,9 +158,27 @@ TEST_F(TrainStageTest, ResumeContinuesBitForBit) {
   EXPECT_EQ(ReadField(scene_.ws / "field").params, want);
 }
 
+// --check (carf_pipeline's plan): the run's own decision, reported, nothing written.
+std::string CheckOutcome(TrainStageOptions o) {
+  o.check = true;
+  try {
+    RunTrainStage(o);
+  } catch (const StageCheckOutcome& c) {
+    return c.what();
+  }
+  return "no outcome";
+}
+
 TEST_F(TrainStageTest, SameSeedSameFieldAndUpToDateSkips) {
+  EXPECT_EQ(CheckOutcome(SmallRun(scene_, 15)), "train: would run: never run");
+  EXPECT_FALSE(fs::exists(scene_.ws / "field"));
   RunTrainStage(SmallRun(scene_, 15));
   const AlignedVector<float> a = ReadField(scene_.ws / "field").params;
+  EXPECT_EQ(CheckOutcome(SmallRun(scene_, 15)), "train: up to date");
+  TrainStageOptions seeded = SmallRun(scene_, 15);
+  seeded.train.seed = 5;
+  EXPECT_EQ(CheckOutcome(seeded), "train: would run: flags changed: training.seed (0 -> 5)");
+  EXPECT_EQ(ReadField(scene_.ws / "field").params, a);
   EXPECT_TRUE(RunTrainStage(SmallRun(scene_, 15)).skipped_up_to_date);
   TrainStageOptions again = SmallRun(scene_, 15);
   again.force = true;

@@ -83,7 +83,7 @@ SfmSummary ImportColmapProject(const ImportOptions& options, const fs::path& wor
   const ColmapCli cli(options.colmap_binary);
   if (run_undistorter) log::Info("using {}", cli.Version());
 
-  Workspace ws = Workspace::Open(workspace_dir, Workspace::Mode::kCreate);
+  Workspace ws = internal::OpenSfmWorkspace(workspace_dir, options.check, options.force);
   std::vector<fs::path> names;
   for (const Image* im : images) names.emplace_back(im->name);
   nlohmann::json inputs = {{"images", FingerprintFiles(images_dir, names)}};
@@ -93,7 +93,7 @@ SfmSummary ImportColmapProject(const ImportOptions& options, const fs::path& wor
   }
 
   SfmSummary summary;
-  if (internal::RecordedUpToDate(ws, inputs, options.ToJson(), options.force, &summary)) return summary;
+  if (internal::RecordedUpToDate(ws, inputs, options.ToJson(), options.force, options.check, &summary)) return summary;
   summary.mode = "import";
   summary.num_input_images = static_cast<int>(images.size());
   try {

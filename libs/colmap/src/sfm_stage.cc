@@ -12,6 +12,7 @@
 #include "carf/core/image_io.h"
 #include "carf/core/log.h"
 #include "carf/core/progress.h"
+#include "carf/core/stage_check.h"
 #include "stage_common.h"
 
 namespace carf::colmap {
@@ -63,12 +64,19 @@ void WritePinholeCopy(const Reconstruction& rec, const fs::path& images_dir, con
 }
 
 bool RecordedUpToDate(const Workspace& ws, const nlohmann::json& inputs, const nlohmann::json& flags, bool force,
-                      SfmSummary* summary) {
+                      bool check, SfmSummary* summary) {
+  ReportStageCheck(check, "sfm", force, OutOfDateOrMissing(ws, "sfm", inputs, flags, ws.Path("colmap/undistorted/sparse")));
   if (force || !ws.IsUpToDate("sfm", inputs, flags)) return false;
   log::Info("sfm: workspace is up to date (same inputs and flags); use --force to rerun");
   *summary = SfmSummary::FromJson(ws.Stage("sfm").results);
   summary->up_to_date = true;
   return true;
+}
+
+Workspace OpenSfmWorkspace(const fs::path& dir, bool check, bool force) {
+  if (!check) return Workspace::Open(dir, Workspace::Mode::kCreate);
+  if (!fs::is_regular_file(dir / "workspace.json")) ReportStageCheck(true, "sfm", force, "never run (no workspace yet)");
+  return Workspace::Open(dir, Workspace::Mode::kReadOnly);
 }
 
 void RecordSfmSuccess(Workspace& ws, const nlohmann::json& flags, const nlohmann::json& inputs,
@@ -181,11 +189,11 @@ SfmSummary RunSfm(const SfmOptions& options, const fs::path& workspace_dir) {
   const ColmapCli cli(options.colmap_binary);
   log::Info("using {}", cli.Version());
 
-  Workspace ws = Workspace::Open(workspace_dir, Workspace::Mode::kCreate);
+  Workspace ws = internal::OpenSfmWorkspace(workspace_dir, options.check, options.force);
   const nlohmann::json inputs = {{"images", FingerprintFiles(options.images_dir, names)}};
   const nlohmann::json flags = options.ToJson();
   SfmSummary summary;
-  if (internal::RecordedUpToDate(ws, inputs, flags, options.force, &summary)) return summary;
+  if (internal::RecordedUpToDate(ws, inputs, flags, options.force, options.check, &summary)) return summary;
   summary.mode = "sfm";
   summary.num_input_images = static_cast<int>(images.size());
   try {

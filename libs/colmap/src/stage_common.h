@@ -27,9 +27,14 @@ void UndistortWithColmap(const ColmapCli& cli, const fs::path& images_dir, const
 void WritePinholeCopy(const Reconstruction& rec, const fs::path& images_dir, const fs::path& output_dir);
 
 // True when the workspace's sfm record has these inputs and flags (and not
-// `force`); *summary is then the recorded one, marked up_to_date.
+// `force`); *summary is then the recorded one, marked up_to_date. With
+// `check` (--check) it reports that decision instead (StageCheckOutcome).
 bool RecordedUpToDate(const Workspace& ws, const nlohmann::json& inputs, const nlohmann::json& flags, bool force,
-                      SfmSummary* summary);
+                      bool check, SfmSummary* summary);
+
+// The workspace a stage of this library writes: created when missing; with
+// `check`, opened read-only, and a missing one is reported as never run.
+Workspace OpenSfmWorkspace(const fs::path& dir, bool check, bool force);
 
 // Writes the successful sfm record into the manifest.
 void RecordSfmSuccess(Workspace& ws, const nlohmann::json& flags, const nlohmann::json& inputs,

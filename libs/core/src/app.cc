@@ -7,12 +7,16 @@
 
 #include "carf/core/error.h"
 #include "carf/core/log.h"
+#include "carf/core/stage_check.h"
 
 namespace carf {
 
 int RunApp(const std::string& app_name, const std::function<int()>& body) {
   try {
     return body();
+  } catch (const StageCheckOutcome& c) {  // --check: the decision, not an error
+    std::printf("%s\n", c.what());
+    return c.exit_code();
   } catch (const CLI::ParseError& e) {
     // --help and --version are "errors" with exit code 0 in CLI11.
     if (e.get_exit_code() == 0) return 0;

@@ -153,10 +153,45 @@ StageRecord Workspace::Stage(const std::string& stage) const {
   return r;
 }
 
+namespace {
+
+// The dotted path of the first place where `a` and `b` differ ("" when equal),
+// with both values when they are short: "training.steps (2000 -> 3000)".
+std::string FirstDifference(const nlohmann::json& recorded, const nlohmann::json& now, const std::string& path) {
+  if (recorded == now) return "";
+  if (recorded.is_object() && now.is_object()) {
+    for (const auto& [key, value] : now.items()) {
+      const std::string sub = path.empty() ? key : path + "." + key;
+      if (!recorded.contains(key)) return sub + " (new)";
+      const std::string d = FirstDifference(recorded[key], value, sub);
+      if (!d.empty()) return d;
+    }
+    for (const auto& [key, value] : recorded.items()) {
+      if (!now.contains(key)) return (path.empty() ? key : path + "." + key) + " (gone)";
+    }
+  }
+  const std::string a = recorded.dump(), b = now.dump();
+  if (a.size() + b.size() <= 60) return fmt::format("{} ({} -> {})", path.empty() ? "value" : path, a, b);
+  return path.empty() ? "value" : path;
+}
+
+}  // namespace
+
+std::string Workspace::WhyOutOfDate(const std::string& stage, const nlohmann::json& inputs,
+                                    const nlohmann::json& flags) const {
+  const StageRecord r = Stage(stage);
+  if (r.status == StageStatus::kNone) return "never run";
+  if (r.status != StageStatus::kDone) return "last run failed";
+  const std::string f = FirstDifference(r.flags, flags, "");
+  if (!f.empty()) return "flags changed: " + f;
+  const std::string i = FirstDifference(r.inputs, inputs, "");
+  if (!i.empty()) return "input changed: " + i;
+  return "";
+}
+
 bool Workspace::IsUpToDate(const std::string& stage, const nlohmann::json& inputs,
                            const nlohmann::json& flags) const {
-  const StageRecord r = Stage(stage);
-  return r.status == StageStatus::kDone && r.inputs == inputs && r.flags == flags;
+  return WhyOutOfDate(stage, inputs, flags).empty();
 }
 
 Workspace::Staging::Staging(fs::path dir) : dir_(std::move(dir)) {}

@@ -12,7 +12,9 @@
 #include "carf/core/error.h"
 #include "carf/core/files.h"
 #include "carf/core/log.h"
+#include "carf/core/fingerprint.h"
 #include "carf/core/progress.h"
+#include "carf/core/stage_check.h"
 #include "carf/core/workspace.h"
 #include "carf/eval/ground_truth.h"
 #include "carf/eval/report.h"
@@ -286,6 +288,37 @@ std::string PerQueryCsv(const std::vector<QueryInfo>& queries, const std::map<st
   return csv;
 }
 
+// Every file below `dir`, by relative name, size and content.
+std::string TreeFingerprint(const fs::path& dir) {
+  std::vector<fs::path> files;
+  for (const auto& e : fs::recursive_directory_iterator(dir)) {
+    if (e.is_regular_file()) files.push_back(e.path().lexically_relative(dir));
+  }
+  std::sort(files.begin(), files.end());
+  return FingerprintFiles(dir, files);
+}
+
+// What the recorded evaluation depends on: the field, the ground truth, the reference poses, the model.
+json EvalInputs(const Workspace& ws, const EvalOptions& o) {
+  json inputs = json::object();
+  if (!o.ground_truth.empty()) {
+    inputs["field"] = FingerprintFile(ws.Path("field/field.safetensors"));
+    inputs["gaussians"] = FingerprintFile(ws.Path("gaussians/point_cloud.ply"));
+    inputs["ground_truth"] = TreeFingerprint(o.ground_truth);
+  }
+  if (!o.reference_poses.empty()) {
+    inputs["reference_poses"] = TreeFingerprint(o.reference_poses);
+    inputs["model"] = TreeFingerprint(ws.Path("colmap/sparse/0"));
+  }
+  return inputs;
+}
+
+json EvalFlags(const EvalOptions& o) {
+  return {{"ground_truth", o.ground_truth.string()}, {"reference_poses", o.reference_poses.string()},
+          {"views", ViewChoiceName(o.views)}, {"top_k", o.top_k}, {"max_pairs", o.max_pairs},
+          {"robust", o.pose.loss == RobustLoss::kHuber ? "huber" : "cauchy"}};
+}
+
 json PosesJson(const PoseAlignment& a) {
   return {{"reference_images", a.reference_images},
           {"estimated_images", a.estimated_images},
@@ -314,7 +347,7 @@ EvalResult RunEval(const EvalOptions& o) {
   if (o.ground_truth.empty() && o.reference_poses.empty()) ThrowInput("give --ground-truth DIR, --reference-poses DIR or both");
   if (!(o.top_k > 0 && o.top_k <= 1)) ThrowInput("--top-k must be in (0, 1], got {}", o.top_k);
   const bool default_out = o.out_dir.empty();
-  Workspace ws = Workspace::Open(o.workspace, default_out ? Workspace::Mode::kExisting : Workspace::Mode::kReadOnly);
+  Workspace ws = Workspace::Open(o.workspace, default_out && !o.check ? Workspace::Mode::kExisting : Workspace::Mode::kReadOnly);
   EvalResult result;
   result.out_dir = default_out ? ws.Path("eval") : o.out_dir;
   json summary = {{"format", "carf-eval"}, {"version", 1}, {"workspace", fs::absolute(ws.root()).string()},
@@ -333,6 +366,15 @@ EvalResult RunEval(const EvalOptions& o) {
     summary["ground_truth"] = {{"dir", fs::absolute(o.ground_truth).string()}, {"layout", TruthLayoutName(field->truth->layout())}};
   }
   for (const std::string& w : result.warnings) log::Warn("{}", w);
+  const json inputs = EvalInputs(ws, o), flags = EvalFlags(o);
+  ReportStageCheck(o.check, "eval", o.force,
+                   default_out ? OutOfDateOrMissing(ws, "eval", inputs, flags, ws.Path("eval/summary.json"))
+                               : std::string("--out is not recorded in the workspace"));
+  if (default_out && !o.force && ws.IsUpToDate("eval", inputs, flags) && fs::is_regular_file(ws.Path("eval/summary.json"))) {
+    log::Info("eval: up to date (same field, ground truth and flags); use --force to rerun");
+    result.summary = json::parse(ReadFile(ws.Path("eval/summary.json")));
+    return result;
+  }
 
   // 2. Scores and pictures, into a staging folder.
   std::optional<Workspace::Staging> staging;
@@ -408,8 +450,8 @@ EvalResult RunEval(const EvalOptions& o) {
     StageRecord record;
     record.status = StageStatus::kDone;
     record.seconds = summary["seconds"].get<double>();
-    record.flags = {{"ground_truth", o.ground_truth.string()}, {"reference_poses", o.reference_poses.string()},
-                    {"views", ViewChoiceName(o.views)}, {"top_k", o.top_k}, {"max_pairs", o.max_pairs}};
+    record.flags = flags;
+    record.inputs = inputs;
     if (summary.contains("field")) record.results["miou_queries"] = summary["field"]["miou_queries"];
     if (summary.contains("poses")) record.results["median_rotation_deg"] = summary["poses"]["median_rotation_deg"];
     ws.RecordSuccess("eval", record);

@@ -14,6 +14,7 @@
 #include "carf/core/fingerprint.h"
 #include "carf/core/log.h"
 #include "carf/core/thread_pool.h"
+#include "carf/core/stage_check.h"
 #include "carf/core/workspace.h"
 #include "carf/masks/mask_io.h"
 #include "carf/masks/workspace_images.h"
@@ -171,7 +172,7 @@ ImportMasksResult RunImportMasksStage(const ImportMasksOptions& options) {
   const QuerySet queries = source.queries ? *source.queries : *given_queries;
   result.format = format;
 
-  Workspace ws = Workspace::Open(options.workspace, Workspace::Mode::kExisting);
+  Workspace ws = Workspace::Open(options.workspace, options.check ? Workspace::Mode::kReadOnly : Workspace::Mode::kExisting);
   const WorkspaceImages images = WorkspaceImages::Load(ws.root());
   result.num_images = images.images().size();
 
@@ -183,6 +184,8 @@ ImportMasksResult RunImportMasksStage(const ImportMasksOptions& options) {
                  {"masks_fingerprint", InputsFingerprint(options.masks)},
                  {"undistorted_model", ModelFingerprint(ws.Path("colmap/undistorted/sparse"))}};
   if (!options.queries_file.empty()) inputs["queries_fingerprint"] = FingerprintFile(options.queries_file);
+  ReportStageCheck(options.check, kMasksStageName, options.force,
+                   OutOfDateOrMissing(ws, kMasksStageName, inputs, flags, ws.Path("masks/manifest.json")));
   if (!options.force && ws.IsUpToDate(kMasksStageName, inputs, flags) && fs::is_regular_file(ws.Path("masks/manifest.json"))) {
     result.skipped_up_to_date = true;
     const StageRecord prev = ws.Stage(kMasksStageName);

@@ -13,6 +13,7 @@
 #include "carf/core/files.h"
 #include "carf/core/fingerprint.h"
 #include "carf/core/log.h"
+#include "carf/core/stage_check.h"
 #include "carf/core/workspace.h"
 #include "carf/pairs/database_covisibility.h"
 #include "carf/pairs/model_covisibility.h"
@@ -117,6 +118,8 @@ MinePairsStageResult RunInWorkspace(Workspace& ws, const MinePairsStageOptions& 
     inputs["database"] = DisplayPath(ws, src.database);
     inputs["database_fingerprint"] = FingerprintFile(src.database);
   }
+  ReportStageCheck(options.check, kPairsStageName, options.force,
+                   OutOfDateOrMissing(ws, kPairsStageName, inputs, flags, result.pairs_path));
   if (!options.force && ws.IsUpToDate(kPairsStageName, inputs, flags) && fs::is_regular_file(result.pairs_path)) {
     const StageRecord previous = ws.Stage(kPairsStageName);
     result.skipped_up_to_date = true;
@@ -230,9 +233,11 @@ MinePairsStageResult RunInWorkspace(Workspace& ws, const MinePairsStageOptions& 
 
 MinePairsStageResult RunMinePairsStage(const MinePairsStageOptions& options) {
   options.mining.Check();  // bad flags fail before the workspace is touched
-  Workspace ws = Workspace::Open(options.workspace, Workspace::Mode::kExisting);
+  Workspace ws = Workspace::Open(options.workspace, options.check ? Workspace::Mode::kReadOnly : Workspace::Mode::kExisting);
   try {
     return RunInWorkspace(ws, options);
+  } catch (const StageCheckOutcome&) {
+    throw;  // --check: a report, not a failure
   } catch (const std::exception& e) {
     ws.RecordFailure(kPairsStageName, e.what());
     throw;

@@ -16,6 +16,7 @@
 #include "carf/core/fingerprint.h"
 #include "carf/core/log.h"
 #include "carf/core/test_split.h"
+#include "carf/core/stage_check.h"
 #include "carf/core/workspace.h"
 #include "carf/recon/checkpoint_io.h"
 #include "carf/recon/init_gaussians.h"
@@ -111,7 +112,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
   const PretrainOptions& po = options.pretrain;
   po.Check();
-  Workspace ws = Workspace::Open(options.workspace, Workspace::Mode::kExisting);
+  Workspace ws = Workspace::Open(options.workspace, options.check ? Workspace::Mode::kReadOnly : Workspace::Mode::kExisting);
   const fs::path model_dir = ws.Path(kModelDir);
   if (!colmap::IsModelDirectory(model_dir)) {
     ThrowInput("{}: no undistorted sparse model in {}; run carf_sfm first", ws.root().string(), kModelDir);
@@ -136,6 +137,8 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
   json flags = po.ToJson();
   const json inputs = {{"model", kModelDir}, {"model_fingerprint", ModelFingerprint(model_dir)},
                        {"train_views", TrainViewsKey(views)}};
+  ReportStageCheck(options.check, kPretrainStageName, options.force || options.resume,
+                   OutOfDateOrMissing(ws, kPretrainStageName, inputs, flags, ws.Path("gaussians/point_cloud.ply")));
   if (!options.force && !options.resume && ws.IsUpToDate(kPretrainStageName, inputs, flags) &&
       fs::is_regular_file(ws.Path("gaussians/point_cloud.ply"))) {
     result.skipped_up_to_date = true;

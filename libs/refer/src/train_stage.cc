@@ -18,6 +18,7 @@
 #include "carf/core/log.h"
 #include "carf/core/test_split.h"
 #include "carf/core/thread_pool.h"
+#include "carf/core/stage_check.h"
 #include "carf/core/workspace.h"
 #include "carf/refer/field_io.h"
 #include "carf/refer/training_data.h"
@@ -65,7 +66,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
   options.train.Check();
   if (options.checkpoint_every < 0 || options.log_every < 1) ThrowInput("bad --checkpoint-every or --log-every");
-  Workspace ws = Workspace::Open(options.workspace, Workspace::Mode::kExisting);
+  Workspace ws = Workspace::Open(options.workspace, options.check ? Workspace::Mode::kReadOnly : Workspace::Mode::kExisting);
 
   // Inputs: everything is checked before the first write (the split record).
   for (const auto& [rel, what, stage] : {std::tuple{"gaussians/point_cloud.ply", "pretrained Gaussians", "carf_pretrain"},
@@ -112,6 +113,8 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
                        {"pairs", need_pairs ? InputFingerprint(ws, "pairs/pairs.tsv") : "unused"},
                        {"text_model", encoder->Fingerprint()},
                        {"test_views", split.test_views}};
+  ReportStageCheck(options.check, kTrainStageName, options.force || options.resume,
+                   OutOfDateOrMissing(ws, kTrainStageName, inputs, flags, ws.Path("field/config.json")));
   if (!options.force && !options.resume && ws.IsUpToDate(kTrainStageName, inputs, flags) &&
       fs::is_regular_file(ws.Path("field/config.json"))) {
     result.skipped_up_to_date = true;

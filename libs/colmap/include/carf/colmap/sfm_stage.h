@@ -36,6 +36,7 @@ struct SfmOptions {
   int num_threads = -1;                       // COLMAP threads (-1 = all)
   std::string colmap_binary;                  // "" = $CARF_COLMAP or colmap on PATH
   bool force = false;                         // rerun even when the workspace is up to date
+  bool check = false;  // --check: report up to date / would run (StageCheckOutcome), change nothing
 
   // Throws InputError on invalid combinations.
   void Check() const;
@@ -48,6 +49,7 @@ struct ImportOptions {
   int max_image_size = -1;   // downscale undistorted images (longest side); -1 keeps the size
   std::string colmap_binary;
   bool force = false;        // re-import even when the workspace is up to date
+  bool check = false;  // --check: report up to date / would run (StageCheckOutcome), change nothing
   void Check() const;
   nlohmann::json ToJson() const;
 };

@@ -76,6 +76,10 @@ class Workspace {
   // True when the stage finished and recorded exactly these inputs and flags.
   bool IsUpToDate(const std::string& stage, const nlohmann::json& inputs,
                   const nlohmann::json& flags) const;
+  // Why it is not: "never run", "last run failed", "flags changed: training.steps (2000 -> 3000)",
+  // "input changed: gaussians"; "" when up to date (the stages' --check and the pipeline's plan say it).
+  std::string WhyOutOfDate(const std::string& stage, const nlohmann::json& inputs,
+                           const nlohmann::json& flags) const;
 
   // A fresh staging folder for `stage` inside the workspace (same filesystem,
   // so committing is a rename). Removed by the destructor of the returned

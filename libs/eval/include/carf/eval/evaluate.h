@@ -26,6 +26,8 @@ struct EvalOptions {
   double top_k = 0.05;
   int max_pairs = 16;
   PoseAlignmentOptions pose;
+  bool force = false;  // evaluate even when WS/eval is up to date
+  bool check = false;  // --check: report up to date / would run (StageCheckOutcome), change nothing
 };
 
 struct EvalResult {

@@ -38,6 +38,7 @@ struct ImportMasksOptions {
   bool resize = false;                 // resample masks of any other size (nearest neighbour)
   bool keep_empty = false;             // store empty masks as "no object in this view"
   bool force = false;                  // run even when up to date
+  bool check = false;  // --check: report up to date / would run (StageCheckOutcome), change nothing
   void Check() const;                  // InputError on bad options
 };
 

@@ -32,6 +32,7 @@ struct MinePairsStageOptions {
   PairMiningOptions mining;
   std::filesystem::path model_dir;  // empty: choose as above
   bool force = false;               // run even when up to date
+  bool check = false;  // --check: report up to date / would run (StageCheckOutcome), change nothing
 };
 
 struct MinePairsStageResult {

@@ -36,6 +36,7 @@ struct PretrainStageOptions {
   PretrainOptions pretrain;
   bool resume = false;  // continue from gaussians/checkpoint/state.bin
   bool force = false;   // retrain even when up to date (with test_views_file: re-split)
+  bool check = false;  // --check: report up to date / would run (StageCheckOutcome), change nothing
   // --test-views: held-out image names, recorded in workspace.json by the
   // first stage that receives them (core/test_split.h); empty: the recorded
   // split, else every pretrain.views.test_every-th image.

@@ -36,6 +36,7 @@ struct TrainStageOptions {
   fs::path text_model_dir;     // empty: the default model (text/model_location.h)
   bool resume = false;
   bool force = false;
+  bool check = false;  // --check: report up to date / would run (StageCheckOutcome), change nothing
   double cache_mb = -1;        // weight-cache budget; < 0: a quarter of physical memory
   int64_t checkpoint_every = 500;
   int64_t log_every = 10;

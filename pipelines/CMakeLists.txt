@@ -1,0 +1,5 @@
+# The stage graph of carf_pipeline (docs/pipeline.md): nodes that name the
+# executables users run alone; planning asks each stage's own --check.
+carf_add_library(NAME pipelines
+  SOURCES src/stage_graph.cc src/process.cc src/plan.cc src/run_pipeline.cc
+  DEPS carf::core nlohmann_json::nlohmann_json)

@@ -1,0 +1,47 @@
+// The pipeline's stages as values (docs/pipeline.md): each node names its
+// executable, the arguments the pipeline's options give it, what it reads
+// and writes in the workspace, and the nodes upstream of it.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace carf::pipelines {
+
+namespace fs = std::filesystem;
+
+struct PipelineOptions {
+  fs::path images_dir, queries_file;
+  fs::path masks_dir;         // empty: IMAGES_DIR/../masks when it exists
+  fs::path workspace;         // empty: IMAGES_DIR/../carf_workspace
+  fs::path colmap_workspace;  // import this COLMAP project instead of running SfM
+  fs::path test_views_file, ground_truth;
+  std::string preset = "quick";  // quick | paper
+  std::string device = "auto";
+  bool single_camera = false;
+  std::string from, to;             // stage names; empty: the first / the last
+  std::vector<std::string> force;   // stages to rerun even when up to date
+  bool dry_run = false;
+  int verbosity = 0;                // -1 quiet, 1 verbose: passed on to every stage
+  fs::path bin_dir;                 // where the stage executables are; empty: beside this program
+};
+
+struct StageNode {
+  std::string name;        // "sfm", "pretrain", ...
+  std::string executable;  // "carf_sfm"
+  std::vector<std::string> args;
+  std::vector<std::string> upstream;  // names of the nodes whose outputs it reads
+  std::string reads, writes;          // for the plan and the docs
+  bool checkable = true;              // takes --check
+};
+
+// The resolved defaults (workspace, masks folder) of `options`.
+PipelineOptions ResolveDefaults(PipelineOptions options);
+
+// InputError on bad paths, an unknown stage name, a bad preset.
+std::vector<StageNode> BuildStageGraph(const PipelineOptions& options);
+
+const std::vector<std::string>& StageNames();  // in order
+
+}  // namespace carf::pipelines

@@ -1,0 +1,76 @@
+#include "carf/pipelines/stage_graph.h"
+
+#include <algorithm>
+
+#include "carf/core/error.h"
+
+namespace carf::pipelines {
+
+const std::vector<std::string>& StageNames() {
+  static const std::vector<std::string> kNames = {"sfm", "pretrain", "import_masks", "mine_pairs", "train", "eval"};
+  return kNames;
+}
+
+PipelineOptions ResolveDefaults(PipelineOptions o) {
+  const fs::path parent = fs::absolute(o.images_dir).lexically_normal().parent_path();
+  if (o.workspace.empty()) o.workspace = parent / "carf_workspace";
+  if (o.masks_dir.empty() && fs::is_directory(parent / "masks")) o.masks_dir = parent / "masks";
+  return o;
+}
+
+std::vector<StageNode> BuildStageGraph(const PipelineOptions& o) {
+  if (o.colmap_workspace.empty() && !fs::is_directory(o.images_dir)) ThrowInput("{}: no such folder of images", o.images_dir.string());
+  if (!o.colmap_workspace.empty() && !fs::is_directory(o.colmap_workspace)) {
+    ThrowInput("--colmap-workspace {}: no such folder", o.colmap_workspace.string());
+  }
+  if (!fs::is_regular_file(o.queries_file)) ThrowInput("{}: no such queries file", o.queries_file.string());
+  if (!o.masks_dir.empty() && !fs::exists(o.masks_dir)) ThrowInput("--masks {}: no such folder or file", o.masks_dir.string());
+  if (!o.test_views_file.empty() && !fs::is_regular_file(o.test_views_file)) ThrowInput("--test-views {}: no such file", o.test_views_file.string());
+  if (!o.ground_truth.empty() && !fs::is_directory(o.ground_truth)) ThrowInput("--ground-truth {}: no such folder", o.ground_truth.string());
+  if (o.preset != "quick" && o.preset != "paper") ThrowInput("--preset must be quick or paper, got '{}'", o.preset);
+  for (const std::string& s : o.force) {
+    if (std::find(StageNames().begin(), StageNames().end(), s) == StageNames().end()) ThrowInput("--force {}: no such stage", s);
+  }
+  const std::string ws = o.workspace.string();
+  auto common = [&](std::vector<std::string> a) {
+    if (o.verbosity < 0) a.push_back("-q");
+    if (o.verbosity > 0) a.push_back("-v");
+    return a;
+  };
+  auto test_views = [&](std::vector<std::string> a) {
+    if (!o.test_views_file.empty()) {
+      a.push_back("--test-views");
+      a.push_back(fs::absolute(o.test_views_file).string());
+    }
+    return a;
+  };
+  std::vector<StageNode> g;
+  if (o.colmap_workspace.empty()) {
+    std::vector<std::string> a = {"--images", fs::absolute(o.images_dir).string(), "--workspace", ws};
+    if (o.single_camera) a.push_back("--single-camera");
+    g.push_back({"sfm", "carf_sfm", common(a), {}, "IMAGES_DIR", "images/, colmap/", true});
+  } else {
+    g.push_back({"sfm", "carf_sfm", common({"--colmap-workspace", fs::absolute(o.colmap_workspace).string(), "--workspace", ws}),
+                 {}, "the COLMAP project", "images/, colmap/", true});
+  }
+  std::vector<std::string> pretrain = {"--workspace", ws, "--device", o.device};
+  if (o.preset == "quick") pretrain.push_back("--quick");
+  g.push_back({"pretrain", "carf_pretrain", common(test_views(pretrain)), {"sfm"}, "colmap/undistorted", "gaussians/", true});
+  g.push_back({"import_masks", "carf_import_masks",
+               common({"--workspace", ws, "--queries", fs::absolute(o.queries_file).string(), "--masks",
+                       o.masks_dir.empty() ? std::string() : fs::absolute(o.masks_dir).string()}),
+               {"sfm"}, "QUERIES_TXT, masks", "queries.json, masks/", true});
+  g.push_back({"mine_pairs", "carf_mine_pairs", common({"--workspace", ws}), {"sfm"}, "colmap/", "pairs/", true});
+  g.push_back({"train", "carf_train", common(test_views({"--workspace", ws, "--preset", o.preset, "--device", o.device})),
+               {"pretrain", "import_masks", "mine_pairs"}, "gaussians/, queries.json, masks/, pairs/", "field/", true});
+  if (!o.ground_truth.empty()) {
+    g.push_back({"eval", "carf_eval", common({"--workspace", ws, "--ground-truth", fs::absolute(o.ground_truth).string()}),
+                 {"train"}, "field/, ground truth", "eval/", true});
+  }
+  for (StageNode& n : g) {
+    if (std::find(o.force.begin(), o.force.end(), n.name) != o.force.end()) n.args.push_back("--force");
+  }
+  return g;
+}
+
+}  // namespace carf::pipelines
