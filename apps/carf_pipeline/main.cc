@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
     app.add_option("--from", o.from, "First stage to consider");
     app.add_option("--to", o.to, "Last stage to consider");
     app.add_option("--force", o.force, "Rerun this stage even when up to date (repeatable)");
+    app.add_option("--stage-args", o.stage_args, "Extra arguments of one stage: STAGE=ARGS, e.g. 'train=--steps 1000' (repeatable)");
     app.add_flag("--dry-run", o.dry_run, "Print the plan and stop");
     app.add_flag("-q,--quiet", quiet, "Stages log warnings and errors only");
     app.add_flag("-v,--verbose", verbose, "Stages log debug messages");

@@ -1,10 +1,12 @@
 #include "carf/pipelines/process.h"
 
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <array>
 #include <cerrno>
+#include <csignal>
 #include <cstring>
 
 #include "carf/core/error.h"
@@ -22,6 +24,10 @@ ProcessResult RunProcess(const std::filesystem::path& executable, const std::vec
   const pid_t pid = ::fork();
   if (pid < 0) ThrowError("fork: {}", std::strerror(errno));
   if (pid == 0) {
+    // The stage dies with the pipeline (a killed pipeline must not leave a
+    // stage writing the workspace behind it).
+    ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+    if (::getppid() == 1) ::_exit(137);
     if (capture) {
       ::dup2(fds[1], STDOUT_FILENO);
       ::dup2(fds[1], STDERR_FILENO);

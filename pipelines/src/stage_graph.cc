@@ -70,6 +70,25 @@ std::vector<StageNode> BuildStageGraph(const PipelineOptions& o) {
   for (StageNode& n : g) {
     if (std::find(o.force.begin(), o.force.end(), n.name) != o.force.end()) n.args.push_back("--force");
   }
+  for (const std::string& spec : o.stage_args) {
+    const size_t eq = spec.find('=');
+    const std::string stage = spec.substr(0, eq);
+    if (eq == std::string::npos || std::find(StageNames().begin(), StageNames().end(), stage) == StageNames().end()) {
+      ThrowInput("--stage-args '{}': expected STAGE=ARGS with STAGE one of sfm, pretrain, import_masks, mine_pairs, train, eval", spec);
+    }
+    for (StageNode& n : g) {
+      if (n.name != stage) continue;
+      std::string word;
+      for (char c : spec.substr(eq + 1) + " ") {
+        if (c == ' ') {
+          if (!word.empty()) n.args.push_back(word);
+          word.clear();
+        } else {
+          word += c;
+        }
+      }
+    }
+  }
   return g;
 }
 

@@ -314,7 +314,8 @@ json EvalInputs(const Workspace& ws, const EvalOptions& o) {
 }
 
 json EvalFlags(const EvalOptions& o) {
-  return {{"ground_truth", o.ground_truth.string()}, {"reference_poses", o.reference_poses.string()},
+  auto path = [](const fs::path& p) { return p.empty() ? std::string() : fs::absolute(p).lexically_normal().string(); };
+  return {{"ground_truth", path(o.ground_truth)}, {"reference_poses", path(o.reference_poses)},
           {"views", ViewChoiceName(o.views)}, {"top_k", o.top_k}, {"max_pairs", o.max_pairs},
           {"robust", o.pose.loss == RobustLoss::kHuber ? "huber" : "cauchy"}};
 }

@@ -105,7 +105,10 @@ StepReport TrainStep(const TrainOptions& o, double extent, const splat::RasterCa
       report.densify = DensifyAndPrune(o.densify, extent, prune_big, &state->rng, &g, &state->adam, &state->stats);
       report.densified = true;
     }
-    if (o.opacity_reset_interval > 0 && s % o.opacity_reset_interval == 0) {
+    // A reset needs steps after it to win the opacities back: none in the last
+    // interval of the run (the Inria and quick schedules never reach that; a
+    // short --steps would otherwise end on transparent Gaussians).
+    if (o.opacity_reset_interval > 0 && s % o.opacity_reset_interval == 0 && s + o.opacity_reset_interval <= o.steps) {
       ResetOpacities(o.opacity_reset_value, &g, &state->adam);
       report.opacity_reset = true;
     }

@@ -22,6 +22,9 @@ struct PipelineOptions {
   bool single_camera = false;
   std::string from, to;             // stage names; empty: the first / the last
   std::vector<std::string> force;   // stages to rerun even when up to date
+  // "STAGE=ARGS": extra arguments of one stage's executable, split at spaces
+  // (e.g. "train=--steps 1000 --views 3"); they enter its --check as well.
+  std::vector<std::string> stage_args;
   bool dry_run = false;
   int verbosity = 0;                // -1 quiet, 1 verbose: passed on to every stage
   fs::path bin_dir;                 // where the stage executables are; empty: beside this program

@@ -1,0 +1,2 @@
+carf_add_test(NAME pipeline SOURCES pipeline_test.cc DEPS carf::pipelines carf::core LABELS integration TIMEOUT 900)
+add_dependencies(test_pipeline carf_pipeline carf_synth carf_sfm carf_pretrain carf_import_masks carf_mine_pairs carf_train carf_eval)

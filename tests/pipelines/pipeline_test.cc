@@ -1,0 +1,131 @@
+// carf_pipeline end to end on a small carf_synth scene (real SfM, short
+// schedules): every artefact exists and the field learnt; a second run does
+// nothing; one changed flag reruns exactly the stages downstream of it; a
+// pipeline killed inside training and rerun ends in the same field as an
+// uninterrupted run; bad input is one line and exit 2.
+#include <gtest/gtest.h>
+
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "carf/core/files.h"
+#include "testing/test_util.h"
+
+namespace carf::testing {
+namespace {
+
+namespace fs = std::filesystem;
+
+class PipelineTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    if (BinDir().empty()) return;
+    dir_ = new TempDir();
+    const auto r = RunCommand(Quote(BinDir() / "carf_synth") + " -q --seed 3 --views 24 --width 200 --height 150 --objects 3 --out " +
+                              Quote(dir_->path() / "scene"));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+  }
+  static void TearDownTestSuite() { delete dir_; }
+  void SetUp() override {
+    if (BinDir().empty()) GTEST_SKIP() << "CARF_BIN_DIR not set";
+  }
+  static fs::path Scene() { return dir_->path() / "scene"; }
+  // The pipeline's command line on workspace `ws` with short schedules.
+  static std::string Command(const fs::path& ws, const std::string& extra = "") {
+    return Quote(BinDir() / "carf_pipeline") + " " + Quote(Scene() / "images") + " " + Quote(Scene() / "queries.txt") +
+           " -q --single-camera --workspace " + Quote(ws) + " --ground-truth " + Quote(Scene() / "ground_truth") +
+           " --test-views " + Quote(Scene() / "ground_truth/test_views.txt") +
+           " --stage-args 'pretrain=--steps 600 --max-gaussians 8000' --stage-args 'train=--steps 120 --checkpoint-every 20' " +
+           extra;
+  }
+  static TempDir* dir_;
+};
+
+TempDir* PipelineTest::dir_ = nullptr;
+
+TEST_F(PipelineTest, RunsEndToEndResumesAndRerunsOnlyWhatChanged) {
+  const fs::path ws1 = dir_->path() / "ws1", ws2 = dir_->path() / "ws2";
+  // Up to the pairs; the copy is what the interrupted run starts from.
+  auto r = RunCommand(Command(ws1, "--to mine_pairs"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_FALSE(fs::exists(ws1 / "field"));
+  fs::copy(ws1, ws2, fs::copy_options::recursive);
+
+  r = RunCommand(Command(ws1));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  for (const char* f : {"gaussians/point_cloud.ply", "pairs/pairs.tsv", "masks/manifest.json", "field/field.safetensors",
+                        "eval/summary.json", "eval/report.html"}) {
+    EXPECT_TRUE(fs::is_regular_file(ws1 / f)) << f;
+  }
+  EXPECT_NE(r.output.find("report: "), std::string::npos) << r.output;
+  const nlohmann::json summary = nlohmann::json::parse(ReadFile(ws1 / "eval/summary.json"));
+  const double miou = summary["field"]["miou_queries"].get<double>();
+  RecordProperty("test_miou", std::to_string(miou));
+  EXPECT_GT(miou, 0.3) << "the field should have learnt the objects";
+  const std::string field = ReadFile(ws1 / "field/field.safetensors");
+
+  // A second run does nothing.
+  r = RunCommand(Command(ws1));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  for (const char* stage : {"sfm", "pretrain", "import_masks", "mine_pairs", "train", "eval"}) {
+    EXPECT_NE(r.output.find(std::string(stage) + std::string(14 - std::string(stage).size(), ' ') + " skip"), std::string::npos)
+        << stage << "\n" << r.output;
+  }
+  EXPECT_EQ(r.output.find("== ["), std::string::npos) << r.output;
+
+  // One changed training flag: training and what follows it, nothing before.
+  r = RunCommand(Command(ws1, "--stage-args 'train=--seed 1' --dry-run"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("pretrain       skip"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("train          run        flags changed: training.seed (0 -> 1)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("eval           run        after train"), std::string::npos) << r.output;
+
+  // Killed inside training (once a checkpoint exists), then rerun: the same field.
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    ::execl("/bin/sh", "sh", "-c", (Command(ws2) + " > /dev/null 2>&1").c_str(), nullptr);
+    ::_exit(127);
+  }
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::minutes(5);
+  while (!fs::exists(ws2 / "field/checkpoint/state.bin") && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ::kill(pid, SIGKILL);  // the shell; the pipeline and its stage die with their parents
+  RunCommand("pkill -9 -f " + Quote(ws2.string()) + " || true");
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  ASSERT_TRUE(fs::exists(ws2 / "field/checkpoint/state.bin"));
+  EXPECT_FALSE(fs::exists(ws2 / "field/field.safetensors")) << "killed after training finished; the test proves nothing";
+  r = RunCommand(Command(ws2));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("train: 120 steps (from "), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("train: 120 steps (from 0)"), std::string::npos) << "trained afresh, not resumed\n" << r.output;
+  EXPECT_EQ(ReadFile(ws2 / "field/field.safetensors"), field) << "the resumed field differs from the uninterrupted one";
+}
+
+TEST_F(PipelineTest, BadInputIsOneLineAndExitTwo) {
+  auto one_line = [](const std::string& s) { return !s.empty() && s.find('\n') == s.size() - 1; };
+  const std::string exe = Quote(BinDir() / "carf_pipeline");
+  auto r = RunCommand(exe + " " + Quote(dir_->path() / "nowhere") + " " + Quote(Scene() / "queries.txt"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(one_line(r.output)) << r.output;
+  r = RunCommand(exe + " " + Quote(Scene() / "images") + " " + Quote(dir_->path() / "none.txt"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(one_line(r.output)) << r.output;
+  r = RunCommand(exe + " " + Quote(Scene() / "images") + " " + Quote(Scene() / "queries.txt") + " --from train --to sfm");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  r = RunCommand(exe + " " + Quote(Scene() / "images") + " " + Quote(Scene() / "queries.txt") + " --force nothing");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(one_line(r.output)) << r.output;
+}
+
+}  // namespace
+}  // namespace carf::testing
