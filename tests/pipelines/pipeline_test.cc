@@ -125,6 +125,26 @@ TEST_F(PipelineTest, BadInputIsOneLineAndExitTwo) {
   r = RunCommand(exe + " " + Quote(Scene() / "images") + " " + Quote(Scene() / "queries.txt") + " --force nothing");
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_TRUE(one_line(r.output)) << r.output;
+
+  // No masks beside the photos: the plan stops before the field and says so.
+  fs::create_directories(dir_->path() / "bare");
+  fs::create_directory_symlink(Scene() / "images", dir_->path() / "bare/images");
+  r = RunCommand(exe + " " + Quote(dir_->path() / "bare/images") + " " + Quote(Scene() / "queries.txt") + " --dry-run -w " +
+                 Quote(dir_->path() / "ws_bare"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("sfm            run        never run (no workspace yet)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("pretrain       run        after sfm"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("train          blocked    no pseudo masks"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir_->path() / "ws_bare"));  // a plan writes nothing
+
+  // A malformed queries file, reached through the stage's own --check: its line, exit 2.
+  const fs::path ws1 = dir_->path() / "ws1";
+  if (!fs::exists(ws1 / "workspace.json")) return;  // the end-to-end test did not run
+  WriteFileAtomic(dir_->path() / "bad_queries.txt", "q0\t\n");
+  r = RunCommand(Command(ws1).replace(Command(ws1).find(Quote(Scene() / "queries.txt")), Quote(Scene() / "queries.txt").size(),
+                                      Quote(dir_->path() / "bad_queries.txt")) + " --dry-run");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("import_masks: "), std::string::npos) << r.output;
 }
 
 }  // namespace
