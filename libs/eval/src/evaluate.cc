@@ -93,9 +93,6 @@ std::vector<pairs::PairRow> ChoosePairs(const fs::path& pairs_file, const std::v
 }
 
 FieldInputs LoadFieldInputs(Workspace& ws, const EvalOptions& o, json* summary, std::vector<std::string>* warnings) {
-  if (!fs::is_regular_file(ws.Path("field/config.json"))) {
-    ThrowInput("{} has no trained field (field/config.json); run carf_train first", ws.root().string());
-  }
   FieldInputs in;
   in.predictor = refer::FieldPredictor::Load(ws, o.text_model_dir);
   std::vector<masks::Query> qs;
@@ -355,18 +352,15 @@ EvalResult RunEval(const EvalOptions& o) {
                   {"scene", fs::absolute(ws.root()).filename().string()}, {"views", ViewChoiceName(o.views)},
                   {"threshold", "logit >= 0"}};
 
-  // 1. Inputs, all checked before anything is written.
-  std::optional<PoseAlignment> poses;
-  if (!o.reference_poses.empty()) {
-    if (!fs::is_directory(ws.Path("colmap/sparse/0"))) ThrowInput("{} has no sparse model (colmap/sparse/0); run carf_sfm first", ws.root().string());
-    poses = AlignPoses(ReadModelPoses(ws.Path("colmap/sparse/0")), ReadModelPoses(o.reference_poses), o.pose);
+  // 1. Up to date? Decided from fingerprints alone (cheap: the pipeline's plan asks this).
+  if (!o.ground_truth.empty() && !fs::is_regular_file(ws.Path("field/config.json"))) {
+    ThrowInput("{} has no trained field (field/config.json); run carf_train first", ws.root().string());
   }
-  std::optional<FieldInputs> field;
-  if (!o.ground_truth.empty()) {
-    field.emplace(LoadFieldInputs(ws, o, &summary, &result.warnings));
-    summary["ground_truth"] = {{"dir", fs::absolute(o.ground_truth).string()}, {"layout", TruthLayoutName(field->truth->layout())}};
+  if (!o.ground_truth.empty() && !fs::is_directory(o.ground_truth)) ThrowInput("--ground-truth {}: not a folder", o.ground_truth.string());
+  if (!o.reference_poses.empty() && !fs::is_directory(ws.Path("colmap/sparse/0"))) {
+    ThrowInput("{} has no sparse model (colmap/sparse/0); run carf_sfm first", ws.root().string());
   }
-  for (const std::string& w : result.warnings) log::Warn("{}", w);
+  if (!o.reference_poses.empty() && !fs::is_directory(o.reference_poses)) ThrowInput("--reference-poses {}: not a folder", o.reference_poses.string());
   const json inputs = EvalInputs(ws, o), flags = EvalFlags(o);
   ReportStageCheck(o.check, "eval", o.force,
                    default_out ? OutOfDateOrMissing(ws, "eval", inputs, flags, ws.Path("eval/summary.json"))
@@ -377,7 +371,19 @@ EvalResult RunEval(const EvalOptions& o) {
     return result;
   }
 
-  // 2. Scores and pictures, into a staging folder.
+  // 2. Inputs, all checked before anything is written.
+  std::optional<PoseAlignment> poses;
+  if (!o.reference_poses.empty()) {
+    poses = AlignPoses(ReadModelPoses(ws.Path("colmap/sparse/0")), ReadModelPoses(o.reference_poses), o.pose);
+  }
+  std::optional<FieldInputs> field;
+  if (!o.ground_truth.empty()) {
+    field.emplace(LoadFieldInputs(ws, o, &summary, &result.warnings));
+    summary["ground_truth"] = {{"dir", fs::absolute(o.ground_truth).string()}, {"layout", TruthLayoutName(field->truth->layout())}};
+  }
+  for (const std::string& w : result.warnings) log::Warn("{}", w);
+
+  // 3. Scores and pictures, into a staging folder.
   std::optional<Workspace::Staging> staging;
   fs::path out;
   if (default_out) {
@@ -445,7 +451,7 @@ EvalResult RunEval(const EvalOptions& o) {
   WriteFileAtomic(out / "summary.json", summary.dump(2) + "\n");
   WriteFileAtomic(out / "report.html", RenderReportHtml(report));
 
-  // 3. Swap the whole folder in.
+  // 4. Swap the whole folder in.
   if (default_out) {
     ws.Commit(*staging, "eval");
     StageRecord record;
