@@ -30,12 +30,9 @@ ProcessResult RunStage(const fs::path& bin, const PlanEntry& e, const PipelineOp
   if (e.node.name == "train" && fs::is_regular_file(checkpoint) && e.why != "forced (--force)") {
     std::vector<std::string> args = e.node.args;
     args.push_back("--resume");
-    const ProcessResult r = RunProcess(bin / e.node.executable, args, true);
-    if (r.exit_code != 2) {
-      std::cout << r.output;
-      return r;
-    }
-    std::cout << "pipeline: the checkpoint does not match this training; training afresh\n";
+    const ProcessResult r = RunProcess(bin / e.node.executable, args, false);  // live progress
+    if (r.exit_code != 2) return r;
+    std::cout << "pipeline: the checkpoint does not match this training (see above); training afresh\n";
   }
   return RunProcess(bin / e.node.executable, e.node.args, false);
 }
