@@ -297,7 +297,7 @@ TEST_F(EvalStageTest, TheReportRendersInHeadlessChromium) {
   if (RunCommand("command -v chromium").exit_code != 0) GTEST_SKIP() << "chromium is not installed (scripts/setup.sh installs it)";
   const EvalResult r = RunEval(Options());
   auto dom = [](const fs::path& page) {
-    return RunCommand("timeout 120 chromium --headless --no-sandbox --disable-gpu --virtual-time-budget=5000 --dump-dom " +
+    return RunCommand("timeout 120 chromium --headless --no-sandbox --disable-gpu --disable-dev-shm-usage --virtual-time-budget=5000 --dump-dom " +
                       Quote("file://" + fs::absolute(page).string()) + " 2>/dev/null");
   };
   const auto good = dom(r.out_dir / "report.html");
