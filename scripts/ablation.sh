@@ -7,6 +7,7 @@
 #
 #   scripts/ablation.sh [BUILD_DIR]                      (default: build)
 #   SCENES="11 12 13" SEEDS="0 1 2" VARIANTS="refersplat gcla cam carf" STEPS=200 scripts/ablation.sh
+#   APPEND=1 VARIANTS="post lang" SEEDS=0 scripts/ablation.sh   # add runs to the last table (same WORK)
 #
 # Variants (carf_train flags on top of --preset quick --steps $STEPS):
 #   refersplat  --no-cam --views 1 --selection lerf    the ReferSplat setting (the paper's baseline row)
@@ -39,7 +40,9 @@ for exe in carf_synth carf_sfm carf_mine_pairs carf_import_masks carf_pretrain c
 done
 mkdir -p "$work"
 results="$work/results.jsonl"
-: > "$results"
+[[ "${APPEND:-0}" == 1 ]] || : > "$results"
+elapsed_before=0
+[[ "${APPEND:-0}" == 1 && -f "$work/elapsed" ]] && elapsed_before="$(cat "$work/elapsed")"
 
 flags_of() {
   case "$1" in
@@ -94,7 +97,8 @@ PY
     done
   done
 done
-elapsed=$(( $(date +%s) - start ))
+elapsed=$(( $(date +%s) - start + elapsed_before ))
+echo "$elapsed" > "$work/elapsed"
 
 python3 - "$results" "$out_md" "$out_json" "$elapsed" "$steps" "$synth_args" "$pretrain_args" "$(nproc)" <<'PY'
 import json, statistics, sys
