@@ -79,6 +79,12 @@ std::vector<PlanEntry> PlanPipeline(const std::vector<StageNode>& graph, const P
         std::string why = LastLine(r.output);
         const size_t at = why.find(": would run: ");
         if (at != std::string::npos) why = why.substr(at + 13);
+        // Rerunning SfM over a workspace made from other photos would replace
+        // everything in it: the user must say so.
+        if (node.name == "sfm" && why.rfind("input changed: images", 0) == 0) {
+          ThrowInput("{} was made from other images than {}; give another --workspace, or --force sfm to rebuild it",
+                     o.workspace.string(), o.images_dir.string());
+        }
         e = {node, PlanAction::kRun, why};
       } else {
         ThrowInput("{}: {}", node.name, LastLine(r.output));

@@ -140,6 +140,18 @@ TEST_F(PipelineTest, BadInputIsOneLineAndExitTwo) {
   // A malformed queries file, reached through the stage's own --check: its line, exit 2.
   const fs::path ws1 = dir_->path() / "ws1";
   if (!fs::exists(ws1 / "workspace.json")) return;  // the end-to-end test did not run
+  // A workspace made from other photos (here: all but one of them) is refused, not overwritten.
+  fs::create_directories(dir_->path() / "other/images");
+  for (const auto& e : fs::directory_iterator(Scene() / "images")) {
+    if (e.path().filename() != "view_023.jpg") fs::create_symlink(e.path(), dir_->path() / "other/images" / e.path().filename());
+  }
+  const std::string manifest = ReadFile(ws1 / "workspace.json");
+  r = RunCommand(exe + " " + Quote(dir_->path() / "other/images") + " " + Quote(Scene() / "queries.txt") +
+                 " --single-camera -w " + Quote(ws1));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(one_line(r.output)) << r.output;
+  EXPECT_NE(r.output.find("made from other images"), std::string::npos) << r.output;
+  EXPECT_EQ(ReadFile(ws1 / "workspace.json"), manifest);
   WriteFileAtomic(dir_->path() / "bad_queries.txt", "q0\t\n");
   r = RunCommand(Command(ws1).replace(Command(ws1).find(Quote(Scene() / "queries.txt")), Quote(Scene() / "queries.txt").size(),
                                       Quote(dir_->path() / "bad_queries.txt")) + " --dry-run");
