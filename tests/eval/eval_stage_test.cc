@@ -148,14 +148,9 @@ TEST_F(EvalStageTest, ScoresEqualADirectComputationAndEveryFileIsWritten) {
   EXPECT_EQ(images, 40u);  // 10 scored (query, view) x 4 pictures
 
   // Recorded with its inputs: --check says up to date until something it read changes.
-  auto outcome = [](EvalOptions o) -> std::string {
+  auto outcome = [](EvalOptions o) {
     o.check = true;
-    try {
-      RunEval(o);
-    } catch (const StageCheckOutcome& c) {
-      return c.what();
-    }
-    return "no outcome";
+    return carf::testing::CheckLine([&] { RunEval(o); });
   };
   EXPECT_EQ(outcome(Options()), "eval: up to date");
   EvalOptions other = Options();

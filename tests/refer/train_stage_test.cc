@@ -161,12 +161,7 @@ TEST_F(TrainStageTest, ResumeContinuesBitForBit) {
 // --check (carf_pipeline's plan): the run's own decision, reported, nothing written.
 std::string CheckOutcome(TrainStageOptions o) {
   o.check = true;
-  try {
-    RunTrainStage(o);
-  } catch (const StageCheckOutcome& c) {
-    return c.what();
-  }
-  return "no outcome";
+  return carf::testing::CheckLine([&] { RunTrainStage(o); });
 }
 
 TEST_F(TrainStageTest, SameSeedSameFieldAndUpToDateSkips) {

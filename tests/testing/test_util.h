@@ -3,6 +3,7 @@
 //   SharedDataDir  ../shared/data (or $CARF_SHARED_DATA); empty when absent
 //   BinDir         the build's bin/ folder (executables under test)
 //   RunCommand     runs a shell command, returns exit code and merged output
+//   CheckLine      the line a stage run with --check reports (StageCheckOutcome)
 #pragma once
 
 #include <sys/wait.h>
@@ -13,6 +14,8 @@
 #include <filesystem>
 #include <random>
 #include <string>
+
+#include "carf/core/stage_check.h"
 
 namespace carf::testing {
 
@@ -84,5 +87,16 @@ inline CommandResult RunCommand(const std::string& command) {
 }
 
 inline std::string Quote(const fs::path& p) { return "'" + p.string() + "'"; }
+
+// Runs a stage function with its check flag set and returns the reported line, or "no outcome".
+template <typename Run>
+std::string CheckLine(Run&& run) {
+  try {
+    run();
+  } catch (const StageCheckOutcome& c) {
+    return c.what();
+  }
+  return "no outcome";
+}
 
 }  // namespace carf::testing

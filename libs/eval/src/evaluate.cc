@@ -43,8 +43,6 @@ namespace {
 
 constexpr std::array<float, 3> kTruthTint{0.0f, 1.0f, 0.0f}, kPredictionTint{1.0f, 0.0f, 0.0f};
 
-std::string Stem(const std::string& name) { return fs::path(name).replace_extension().string(); }
-
 // Everything the field part needs, loaded and checked before any render.
 struct FieldInputs {
   std::unique_ptr<refer::FieldPredictor> predictor;
@@ -180,9 +178,11 @@ void ScorePseudoMasks(Workspace& ws, const FieldInputs& in, FieldScores* s) {
 
 void ScoreField(const FieldInputs& in, const EvalOptions& o, const fs::path& out, FieldScores* s) {
   refer::FieldPredictor& p = *in.predictor;
-  std::vector<splat::RasterCamera> cameras, pair_cameras;
+  // Evaluated cameras first, then the pairs' cameras: one logits pass per query serves both.
+  std::vector<splat::RasterCamera> cameras;
   for (const refer::QueryView& v : in.views) cameras.push_back(v.camera);
-  for (const refer::QueryView& v : in.pair_views) pair_cameras.push_back(v.camera);
+  for (const refer::QueryView& v : in.pair_views) cameras.push_back(v.camera);
+  const size_t pair0 = in.views.size();
   std::map<std::string, size_t> pair_index;
   for (size_t i = 0; i < in.pair_views.size(); ++i) pair_index[in.pair_views[i].name] = i;
   std::set<std::string> photos_written;
@@ -212,7 +212,7 @@ void ScoreField(const FieldInputs& in, const EvalOptions& o, const fs::path& out
       const MaskCounts counts = CountMasks(mask, truth->second);
       s->rows.push_back({q.id, view.name, counts});
       ReportView rv{q.id, view.name, counts.IoU(), counts.Precision(), counts.Recall(), "", "", "", ""};
-      const std::string stem = Stem(view.name);
+      const std::string stem = masks::ImageStem(view.name);
       rv.photo = "report_files/photos/" + stem + ".png";
       if (photos_written.insert(view.name).second) {
         refer::WritePngFile(out / rv.photo, refer::PhotoMat(view.rgb, mask.width, mask.height));
@@ -226,9 +226,10 @@ void ScoreField(const FieldInputs& in, const EvalOptions& o, const fs::path& out
       s->report_views.push_back(rv);
     }
     if (!in.pairs.empty()) {
-      const std::vector<std::vector<float>> pl = p.Logits(q.text, pair_cameras);
       std::vector<refer::FieldPredictor::Responses> responses;
-      for (size_t v = 0; v < in.pair_views.size(); ++v) responses.push_back(p.RenderedResponses(pl[v], pair_cameras[v]));
+      for (size_t v = 0; v < in.pair_views.size(); ++v) {
+        responses.push_back(p.RenderedResponses(logits[pair0 + v], cameras[pair0 + v]));
+      }
       for (const pairs::PairRow& pr : in.pairs) {
         const auto& ra = responses[pair_index.at(pr.view_a)];
         const auto& rb = responses[pair_index.at(pr.view_b)];
@@ -384,22 +385,9 @@ EvalResult RunEval(const EvalOptions& o) {
   for (const std::string& w : result.warnings) log::Warn("{}", w);
 
   // 3. Scores and pictures, into a staging folder.
-  std::optional<Workspace::Staging> staging;
-  fs::path out;
-  if (default_out) {
-    staging.emplace(ws.MakeStaging("eval"));
-    out = staging->Path("eval");
-  } else {
-    out = TempSiblingPath(o.out_dir);
-  }
-  struct RemoveOnThrow {
-    fs::path dir;
-    bool keep = false;
-    ~RemoveOnThrow() {
-      std::error_code ec;
-      if (!keep && !dir.empty()) fs::remove_all(dir, ec);
-    }
-  } guard{default_out ? fs::path() : out};
+  // The guard removes what is left of the staged folder (nothing once it is swapped in).
+  const Workspace::Staging staging = default_out ? ws.MakeStaging("eval") : Workspace::Staging(TempSiblingPath(o.out_dir));
+  const fs::path out = default_out ? staging.Path("eval") : staging.dir();
   fs::create_directories(out);
   ReportInput report;
   report.title = "CaRF evaluation: " + summary["scene"].get<std::string>();
@@ -453,7 +441,7 @@ EvalResult RunEval(const EvalOptions& o) {
 
   // 4. Swap the whole folder in.
   if (default_out) {
-    ws.Commit(*staging, "eval");
+    ws.Commit(staging, "eval");
     StageRecord record;
     record.status = StageStatus::kDone;
     record.seconds = summary["seconds"].get<double>();
@@ -464,7 +452,6 @@ EvalResult RunEval(const EvalOptions& o) {
     ws.RecordSuccess("eval", record);
   } else {
     ReplaceDirectory(out, o.out_dir);
-    guard.keep = true;
   }
   result.summary = summary;
   return result;

@@ -34,11 +34,6 @@ const char* TruthLayoutName(TruthLayout layout) {
 
 namespace {
 
-std::string Fold(std::string s) {
-  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
-}
-
 json ReadJson(const fs::path& path) {
   try {
     return json::parse(ReadFile(path));
@@ -183,12 +178,12 @@ struct TruthReaders {
           }
           poly.emplace_back(static_cast<int>(std::lround(p[0].get<double>())), static_cast<int>(std::lround(p[1].get<double>())));
         }
-        polygons[Fold(o["category"].get<std::string>())].push_back(std::move(poly));
+        polygons[masks::FoldQueryText(o["category"].get<std::string>())].push_back(std::move(poly));
       }
       for (auto& [category, polys] : polygons) {
         std::vector<const masks::Query*> matched;
         for (const masks::Query& q : queries.queries()) {
-          if (Fold(q.text) == category || (q.object && Fold(*q.object) == category)) matched.push_back(&q);
+          if (masks::FoldQueryText(q.text) == category || (q.object && masks::FoldQueryText(*q.object) == category)) matched.push_back(&q);
         }
         if (matched.empty()) {
           if (unknown.insert(category).second) gt.warnings_.push_back(fmt::format("{}: category \"{}\" is no query of the field; skipped", file.string(), category));

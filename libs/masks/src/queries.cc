@@ -23,12 +23,6 @@ std::string Trim(const std::string& s) {
   return s.substr(b, e - b + 1);
 }
 
-std::string FoldCase(const std::string& s) {
-  std::string out = Trim(s);
-  for (char& c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return out;
-}
-
 std::vector<std::string> SplitTabs(const std::string& line) {
   std::vector<std::string> out;
   size_t start = 0;
@@ -53,6 +47,12 @@ void Validate(const std::vector<Query>& queries, const std::string& source) {
 }
 
 }  // namespace
+
+std::string FoldQueryText(const std::string& s) {
+  std::string out = Trim(s);
+  for (char& c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return out;
+}
 
 std::string GeneratedQueryId(size_t index) { return fmt::format("q{:03d}", index); }
 
@@ -101,10 +101,10 @@ const Query* QuerySet::Find(const std::string& id) const {
 }
 
 const Query* QuerySet::FindByText(const std::string& text) const {
-  const std::string key = FoldCase(text);
+  const std::string key = FoldQueryText(text);
   const Query* found = nullptr;
   for (const Query& q : queries_) {
-    if (FoldCase(q.text) == key) {
+    if (FoldQueryText(q.text) == key) {
       if (found) return nullptr;  // ambiguous
       found = &q;
     }

@@ -1,22 +1,12 @@
 #include "carf/refer/field_predictor.h"
 
-#include <cctype>
-
 #include "carf/core/error.h"
+#include "carf/masks/queries.h"
 #include "carf/refer/training_data.h"
 #include "carf/splat/ply_io.h"
 #include "carf/text/model_location.h"
 
 namespace carf::refer {
-
-namespace {
-
-std::string Lower(std::string s) {
-  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
-}
-
-}  // namespace
 
 masks::MaskImage LogitImage::Mask() const {
   masks::MaskImage m(width, height);
@@ -48,9 +38,9 @@ std::unique_ptr<FieldPredictor> FieldPredictor::Load(const Workspace& ws, const 
 }
 
 std::string FieldPredictor::TrainedId(const std::string& text) const {
-  const std::string want = Lower(text);
+  const std::string want = masks::FoldQueryText(text);
   for (const auto& q : field_.info.value("queries", nlohmann::json::array())) {
-    if (Lower(q.value("text", "")) == want) return q.value("id", "");
+    if (masks::FoldQueryText(q.value("text", "")) == want) return q.value("id", "");
   }
   return "";
 }

@@ -54,6 +54,9 @@ class QuerySet {
 
 // Parses queries.txt content; `source` names the file in error messages
 // ("queries.txt:7: duplicate query id 'q001'").
+// Trimmed and ASCII case-folded: how query texts are compared (FindByText, ground truth, inference).
+std::string FoldQueryText(const std::string& text);
+
 QuerySet ParseQueriesText(std::istream& in, const std::string& source);
 QuerySet ReadQueriesFile(const std::filesystem::path& path);
 
