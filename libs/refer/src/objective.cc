@@ -100,65 +100,48 @@ void FieldObjective<T>::CameraForward(const T* params, const std::vector<RowVec<
 }
 
 template <typename T>
-void FieldObjective<T>::QueryForward(const T* params, const Mat<T>& E, int row0, int num_views) {
-  const FieldLayout& l = *layout_;
-  const CamFusion fusion = l.config.cam_fusion;
-  const Index d = l.config.dim;
-  const Mat<T>* fcam = l.config.uses_camera() ? &camera_tape_.output() : nullptr;
-  const int num_passes = fusion == CamFusion::kLang ? num_views : 1;
-  passes_.resize(static_cast<size_t>(num_passes));
-  for (int p = 0; p < num_passes; ++p) {
-    Pass& pass = passes_[static_cast<size_t>(p)];
-    if (fusion == CamFusion::kLang) {
-      Mat<T> words = E;
-      words.rowwise() += fcam->row(row0 + p);
-      model_.InteractionForward(params, gaussians_, words, &pass.tape);
-    } else {
-      model_.InteractionForward(params, gaussians_, E, &pass.tape);
-    }
-    pass.ebar = pass.tape.E.colwise().sum();
-    pass.base.resize(static_cast<Index>(l.num_gaussians));
-    const BlockPartition& part = model_.partition();
-    ForEachBlock(part, [&](int b) {
-      const Index r0 = static_cast<Index>(part.begin(b)), rows = static_cast<Index>(part.size(b));
-      pass.base.segment(r0, rows).noalias() = pass.tape.g.middleRows(r0, rows) * pass.ebar.transpose();
-    });
+typename FieldObjective<T>::TermPasses FieldObjective<T>::AddQueryPasses(const Mat<T>& E, int row0, int views) {
+  const bool lang = layout_->config.cam_fusion == CamFusion::kLang;
+  TermPasses tp;
+  tp.first = static_cast<int>(num_passes_);
+  tp.count = lang ? views : 1;
+  tp.row0 = row0;
+  tp.views = views;
+  num_passes_ += static_cast<size_t>(tp.count);
+  if (tapes_.size() < num_passes_) tapes_.resize(num_passes_);
+  for (int p = 0; p < tp.count; ++p) {
+    InteractionTape<T>& t = tapes_[static_cast<size_t>(tp.first + p)];
+    t.E = E;
+    if (lang) t.E.rowwise() += camera_tape_.output().row(row0 + p);
+    t.units.resize(layout_->config.dim, 0);
   }
-  offsets_.assign(static_cast<size_t>(num_views), T(0));
-  for (int v = 0; v < num_views; ++v) {
-    if (fusion == CamFusion::kMlp) {
-      offsets_[static_cast<size_t>(v)] = fcam->row(row0 + v).dot(passes_[0].ebar);
-    } else if (fusion == CamFusion::kPost) {
-      offsets_[static_cast<size_t>(v)] =
-          fcam->row(row0 + v).dot(ConstRowVecMap<T>(params + l.post.w, d)) + params[l.post.b];
-    }
-  }
-  logits_.resize(static_cast<size_t>(num_views));
-  for (int v = 0; v < num_views; ++v) ViewLogits(v, &logits_[static_cast<size_t>(v)]);
+  return tp;
 }
 
 template <typename T>
-void FieldObjective<T>::ViewLogits(int v, std::vector<T>* logits) const {
-  const Pass& pass = passes_[passes_.size() == 1 ? 0 : static_cast<size_t>(v)];
+void FieldObjective<T>::ComputeOffsets(const T* params, const TermPasses& tp) {
+  const FieldLayout& l = *layout_;
+  const Index d = l.config.dim;
+  const size_t rows = static_cast<size_t>(tp.row0 + tp.views);
+  if (offsets_.size() < rows) offsets_.resize(rows);
+  for (int v = 0; v < tp.views; ++v) {
+    T& off = offsets_[static_cast<size_t>(tp.row0 + v)];
+    off = T(0);
+    if (l.config.cam_fusion == CamFusion::kMlp) {
+      off = camera_tape_.output().row(tp.row0 + v).dot(tapes_[static_cast<size_t>(tp.first)].ebar);
+    } else if (l.config.cam_fusion == CamFusion::kPost) {
+      off = camera_tape_.output().row(tp.row0 + v).dot(ConstRowVecMap<T>(params + l.post.w, d)) + params[l.post.b];
+    }
+  }
+}
+
+template <typename T>
+void FieldObjective<T>::ViewLogits(const TermPasses& tp, int v, std::vector<T>* logits) const {
+  const InteractionTape<T>& t = tapes_[static_cast<size_t>(tp.pass_of_view(v))];
   const Index n = static_cast<Index>(layout_->num_gaussians);
   logits->resize(static_cast<size_t>(n));
   Eigen::Map<ColVec<T>> m(logits->data(), n);
-  m = pass.base.array() + offsets_[static_cast<size_t>(v)];
-}
-
-template <typename T>
-RowVec<T> FieldObjective<T>::BlockedVecTimesMat(const ColVec<T>& v, const Mat<T>& mat) {
-  const BlockPartition& part = model_.partition();
-  std::vector<RowVec<T>> partial(static_cast<size_t>(part.blocks));
-  ForEachBlock(part, [&](int b) {
-    const Index r0 = static_cast<Index>(part.begin(b)), rows = static_cast<Index>(part.size(b));
-    partial[static_cast<size_t>(b)].noalias() = v.segment(r0, rows).transpose() * mat.middleRows(r0, rows);
-  });
-  RowVec<T> out = RowVec<T>::Zero(mat.cols());
-  for (const RowVec<T>& p : partial) {
-    if (p.size() == out.size()) out += p;
-  }
-  return out;
+  m = t.base.array() + offsets_[static_cast<size_t>(tp.row0 + v)];
 }
 
 template <typename T>
@@ -172,45 +155,60 @@ std::vector<std::vector<T>> FieldObjective<T>::Logits(const T* params, const Mat
   if (cams.empty()) cams.push_back(RowVec<T>::Zero(kCameraDescriptorSize));
   CameraForward(params, cams);
   model_.GaussiansForward(params, positions, &gaussians_);
-  QueryForward(params, E_, 0, static_cast<int>(cams.size()));
+  num_passes_ = 0;
+  const TermPasses tp = AddQueryPasses(E_, 0, static_cast<int>(cams.size()));
+  std::vector<InteractionTape<T>*> passes;
+  for (size_t p = 0; p < num_passes_; ++p) passes.push_back(&tapes_[p]);
+  model_.InteractionForward(params, gaussians_, passes);
+  ComputeOffsets(params, tp);
+  logits_.resize(cams.size());
+  for (int v = 0; v < tp.views; ++v) ViewLogits(tp, v, &logits_[static_cast<size_t>(v)]);
   return logits_;
 }
 
 template <typename T>
-double FieldObjective<T>::Contrastive(const StepProblem<T>& pb, int query, bool lerf, bool want_grads,
+Mat<T> FieldObjective<T>::PoolingUnits(int query) const {
+  const Index d = layout_->config.dim;
+  const size_t nqueries = dE_text_.size();
+  const size_t ncanon = et_.size() - nqueries;
+  // Column 0 the query, the others the canonical phrases (LERF relevancy
+  // min_k exp(cq) / (exp(cq) + exp(ck)) = sigmoid(cq - max_k ck), so Gaussians rank by cq - max ck).
+  Mat<T> units(d, static_cast<Index>(1 + ncanon));
+  const Eigen::RowVectorXd& eq = et_[static_cast<size_t>(query)];
+  units.col(0) = (eq / std::max(eq.norm(), 1e-12)).transpose().template cast<T>();
+  for (size_t c = 0; c < ncanon; ++c) {
+    const Eigen::RowVectorXd& ec = et_[nqueries + c];
+    units.col(static_cast<Index>(1 + c)) = (ec / std::max(ec.norm(), 1e-12)).transpose().template cast<T>();
+  }
+  return units;
+}
+
+template <typename T>
+double FieldObjective<T>::Contrastive(const T* params, const StepProblem<T>& pb, int query,
+                                      const InteractionTape<T>& t0, bool lerf, bool want_grads,
                                       Eigen::RowVectorXd* dfg, std::vector<Eigen::RowVectorXd>* det,
                                       std::vector<size_t>* top) {
   const Index d = layout_->config.dim;
   const Index n = static_cast<Index>(layout_->num_gaussians);
   const size_t nq = pb.word_states.size();
-  const size_t ncanon = et_.size() - nq;
-  const Mat<T>& g0 = passes_[0].tape.g;
-  const Eigen::RowVectorXd& eq = et_[static_cast<size_t>(query)];
+  // Cosines of g against the units, projected in the forward's tile loop.
   scores_.resize(static_cast<size_t>(n));
-  // Cosines against unit text vectors, one small GEMM per block: column 0 the
-  // query, the others the canonical phrases (LERF relevancy min_k exp(cq) /
-  // (exp(cq) + exp(ck)) = sigmoid(cq - max_k ck), so Gaussians rank by cq - max ck).
-  Mat<T> units(d, static_cast<Index>(1 + ncanon));
-  units.col(0) = (eq / std::max(eq.norm(), 1e-12)).transpose().template cast<T>();
-  for (size_t c = 0; c < ncanon; ++c) {
-    units.col(static_cast<Index>(1 + c)) = (et_[nq + c] / std::max(et_[nq + c].norm(), 1e-12)).transpose().template cast<T>();
-  }
+  const ConstMatMap<T> dots = t0.proj.map();
   const BlockPartition& part = model_.partition();
   ForEachBlock(part, [&](int b) {
-    const Index r0 = static_cast<Index>(part.begin(b)), rows = static_cast<Index>(part.size(b));
-    if (rows == 0) return;
-    const Mat<T> dots = g0.middleRows(r0, rows) * units;
-    for (Index i = 0; i < rows; ++i) {
-      const double inv = 1.0 / std::max(static_cast<double>(g0.row(r0 + i).norm()), 1e-12);
+    for (size_t r = part.begin(b); r < part.end(b); ++r) {
+      const Index i = static_cast<Index>(r);
+      const double inv = 1.0 / std::max(static_cast<double>(t0.gnorm[i]), 1e-12);
       double worst = -1e300;
       for (Index c = 1; c < dots.cols(); ++c) worst = std::max(worst, static_cast<double>(dots(i, c)));
-      scores_[static_cast<size_t>(r0 + i)] = (static_cast<double>(dots(i, 0)) - (lerf ? worst : 0.0)) * inv;
+      scores_[r] = (static_cast<double>(dots(i, 0)) - (lerf ? worst : 0.0)) * inv;
     }
   });
   const size_t k = std::max<size_t>(1, static_cast<size_t>(std::ceil(pb.tau * static_cast<double>(n))));
   *top = TopIndices(scores_, k);
+  model_.InteractionRows(params, gaussians_, t0, *top, &top_rows_);
   Eigen::RowVectorXd fg = Eigen::RowVectorXd::Zero(d);
-  for (size_t i : *top) fg += g0.row(static_cast<Index>(i)).template cast<double>();
+  for (Index r = 0; r < top_rows_.rows(); ++r) fg += top_rows_.row(r).template cast<double>();
   fg /= static_cast<double>(top->size());
   const double temp = layout_->config.contrastive_temperature;
   std::vector<double> s(nq);
@@ -288,6 +286,10 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
     model_.SmallMlpForward(l.text_mlp, params, states, &text_tapes_[k]);
     et_[k] = text_tapes_[k].output().colwise().mean().template cast<double>();
   }
+  dE_text_.resize(nq);
+  for (size_t k = 0; k < nq; ++k) {
+    if (needed[k]) dE_text_[k].setZero(pb.word_states[k]->rows(), d);
+  }
   clock.Lap(&prof.text);
   std::vector<RowVec<T>> cameras;
   for (const QueryTerm<T>& t : pb.terms) {
@@ -296,30 +298,48 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
   CameraForward(params, cameras);
   clock.Lap(&prof.camera);
   model_.GaussiansForward(params, *pb.positions, &gaussians_);
+  clock.Lap(&prof.gaussians_forward);
+
+  // Every pass of the step in one batched forward.
+  std::vector<TermPasses> term_passes(num_terms);
+  std::vector<bool> contrastive(num_terms);
+  num_passes_ = 0;
+  int row0 = 0;
+  for (size_t k = 0; k < num_terms; ++k) {
+    const QueryTerm<T>& term = pb.terms[k];
+    term_passes[k] = AddQueryPasses(text_tapes_[static_cast<size_t>(term.query)].output(), row0,
+                                    static_cast<int>(term.views.size()));
+    contrastive[k] = pb.lambda_con > 0 && has_negative(term.query);
+    if (contrastive[k]) tapes_[static_cast<size_t>(term_passes[k].first)].units = PoolingUnits(term.query);
+    row0 += static_cast<int>(term.views.size());
+  }
+  {
+    std::vector<InteractionTape<T>*> passes;
+    for (size_t p = 0; p < num_passes_; ++p) passes.push_back(&tapes_[p]);
+    model_.InteractionForward(params, gaussians_, passes);
+  }
+  for (const TermPasses& tp : term_passes) ComputeOffsets(params, tp);
+  clock.Lap(&prof.interaction_forward);
+
+  // Renders and BCE-with-logits against the soft masks; the logits'
+  // gradients summed per pass, with the camera's share of them.
   if (grads) {
     dG_.setZero(n, d);
     dP_.setZero(n, d);
     if (l.config.uses_camera()) dfcam_.setZero(static_cast<Index>(cameras.size()), d);
-    dE_text_.resize(nq);
-    for (size_t k = 0; k < nq; ++k) {
-      if (needed[k]) dE_text_[k].setZero(pb.word_states[k]->rows(), d);
-    }
+    if (dm_.size() < num_passes_) dm_.resize(num_passes_);
+    debar_cam_.assign(num_passes_, RowVec<T>::Zero(d));
+    for (size_t p = 0; p < num_passes_; ++p) dm_[p].setZero(n);
   }
-
-  int row0 = 0;
-  for (const QueryTerm<T>& term : pb.terms) {
-    const int num_views = static_cast<int>(term.views.size());
-    clock.Lap(&prof.gaussians_forward);
-    E_ = text_tapes_[static_cast<size_t>(term.query)].output();
-    QueryForward(params, E_, row0, num_views);
-    clock.Lap(&prof.interaction_forward);
-
-    // Renders and BCE-with-logits against the soft masks.
-    dlogits_.resize(static_cast<size_t>(num_views));
+  logits_.resize(1);
+  for (size_t k = 0; k < num_terms; ++k) {
+    const QueryTerm<T>& term = pb.terms[k];
+    const TermPasses& tp = term_passes[k];
     double two_view = 0;
-    for (int v = 0; v < num_views; ++v) {
+    for (int v = 0; v < tp.views; ++v) {
       const ViewTerm<T>& vt = term.views[static_cast<size_t>(v)];
-      renderer.Render(vt.view, logits_[static_cast<size_t>(v)].data(), &image_);
+      ViewLogits(tp, v, &logits_[0]);
+      renderer.Render(vt.view, logits_[0].data(), &image_);
       const size_t pixels = image_.size();
       CARF_ASSERT(pixels == renderer.Pixels(vt.view) && pixels > 0);
       double bce = 0;
@@ -333,78 +353,86 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
       bce /= static_cast<double>(pixels);
       losses.bce.push_back(bce);
       two_view += vt.weight * bce;
-      if (grads) renderer.Backward(vt.view, dimage_.data(), &dlogits_[static_cast<size_t>(v)]);
+      if (!grads) continue;
+      renderer.Backward(vt.view, dimage_.data(), &dlogits_);
+      // dlogits_ is a plain vector: summed in index order (an Eigen reduction over
+      // a mapped, arbitrarily aligned array would round by its address).
+      const size_t pass = static_cast<size_t>(tp.pass_of_view(v));
+      ColVec<T>& dm = dm_[pass];
+      double sum = 0;
+      for (Index i = 0; i < n; ++i) {
+        dm[i] += dlogits_[static_cast<size_t>(i)];
+        sum += dlogits_[static_cast<size_t>(i)];
+      }
+      const T total = static_cast<T>(sum);
+      const Index row = tp.row0 + v;
+      if (fusion == CamFusion::kMlp) {
+        debar_cam_[pass] += total * camera_tape_.output().row(row);
+        dfcam_.row(row) += total * tapes_[pass].ebar;
+      } else if (fusion == CamFusion::kPost) {
+        RowVecMap<T>(grads + l.post.w, d) += total * camera_tape_.output().row(row);
+        grads[l.post.b] += total;
+        dfcam_.row(row) += total * ConstRowVecMap<T>(params + l.post.w, d);
+      }
     }
     losses.two_view += term_scale * two_view;
-    clock.Lap(&prof.render);
-
-    // Contrastive loss, pooled over the top-tau Gaussians of pass 0.
-    const bool contrastive = pb.lambda_con > 0 && has_negative(term.query);
-    Eigen::RowVectorXd dfg;
-    std::vector<Eigen::RowVectorXd> det;
-    std::vector<size_t> top;
-    if (contrastive) {
-      losses.contrastive += term_scale * Contrastive(pb, term.query, lerf, grads != nullptr, &dfg, &det, &top);
-      losses.pooled = top.size();
-    }
-    clock.Lap(&prof.contrastive);
-    if (grads) {
-      // Backward: logits -> g, word sums and camera embeddings, then the interaction.
-      const double con_scale = pb.lambda_con * term_scale;
-      Mat<T>& dEq = dE_text_[static_cast<size_t>(term.query)];
-      for (size_t p = 0; p < passes_.size(); ++p) {
-        Pass& pass = passes_[p];
-        ColVec<T>& dm = dm_;
-        dm.setZero(n);
-        RowVec<T> debar = RowVec<T>::Zero(d);
-        for (int v = 0; v < num_views; ++v) {
-          if (passes_.size() > 1 && static_cast<size_t>(v) != p) continue;
-          // dlogits_ are plain vectors: summed in index order (an Eigen reduction over
-          // a mapped, arbitrarily aligned array would round by its address).
-          const std::vector<T>& dmv = dlogits_[static_cast<size_t>(v)];
-          double sum = 0;
-          for (Index i = 0; i < n; ++i) {
-            dm[i] += dmv[static_cast<size_t>(i)];
-            sum += dmv[static_cast<size_t>(i)];
-          }
-          const T total = static_cast<T>(sum);
-          const Index row = row0 + v;
-          if (fusion == CamFusion::kMlp) {
-            debar += total * camera_tape_.output().row(row);
-            dfcam_.row(row) += total * pass.ebar;
-          } else if (fusion == CamFusion::kPost) {
-            RowVecMap<T>(grads + l.post.w, d) += total * camera_tape_.output().row(row);
-            grads[l.post.b] += total;
-            dfcam_.row(row) += total * ConstRowVecMap<T>(params + l.post.w, d);
-          }
-        }
-        typename FieldModel<T>::OutputGrad og;
-        og.dm = &dm;
-        og.ebar = pass.ebar;
-        debar += BlockedVecTimesMat(dm, pass.tape.g);
-        if (p == 0 && contrastive) {
-          og.extra = top;  // ascending
-          og.share = (dfg * (con_scale / static_cast<double>(top.size()))).template cast<T>();
-        }
-        Mat<T>& dE = dE_;
-        dE.resize(pass.tape.E.rows(), d);
-        dE.rowwise() = debar;
-        model_.InteractionBackward(params, gaussians_, pass.tape, og, &dG_, &dP_, &dE, grads);
-        if (fusion == CamFusion::kLang) dfcam_.row(row0 + static_cast<Index>(p)) += dE.colwise().sum();
-        dEq += dE;
-      }
-      if (contrastive) {
-        for (size_t k = 0; k < nq; ++k) {
-          const Index rows = dE_text_[k].rows();
-          dE_text_[k].rowwise() += (det[k] * (con_scale / static_cast<double>(rows))).template cast<T>();
-        }
-      }
-    }
-    clock.Lap(&prof.interaction_backward);
-    row0 += num_views;
   }
+  clock.Lap(&prof.render);
+
+  // Contrastive loss of each term, pooled over the top-tau Gaussians of its first pass.
+  const double con_scale = pb.lambda_con * term_scale;
+  pass_grads_.resize(num_passes_);
+  for (size_t p = 0; p < num_passes_; ++p) {
+    pass_grads_[p].extra.clear();
+    pass_grads_[p].share.resize(0);
+  }
+  std::vector<std::vector<Eigen::RowVectorXd>> dets(num_terms);
+  for (size_t k = 0; k < num_terms; ++k) {
+    if (!contrastive[k]) continue;
+    const size_t first = static_cast<size_t>(term_passes[k].first);
+    Eigen::RowVectorXd dfg;
+    std::vector<size_t> top;
+    losses.contrastive += term_scale * Contrastive(params, pb, pb.terms[k].query, tapes_[first], lerf,
+                                                   grads != nullptr, &dfg, &dets[k], &top);
+    losses.pooled = top.size();
+    if (grads) {
+      pass_grads_[first].share = (dfg * (con_scale / static_cast<double>(top.size()))).template cast<T>();
+      pass_grads_[first].extra = std::move(top);  // ascending
+    }
+  }
+  clock.Lap(&prof.contrastive);
   losses.total = pb.lambda_2view * losses.two_view + pb.lambda_con * losses.contrastive;
   if (!grads) return losses;
+
+  // Backward of every pass at once: g -> dG, dP and the words; through
+  // base = g ebar and the camera's offset, the word sums.
+  if (dE_pass_.size() < num_passes_) dE_pass_.resize(num_passes_);
+  for (size_t p = 0; p < num_passes_; ++p) {
+    dE_pass_[p].setZero(tapes_[p].E.rows(), d);
+    InteractionGrad<T>& pg = pass_grads_[p];
+    pg.tape = &tapes_[p];
+    pg.dm = &dm_[p];
+    pg.dE = &dE_pass_[p];
+  }
+  model_.InteractionBackward(params, gaussians_, pass_grads_, &dG_, &dP_, grads);
+  for (size_t k = 0; k < num_terms; ++k) {
+    const TermPasses& tp = term_passes[k];
+    Mat<T>& dEq = dE_text_[static_cast<size_t>(pb.terms[k].query)];
+    for (int p = 0; p < tp.count; ++p) {
+      const size_t pass = static_cast<size_t>(tp.first + p);
+      Mat<T>& dE = dE_pass_[pass];
+      dE.rowwise() += debar_cam_[pass] + pass_grads_[pass].debar;
+      if (fusion == CamFusion::kLang) dfcam_.row(tp.row0 + p) += dE.colwise().sum();
+      dEq += dE;
+    }
+    if (contrastive[k]) {
+      for (size_t q = 0; q < nq; ++q) {
+        const Index rows = dE_text_[q].rows();
+        dE_text_[q].rowwise() += (dets[k][q] * (con_scale / static_cast<double>(rows))).template cast<T>();
+      }
+    }
+  }
+  clock.Lap(&prof.interaction_backward);
 
   model_.GaussiansBackward(params, *pb.positions, gaussians_, dG_, dP_, grads);
   clock.Lap(&prof.gaussians_backward);

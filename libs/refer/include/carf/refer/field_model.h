@@ -3,7 +3,8 @@
 // per-query interaction:
 //
 //   GaussiansForward     G = MLP_f(F), P = normalise(MLP_p(x))       N x d each
-//   InteractionForward   g = LayerNorm(softmax_L(S) V + G) for word embeddings E (L x d)
+//   InteractionForward   g = LayerNorm(softmax_L(S) V + G) for word embeddings E (L x d),
+//                        kept only as g ebar (and projections): all passes of a step at once
 //   InteractionBackward  dg -> dG, dP (accumulated) and dE
 //   GaussiansBackward    dG, dP -> dF and the MLP weights
 //
@@ -35,17 +36,41 @@ struct GaussianTape {
   const Mat<T>& G() const { return feature.output(); }
 };
 
+// One pass of the interaction: the words that enter (set by the caller) and
+// what the forward keeps for the backward. Only N x L and N-long arrays are
+// kept: H, its LayerNorm and g (N x d each) are recomputed per tile where they
+// are needed, so a step over many passes streams the N x d Gaussian matrices
+// once per phase instead of once per pass.
 template <typename T>
 struct InteractionTape {
-  Mat<T> E;            // L x d word embeddings that entered
+  // Inputs.
+  Mat<T> E;      // L x d word embeddings
+  Mat<T> units;  // d x U directions g is projected on (the contrastive ranking); U = 0: none
+  // Kept by the forward.
+  RowVec<T> ebar;         // sum of E's rows: base = g ebar
   GrowMat<T> exp_scores;  // N x L: exp(E G^T - max over Gaussians), transposed
-  RowVec<T> inv_sum;   // L: 1 / sum over Gaussians (A = exp_scores * inv_sum)
+  RowVec<T> inv_sum;      // L: 1 / sum over Gaussians (A = exp_scores * inv_sum)
   Mat<T> AP, K, V, Kq, Kqp;  // L x d
-  RowVec<T> c;         // L: K bq
-  GrowMat<T> B;        // N x L: softmax over words
-  LayerNormTape<T> ln; // of H = B V + G (H itself is not kept)
-  Mat<T> g;            // N x d
+  RowVec<T> c;            // L: K bq
+  GrowMat<T> B;           // N x L: softmax over words
+  ColVec<T> rstd;         // N: 1 / sqrt(var + eps) of H = B V + G
+  // Outputs.
+  ColVec<T> base;         // N: g ebar
+  GrowMat<T> proj;        // N x U: g units
+  ColVec<T> gnorm;        // N: |g| (with units only)
   int words() const { return static_cast<int>(E.rows()); }
+};
+
+// The backward's input and outputs for one pass: dL/dg_i = dm_i ebar, plus
+// `share` on the rows `extra` (the contrastive pooling), formed tile by tile.
+template <typename T>
+struct InteractionGrad {
+  const InteractionTape<T>* tape = nullptr;
+  const ColVec<T>* dm = nullptr;  // dL/dbase (N)
+  std::vector<size_t> extra;      // ascending
+  RowVec<T> share;
+  Mat<T>* dE = nullptr;           // L x d, added into
+  RowVec<T> debar;                // output: dL/debar through base = sum_i dm_i g_i
 };
 
 template <typename T>
@@ -59,19 +84,16 @@ class FieldModel {
 
   // positions: N x 3, already normalised by the scene's centre and extent.
   void GaussiansForward(const T* params, const Mat<T>& positions, GaussianTape<T>* tape);
-  void InteractionForward(const T* params, const GaussianTape<T>& gt, const Mat<T>& E, InteractionTape<T>* it);
-  // dL/dg = dm ebar^T, plus `share` on the rows `extra` (the contrastive
-  // pooling): formed tile by tile, never as an N x d matrix. Adds into dG, dP
-  // (N x d) and dE (L x d), and into the interaction's weights in grads (a
-  // full gradient vector).
-  struct OutputGrad {
-    const ColVec<T>* dm = nullptr;
-    RowVec<T> ebar;
-    std::vector<size_t> extra;  // ascending
-    RowVec<T> share;
-  };
-  void InteractionBackward(const T* params, const GaussianTape<T>& gt, const InteractionTape<T>& it,
-                           const OutputGrad& dg, Mat<T>* dG, Mat<T>* dP, Mat<T>* dE, T* grads);
+  // All passes of a step at once: every phase walks the Gaussians tile by tile
+  // and runs each pass on the tile while it is in cache.
+  void InteractionForward(const T* params, const GaussianTape<T>& gt, const std::vector<InteractionTape<T>*>& passes);
+  // Adds into dG, dP (N x d), each pass's dE and the interaction's weights in
+  // grads (a full gradient vector); fills each pass's debar.
+  void InteractionBackward(const T* params, const GaussianTape<T>& gt, std::vector<InteractionGrad<T>>& passes,
+                           Mat<T>* dG, Mat<T>* dP, T* grads);
+  // Rows `rows` of g (rows.size() x d) of a pass, recomputed from its tape.
+  void InteractionRows(const T* params, const GaussianTape<T>& gt, const InteractionTape<T>& tape,
+                       const std::vector<size_t>& rows, Mat<T>* g) const;
   // Adds dF and the feature / position MLP weight gradients into grads.
   void GaussiansBackward(const T* params, const Mat<T>& positions, const GaussianTape<T>& gt, const Mat<T>& dG,
                          const Mat<T>& dP, T* grads);
@@ -83,23 +105,25 @@ class FieldModel {
                         const Mat<T>& dy, T* grads, Mat<T>* dx);
 
  private:
+  // Sums over a block's Gaussians for one pass.
+  struct PassSums {
+    RowVec<T> max, sum, dc, debar;
+    Mat<T> AP, dKq, dKqp, dV, dE;
+  };
   struct Block {
     AlignedVector<T> mlp_grads;  // [shared_begin, mlp_end) of the layout
-    RowVec<T> max, sum, dc, dots;
-    Mat<T> AP, dKq, dKqp, dV, dE;
+    std::vector<PassSums> pass;
     Mat<T> draw;
     // Tile scratch (kTile rows).
-    Mat<T> H, dH, dy, dB, dS, A, dA;
+    Mat<T> H, xhat, dH, dy, dB, dS, A, dA;
     RowVec<T> dgamma, dbeta;
     MlpScratch<T> mlp;
     Mat<T> dx;
   };
-
   const FieldLayout* layout_;
   BlockPartition part_;
   size_t mlp_begin_ = 0, mlp_end_ = 0;
   std::vector<Block> blocks_;
-  GrowMat<T> dA_;  // N x L
   MlpScratch<T> small_;
 };
 

@@ -86,20 +86,24 @@ class FieldObjective {
   FieldModel<T>& model() { return model_; }
 
  private:
-  struct Pass {  // one interaction pass (one per view with --cam-fusion lang)
-    InteractionTape<T> tape;
-    RowVec<T> ebar;  // sum of the words that entered
-    ColVec<T> base;  // g ebar: the logits before the camera's offset
+  // The interaction passes of one query term: one, or one per view with
+  // --cam-fusion lang; its views are camera rows [row0, row0 + views).
+  struct TermPasses {
+    int first = 0, count = 1, row0 = 0, views = 0;
+    int pass_of_view(int v) const { return count == 1 ? first : first + v; }
   };
-  // rows^T g summed per block, in block order (a long reduction on all threads).
-  RowVec<T> BlockedVecTimesMat(const ColVec<T>& v, const Mat<T>& m);
   void CameraForward(const T* params, const std::vector<RowVec<T>>& cameras);
-  // Passes, offsets and logits_ of one query for camera rows [row0, row0 + views).
-  void QueryForward(const T* params, const Mat<T>& E, int row0, int views);
-  void ViewLogits(int v, std::vector<T>* logits) const;
-  // The contrastive loss of `query` over pass 0; with want_grads, dfg and det (per query) filled.
-  double Contrastive(const StepProblem<T>& pb, int query, bool lerf, bool want_grads, Eigen::RowVectorXd* dfg,
-                     std::vector<Eigen::RowVectorXd>* det, std::vector<size_t>* top);
+  // Appends the passes of one query with words E to tapes_.
+  TermPasses AddQueryPasses(const Mat<T>& E, int row0, int views);
+  // offsets_ of the term's camera rows (mlp, post), after the forward.
+  void ComputeOffsets(const T* params, const TermPasses& tp);
+  void ViewLogits(const TermPasses& tp, int v, std::vector<T>* logits) const;
+  // d x (1 + canonical) unit text directions that rank Gaussians for `query`'s pooling.
+  Mat<T> PoolingUnits(int query) const;
+  // The contrastive loss of `query` over its first pass t0; with want_grads, dfg and det (per query) filled.
+  double Contrastive(const T* params, const StepProblem<T>& pb, int query, const InteractionTape<T>& t0, bool lerf,
+                     bool want_grads, Eigen::RowVectorXd* dfg, std::vector<Eigen::RowVectorXd>* det,
+                     std::vector<size_t>* top);
 
   const FieldLayout* layout_;
   FieldModel<T> model_;
@@ -107,18 +111,25 @@ class FieldObjective {
   MlpTape<T> camera_tape_;
   Mat<T> camera_in_;
   std::vector<MlpTape<T>> text_tapes_;
-  Mat<T> E_;  // the current query's words
+  Mat<T> E_;  // Logits: the text's words
   std::vector<Mat<T>> dE_text_;  // per query: dL/dE (L_k x d)
   Mat<T> dfcam_;
   std::vector<Eigen::RowVectorXd> et_;  // mean word embedding per query (+ canonical)
-  std::vector<Pass> passes_;
-  std::vector<T> offsets_;  // per view: the camera's scalar logit offset (mlp, post)
-  // Backward scratch.
-  Mat<T> dG_, dP_, dE_;
-  ColVec<T> dm_;
+  // The step's passes: tapes_[0, num_passes_) (the vector only grows, so their buffers are reused).
+  std::vector<InteractionTape<T>> tapes_;
+  size_t num_passes_ = 0;
+  std::vector<T> offsets_;  // per camera row: the camera's scalar logit offset (mlp, post)
+  // Backward scratch, per pass.
+  Mat<T> dG_, dP_;
+  std::vector<ColVec<T>> dm_;
+  std::vector<RowVec<T>> debar_cam_;
+  std::vector<Mat<T>> dE_pass_;
+  std::vector<InteractionGrad<T>> pass_grads_;
+  Mat<T> top_rows_;
   std::vector<double> scores_;
-  std::vector<std::vector<T>> logits_, dlogits_;
-  std::vector<T> image_, dimage_, dview_;
+  std::vector<std::vector<T>> logits_;
+  std::vector<T> dlogits_;
+  std::vector<T> image_, dimage_;
 };
 
 // Indices of the k largest scores (ties: the lower index), ascending.
