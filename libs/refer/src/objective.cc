@@ -159,7 +159,7 @@ std::vector<std::vector<T>> FieldObjective<T>::Logits(const T* params, const Mat
   const TermPasses tp = AddQueryPasses(E_, 0, static_cast<int>(cams.size()));
   std::vector<InteractionTape<T>*> passes;
   for (size_t p = 0; p < num_passes_; ++p) passes.push_back(&tapes_[p]);
-  model_.InteractionForward(params, gaussians_, passes);
+  model_.InteractionForward(params, gaussians_, passes, &stack_);
   ComputeOffsets(params, tp);
   logits_.resize(cams.size());
   for (int v = 0; v < tp.views; ++v) ViewLogits(tp, v, &logits_[static_cast<size_t>(v)]);
@@ -206,7 +206,7 @@ double FieldObjective<T>::Contrastive(const T* params, const StepProblem<T>& pb,
   });
   const size_t k = std::max<size_t>(1, static_cast<size_t>(std::ceil(pb.tau * static_cast<double>(n))));
   *top = TopIndices(scores_, k);
-  model_.InteractionRows(params, gaussians_, t0, *top, &top_rows_);
+  model_.InteractionRows(params, gaussians_, stack_, t0, *top, &top_rows_);
   Eigen::RowVectorXd fg = Eigen::RowVectorXd::Zero(d);
   for (Index r = 0; r < top_rows_.rows(); ++r) fg += top_rows_.row(r).template cast<double>();
   fg /= static_cast<double>(top->size());
@@ -316,7 +316,7 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
   {
     std::vector<InteractionTape<T>*> passes;
     for (size_t p = 0; p < num_passes_; ++p) passes.push_back(&tapes_[p]);
-    model_.InteractionForward(params, gaussians_, passes);
+    model_.InteractionForward(params, gaussians_, passes, &stack_);
   }
   for (const TermPasses& tp : term_passes) ComputeOffsets(params, tp);
   clock.Lap(&prof.interaction_forward);
@@ -414,7 +414,7 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
     pg.dm = &dm_[p];
     pg.dE = &dE_pass_[p];
   }
-  model_.InteractionBackward(params, gaussians_, pass_grads_, &dG_, &dP_, grads);
+  model_.InteractionBackward(params, gaussians_, stack_, pass_grads_, &dG_, &dP_, grads);
   for (size_t k = 0; k < num_terms; ++k) {
     const TermPasses& tp = term_passes[k];
     Mat<T>& dEq = dE_text_[static_cast<size_t>(pb.terms[k].query)];

@@ -37,28 +37,37 @@ struct GaussianTape {
 };
 
 // One pass of the interaction: the words that enter (set by the caller) and
-// what the forward keeps for the backward. Only N x L and N-long arrays are
-// kept: H, its LayerNorm and g (N x d each) are recomputed per tile where they
-// are needed, so a step over many passes streams the N x d Gaussian matrices
-// once per phase instead of once per pass.
+// its per-Gaussian outputs. H, its LayerNorm and g (N x d each) are never
+// kept: they are recomputed per tile where they are needed, so a step over
+// many passes streams the N x d Gaussian matrices once per phase.
 template <typename T>
 struct InteractionTape {
   // Inputs.
   Mat<T> E;      // L x d word embeddings
   Mat<T> units;  // d x U directions g is projected on (the contrastive ranking); U = 0: none
-  // Kept by the forward.
-  RowVec<T> ebar;         // sum of E's rows: base = g ebar
-  GrowMat<T> exp_scores;  // N x L: exp(E G^T - max over Gaussians), transposed
-  RowVec<T> inv_sum;      // L: 1 / sum over Gaussians (A = exp_scores * inv_sum)
-  Mat<T> AP, K, V, Kq, Kqp;  // L x d
-  RowVec<T> c;            // L: K bq
-  GrowMat<T> B;           // N x L: softmax over words
-  ColVec<T> rstd;         // N: 1 / sqrt(var + eps) of H = B V + G
-  // Outputs.
-  ColVec<T> base;         // N: g ebar
-  GrowMat<T> proj;        // N x U: g units
-  ColVec<T> gnorm;        // N: |g| (with units only)
-  int words() const { return static_cast<int>(E.rows()); }
+  // Filled by the forward.
+  Eigen::Index word0 = 0;  // first row of the pass's words in the stack
+  RowVec<T> ebar;          // sum of E's rows: base = g ebar
+  ColVec<T> rstd;          // N: 1 / sqrt(var + eps) of H = B V + G
+  ColVec<T> base;          // N: g ebar
+  GrowMat<T> proj;         // N x U: g units
+  ColVec<T> gnorm;         // N: |g| (with units only)
+  Eigen::Index words() const { return E.rows(); }
+};
+
+// What the forward keeps of all passes at once, their words stacked (W in
+// all): every product that is linear in the words runs once over the stack,
+// as one GEMM per tile whose inner or outer size is W rather than one pass's
+// few words.
+template <typename T>
+struct InteractionStack {
+  Mat<T> E;                  // W x d
+  GrowMat<T> exp_scores;     // N x W: exp(E G^T - max over Gaussians), transposed
+  RowVec<T> inv_sum;         // W: 1 / sum over Gaussians (A = exp_scores * inv_sum)
+  Mat<T> AP, K, V, Kq, Kqp;  // W x d
+  RowVec<T> c;               // W: K bq
+  GrowMat<T> B;              // N x W: softmax over each pass's words
+  Eigen::Index words() const { return E.rows(); }
 };
 
 // The backward's input and outputs for one pass: dL/dg_i = dm_i ebar, plus
@@ -86,14 +95,15 @@ class FieldModel {
   void GaussiansForward(const T* params, const Mat<T>& positions, GaussianTape<T>* tape);
   // All passes of a step at once: every phase walks the Gaussians tile by tile
   // and runs each pass on the tile while it is in cache.
-  void InteractionForward(const T* params, const GaussianTape<T>& gt, const std::vector<InteractionTape<T>*>& passes);
+  void InteractionForward(const T* params, const GaussianTape<T>& gt, const std::vector<InteractionTape<T>*>& passes,
+                          InteractionStack<T>* stack);
   // Adds into dG, dP (N x d), each pass's dE and the interaction's weights in
   // grads (a full gradient vector); fills each pass's debar.
-  void InteractionBackward(const T* params, const GaussianTape<T>& gt, std::vector<InteractionGrad<T>>& passes,
-                           Mat<T>* dG, Mat<T>* dP, T* grads);
+  void InteractionBackward(const T* params, const GaussianTape<T>& gt, const InteractionStack<T>& stack,
+                           std::vector<InteractionGrad<T>>& passes, Mat<T>* dG, Mat<T>* dP, T* grads);
   // Rows `rows` of g (rows.size() x d) of a pass, recomputed from its tape.
-  void InteractionRows(const T* params, const GaussianTape<T>& gt, const InteractionTape<T>& tape,
-                       const std::vector<size_t>& rows, Mat<T>* g) const;
+  void InteractionRows(const T* params, const GaussianTape<T>& gt, const InteractionStack<T>& stack,
+                       const InteractionTape<T>& tape, const std::vector<size_t>& rows, Mat<T>* g) const;
   // Adds dF and the feature / position MLP weight gradients into grads.
   void GaussiansBackward(const T* params, const Mat<T>& positions, const GaussianTape<T>& gt, const Mat<T>& dG,
                          const Mat<T>& dP, T* grads);
@@ -105,17 +115,17 @@ class FieldModel {
                         const Mat<T>& dy, T* grads, Mat<T>* dx);
 
  private:
-  // Sums over a block's Gaussians for one pass.
-  struct PassSums {
-    RowVec<T> max, sum, dc, debar;
-    Mat<T> AP, dKq, dKqp, dV, dE;
-  };
   struct Block {
     AlignedVector<T> mlp_grads;  // [shared_begin, mlp_end) of the layout
-    std::vector<PassSums> pass;
+    // Sums over the block's Gaussians, stacked over the words (W).
+    RowVec<T> max, sum, dc;
+    Mat<T> AP, dKq, dKqp, dV, dE;
+    std::vector<RowVec<T>> debar;  // per pass
+    std::vector<T> dm_sum;         // per pass
     Mat<T> draw;
     // Tile scratch (kTile rows).
-    Mat<T> H, xhat, dH, dy, dB, dS, A, dA;
+    Mat<T> S, dS, A, dA;           // kTile x W
+    Mat<T> H, xhat, dy, dH, dB;    // kTile x d (dB: x L)
     RowVec<T> dgamma, dbeta;
     MlpScratch<T> mlp;
     Mat<T> dx;

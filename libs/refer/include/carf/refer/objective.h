@@ -118,6 +118,7 @@ class FieldObjective {
   // The step's passes: tapes_[0, num_passes_) (the vector only grows, so their buffers are reused).
   std::vector<InteractionTape<T>> tapes_;
   size_t num_passes_ = 0;
+  InteractionStack<T> stack_;
   std::vector<T> offsets_;  // per camera row: the camera's scalar logit offset (mlp, post)
   // Backward scratch, per pass.
   Mat<T> dG_, dP_;
