@@ -2,4 +2,4 @@
 # executables users run alone; planning asks each stage's own --check.
 carf_add_library(NAME pipelines
   SOURCES src/stage_graph.cc src/process.cc src/plan.cc src/run_pipeline.cc
-  DEPS carf::core nlohmann_json::nlohmann_json)
+  DEPS carf::core carf::masks nlohmann_json::nlohmann_json)

@@ -57,6 +57,8 @@ printf '%-34s %10s %10s %10s %10s\n' run steps seconds "steps/s" "RSS MB"
 printf '%-34s %10s %10s %10s %10s\n' "quick preset" "$q_steps" "$q_secs" "$q_rate" "$q_rss"
 printf '%-34s %10s %10s %10s %10s\n' "captured weights" "$steps" "$c_secs" "$c_rate" "$c_rss"
 printf '%-34s %10s %10s %10s %10s\n' "re-rasterising (--cache-mb 0)" "$steps" "$r_secs" "$r_rate" "$r_rss"
+profile="$(grep -h "time per step" "$work/quick.out" | sed 's/^ *time per step: //' || true)"
+echo "quick preset, time per step: $profile"
 echo
 cat "$work/scores.txt"
 python3 - "$out" <<PY
@@ -64,7 +66,7 @@ import csv, json, sys
 doc = {
   "scene": "sample_data/tabletop", "gaussians": $gaussians, "machine_cores": $(nproc),
   "quick": {"steps": $q_steps, "seconds": $q_secs, "steps_per_s": $q_rate, "peak_rss_mb": $q_rss,
-            "args": "${QUICK_ARGS:-}", "field_test_miou": $field_miou, "pseudo_train_miou": $pseudo_miou},
+            "args": "${QUICK_ARGS:-}", "step_profile": "$profile", "field_test_miou": $field_miou, "pseudo_train_miou": $pseudo_miou},
   "renders": {"steps": $steps,
               "captured_weights": {"seconds": $c_secs, "steps_per_s": $c_rate, "peak_rss_mb": $c_rss},
               "rerasterising": {"seconds": $r_secs, "steps_per_s": $r_rate, "peak_rss_mb": $r_rss}},

@@ -11,13 +11,13 @@
 
 int main(int argc, char** argv) {
   return carf::RunApp("carf_pipeline", [&]() -> int {
-    CLI::App app{"Run the CaRF stages end to end: sfm -> pretrain -> import_masks -> mine_pairs -> train -> eval. "
+    CLI::App app{"Run the CaRF stages end to end: sfm -> pretrain -> import_masks -> mine_pairs -> train -> render -> eval. "
                  "Each stage is skipped when its workspace record is up to date."};
     carf::pipelines::PipelineOptions o;
     std::string images, queries, masks, ws, colmap, test_views, gt;
     bool quiet = false, verbose = false;
     app.add_option("images", images, "Folder of photos")->required();
-    app.add_option("queries", queries, "queries.txt: id<TAB>text[<TAB>object] per line")->required();
+    app.add_option("queries", queries, "queries.txt: id<TAB>text[<TAB>object] per line (none with Ref-LERF masks, which bring their own)");
     app.add_option("--masks", masks, "Pseudo masks in any layout carf_import_masks takes (default: masks/ beside the images)");
     app.add_option("-w,--workspace", ws, "Workspace folder (default: carf_workspace/ beside the images)");
     app.add_option("--colmap-workspace", colmap, "Import this COLMAP project instead of running SfM");

@@ -20,7 +20,11 @@ int main(int argc, char** argv) {
     std::string workspace, views, camera, out, ply, text_model;
     bool test_views = false, train_views = false, no_images = false;
     app.add_option("-w,--workspace", workspace, "Workspace with a trained field")->required();
-    app.add_option("-t,--text", o.texts, "Query text (repeatable; any text, trained or not)")->required();
+    auto* t = app.add_option("-t,--text", o.texts, "Query text (repeatable; any text, trained or not)");
+    auto* all = app.add_flag("--all-queries", o.all_queries,
+                             "Every query the field was trained on; without --out this is the render stage: WS/renders/, "
+                             "recorded in workspace.json and skipped when up to date");
+    t->excludes(all);
     auto* v = app.add_option("--views", views, "Comma-separated image names (or names without extension)");
     auto* tv = app.add_flag("--test-views", test_views, "The workspace's test views (the default)");
     auto* trv = app.add_flag("--train-views", train_views, "The workspace's training views");
@@ -32,6 +36,8 @@ int main(int argc, char** argv) {
     app.add_option("--export-ply", ply, "Write the Gaussians the query selects (Inria PLY)");
     app.add_option("--text-model", text_model, "Text model folder (must be the one the field was trained with)");
     app.add_flag("--no-images", no_images, "Print the area fractions only");
+    app.add_flag("--force", o.force, "Render stage: rerun even when up to date");
+    app.add_flag("--check", o.check, "Render stage: print whether it is up to date (exit 0) or would run and why (exit 3)");
     common.Add(app);
     int exit_code = 0;
     if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;
@@ -53,6 +59,10 @@ int main(int argc, char** argv) {
     o.text_model_dir = text_model;
     o.write_images = !no_images;
     const carf::refer::QueryResult r = carf::refer::RunQuery(o);
+    if (r.up_to_date) {
+      std::cout << "render: up to date; renders in " << r.out_dir.string() << "\n";
+      return 0;
+    }
     for (const auto& row : r.rows) {
       std::cout << fmt::format("{}\t{}\tarea {:.4f}\tmax logit {:.3f}\t{}\n", row.query_id, row.view, row.area_fraction,
                                row.max_logit, row.text);

@@ -16,7 +16,7 @@ namespace {
 size_t IndexOf(const std::string& name, const std::string& flag) {
   const auto& names = StageNames();
   const auto it = std::find(names.begin(), names.end(), name);
-  if (it == names.end()) ThrowInput("{} {}: no such stage (stages: sfm, pretrain, import_masks, mine_pairs, train, eval)", flag, name);
+  if (it == names.end()) ThrowInput("{} {}: no such stage (stages: sfm, pretrain, import_masks, mine_pairs, train, render, eval)", flag, name);
   return static_cast<size_t>(it - names.begin());
 }
 
@@ -50,7 +50,7 @@ std::vector<PlanEntry> PlanPipeline(const std::vector<StageNode>& graph, const P
   for (const StageNode& node : graph) {
     PlanEntry e{node, PlanAction::kRun, ""};
     const size_t index = IndexOf(node.name, "stage");
-    const bool needs_masks = node.name == "import_masks" || node.name == "train" || node.name == "eval";
+    const bool needs_masks = node.name == "import_masks" || node.name == "train" || node.name == "render" || node.name == "eval";
     const PlanEntry* running = nullptr;
     const PlanEntry* blocked = nullptr;
     for (const std::string& up : node.upstream) {

@@ -1,10 +1,12 @@
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 
 #include <fmt/format.h>
 
 #include "carf/core/error.h"
+#include "carf/core/progress.h"
 #include "carf/pipelines/pipeline.h"
 #include "carf/pipelines/process.h"
 
@@ -50,6 +52,10 @@ int RunPipeline(const PipelineOptions& given) {
   std::cout << "pipeline: workspace " << o.workspace.string() << "\n" << FormatPlan(plan) << std::flush;
   if (o.dry_run) return 0;
 
+  // Every stage's progress bar starts with the pipeline's place (core/progress.h).
+  const double start_unix = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+  ::setenv(kPipelineStartEnv, fmt::format("{:.3f}", start_unix).c_str(), 1);
+  const auto pipeline_t0 = std::chrono::steady_clock::now();
   size_t total = 0, done = 0;
   for (const PlanEntry& e : plan) total += e.action == PlanAction::kRun;
   std::vector<StageRun> runs;
@@ -60,7 +66,12 @@ int RunPipeline(const PipelineOptions& given) {
       runs.push_back({e.node.name, e.action == PlanAction::kSkip ? "skipped (up to date)" : e.why, 0});
       continue;
     }
-    std::cout << fmt::format("== [{}/{}] {} ({})\n", ++done, total, e.node.name, e.why) << std::flush;
+    ++done;
+    const double so_far = std::chrono::duration<double>(std::chrono::steady_clock::now() - pipeline_t0).count();
+    std::cout << fmt::format("== [{}/{}] {} ({}), {} into the pipeline\n", done, total, e.node.name, e.why,
+                             FormatDuration(so_far))
+              << std::flush;
+    ::setenv(kPipelineStageEnv, fmt::format("{}/{} {}", done, total, e.node.name).c_str(), 1);
     const auto t0 = std::chrono::steady_clock::now();
     const ProcessResult r = RunStage(o.bin_dir, e, o);
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -72,13 +83,14 @@ int RunPipeline(const PipelineOptions& given) {
     }
     runs.push_back({e.node.name, "ran", secs});
   }
+  ::unsetenv(kPipelineStageEnv);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - pipeline_t0).count();
   std::cout << fmt::format("\n{:<14} {:>9}  {}\n", "stage", "seconds", "result");
   for (const StageRun& r : runs) std::cout << fmt::format("{:<14} {:>9.1f}  {}\n", r.name, r.seconds, r.action);
+  std::cout << fmt::format("{:<14} {:>9.1f}\n", "total", wall);
   if (fs::is_regular_file(o.workspace / "field/config.json")) std::cout << "field:  " << (o.workspace / "field").string() << "\n";
-  if (fs::is_regular_file(o.workspace / "eval/report.html")) {
-    std::cout << "renders: " << (o.workspace / "eval/report_files").string() << "\n";
-    std::cout << "report: " << (o.workspace / "eval/report.html").string() << "\n";
-  }
+  if (fs::is_regular_file(o.workspace / "renders/index.csv")) std::cout << "renders: " << (o.workspace / "renders").string() << "\n";
+  if (fs::is_regular_file(o.workspace / "eval/report.html")) std::cout << "report: " << (o.workspace / "eval/report.html").string() << "\n";
   if (blocked) {
     std::cout << "pipeline: stopped before the referring field: no pseudo masks; give --masks DIR (any layout "
                  "carf_import_masks takes) or put masks/<query_id>/<image>.png beside the images\n";

@@ -1,13 +1,17 @@
 #include "carf/pipelines/stage_graph.h"
 
 #include <algorithm>
+#include <optional>
 
 #include "carf/core/error.h"
+#include "carf/core/files.h"
+#include "carf/masks/mask_sources.h"
+#include "carf/masks/queries.h"
 
 namespace carf::pipelines {
 
 const std::vector<std::string>& StageNames() {
-  static const std::vector<std::string> kNames = {"sfm", "pretrain", "import_masks", "mine_pairs", "train", "eval"};
+  static const std::vector<std::string> kNames = {"sfm", "pretrain", "import_masks", "mine_pairs", "train", "render", "eval"};
   return kNames;
 }
 
@@ -23,8 +27,22 @@ std::vector<StageNode> BuildStageGraph(const PipelineOptions& o) {
   if (!o.colmap_workspace.empty() && !fs::is_directory(o.colmap_workspace)) {
     ThrowInput("--colmap-workspace {}: no such folder", o.colmap_workspace.string());
   }
-  if (!fs::is_regular_file(o.queries_file)) ThrowInput("{}: no such queries file", o.queries_file.string());
+  if (o.colmap_workspace.empty() && ListImageFiles(o.images_dir).empty()) {
+    ThrowInput("{} holds no images (jpg, png, tif, bmp)", o.images_dir.string());
+  }
   if (!o.masks_dir.empty() && !fs::exists(o.masks_dir)) ThrowInput("--masks {}: no such folder or file", o.masks_dir.string());
+  // The queries and the masks' structure are read now, before any stage runs:
+  // a bad file found by the import after SfM and pretraining would cost minutes.
+  const bool reflerf = !o.masks_dir.empty() && masks::DetectMaskFormat(o.masks_dir) == masks::MaskFormat::kRefLerf;
+  std::optional<masks::QuerySet> queries;
+  if (o.queries_file.empty()) {
+    if (!reflerf) ThrowInput("give QUERIES_TXT (only Ref-LERF masks, json/ and gt_mask/, bring their own queries)");
+  } else {
+    if (reflerf) ThrowInput("--masks {} is a Ref-LERF folder, whose sentences are the queries: give no QUERIES_TXT", o.masks_dir.string());
+    if (!fs::is_regular_file(o.queries_file)) ThrowInput("{}: no such queries file", o.queries_file.string());
+    queries = masks::ReadQueriesFile(o.queries_file);
+  }
+  if (!o.masks_dir.empty()) masks::ReadMaskSource(o.masks_dir, masks::MaskFormat::kAuto, queries ? &*queries : nullptr);
   if (!o.test_views_file.empty() && !fs::is_regular_file(o.test_views_file)) ThrowInput("--test-views {}: no such file", o.test_views_file.string());
   if (!o.ground_truth.empty() && !fs::is_directory(o.ground_truth)) ThrowInput("--ground-truth {}: no such folder", o.ground_truth.string());
   if (o.preset != "quick" && o.preset != "paper") ThrowInput("--preset must be quick or paper, got '{}'", o.preset);
@@ -56,13 +74,16 @@ std::vector<StageNode> BuildStageGraph(const PipelineOptions& o) {
   std::vector<std::string> pretrain = {"--workspace", ws, "--device", o.device};
   if (o.preset == "quick") pretrain.push_back("--quick");
   g.push_back({"pretrain", "carf_pretrain", common(test_views(pretrain)), {"sfm"}, "colmap/undistorted", "gaussians/", true});
-  g.push_back({"import_masks", "carf_import_masks",
-               common({"--workspace", ws, "--queries", fs::absolute(o.queries_file).string(), "--masks",
-                       o.masks_dir.empty() ? std::string() : fs::absolute(o.masks_dir).string()}),
-               {"sfm"}, "QUERIES_TXT, masks", "queries.json, masks/", true});
+  std::vector<std::string> import = {"--workspace", ws, "--masks", o.masks_dir.empty() ? std::string() : fs::absolute(o.masks_dir).string()};
+  if (!o.queries_file.empty()) {
+    import.push_back("--queries");
+    import.push_back(fs::absolute(o.queries_file).string());
+  }
+  g.push_back({"import_masks", "carf_import_masks", common(import), {"sfm"}, "QUERIES_TXT, masks", "queries.json, masks/", true});
   g.push_back({"mine_pairs", "carf_mine_pairs", common({"--workspace", ws}), {"sfm"}, "colmap/", "pairs/", true});
   g.push_back({"train", "carf_train", common(test_views({"--workspace", ws, "--preset", o.preset, "--device", o.device})),
                {"pretrain", "import_masks", "mine_pairs"}, "gaussians/, queries.json, masks/, pairs/", "field/", true});
+  g.push_back({"render", "carf_query", common({"--workspace", ws, "--all-queries"}), {"train"}, "field/", "renders/", true});
   if (!o.ground_truth.empty()) {
     g.push_back({"eval", "carf_eval", common({"--workspace", ws, "--ground-truth", fs::absolute(o.ground_truth).string()}),
                  {"train"}, "field/, ground truth", "eval/", true});
@@ -74,7 +95,7 @@ std::vector<StageNode> BuildStageGraph(const PipelineOptions& o) {
     const size_t eq = spec.find('=');
     const std::string stage = spec.substr(0, eq);
     if (eq == std::string::npos || std::find(StageNames().begin(), StageNames().end(), stage) == StageNames().end()) {
-      ThrowInput("--stage-args '{}': expected STAGE=ARGS with STAGE one of sfm, pretrain, import_masks, mine_pairs, train, eval", spec);
+      ThrowInput("--stage-args '{}': expected STAGE=ARGS with STAGE one of sfm, pretrain, import_masks, mine_pairs, train, render, eval", spec);
     }
     for (StageNode& n : g) {
       if (n.name != stage) continue;

@@ -145,6 +145,13 @@ std::vector<fs::path> ListImageFiles(const fs::path& dir) {
   return files;
 }
 
+std::string CsvField(const std::string& s) {
+  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  std::string out = "\"";
+  for (char c : s) out += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return out + "\"";
+}
+
 double LastCsvNumber(const std::string& rows) {
   const size_t end = rows.find_last_not_of('\n');
   if (end == std::string::npos) return 0;

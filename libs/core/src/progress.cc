@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 
 #include <fmt/format.h>
@@ -12,6 +13,19 @@
 namespace carf {
 
 bool StdoutIsTerminal() { return ::isatty(STDOUT_FILENO) == 1; }
+
+std::string PipelinePrefix() {
+  const char* stage = std::getenv(kPipelineStageEnv);
+  const char* start = std::getenv(kPipelineStartEnv);
+  if (!stage || !*stage) return "";
+  std::string prefix = fmt::format("[{}", stage);
+  if (start && *start) {
+    const double t0 = std::atof(start);
+    const double now = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+    if (t0 > 0 && now >= t0) prefix += " " + FormatDuration(now - t0);
+  }
+  return prefix + "] ";
+}
 
 std::string FormatDuration(double seconds) {
   if (!std::isfinite(seconds) || seconds < 0) return "--:--";
@@ -114,7 +128,7 @@ void ProgressBar::MaybeDrawLocked(bool force) {
   last_draw_ = now;
   ProgressSnapshot s = state_;
   s.elapsed_s = std::chrono::duration<double>(now - start_).count();
-  std::fprintf(stdout, "\r\033[K%s", FormatProgressLine(s).c_str());
+  std::fprintf(stdout, "\r\033[K%s%s", PipelinePrefix().c_str(), FormatProgressLine(s).c_str());
   std::fflush(stdout);
 }
 

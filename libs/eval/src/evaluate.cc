@@ -30,15 +30,6 @@ namespace carf::eval {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-const char* ViewChoiceName(refer::ViewChoice choice) {
-  switch (choice) {
-    case refer::ViewChoice::kTest: return "test";
-    case refer::ViewChoice::kTrain: return "train";
-    case refer::ViewChoice::kAll: return "all";
-  }
-  return "?";
-}
-
 namespace {
 
 constexpr std::array<float, 3> kTruthTint{0.0f, 1.0f, 0.0f}, kPredictionTint{1.0f, 0.0f, 0.0f};
@@ -260,13 +251,6 @@ std::string PerViewCsv(const FieldScores& s, const FieldInputs& in) {
   return csv;
 }
 
-std::string CsvText(const std::string& s) {
-  if (s.find_first_of(",\"\n") == std::string::npos) return s;
-  std::string out = "\"";
-  for (char c : s) out += c == '"' ? std::string("\"\"") : std::string(1, c);
-  return out + "\"";
-}
-
 std::string PerQueryCsv(const std::vector<QueryInfo>& queries, const std::map<std::string, QueryAggregate>& field,
                         const std::map<std::string, QueryAggregate>& pseudo, const std::map<std::string, PairAggregate>& pairs) {
   std::string csv = "query,text,object,level,views,miou,precision,recall,pseudo_miou,pseudo_views,gv_iou,pearson,pairs\n";
@@ -275,7 +259,7 @@ std::string PerQueryCsv(const std::vector<QueryInfo>& queries, const std::map<st
     const auto p = pseudo.find(q.id);
     const auto c = pairs.find(q.id);
     auto num = [](bool has, double v) { return has ? fmt::format("{:.6f}", v) : std::string(); };
-    csv += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{}\n", q.id, CsvText(q.text), CsvText(q.object), LanguageLevelName(q.level),
+    csv += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{}\n", q.id, CsvField(q.text), CsvField(q.object), LanguageLevelName(q.level),
                        f != field.end() ? f->second.views : 0, num(f != field.end(), f != field.end() ? f->second.miou : 0),
                        num(f != field.end(), f != field.end() ? f->second.precision : 0),
                        num(f != field.end(), f != field.end() ? f->second.recall : 0),
@@ -314,7 +298,7 @@ json EvalInputs(const Workspace& ws, const EvalOptions& o) {
 json EvalFlags(const EvalOptions& o) {
   auto path = [](const fs::path& p) { return p.empty() ? std::string() : fs::absolute(p).lexically_normal().string(); };
   return {{"ground_truth", path(o.ground_truth)}, {"reference_poses", path(o.reference_poses)},
-          {"views", ViewChoiceName(o.views)}, {"top_k", o.top_k}, {"max_pairs", o.max_pairs},
+          {"views", refer::ViewChoiceName(o.views)}, {"top_k", o.top_k}, {"max_pairs", o.max_pairs},
           {"robust", o.pose.loss == RobustLoss::kHuber ? "huber" : "cauchy"}};
 }
 
@@ -334,7 +318,7 @@ json PosesJson(const PoseAlignment& a) {
 std::string PosesCsv(const PoseAlignment& a) {
   std::string csv = "image,rotation_error_deg,position_error,position_error_rel\n";
   for (const ImagePoseError& e : a.images) {
-    csv += fmt::format("{},{:.6f},{:.6g},{:.6f}\n", CsvText(e.name), e.rotation_deg, e.position, e.position_rel);
+    csv += fmt::format("{},{:.6f},{:.6g},{:.6f}\n", CsvField(e.name), e.rotation_deg, e.position, e.position_rel);
   }
   return csv;
 }
@@ -350,7 +334,7 @@ EvalResult RunEval(const EvalOptions& o) {
   EvalResult result;
   result.out_dir = default_out ? ws.Path("eval") : o.out_dir;
   json summary = {{"format", "carf-eval"}, {"version", 1}, {"workspace", fs::absolute(ws.root()).string()},
-                  {"scene", fs::absolute(ws.root()).filename().string()}, {"views", ViewChoiceName(o.views)},
+                  {"scene", fs::absolute(ws.root()).filename().string()}, {"views", refer::ViewChoiceName(o.views)},
                   {"threshold", "logit >= 0"}};
 
   // 1. Up to date? Decided from fingerprints alone (cheap: the pipeline's plan asks this).

@@ -1,14 +1,19 @@
 #include "carf/refer/query.h"
 
 #include <algorithm>
+#include <chrono>
 #include <fstream>
+#include <optional>
 
 #include <fmt/format.h>
 
 #include "carf/colmap/reconstruction_io.h"
 #include "carf/core/error.h"
 #include "carf/core/files.h"
+#include "carf/core/fingerprint.h"
+#include "carf/core/stage_check.h"
 #include "carf/core/log.h"
+#include "carf/core/progress.h"
 #include "carf/core/test_split.h"
 #include "carf/core/workspace.h"
 #include "carf/recon/training_views.h"
@@ -20,19 +25,81 @@
 
 namespace carf::refer {
 
+namespace {
+
+using nlohmann::json;
+
+struct Text {
+  std::string id, text;
+};
+
+// The texts to render with their ids: the given ones (a trained query's id
+// when the text is one, else t000, t001, ...), then with all_queries every
+// trained query.
+std::vector<Text> QueryTexts(const QueryOptions& o, const FieldPredictor& predictor) {
+  std::vector<Text> texts;
+  int untrained = 0;
+  for (const std::string& text : o.texts) {
+    std::string id = predictor.TrainedId(text);
+    if (id.empty()) id = fmt::format("t{:03d}", untrained++);
+    texts.push_back({id, text});
+  }
+  if (o.all_queries) {
+    for (const json& q : predictor.field().info.value("queries", json::array())) {
+      texts.push_back({q.value("id", ""), q.value("text", "")});
+    }
+  }
+  return texts;
+}
+
+// What the render stage's output depends on, and its flags.
+json RenderInputs(const Workspace& ws) {
+  return {{"field", FingerprintFile(ws.Path("field/field.safetensors"))},
+          {"gaussians", FingerprintFile(ws.Path("gaussians/point_cloud.ply"))}};
+}
+
+json RenderFlags(const QueryOptions& o) {
+  return {{"texts", o.texts}, {"views", o.views}, {"split", o.train_views ? "train" : "test"},
+          {"camera", o.camera_file.empty() ? std::string() : fs::absolute(o.camera_file).lexically_normal().string()},
+          {"images", o.write_images}};
+}
+
+}  // namespace
+
 QueryResult RunQuery(const QueryOptions& o) {
-  if (o.texts.empty()) ThrowInput("give at least one --text");
-  Workspace ws = Workspace::Open(o.workspace, Workspace::Mode::kReadOnly);
+  const auto start = std::chrono::steady_clock::now();
+  if (o.texts.empty() && !o.all_queries) ThrowInput("give at least one --text, or --all-queries");
+  const bool stage = o.all_queries && o.out_dir.empty();
+  if (o.check && !stage) ThrowInput("--check asks about the render stage: give --all-queries without --out");
+  Workspace ws = Workspace::Open(o.workspace, stage && !o.check ? Workspace::Mode::kExisting : Workspace::Mode::kReadOnly);
+  QueryResult result;
+  json inputs, flags;
+  if (stage) {
+    if (!fs::is_regular_file(ws.Path("field/field.safetensors"))) {
+      ThrowInput("{} has no trained field (field/field.safetensors); run carf_train first", ws.root().string());
+    }
+    inputs = RenderInputs(ws);
+    flags = RenderFlags(o);
+    ReportStageCheck(o.check, "render", o.force, OutOfDateOrMissing(ws, "render", inputs, flags, ws.Path("renders/index.csv")));
+    if (!o.force && ws.IsUpToDate("render", inputs, flags) && fs::is_regular_file(ws.Path("renders/index.csv"))) {
+      log::Info("render: up to date (same field and flags); use --force to rerun");
+      result.out_dir = ws.Path("renders");
+      result.up_to_date = true;
+      return result;
+    }
+  }
   const std::unique_ptr<FieldPredictor> predictor = FieldPredictor::Load(ws, o.text_model_dir);
   const std::vector<QueryView> views = o.camera_file.empty() ? LoadWorkspaceViews(ws, o.views, o.train_views ? ViewChoice::kTrain : ViewChoice::kTest) : LoadCameraFileViews(o.camera_file);
   std::vector<splat::RasterCamera> cameras;
   for (const QueryView& v : views) cameras.push_back(v.camera);
-  QueryResult result;
-  result.out_dir = o.out_dir.empty() ? ws.Path("query") : o.out_dir;
-  int untrained = 0;
-  for (const std::string& text : o.texts) {
-    std::string id = predictor->TrainedId(text);
-    if (id.empty()) id = fmt::format("t{:03d}", untrained++);
+  // The render stage writes into a staging folder swapped in at the end.
+  std::optional<Workspace::Staging> staging;
+  if (stage) staging.emplace(ws.MakeStaging("render"));
+  const fs::path out = stage ? staging->Path("renders") : (o.out_dir.empty() ? ws.Path("query") : o.out_dir);
+  result.out_dir = stage ? ws.Path("renders") : out;
+  const std::vector<Text> texts = QueryTexts(o, *predictor);
+  ProgressBar bar("render", static_cast<int64_t>(texts.size()));
+  for (const auto& [id, text] : texts) {
     const std::vector<std::vector<float>> logits = predictor->Logits(text, cameras);
     for (size_t v = 0; v < views.size(); ++v) {
       const QueryView& view = views[v];
@@ -45,7 +112,7 @@ QueryResult RunQuery(const QueryOptions& o) {
       row.area_fraction = masks::MaskAreaFraction(mask);
       row.max_logit = image.logit.empty() ? 0.0 : *std::max_element(image.logit.begin(), image.logit.end());
       if (o.write_images) {
-        const fs::path stem = result.out_dir / id / fs::path(view.name).replace_extension().string();
+        const fs::path stem = out / id / fs::path(view.name).replace_extension().string();
         WritePngFile(fs::path(stem.string() + "_mask.png"), MaskToMat(mask));
         WritePngFile(fs::path(stem.string() + "_heat.png"), HeatMap(image));
         WritePngFile(fs::path(stem.string() + "_overlay.png"), Overlay(view.rgb, mask, {1.0f, 0.0f, 0.0f}));
@@ -61,6 +128,25 @@ QueryResult RunQuery(const QueryOptions& o) {
       splat::WriteGaussiansPly(subset, path);
       result.exported.emplace_back(path, subset.size());
     }
+    bar.Advance();
+  }
+  bar.Finish();
+  if (stage) {
+    std::string csv = "query,view,area_fraction,max_logit,text\n";
+    for (const QueryViewResult& r : result.rows) {
+      csv += fmt::format("{},{},{:.6f},{:.4f},{}\n", CsvField(r.query_id), CsvField(r.view), r.area_fraction, r.max_logit,
+                         CsvField(r.text));
+    }
+    fs::create_directories(out);
+    WriteFileAtomic(out / "index.csv", csv);
+    ws.Commit(*staging, "renders");
+    StageRecord record;
+    record.status = StageStatus::kDone;
+    record.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    record.flags = flags;
+    record.inputs = inputs;
+    record.results["renders"] = result.rows.size();
+    ws.RecordSuccess("render", record);
   }
   return result;
 }

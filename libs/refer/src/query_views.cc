@@ -11,6 +11,15 @@
 
 namespace carf::refer {
 
+const char* ViewChoiceName(ViewChoice choice) {
+  switch (choice) {
+    case ViewChoice::kTest: return "test";
+    case ViewChoice::kTrain: return "train";
+    case ViewChoice::kAll: return "all";
+  }
+  return "?";
+}
+
 namespace fs = std::filesystem;
 
 std::vector<QueryView> LoadWorkspaceViews(Workspace& ws, const std::vector<std::string>& names, ViewChoice choice) {

@@ -12,7 +12,8 @@ namespace carf::pipelines {
 namespace fs = std::filesystem;
 
 struct PipelineOptions {
-  fs::path images_dir, queries_file;
+  fs::path images_dir;
+  fs::path queries_file;      // empty only with Ref-LERF masks (they define the queries)
   fs::path masks_dir;         // empty: IMAGES_DIR/../masks when it exists
   fs::path workspace;         // empty: IMAGES_DIR/../carf_workspace
   fs::path colmap_workspace;  // import this COLMAP project instead of running SfM
@@ -42,7 +43,9 @@ struct StageNode {
 // The resolved defaults (workspace, masks folder) of `options`.
 PipelineOptions ResolveDefaults(PipelineOptions options);
 
-// InputError on bad paths, an unknown stage name, a bad preset.
+// InputError on bad paths, a folder without images, a malformed or empty
+// queries file, masks whose structure the importer would refuse (e.g. an
+// unknown query id), an unknown stage name, a bad preset.
 std::vector<StageNode> BuildStageGraph(const PipelineOptions& options);
 
 const std::vector<std::string>& StageNames();  // in order

@@ -51,6 +51,9 @@ void ReplaceDirectory(const fs::path& staged, const fs::path& target);
 // Hard-links `src` to `dst`, copying when linking is impossible.
 void LinkOrCopyFile(const fs::path& src, const fs::path& dst);
 
+// A CSV field: quoted (with doubled quotes) when it holds a comma, a quote or a newline.
+std::string CsvField(const std::string& s);
+
 // The number after the last comma of the last non-empty line of a CSV text
 // (a training log's running seconds, continued after --resume); 0 when there
 // is none or it does not parse (a damaged log only loses the offset).

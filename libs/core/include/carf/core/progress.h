@@ -59,4 +59,12 @@ class ProgressBar {
 // True when stdout is an interactive terminal.
 bool StdoutIsTerminal();
 
+// One display across a pipeline's stages: carf_pipeline sets these for each
+// stage it runs, and every bar a stage draws starts with the pipeline's place,
+// "[4/7 train 5:12] " (stage 4 of 7, 5:12 since the pipeline started).
+inline constexpr const char* kPipelineStageEnv = "CARF_PIPELINE_STAGE";        // "4/7 train"
+inline constexpr const char* kPipelineStartEnv = "CARF_PIPELINE_START_UNIX";   // seconds since the epoch
+// "" outside a pipeline.
+std::string PipelinePrefix();
+
 }  // namespace carf

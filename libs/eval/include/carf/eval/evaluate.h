@@ -38,6 +38,5 @@ struct EvalResult {
 
 EvalResult RunEval(const EvalOptions& options);
 
-const char* ViewChoiceName(refer::ViewChoice choice);
 
 }  // namespace carf::eval

@@ -52,11 +52,11 @@ class QuerySet {
   std::vector<Query> queries_;
 };
 
-// Parses queries.txt content; `source` names the file in error messages
-// ("queries.txt:7: duplicate query id 'q001'").
 // Trimmed and ASCII case-folded: how query texts are compared (FindByText, ground truth, inference).
 std::string FoldQueryText(const std::string& text);
 
+// Parses queries.txt content; `source` names the file in error messages
+// ("queries.txt:7: duplicate query id 'q001'").
 QuerySet ParseQueriesText(std::istream& in, const std::string& source);
 QuerySet ReadQueriesFile(const std::filesystem::path& path);
 

@@ -10,6 +10,12 @@
 // --export-ply writes the Gaussians whose logit is >= 0 under the training
 // cameras' mean camera (standardised descriptor 0): the object in 3D, in the
 // Inria layout.
+//
+// The render stage (--all-queries without --out): every trained query on the
+// chosen views into WS/renders/ (the same files, and index.csv with one row
+// per (query, view)), staged and swapped in whole, and recorded in
+// workspace.json as stage "render" with the field's fingerprint, so that a
+// rerun with the same field and flags does nothing (--check asks, --force reruns).
 #pragma once
 
 #include <filesystem>
@@ -25,6 +31,7 @@ namespace fs = std::filesystem;
 struct QueryOptions {
   fs::path workspace;
   std::vector<std::string> texts;
+  bool all_queries = false;        // every query the field was trained on (after texts)
   std::vector<std::string> views;  // image names or stems; empty with neither flag below: the test views
   bool train_views = false;        // every training view
   fs::path camera_file;            // a COLMAP cameras.txt with images.txt beside it
@@ -33,6 +40,7 @@ struct QueryOptions {
   fs::path text_model_dir;         // empty: the default
   bool write_images = true;
   bool keep_masks = false;         // return each mask in QueryViewResult::mask
+  bool check = false, force = false;  // the render stage's --check and --force
 };
 
 struct QueryViewResult {
@@ -46,6 +54,7 @@ struct QueryResult {
   std::vector<QueryViewResult> rows;
   std::vector<std::pair<fs::path, size_t>> exported;  // file, Gaussians written
   fs::path out_dir;
+  bool up_to_date = false;  // the render stage was skipped
 };
 
 QueryResult RunQuery(const QueryOptions& options);

@@ -19,6 +19,7 @@ struct QueryView {
 };
 
 enum class ViewChoice { kTest, kTrain, kAll };
+const char* ViewChoiceName(ViewChoice choice);  // "test", "train", "all"
 
 // Undistorted views of the workspace. `names` (image names or stems) wins
 // when not empty; else the views of `choice` in the recorded split.
