@@ -1,5 +1,6 @@
 // carf_query: masks, heat maps and overlays of a trained referring field for
 // any text, and the Gaussians it selects (docs/refer.md).
+#include <algorithm>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -61,6 +62,12 @@ int main(int argc, char** argv) {
     const carf::refer::QueryResult r = carf::refer::RunQuery(o);
     if (r.up_to_date) {
       std::cout << "render: up to date; renders in " << r.out_dir.string() << "\n";
+      return 0;
+    }
+    if (o.all_queries) {
+      // Every trained query: one line, the rows are in index.csv.
+      std::cout << fmt::format("render: {} renders of {} queries in {} (index.csv)\n", r.rows.size(),
+                               r.rows.size() / std::max<size_t>(1, r.views), r.out_dir.string());
       return 0;
     }
     for (const auto& row : r.rows) {

@@ -38,7 +38,7 @@ int RunTrain(int argc, char** argv) {
   int64_t checkpoint_every = 500, log_every = 10;
   Override<int64_t> steps;
   Override<int> views, max_side, queries_per_step;
-  Override<double> pair_weight, lambda_2view, lambda_con, min_overlap, lr_field, lr_text, lr_camera;
+  Override<double> pair_weight, lambda_2view, lambda_con, min_overlap, lr_field, lr_text, lr_camera, lr_final;
   Override<uint64_t> seed;
   app.add_option("-w,--workspace", workspace, "Workspace folder")->required();
   app.add_option("--preset", preset, "quick (400 steps of 8 queries at lr 1e-2, for CPUs and small scenes) or paper (30000 steps of one query)")
@@ -56,6 +56,7 @@ int RunTrain(int argc, char** argv) {
   lr_field.Add(app, "--lr", "Learning rate of the features and the interaction (paper 2.5e-3, quick 1e-2)");
   lr_text.Add(app, "--lr-text", "Learning rate of the text MLP (default 1e-4)");
   lr_camera.Add(app, "--lr-camera", "Learning rate of the camera MLP (default 1e-4)");
+  lr_final.Add(app, "--lr-final", "Every rate follows a cosine down to this fraction at the last step (1 = constant, the paper)");
   max_side.Add(app, "--max-side", "Longest side of the training renders, 0 = the undistorted size (default 0)");
   seed.Add(app, "--seed", "Random seed (default 0)");
   app.add_flag("--no-cam", no_cam, "No camera conditioning (CAM off)");
@@ -96,6 +97,7 @@ int RunTrain(int argc, char** argv) {
   lr_field.ApplyTo(&t.lr_field);
   lr_text.ApplyTo(&t.lr_text);
   lr_camera.ApplyTo(&t.lr_camera);
+  lr_final.ApplyTo(&t.lr_final);
   max_side.ApplyTo(&t.max_side);
   seed.ApplyTo(&t.seed);
   t.Check();

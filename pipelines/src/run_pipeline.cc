@@ -68,7 +68,7 @@ int RunPipeline(const PipelineOptions& given) {
     }
     ++done;
     const double so_far = std::chrono::duration<double>(std::chrono::steady_clock::now() - pipeline_t0).count();
-    std::cout << fmt::format("== [{}/{}] {} ({}), {} into the pipeline\n", done, total, e.node.name, e.why,
+    std::cout << fmt::format("== [{}/{}] {}: {}; {} into the pipeline\n", done, total, e.node.name, e.why,
                              FormatDuration(so_far))
               << std::flush;
     ::setenv(kPipelineStageEnv, fmt::format("{}/{} {}", done, total, e.node.name).c_str(), 1);

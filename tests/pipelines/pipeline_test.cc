@@ -128,7 +128,7 @@ TEST_F(PipelineTest, RunsEndToEndResumesAndRerunsOnlyWhatChanged) {
   ASSERT_TRUE(fs::exists(ws2 / "field/checkpoint/state.bin"));
   EXPECT_FALSE(fs::exists(ws2 / "field/field.safetensors")) << "killed after training finished; the test proves nothing";
   // The second run is killed as soon as the pipeline moves on from training.
-  KillWhen(Command(ws2), ws2, log2, [&] { return fs::exists(log2) && ReadFile(log2).find("] render (") != std::string::npos; });
+  KillWhen(Command(ws2), ws2, log2, [&] { return fs::exists(log2) && ReadFile(log2).find("] render: ") != std::string::npos; });
   const std::string resumed = ReadFile(log2);
   EXPECT_NE(resumed.find("train: 120 steps (from "), std::string::npos) << resumed;
   EXPECT_EQ(resumed.find("train: 120 steps (from 0)"), std::string::npos) << "trained afresh, not resumed\n" << resumed;

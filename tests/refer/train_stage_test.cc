@@ -60,6 +60,22 @@ class TrainStageTest : public ::testing::Test {
   testing::SceneWorkspace scene_;
 };
 
+// --lr-final: a cosine from the full rate at step 1 to the fraction at the last step.
+TEST(TrainOptionsTest, LearningRateFollowsACosineToTheFinalFraction) {
+  TrainOptions o;
+  o.steps = 101;
+  EXPECT_EQ(o.LrScaleAt(1), 1.0);  // the default is constant
+  EXPECT_EQ(o.LrScaleAt(101), 1.0);
+  o.lr_final = 0.1;
+  EXPECT_DOUBLE_EQ(o.LrScaleAt(1), 1.0);
+  EXPECT_NEAR(o.LrScaleAt(51), 0.55, 1e-12);  // halfway: the mean of both ends
+  EXPECT_DOUBLE_EQ(o.LrScaleAt(101), 0.1);
+  for (int64_t s = 2; s <= 101; ++s) EXPECT_LT(o.LrScaleAt(s), o.LrScaleAt(s - 1)) << s;
+  EXPECT_DOUBLE_EQ(o.LrScaleAt(500), 0.1);  // past the end (a resumed run whose --steps shrank)
+  o.lr_final = 0;
+  EXPECT_THROW(o.Check(), InputError);
+}
+
 TEST_F(TrainStageTest, TrainingSegmentsTheQueriedObjectOnTestViews) {
   TrainStageOptions o = SmallRun(scene_, 300);
   o.train.lr_field = 1e-2;  // the quick preset's rate

@@ -98,6 +98,7 @@ QueryResult RunQuery(const QueryOptions& o) {
   const fs::path out = stage ? staging->Path("renders") : (o.out_dir.empty() ? ws.Path("query") : o.out_dir);
   result.out_dir = stage ? ws.Path("renders") : out;
   const std::vector<Text> texts = QueryTexts(o, *predictor);
+  result.views = views.size();
   ProgressBar bar("render", static_cast<int64_t>(texts.size()));
   for (const auto& [id, text] : texts) {
     const std::vector<std::vector<float>> logits = predictor->Logits(text, cameras);
@@ -131,7 +132,7 @@ QueryResult RunQuery(const QueryOptions& o) {
     bar.Advance();
   }
   bar.Finish();
-  if (stage) {
+  if (o.all_queries) {
     std::string csv = "query,view,area_fraction,max_logit,text\n";
     for (const QueryViewResult& r : result.rows) {
       csv += fmt::format("{},{},{:.6f},{:.4f},{}\n", CsvField(r.query_id), CsvField(r.view), r.area_fraction, r.max_logit,
@@ -139,6 +140,8 @@ QueryResult RunQuery(const QueryOptions& o) {
     }
     fs::create_directories(out);
     WriteFileAtomic(out / "index.csv", csv);
+  }
+  if (stage) {
     ws.Commit(*staging, "renders");
     StageRecord record;
     record.status = StageStatus::kDone;

@@ -23,6 +23,12 @@ double TrainOptions::TauAt(int64_t step) const {
   return std::max(t, tau_floor);
 }
 
+double TrainOptions::LrScaleAt(int64_t step) const {
+  if (lr_final == 1.0 || steps <= 1) return 1.0;
+  const double t = static_cast<double>(std::clamp<int64_t>(step - 1, 0, steps - 1)) / static_cast<double>(steps - 1);
+  return lr_final + (1.0 - lr_final) * 0.5 * (1.0 + std::cos(3.14159265358979323846 * t));
+}
+
 void TrainOptions::Check() const {
   if (steps < 1) ThrowInput("--steps must be at least 1 (got {})", steps);
   if (views < 1 || views > 8) ThrowInput("--views must be in 1..8 (got {})", views);
@@ -36,6 +42,7 @@ void TrainOptions::Check() const {
   for (double lr : {lr_field, lr_text, lr_camera}) {
     if (!(lr >= 0) || !std::isfinite(lr)) ThrowInput("learning rates must be finite and non-negative");
   }
+  if (!(lr_final > 0 && lr_final <= 1)) ThrowInput("--lr-final must be in (0, 1] (got {})", lr_final);
   if (!(tau > 0 && tau <= 1) || !(tau_floor > 0) || !(tau_decay > 0 && tau_decay <= 1) || tau_every < 1) {
     ThrowInput("bad contrastive pooling schedule (tau in (0, 1], decay in (0, 1], floor > 0, every >= 1)");
   }
@@ -46,7 +53,7 @@ void TrainOptions::Check() const {
 nlohmann::json TrainOptions::ToJson() const {
   return {{"steps", steps},         {"views", views},  {"queries_per_step", queries_per_step},           {"pair_weight", pair_weight},
           {"lambda_2view", lambda_2view}, {"lambda_con", lambda_con}, {"lr_field", lr_field},
-          {"lr_text", lr_text},     {"lr_camera", lr_camera},   {"clip_norm", clip_norm},
+          {"lr_text", lr_text},     {"lr_camera", lr_camera},   {"lr_final", lr_final}, {"clip_norm", clip_norm},
           {"tau", tau},             {"tau_decay", tau_decay},   {"tau_every", tau_every},
           {"tau_floor", tau_floor}, {"min_overlap", min_overlap}, {"max_side", max_side},
           {"seed", seed}};

@@ -128,7 +128,8 @@ StepReport Trainer::Step(TrainerState* state) {
   }
   recon::AdamOptions adam;
   adam.epsilon = 1e-8;  // torch's default (the field's optimiser is torch.optim.Adam)
-  const double lrs[kNumLrGroups] = {options_.lr_field, options_.lr_text, options_.lr_camera};
+  const double scale = options_.LrScaleAt(report.step);
+  const double lrs[kNumLrGroups] = {options_.lr_field * scale, options_.lr_text * scale, options_.lr_camera * scale};
   for (int g = 0; g < kNumLrGroups; ++g) {
     const size_t begin = layout_->params.GroupBegin(static_cast<LrGroup>(g));
     const size_t end = layout_->params.GroupEnd(static_cast<LrGroup>(g));

@@ -13,7 +13,7 @@
 //
 // The render stage (--all-queries without --out): every trained query on the
 // chosen views into WS/renders/ (the same files, and index.csv with one row
-// per (query, view)), staged and swapped in whole, and recorded in
+// per (query, view); also written into --out with --all-queries), staged and swapped in whole, and recorded in
 // workspace.json as stage "render" with the field's fingerprint, so that a
 // rerun with the same field and flags does nothing (--check asks, --force reruns).
 #pragma once
@@ -54,6 +54,7 @@ struct QueryResult {
   std::vector<QueryViewResult> rows;
   std::vector<std::pair<fs::path, size_t>> exported;  // file, Gaussians written
   fs::path out_dir;
+  size_t views = 0;         // views rendered per text
   bool up_to_date = false;  // the render stage was skipped
 };
 

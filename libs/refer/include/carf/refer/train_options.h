@@ -21,6 +21,9 @@ struct TrainOptions {
   double lr_field = 2.5e-3;    // features, feature/position MLPs, interaction
   double lr_text = 1e-4;       // text MLP
   double lr_camera = 1e-4;     // camera MLP
+  // Every rate follows a cosine from 1x at the first step to lr_final x at the
+  // last (1 = constant, the paper's).
+  double lr_final = 1.0;
   double clip_norm = 1.0;      // global gradient norm; <= 0: off
   double tau = 0.1;            // contrastive top fraction: tau * decay^(step / tau_every), >= tau_floor
   double tau_decay = 0.6;
@@ -35,6 +38,7 @@ struct TrainOptions {
   static TrainOptions Quick();
 
   double TauAt(int64_t step) const;  // step counts from 0
+  double LrScaleAt(int64_t step) const;  // step counts from 1
   // InputError naming the flag.
   void Check() const;
   nlohmann::json ToJson() const;
