@@ -212,5 +212,17 @@ TEST_F(PipelineTest, BadInputIsOneLineAndExitTwo) {
   EXPECT_EQ(ReadFile(ws1 / "workspace.json"), manifest);
 }
 
+// Every executable names itself by its file name, however it was started
+// (a flag error used to print the path it was started by for some of them).
+TEST(ExecutablesTest, EveryOneNamesItselfTheSameWay) {
+  if (BinDir().empty()) GTEST_SKIP() << "CARF_BIN_DIR not set";
+  for (const char* exe : {"carf_sfm", "carf_pretrain", "carf_import_masks", "carf_mine_pairs", "carf_train", "carf_query",
+                          "carf_eval", "carf_pipeline", "carf_synth", "carf_render", "carf_embed"}) {
+    const auto r = RunCommand(Quote(BinDir() / exe) + " --no-such-flag");
+    EXPECT_EQ(r.exit_code, 2) << exe << "\n" << r.output;
+    EXPECT_EQ(r.output.rfind(std::string(exe) + ": error: ", 0), 0u) << r.output;
+  }
+}
+
 }  // namespace
 }  // namespace carf::testing

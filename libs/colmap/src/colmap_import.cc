@@ -59,7 +59,7 @@ SfmSummary ImportColmapProject(const ImportOptions& options, const fs::path& wor
   if (rec.images.empty()) ThrowInput("the model in {} has no registered images", model_dir.string());
   const fs::path images_dir = options.images_dir.empty() ? options.colmap_dir / "images" : options.images_dir;
   if (!fs::is_directory(images_dir)) {
-    ThrowInput("image folder {} does not exist (give it with --images)", images_dir.string());
+    ThrowInput("image folder {} does not exist (give it with --colmap-images)", images_dir.string());
   }
   std::vector<const Image*> images;
   for (const auto& [id, image] : rec.images) images.push_back(&image);

@@ -1,6 +1,7 @@
 #include "carf/core/app.h"
 
 #include <cstdio>
+#include <filesystem>
 #include <exception>
 
 #include <CLI/CLI.hpp>
@@ -32,6 +33,9 @@ int RunApp(const std::string& app_name, const std::function<int()>& body) {
 }
 
 bool ParseCommandLine(CLI::App& app, int argc, char** argv, int* exit_code) {
+  // Every executable names itself by its file name ("carf_synth: error: ..."),
+  // not by the path it was started by.
+  if (app.get_name().empty() && argc > 0 && argv[0]) app.name(std::filesystem::path(argv[0]).filename().string());
   try {
     app.parse(argc, argv);
     return true;
