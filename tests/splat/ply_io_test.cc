@@ -4,6 +4,7 @@
 
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "carf/core/error.h"
@@ -168,6 +169,13 @@ TEST(PlyIo, BadFilesAreInputErrorsNamingTheFile) {
   odd_rest.replace(odd_rest.find("property float f_rest_8\n"), 24, "");
   ExpectInputError(odd_rest, "f_rest");
   ExpectInputError(Header({"x", "y", "z"}, 0), "f_dc_0");
+  // Parses, but is damaged: bytes after the declared vertices, a value that is not a number.
+  ExpectInputError(good + "xyz", "data continues after the 17 vertices the header declares");
+  GaussianSet bad = g;
+  bad.log_scales[2 * 3 + 1] = std::numeric_limits<float>::infinity();
+  std::stringstream bs;
+  WriteGaussiansPly(bad, bs);
+  ExpectInputError(bs.str(), "vertex 2: property 'scale_1' is inf, not a finite number");
   EXPECT_THROW(ReadGaussiansPly(fs::path("/nonexistent/dir/p.ply")), InputError);
 }
 

@@ -50,7 +50,7 @@ TEST(SafetensorsTest, ReadsF32F16Bf16) {
   ASSERT_NE(file->MappedFloats(*a), nullptr);  // header padded to 8: zero copy
   EXPECT_EQ(file->MappedFloats(*a)[1], -2.5f);
 
-  const std::vector<float> h = file->ReadFloats(*file->Find("h"));
+  const std::vector<float> h = file->ReadFloats(*file->Find("h"), /*finite_only=*/false);  // inf and NaN bits too
   EXPECT_EQ(h[0], 1.0f);
   EXPECT_EQ(h[1], -2.0f);
   EXPECT_EQ(h[2], std::ldexp(1.0f, -24));  // smallest subnormal
@@ -107,6 +107,33 @@ TEST(SafetensorsTest, RejectsTruncatedAndInconsistentFiles) {
   ExpectOpenError(dtype, "dtype");
 
   ExpectOpenError(tmp / "absent.safetensors", "cannot open");
+
+  // Still parses, but the offsets leave bytes of the buffer to no tensor.
+  const auto longer = tmp / "longer.safetensors";
+  WriteText(longer, bytes + std::string(8, '\0'));
+  ExpectOpenError(longer, "the tensors end at byte 24 of a 32-byte data buffer");
+}
+
+TEST(SafetensorsTest, NonFiniteValuesAreRefusedNamingTensorAndIndex) {
+  carf::testing::TempDir tmp;
+  const auto path = tmp / "nan.safetensors";
+  WriteSafetensors(path, {F32Tensor("ok", {2}, {1, 2}), F32Tensor("w", {3}, {1, std::nanf(""), INFINITY})});
+  const auto file = SafetensorsFile::Open(path);  // the structure is fine
+  EXPECT_EQ(file->ReadFloats(*file->Find("ok")).size(), 2u);
+  for (int mapped = 0; mapped < 2; ++mapped) {
+    try {
+      if (mapped) {
+        file->MappedFloats(*file->Find("w"));
+      } else {
+        file->ReadFloats(*file->Find("w"));
+      }
+      FAIL() << "expected InputError";
+    } catch (const InputError& e) {
+      const std::string msg = e.what();
+      EXPECT_NE(msg.find(path.string()), std::string::npos) << msg;
+      EXPECT_NE(msg.find("tensor \"w\": value nan at index 1 is not finite"), std::string::npos) << msg;
+    }
+  }
 }
 
 }  // namespace

@@ -169,11 +169,20 @@ GaussianSet ReadGaussiansPly(std::istream& in, const std::string& name) {
   in.read(data.data(), static_cast<std::streamsize>(data.size()));
   if (static_cast<size_t>(in.gcount()) != data.size())
     ThrowInput("{}: truncated PLY data ({} of {} bytes for {} vertices)", name, in.gcount(), data.size(), n);
+  // With the vertices last, the data must end where the header's count says:
+  // bytes left over mean a damaged file or a wrong count.
+  if (&elements.back() == vertex && in.peek() != std::char_traits<char>::eof()) {
+    ThrowInput("{}: data continues after the {} vertices the header declares (damaged file or wrong count)", name, n);
+  }
   g.Resize(n);
   const int K = g.num_sh_coeffs();
   for (size_t i = 0; i < n; ++i) {
     const char* row = data.data() + i * stride;
-    auto get = [&](const Property* p) { return ReadScalar(row + p->offset, p->type); };
+    auto get = [&](const Property* p) {
+      const float v = ReadScalar(row + p->offset, p->type);
+      if (!std::isfinite(v)) ThrowInput("{}: vertex {}: property '{}' is {}, not a finite number", name, i, p->name, v);
+      return v;
+    };
     for (int a = 0; a < 3; ++a) g.means[i * 3 + a] = get(base[a]);
     for (int c = 0; c < 3; ++c) g.sh[(i * K) * 3 + c] = get(base[3 + c]);
     g.logit_opacities[i] = get(base[6]);

@@ -5,7 +5,11 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
+#include <utility>
+#include <vector>
 #include <limits>
 
 #include <fmt/format.h>
@@ -188,7 +192,33 @@ std::shared_ptr<const SafetensorsFile> SafetensorsFile::Open(const std::filesyst
     info.num_bytes = end - begin;
     file->tensors_.emplace(key, std::move(info));
   }
+  // The format requires the tensors to index the whole buffer without holes or
+  // overlaps: a gap or bytes left over mean a damaged or mislabelled file.
+  std::vector<std::pair<uint64_t, uint64_t>> spans;
+  for (const auto& [key, info] : file->tensors_) {
+    if (info.num_bytes > 0) spans.emplace_back(info.offset - data_start, info.offset - data_start + info.num_bytes);
+  }
+  std::sort(spans.begin(), spans.end());
+  uint64_t covered = 0;
+  for (const auto& [b, e] : spans) {
+    if (b < covered) ThrowInput("{}: tensors overlap at byte {} of the data buffer (damaged file)", name, b);
+    if (b > covered) ThrowInput("{}: bytes {}..{} of the data buffer belong to no tensor (damaged file)", name, covered, b);
+    covered = e;
+  }
+  if (covered != data_size) {
+    ThrowInput("{}: the tensors end at byte {} of a {}-byte data buffer (damaged or mislabelled file)", name, covered,
+               data_size);
+  }
   return file;
+}
+
+void SafetensorsFile::CheckFinite(const TensorInfo& info, const float* values) const {
+  const size_t n = static_cast<size_t>(info.numel());
+  for (size_t i = 0; i < n; ++i) {
+    if (!std::isfinite(values[i])) {
+      ThrowInput("{}: tensor \"{}\": value {} at index {} is not finite", path_.string(), info.name, values[i], i);
+    }
+  }
 }
 
 SafetensorsFile::~SafetensorsFile() {
@@ -204,10 +234,12 @@ const float* SafetensorsFile::MappedFloats(const TensorInfo& info) const {
   if (info.dtype != DType::kF32) return nullptr;
   const uint8_t* p = Data(info);
   if (reinterpret_cast<uintptr_t>(p) % alignof(float) != 0) return nullptr;
-  return reinterpret_cast<const float*>(p);
+  const float* values = reinterpret_cast<const float*>(p);
+  CheckFinite(info, values);
+  return values;
 }
 
-std::vector<float> SafetensorsFile::ReadFloats(const TensorInfo& info) const {
+std::vector<float> SafetensorsFile::ReadFloats(const TensorInfo& info, bool finite_only) const {
   const auto n = static_cast<size_t>(info.numel());
   std::vector<float> out(n);
   const uint8_t* p = Data(info);
@@ -228,6 +260,7 @@ std::vector<float> SafetensorsFile::ReadFloats(const TensorInfo& info) const {
       ThrowInput("{}: tensor \"{}\" has dtype {}, expected F32, F16 or BF16", path_.string(), info.name,
                  DTypeName(info.dtype));
   }
+  if (finite_only) CheckFinite(info, out.data());
   return out;
 }
 

@@ -52,14 +52,17 @@ class SafetensorsFile {
   const uint8_t* Data(const TensorInfo& info) const { return base_ + info.offset; }
 
   // The tensor as floats in row-major order: F32 is copied as is, F16 and
-  // BF16 are widened exactly; other dtypes throw InputError.
-  std::vector<float> ReadFloats(const TensorInfo& info) const;
+  // BF16 are widened exactly; other dtypes, and (with finite_only, as every
+  // loader wants) a NaN or infinite value named by tensor and index, throw InputError.
+  std::vector<float> ReadFloats(const TensorInfo& info, bool finite_only = true) const;
 
   // A pointer to the tensor's floats inside the mapping when it is F32 and
-  // 4-byte aligned (zero copy), else nullptr.
+  // 4-byte aligned (zero copy), else nullptr; InputError on a value that is not finite.
   const float* MappedFloats(const TensorInfo& info) const;
 
  private:
+  // InputError naming the tensor and the first index whose value is NaN or infinite.
+  void CheckFinite(const TensorInfo& info, const float* values) const;
   SafetensorsFile() = default;
   std::filesystem::path path_;
   const uint8_t* base_ = nullptr;
