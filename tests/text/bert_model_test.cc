@@ -121,6 +121,25 @@ TEST(BertModelTest, AcceptsBertPrefixAndGammaBetaNames) {
   EXPECT_EQ(TextEncoder::Load(tmp / "old")->Encode("the red chair").token_states, reference.token_states);
 }
 
+// The vocabulary must belong to the model: a model with rows padded to the
+// next multiple of 8..128 loads; one with far more rows than tokens (another
+// model's vocab.txt beside it) is refused.
+TEST(BertModelTest, VocabularyOfAnotherModelIsRefused) {
+  carf::testing::TempDir tmp;
+  TinyBertSpec padded;
+  padded.vocab_size = 72;  // 71 tokens, rows padded to a multiple of 8
+  WriteTinyBert(tmp / "padded", padded);
+  EXPECT_EQ(LoadError(tmp / "padded"), "");
+  TinyBertSpec other;
+  other.vocab_size = 300;
+  WriteTinyBert(tmp / "other", other);
+  const std::string msg = LoadError(tmp / "other");
+  EXPECT_TRUE(IsOneLine(msg)) << msg;
+  EXPECT_NE(msg.find((tmp / "other" / "vocab.txt").string() + ": 71 tokens but config.json has vocab_size 300"),
+            std::string::npos)
+      << msg;
+}
+
 TEST(BertModelTest, BadModelFoldersGiveOneLineErrorsNamingTheFile) {
   carf::testing::TempDir tmp;
   const fs::path dir = tmp / "model";
@@ -163,6 +182,11 @@ TEST(BertModelTest, BadModelFoldersGiveOneLineErrorsNamingTheFile) {
   msg = LoadError(dir);
   EXPECT_TRUE(IsOneLine(msg)) << msg;
   EXPECT_NE(msg.find((dir / "vocab.txt").string()), std::string::npos) << msg;
+  // A valid vocabulary with one token more than the model has rows.
+  WriteText(dir / "vocab.txt", vocab + "extra\n");
+  msg = LoadError(dir);
+  EXPECT_TRUE(IsOneLine(msg)) << msg;
+  EXPECT_NE(msg.find("tokens but config.json has vocab_size"), std::string::npos) << msg;
   WriteText(dir / "vocab.txt", vocab);
 
   // Missing file, missing folder.

@@ -63,6 +63,7 @@ inline void WriteText(const fs::path& path, const std::string& text) {
 
 struct TinyBertSpec {
   int hidden = 16, heads = 2, intermediate = 32, layers = 2, max_positions = 12;
+  int vocab_size = 0;  // embedding rows; 0: one per line of the vocabulary
   uint32_t seed = 7;
 };
 
@@ -76,6 +77,7 @@ inline void WriteTinyBert(const fs::path& dir, const TinyBertSpec& spec = {}) {
     std::ifstream in(dir / "vocab.txt");
     for (std::string line; std::getline(in, line);) ++vocab_size;
   }
+  if (spec.vocab_size > 0) vocab_size = spec.vocab_size;
   const nlohmann::json config = {{"model_type", "bert"},
                                  {"vocab_size", vocab_size},
                                  {"hidden_size", spec.hidden},

@@ -54,9 +54,14 @@ std::unique_ptr<TextEncoder> TextEncoder::Load(const fs::path& model_dir, const 
   }
   const BertConfig config = BertConfig::Load(model_dir / "config.json");
   BertTokenizer tokenizer = BertTokenizer::FromModelDir(model_dir);
-  if (tokenizer.vocab().size() > static_cast<size_t>(config.vocab_size)) {
-    ThrowInput("{}: {} tokens but config.json has vocab_size {}", (model_dir / "vocab.txt").string(),
-               tokenizer.vocab().size(), config.vocab_size);
+  // Token ids index the embedding rows. More tokens than rows cannot work; far
+  // fewer means a vocab.txt of another model (e.g. a cased one beside an
+  // uncased model) that would embed garbage. A few rows more than tokens are
+  // legitimate: some models pad the embedding to a multiple of 8 to 128 rows.
+  const size_t tokens = tokenizer.vocab().size(), rows = static_cast<size_t>(config.vocab_size);
+  if (tokens > rows || rows > (tokens + 127) / 128 * 128) {
+    ThrowInput("{}: {} tokens but config.json has vocab_size {} (a vocab.txt of another model?)",
+               (model_dir / "vocab.txt").string(), tokens, rows);
   }
   BertModel model = BertModel::Load(config, model_dir / "model.safetensors");
 
