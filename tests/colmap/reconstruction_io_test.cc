@@ -89,6 +89,23 @@ TEST(ReconstructionIo, TruncatedBinaryFilesAreInputErrorsNamingTheFile) {
   }
 }
 
+// The counts fix where each file ends: bytes left over are damage.
+TEST(ReconstructionIo, BytesAfterTheDeclaredDataAreInputErrors) {
+  const Reconstruction rec = MakeRandomReconstruction(5, 6, 30);
+  for (const char* name : {"cameras.bin", "images.bin", "points3D.bin"}) {
+    carf::testing::TempDir t;
+    WriteReconstruction(rec, t / "m", ModelFormat::kBinary);
+    WriteFileAtomic(t / "m" / name, ReadFile(t / "m" / name) + std::string(3, '\0'));
+    try {
+      ReadReconstruction(t / "m");
+      ADD_FAILURE() << name << " with 3 extra bytes was accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("data continues after the"), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST(ReconstructionIo, ImageReferencingMissingCameraIsRejected) {
   carf::testing::TempDir tmp;
   Reconstruction rec = MakeRandomReconstruction(6, 4, 10);

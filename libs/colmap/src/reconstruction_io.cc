@@ -72,6 +72,16 @@ std::ostream& Precise(std::ostream& out) {
 }  // namespace
 
 // ------------------------------------------------------------ binary I/O ---
+namespace {
+// The counts fix where a binary file's data ends: bytes left over are damage
+// (or a file of another kind), never padding.
+void RequireEnd(std::istream& in, uint64_t count, const char* what) {
+  if (in.peek() != std::char_traits<char>::eof()) {
+    ThrowInput("data continues after the {} {} the file's count declares (damaged file)", count, what);
+  }
+}
+}  // namespace
+
 std::map<camera_t, Camera> ReadCamerasBinary(std::istream& in) {
   std::map<camera_t, Camera> cameras;
   const auto n = ReadBinary<uint64_t>(in, "the camera count");
@@ -87,6 +97,7 @@ std::map<camera_t, Camera> ReadCamerasBinary(std::istream& in) {
     for (double& p : c.params) p = ReadBinary<double>(in, "camera parameters");
     if (!cameras.emplace(c.camera_id, c).second) ThrowInput("duplicate camera id {}", c.camera_id);
   }
+  RequireEnd(in, n, "cameras");
   return cameras;
 }
 
@@ -114,6 +125,7 @@ std::map<image_t, Image> ReadImagesBinary(std::istream& in) {
     }
     if (!images.emplace(im.image_id, std::move(im)).second) ThrowInput("duplicate image id");
   }
+  RequireEnd(in, n, "images");
   return images;
 }
 
@@ -136,6 +148,7 @@ std::map<point3D_t, Point3D> ReadPoints3DBinary(std::istream& in) {
     }
     if (!points.emplace(id, std::move(p)).second) ThrowInput("duplicate 3D point id {}", id);
   }
+  RequireEnd(in, n, "points");
   return points;
 }
 
