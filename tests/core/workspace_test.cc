@@ -1,6 +1,8 @@
 #include "carf/core/workspace.h"
 
 #include <gtest/gtest.h>
+
+#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -90,6 +92,33 @@ TEST(Workspace, SecondWriterIsRefusedWhileLocked) {
   EXPECT_EQ(WEXITSTATUS(status), 3);
   // Read-only access does not need the lock.
   EXPECT_NO_THROW(Workspace::Open(root, Workspace::Mode::kReadOnly));
+}
+
+// A writer killed with SIGKILL leaves its lock file behind but not the lock:
+// the next writer takes the workspace over without --force.
+TEST(Workspace, LockOfAKilledWriterIsTakenOver) {
+  testing::TempDir tmp;
+  const fs::path root = tmp / "ws";
+  { Workspace ws = Workspace::Open(root, Workspace::Mode::kCreate); }
+  int ready[2];
+  ASSERT_EQ(pipe(ready), 0);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    Workspace held = Workspace::Open(root, Workspace::Mode::kExisting);
+    const char c = 1;
+    [[maybe_unused]] const ssize_t w = write(ready[1], &c, 1);
+    for (;;) pause();  // holds the lock until killed
+  }
+  char c = 0;
+  ASSERT_EQ(read(ready[0], &c, 1), 1);
+  EXPECT_THROW(Workspace::Open(root, Workspace::Mode::kExisting), InputError);  // held
+  kill(pid, SIGKILL);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  EXPECT_TRUE(fs::exists(root / ".carf.lock"));  // the file stays; the lock does not
+  EXPECT_NO_THROW(Workspace::Open(root, Workspace::Mode::kExisting));
+  close(ready[0]);
+  close(ready[1]);
 }
 
 TEST(Workspace, LockIsReleasedWhenHolderCloses) {
