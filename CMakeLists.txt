@@ -7,6 +7,15 @@ option(CARF_BUILD_TESTS "Build the GoogleTest suite" ON)
 set(CARF_WITH_CUDA "AUTO" CACHE STRING "Build the CUDA backend: AUTO (when nvcc is found), ON or OFF")
 set_property(CACHE CARF_WITH_CUDA PROPERTY STRINGS AUTO ON OFF)
 
+# Sanitizers for the whole build, e.g. -DCARF_SANITIZE=address,undefined
+# (scripts/sanitize.sh builds such a tree in build-sanitize/ and runs the unit tests).
+set(CARF_SANITIZE "" CACHE STRING "Comma-separated -fsanitize= list (empty: none)")
+if(CARF_SANITIZE)
+  add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-fsanitize=${CARF_SANITIZE}> $<$<COMPILE_LANGUAGE:CXX>:-fno-omit-frame-pointer>
+                      $<$<COMPILE_LANGUAGE:CXX>:-fno-sanitize-recover=undefined>)
+  add_link_options(-fsanitize=${CARF_SANITIZE})
+endif()
+
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
