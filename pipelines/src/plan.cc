@@ -16,7 +16,7 @@ namespace {
 size_t IndexOf(const std::string& name, const std::string& flag) {
   const auto& names = StageNames();
   const auto it = std::find(names.begin(), names.end(), name);
-  if (it == names.end()) ThrowInput("{} {}: no such stage (stages: sfm, pretrain, import_masks, mine_pairs, train, render, eval)", flag, name);
+  if (it == names.end()) ThrowInput("{} {}: no such stage (stages: {})", flag, name, StageNameList());
   return static_cast<size_t>(it - names.begin());
 }
 

@@ -15,6 +15,12 @@ const std::vector<std::string>& StageNames() {
   return kNames;
 }
 
+std::string StageNameList() {
+  std::string list;
+  for (const std::string& n : StageNames()) list += (list.empty() ? "" : ", ") + n;
+  return list;
+}
+
 PipelineOptions ResolveDefaults(PipelineOptions o) {
   const fs::path parent = fs::absolute(o.images_dir).lexically_normal().parent_path();
   if (o.workspace.empty()) o.workspace = parent / "carf_workspace";
@@ -95,7 +101,7 @@ std::vector<StageNode> BuildStageGraph(const PipelineOptions& o) {
     const size_t eq = spec.find('=');
     const std::string stage = spec.substr(0, eq);
     if (eq == std::string::npos || std::find(StageNames().begin(), StageNames().end(), stage) == StageNames().end()) {
-      ThrowInput("--stage-args '{}': expected STAGE=ARGS with STAGE one of sfm, pretrain, import_masks, mine_pairs, train, render, eval", spec);
+      ThrowInput("--stage-args '{}': expected STAGE=ARGS with STAGE one of {}", spec, StageNameList());
     }
     for (StageNode& n : g) {
       if (n.name != stage) continue;

@@ -167,10 +167,9 @@ std::vector<std::vector<T>> FieldObjective<T>::Logits(const T* params, const Mat
 }
 
 template <typename T>
-Mat<T> FieldObjective<T>::PoolingUnits(int query) const {
+Mat<T> FieldObjective<T>::PoolingUnits(int query, size_t nqueries) const {
   const Index d = layout_->config.dim;
-  const size_t nqueries = dE_text_.size();
-  const size_t ncanon = et_.size() - nqueries;
+  const size_t ncanon = et_.size() - nqueries;  // et_: the queries, then the canonical phrases
   // Column 0 the query, the others the canonical phrases (LERF relevancy
   // min_k exp(cq) / (exp(cq) + exp(ck)) = sigmoid(cq - max_k ck), so Gaussians rank by cq - max ck).
   Mat<T> units(d, static_cast<Index>(1 + ncanon));
@@ -310,7 +309,7 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
     term_passes[k] = AddQueryPasses(text_tapes_[static_cast<size_t>(term.query)].output(), row0,
                                     static_cast<int>(term.views.size()));
     contrastive[k] = pb.lambda_con > 0 && has_negative(term.query);
-    if (contrastive[k]) tapes_[static_cast<size_t>(term_passes[k].first)].units = PoolingUnits(term.query);
+    if (contrastive[k]) tapes_[static_cast<size_t>(term_passes[k].first)].units = PoolingUnits(term.query, nq);
     row0 += static_cast<int>(term.views.size());
   }
   {

@@ -49,5 +49,6 @@ PipelineOptions ResolveDefaults(PipelineOptions options);
 std::vector<StageNode> BuildStageGraph(const PipelineOptions& options);
 
 const std::vector<std::string>& StageNames();  // in order
+std::string StageNameList();                   // "sfm, pretrain, ...": for messages
 
 }  // namespace carf::pipelines

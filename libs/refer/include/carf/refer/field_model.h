@@ -124,7 +124,7 @@ class FieldModel {
     std::vector<T> dm_sum;         // per pass
     Mat<T> draw;
     // Tile scratch (kTile rows).
-    Mat<T> S, dS, A, dA;           // kTile x W
+    Mat<T> dS, A, dA;              // kTile x W
     Mat<T> H, xhat, dy, dH, dB;    // kTile x d (dB: x L)
     RowVec<T> dgamma, dbeta;
     MlpScratch<T> mlp;

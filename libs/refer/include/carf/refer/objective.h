@@ -98,8 +98,9 @@ class FieldObjective {
   // offsets_ of the term's camera rows (mlp, post), after the forward.
   void ComputeOffsets(const T* params, const TermPasses& tp);
   void ViewLogits(const TermPasses& tp, int v, std::vector<T>* logits) const;
-  // d x (1 + canonical) unit text directions that rank Gaussians for `query`'s pooling.
-  Mat<T> PoolingUnits(int query) const;
+  // d x (1 + canonical) unit text directions that rank Gaussians for `query`'s
+  // pooling (et_ holds the nqueries queries, then the canonical phrases).
+  Mat<T> PoolingUnits(int query, size_t nqueries) const;
   // The contrastive loss of `query` over its first pass t0; with want_grads, dfg and det (per query) filled.
   double Contrastive(const T* params, const StepProblem<T>& pb, int query, const InteractionTape<T>& t0, bool lerf,
                      bool want_grads, Eigen::RowVectorXd* dfg, std::vector<Eigen::RowVectorXd>* det,
