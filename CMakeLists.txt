@@ -16,6 +16,16 @@ if(CARF_SANITIZE)
   add_link_options(-fsanitize=${CARF_SANITIZE})
 endif()
 
+# libFuzzer targets of the parsers (tests/fuzz; scripts/fuzz.sh configures
+# such a build with clang in build-fuzz/, together with the sanitizers above).
+option(CARF_FUZZ "Build the libFuzzer targets fuzz_<parser> (clang only)" OFF)
+if(CARF_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "CARF_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-fsanitize=fuzzer-no-link>)
+endif()
+
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()

@@ -141,9 +141,71 @@ TEST(Workspace, StagingIsRemovedUnlessCommitted) {
   {
     auto staging = ws.MakeStaging("sfm");
     WriteFileAtomic(staging.Path("colmap/x.txt"), "new");
-    ws.Commit(staging, "colmap");
+    StageRecord record;
+    record.flags = {{"v", 1}};
+    ws.CommitStage(staging, {"colmap"}, "sfm", record);
   }
   EXPECT_EQ(ReadFile(tmp / "ws" / "colmap" / "x.txt"), "new");
+  EXPECT_EQ(ws.Stage("sfm").flags, nlohmann::json({{"v", 1}}));
+  EXPECT_FALSE(fs::exists(tmp / "ws" / ".commit.json"));
+}
+
+// A stage with two outputs (a folder and a file) committed with flags v.
+void CommitTwoOutputs(Workspace& ws, const std::string& content, int v) {
+  auto staging = ws.MakeStaging("sfm");
+  WriteFileAtomic(staging.Path("colmap/x.txt"), content);
+  WriteFileAtomic(staging.Path("queries.json"), content);
+  StageRecord record;
+  record.flags = {{"v", v}};
+  ws.CommitStage(staging, {"colmap", "queries.json"}, "sfm", record);
+}
+
+// SIGKILL at every point of a commit (carf::KillPoint): the next open sees
+// either the previous outputs and record or the new ones, never a mix, and
+// no journal or staging folder is left. Killed before the journal, the new
+// outputs are lost (they were never promised); after it, the next writer or
+// reader finishes the commit.
+TEST(WorkspaceCommit, KilledAnywhereLeavesTheOldOrTheNewStateNeverAMix) {
+  struct Point {
+    const char* kill_at;
+    bool committed;  // the next open sees the new state
+    bool reader;     // reopened read-only rather than for writing
+  };
+  const Point points[] = {{"workspace.open", false, false}, {"write.rename@2", false, false},
+                          {"commit.journal", true, false},  {"commit.aside@1", true, false},
+                          {"commit.moved@1", true, false},  {"commit.moved@1", true, true},
+                          {"commit.aside@2", true, false},  {"commit.moved@2", true, false},
+                          {"commit.recorded", true, false}};
+  for (const Point& point : points) {
+    SCOPED_TRACE(point.kill_at);
+    testing::TempDir tmp;
+    const fs::path root = tmp / "ws";
+    {
+      Workspace ws = Workspace::Open(root, Workspace::Mode::kCreate);
+      CommitTwoOutputs(ws, "old", 1);
+    }
+    const pid_t pid = fork();
+    if (pid == 0) {
+      setenv("CARF_KILL_AT", point.kill_at, 1);
+      try {
+        Workspace ws = Workspace::Open(root, Workspace::Mode::kExisting);
+        CommitTwoOutputs(ws, "new", 2);
+      } catch (...) {
+      }
+      _exit(0);  // the point was not reached
+    }
+    int status = 0;
+    waitpid(pid, &status, 0);
+    ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL);
+    const Workspace ws = Workspace::Open(root, point.reader ? Workspace::Mode::kReadOnly : Workspace::Mode::kExisting);
+    const std::string want = point.committed ? "new" : "old";
+    EXPECT_EQ(ReadFile(root / "colmap" / "x.txt"), want);
+    EXPECT_EQ(ReadFile(root / "queries.json"), want);
+    EXPECT_EQ(ws.Stage("sfm").flags, nlohmann::json({{"v", point.committed ? 2 : 1}}));
+    EXPECT_EQ(ws.Stage("sfm").status, StageStatus::kDone);
+    EXPECT_FALSE(fs::exists(root / ".commit.json"));
+    if (!point.reader) EXPECT_FALSE(fs::exists(root / ".staging"));
+  }
 }
 
 }  // namespace

@@ -111,16 +111,14 @@ SfmSummary ImportColmapProject(const ImportOptions& options, const fs::path& wor
       internal::WritePinholeCopy(rec, staging.Path("images"), colmap_dir / "undistorted");
     }
     internal::Summarise(rec, &summary);
-    ws.Commit(staging, "images");
-    ws.Commit(staging, "colmap");
+    summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    internal::CommitSfm(ws, staging, options.ToJson(), inputs, summary);
   } catch (const InputError&) {
     throw;
   } catch (const Error& e) {
     ws.RecordFailure("sfm", e.what());
     throw;
   }
-  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  internal::RecordSfmSuccess(ws, options.ToJson(), inputs, summary);
   return summary;
 }
 

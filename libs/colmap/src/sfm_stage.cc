@@ -79,14 +79,14 @@ Workspace OpenSfmWorkspace(const fs::path& dir, bool check, bool force) {
   return Workspace::Open(dir, Workspace::Mode::kReadOnly);
 }
 
-void RecordSfmSuccess(Workspace& ws, const nlohmann::json& flags, const nlohmann::json& inputs,
-                      const SfmSummary& summary) {
+void CommitSfm(Workspace& ws, const Workspace::Staging& staging, const nlohmann::json& flags,
+               const nlohmann::json& inputs, const SfmSummary& summary) {
   StageRecord record;
   record.flags = flags;
   record.inputs = inputs;
   record.results = summary.ToJson();
   record.seconds = summary.seconds;
-  ws.RecordSuccess("sfm", record);
+  ws.CommitStage(staging, {"images", "colmap"}, "sfm", record);
 }
 
 void Summarise(const Reconstruction& rec, SfmSummary* s) {
@@ -280,17 +280,14 @@ SfmSummary RunSfm(const SfmOptions& options, const fs::path& workspace_dir) {
                                   options.max_image_size, summary.num_registered_images);
     summary.undistorted_by_colmap = true;
 
-    ws.Commit(staging, "images");
-    ws.Commit(staging, "colmap");
+    summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    internal::CommitSfm(ws, staging, flags, inputs, summary);
   } catch (const InputError&) {
     throw;
   } catch (const Error& e) {
     ws.RecordFailure("sfm", e.what());
     throw;
   }
-
-  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  internal::RecordSfmSuccess(ws, flags, inputs, summary);
   return summary;
 }
 

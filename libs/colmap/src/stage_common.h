@@ -37,8 +37,8 @@ bool RecordedUpToDate(const Workspace& ws, const nlohmann::json& inputs, const n
 Workspace OpenSfmWorkspace(const fs::path& dir, bool check, bool force);
 
 // Writes the successful sfm record into the manifest.
-void RecordSfmSuccess(Workspace& ws, const nlohmann::json& flags, const nlohmann::json& inputs,
-                      const SfmSummary& summary);
+void CommitSfm(Workspace& ws, const Workspace::Staging& staging, const nlohmann::json& flags,
+               const nlohmann::json& inputs, const SfmSummary& summary);
 
 // Fills the statistics of `summary` from a model.
 void Summarise(const Reconstruction& rec, SfmSummary* summary);

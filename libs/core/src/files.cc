@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "carf/core/error.h"
+#include "carf/core/kill_point.h"
 
 namespace carf {
 namespace {
@@ -60,6 +61,7 @@ void AtomicOutputFile::Commit() {
     ThrowError("failed writing {} (disk full?)", path_.string());
   }
   FsyncPath(temp_path_);
+  KillPoint("write.rename");
   std::error_code ec;
   fs::rename(temp_path_, path_, ec);
   if (ec) {
@@ -82,6 +84,15 @@ std::string ReadFile(const fs::path& path) {
   ss << in.rdbuf();
   if (in.bad()) ThrowInput("cannot read {}", path.string());
   return ss.str();
+}
+
+nlohmann::json ReadJsonFile(const fs::path& path) {
+  const std::string text = ReadFile(path);
+  try {
+    return nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    ThrowInput("{}: not valid JSON: {}", path.string(), e.what());
+  }
 }
 
 void ReplaceDirectory(const fs::path& staged, const fs::path& target) {

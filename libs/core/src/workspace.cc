@@ -11,6 +11,7 @@
 
 #include "carf/core/error.h"
 #include "carf/core/files.h"
+#include "carf/core/kill_point.h"
 #include "carf/core/log.h"
 
 namespace carf {
@@ -19,6 +20,8 @@ namespace {
 constexpr const char* kManifestName = "workspace.json";
 constexpr const char* kLockName = ".carf.lock";
 constexpr const char* kStagingName = ".staging";
+constexpr const char* kJournalName = ".commit.json";
+constexpr const char* kReplacedName = ".replaced";
 
 StageStatus StatusFromName(const std::string& s) {
   if (s == "done") return StageStatus::kDone;
@@ -119,8 +122,29 @@ Workspace Workspace::Open(const fs::path& root_in, Mode mode) {
     if (ec) ThrowInput("cannot create workspace {}: {}", ws.root_.string(), ec.message());
     ws.manifest_ = NewManifest();
   }
-  if (mode == Mode::kReadOnly) return ws;
+  if (mode == Mode::kReadOnly) {
+    // A reader must not see a half-finished commit: finish it when no writer holds the lock.
+    if (fs::exists(ws.root_ / kJournalName)) {
+      try {
+        ws.lock_ = std::make_unique<FileLock>(ws.root_ / kLockName);
+        ws.RollForward(ReadJsonFile(ws.root_ / kJournalName));
+        ws.manifest_ = LoadManifest(manifest_path);
+      } catch (const Error& e) {
+        log::Warn("{}: an interrupted commit is pending ({})", ws.root_.string(), e.what());
+      }
+      ws.lock_.reset();
+    }
+    return ws;
+  }
   ws.lock_ = std::make_unique<FileLock>(ws.root_ / kLockName);
+  KillPoint("workspace.open");
+  // A stage killed while committing: finish its commit (its outputs were complete).
+  if (fs::exists(ws.root_ / kJournalName)) {
+    const nlohmann::json journal = ReadJsonFile(ws.root_ / kJournalName);
+    log::Warn("{}: finishing the commit of stage '{}', interrupted by a killed process", ws.root_.string(),
+              journal.value("stage", "?"));
+    ws.RollForward(journal);
+  }
   // Leftovers of a killed stage: staging folders are scratch by definition.
   fs::remove_all(ws.root_ / kStagingName, ec);
   if (!fs::exists(manifest_path)) ws.SaveManifest();
@@ -212,22 +236,76 @@ Workspace::Staging Workspace::MakeStaging(const std::string& stage) {
   return Staging(dir);
 }
 
-void Workspace::Commit(const Staging& staging, const fs::path& relative) {
+namespace {
+
+nlohmann::json RecordJson(const StageRecord& record) {
+  return {{"status", "done"},
+          {"finished_at", record.finished_at.empty() ? UtcNowIso8601() : record.finished_at},
+          {"seconds", record.seconds},
+          {"flags", record.flags},
+          {"inputs", record.inputs},
+          {"results", record.results}};
+}
+
+void Rename(const fs::path& from, const fs::path& to) {
+  std::error_code ec;
+  fs::create_directories(to.parent_path(), ec);
+  fs::rename(from, to, ec);
+  if (ec) ThrowError("cannot move {} to {}: {}", from.string(), to.string(), ec.message());
+}
+
+}  // namespace
+
+void Workspace::CommitStage(const Staging& staging, const std::vector<fs::path>& relatives, const std::string& stage,
+                            const StageRecord& record) {
   RequireWritable();
-  const fs::path src = staging.Path(relative);
-  if (!fs::exists(src)) throw InternalError("nothing staged at " + src.string());
-  ReplaceDirectory(src, Path(relative));
+  nlohmann::json paths = nlohmann::json::array();
+  for (const fs::path& relative : relatives) {
+    CARF_ASSERT(relative.is_relative() && !relative.empty() && *relative.begin() != kReplacedName);
+    if (!fs::exists(fs::symlink_status(staging.Path(relative)))) {
+      throw InternalError("nothing staged at " + staging.Path(relative).string());
+    }
+    paths.push_back(relative.generic_string());
+  }
+  const nlohmann::json journal = {{"staging", fs::relative(staging.dir(), root_).generic_string()},
+                                  {"paths", paths},
+                                  {"stage", stage},
+                                  {"record", RecordJson(record)}};
+  WriteFileAtomic(root_ / kJournalName, journal.dump(2) + "\n");
+  KillPoint("commit.journal");
+  RollForward(journal);
+}
+
+// Each path: staged -> in place, the previous output moved to
+// staging/.replaced/<path> first. Which of the two renames happened is read
+// off the filesystem (the staged path exists until the second), so a
+// journal interrupted anywhere is finished by running this again.
+void Workspace::RollForward(const nlohmann::json& journal) {
+  const fs::path staging = root_ / journal.at("staging").get<std::string>();
+  for (const auto& p : journal.at("paths")) {
+    const fs::path relative = p.get<std::string>();
+    const fs::path staged = staging / relative, target = root_ / relative;
+    const fs::path replaced = staging / kReplacedName / relative;
+    if (!fs::exists(fs::symlink_status(staged))) continue;  // moved already
+    if (fs::exists(fs::symlink_status(target))) {
+      Rename(target, replaced);
+      KillPoint("commit.aside");
+    }
+    Rename(staged, target);
+    KillPoint("commit.moved");
+  }
+  manifest_["stages"][journal.at("stage").get<std::string>()] = journal.at("record");
+  SaveManifest();
+  KillPoint("commit.recorded");
+  std::error_code ec;
+  fs::remove(root_ / kJournalName, ec);
+  if (ec) ThrowError("cannot remove {}: {}", (root_ / kJournalName).string(), ec.message());
+  fs::remove_all(staging, ec);  // the previous outputs, now replaced
 }
 
 void Workspace::RecordSuccess(const std::string& stage, const StageRecord& record) {
   RequireWritable();
-  nlohmann::json j = {{"status", "done"},
-                      {"finished_at", record.finished_at.empty() ? UtcNowIso8601() : record.finished_at},
-                      {"seconds", record.seconds},
-                      {"flags", record.flags},
-                      {"inputs", record.inputs},
-                      {"results", record.results}};
-  manifest_["stages"][stage] = std::move(j);
+  manifest_["stages"][stage] = RecordJson(record);
   SaveManifest();
 }
 

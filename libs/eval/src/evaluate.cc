@@ -425,7 +425,6 @@ EvalResult RunEval(const EvalOptions& o) {
 
   // 4. Swap the whole folder in.
   if (default_out) {
-    ws.Commit(staging, "eval");
     StageRecord record;
     record.status = StageStatus::kDone;
     record.seconds = summary["seconds"].get<double>();
@@ -433,7 +432,7 @@ EvalResult RunEval(const EvalOptions& o) {
     record.inputs = inputs;
     if (summary.contains("field")) record.results["miou_queries"] = summary["field"]["miou_queries"];
     if (summary.contains("poses")) record.results["median_rotation_deg"] = summary["poses"]["median_rotation_deg"];
-    ws.RecordSuccess("eval", record);
+    ws.CommitStage(staging, {"eval"}, "eval", record);
   } else {
     ReplaceDirectory(out, o.out_dir);
   }

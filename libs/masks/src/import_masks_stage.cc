@@ -309,8 +309,6 @@ ImportMasksResult RunImportMasksStage(const ImportMasksOptions& options) {
   WriteFileAtomic(staging.Path("queries.json"), queries.ToJson().dump(2) + "\n");
 
   try {
-    ws.Commit(staging, "masks");
-    ws.Commit(staging, "queries.json");
     result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     StageRecord record;
     record.status = StageStatus::kDone;
@@ -323,7 +321,7 @@ ImportMasksResult RunImportMasksStage(const ImportMasksOptions& options) {
                       {"num_warped", result.num_warped},      {"num_resized", result.num_resized},
                       {"num_thresholded", result.num_thresholded}, {"num_queries", queries.size()},
                       {"num_warnings", result.warnings.size()}};
-    ws.RecordSuccess(kMasksStageName, record);
+    ws.CommitStage(staging, {"masks", "queries.json"}, kMasksStageName, record);
   } catch (const InputError&) {
     throw;
   } catch (const Error& e) {

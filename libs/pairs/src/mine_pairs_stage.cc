@@ -203,7 +203,6 @@ MinePairsStageResult RunInWorkspace(Workspace& ws, const MinePairsStageOptions& 
     WriteUnpairedTsv(graph, mined, out.stream());
     out.Commit();
   }
-  ws.Commit(staging, "pairs");
 
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   StageRecord record;
@@ -225,7 +224,7 @@ MinePairsStageResult RunInWorkspace(Workspace& ws, const MinePairsStageOptions& 
                     {"unpaired", kUnpairedFile}};
   record.seconds = result.seconds;
   record.finished_at = UtcNowIso8601();
-  ws.RecordSuccess(kPairsStageName, record);
+  ws.CommitStage(staging, {"pairs"}, kPairsStageName, record);
   return result;
 }
 

@@ -12,6 +12,7 @@
 
 #include "carf/colmap/reconstruction_io.h"
 #include "carf/core/error.h"
+#include "carf/core/kill_point.h"
 #include "carf/core/files.h"
 #include "carf/core/fingerprint.h"
 #include "carf/core/log.h"
@@ -201,6 +202,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
   auto save_checkpoint = [&] {
     WriteCheckpoint(state, ckpt_options, result.checkpoint_path);
     WriteFileAtomic(ws.Path(kCheckpointLog), std::string(kLogHeader) + log_rows);
+    KillPoint("checkpoint.written");
   };
   std::vector<Evaluation> evaluations;
   splat::RasterCamera coarse_camera;  // coarse-to-fine: the step's view at its downscale
@@ -274,7 +276,6 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
                         {"final", EvaluationJson(final_eval)},
                         {"evaluations", evals}};
   WriteFileAtomic(out_dir / "metrics.json", metrics.dump(2) + "\n");
-  ws.Commit(staging, "gaussians");
 
   result.test_metrics = final_eval.views;
   result.mean_psnr = final_eval.mean_psnr;
@@ -291,7 +292,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
                     {"mean_ssim", final_eval.mean_ssim},
                     {"random_init", result.random_init},
                     {"resumed_from", result.start_step}};
-  ws.RecordSuccess(kPretrainStageName, record);
+  ws.CommitStage(staging, {"gaussians"}, kPretrainStageName, record);
   return result;
 }
 

@@ -142,14 +142,13 @@ QueryResult RunQuery(const QueryOptions& o) {
     WriteFileAtomic(out / "index.csv", csv);
   }
   if (stage) {
-    ws.Commit(*staging, "renders");
     StageRecord record;
     record.status = StageStatus::kDone;
     record.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     record.flags = flags;
     record.inputs = inputs;
     record.results["renders"] = result.rows.size();
-    ws.RecordSuccess("render", record);
+    ws.CommitStage(*staging, {"renders"}, "render", record);
   }
   return result;
 }

@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "carf/core/error.h"
+#include "carf/core/kill_point.h"
 #include "carf/core/files.h"
 #include "carf/core/fingerprint.h"
 #include "carf/core/log.h"
@@ -178,6 +179,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   auto save_checkpoint = [&] {
     WriteTrainerCheckpoint(result.checkpoint_path, state, match);
     WriteFileAtomic(ws.Path(kCheckpointLog), std::string(kLogHeader) + log_rows);
+    KillPoint("checkpoint.written");
   };
   std::deque<double> recent;
   double recent_sum = 0;
@@ -257,7 +259,6 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   WriteTrainerCheckpoint(out / "checkpoint" / "state.bin", state, match);
   WriteFileAtomic(out / "checkpoint" / "log.csv", std::string(kLogHeader) + log_rows);
   WriteFileAtomic(out / "log.csv", std::string(kLogHeader) + log_rows);
-  ws.Commit(staging, "field");
 
   StageRecord record;
   record.status = StageStatus::kDone;
@@ -277,7 +278,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
       {"interaction_forward", p.interaction_forward}, {"interaction_backward", p.interaction_backward},
       {"render", p.render}, {"contrastive", p.contrastive}, {"text", p.text}, {"camera", p.camera},
       {"optimiser", p.optimiser}};
-  ws.RecordSuccess(kTrainStageName, record);
+  ws.CommitStage(staging, {"field"}, kTrainStageName, record);
   return result;
 }
 

@@ -9,6 +9,8 @@
 #include <string_view>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 namespace carf {
 
 namespace fs = std::filesystem;
@@ -18,6 +20,10 @@ void WriteFileAtomic(const fs::path& path, std::string_view data);
 
 // Reads a whole file; throws InputError naming the file when unreadable.
 std::string ReadFile(const fs::path& path);
+
+// Reads and parses a JSON file; InputError naming the file when unreadable or
+// not valid JSON ("F: not valid JSON: ...").
+nlohmann::json ReadJsonFile(const fs::path& path);
 
 // An output stream to a temporary file next to `path`. Commit() flushes,
 // fsyncs and renames it over `path`; destroying it uncommitted removes the

@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -99,10 +100,17 @@ class Workspace {
   };
   Staging MakeStaging(const std::string& stage);
 
-  // Moves staging/<relative> over ws/<relative> (files or folders).
-  void Commit(const Staging& staging, const fs::path& relative);
+  // Ends a successful stage run as one transaction: moves every
+  // staging/<relative> (file or folder) over ws/<relative> and records
+  // `record` for `stage`. A journal (ws/.commit.json: the staging folder,
+  // the paths, the record) is written first; a process killed before it
+  // leaves the previous outputs and record untouched, one killed after it is
+  // finished by the next writer that opens the workspace (Open rolls the
+  // journal forward), so the outputs and the record always change together.
+  void CommitStage(const Staging& staging, const std::vector<fs::path>& relatives, const std::string& stage,
+                   const StageRecord& record);
 
-  // Records a successful stage run (atomic manifest rewrite).
+  // Records a successful stage run without outputs (atomic manifest rewrite).
   void RecordSuccess(const std::string& stage, const StageRecord& record);
   // Records a failed attempt without touching the last successful record.
   void RecordFailure(const std::string& stage, const std::string& message);
@@ -118,6 +126,9 @@ class Workspace {
  private:
   Workspace() = default;
   void RequireWritable() const;
+  // Finishes the commit a journal describes (idempotent: every step checks
+  // what is already done), then removes the journal.
+  void RollForward(const nlohmann::json& journal);
 
   fs::path root_;
   nlohmann::json manifest_;
