@@ -25,11 +25,12 @@ struct StageRun {
   double seconds = 0;
 };
 
-// Training resumes an interrupted run from its checkpoint; a checkpoint the
-// stage refuses (other flags or inputs) means a fresh run.
+// Both trainings resume an interrupted run from its checkpoint; a checkpoint
+// the stage refuses (other flags or inputs) means a fresh run.
 ProcessResult RunStage(const fs::path& bin, const PlanEntry& e, const PipelineOptions& o) {
-  const fs::path checkpoint = o.workspace / "field/checkpoint/state.bin";
-  if (e.node.name == "train" && fs::is_regular_file(checkpoint) && e.why != "forced (--force)") {
+  const fs::path checkpoint = o.workspace / (e.node.name == "train" ? "field" : "gaussians") / "checkpoint/state.bin";
+  if ((e.node.name == "train" || e.node.name == "pretrain") && fs::is_regular_file(checkpoint) &&
+      e.why != "forced (--force)") {
     std::vector<std::string> args = e.node.args;
     args.push_back("--resume");
     const ProcessResult r = RunProcess(bin / e.node.executable, args, false);  // live progress

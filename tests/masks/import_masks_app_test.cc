@@ -235,6 +235,27 @@ TEST(ImportMasks, EmptyMasksSkippedOrKept) {
 }
 
 // Every bad input: exit 2, one line naming the file, workspace untouched.
+// SfM often registers most photos, not all: a mask of a photo of the
+// workspace that has no camera is skipped with one warning (a name that is
+// no photo at all stays an error: "unknown image" below).
+TEST(ImportMasks, MasksOfPhotosSfmDidNotRegisterAreSkippedWithOneWarning) {
+  TempDir tmp;
+  const fs::path ws = CopyWorkspace(false, tmp / "ws");
+  WriteQueries(tmp / "queries.txt");
+  fs::copy_file(ws / "images" / "img_0.png", ws / "images" / "unregistered.png");
+  WriteMask(Disc(160, 120, 50, 40, 12), tmp / "m" / "q000" / "img_0.png");
+  WriteMask(Disc(160, 120, 50, 40, 12), tmp / "m" / "q000" / "unregistered.png");
+  WriteMask(Disc(160, 120, 50, 40, 12), tmp / "m" / "q001" / "unregistered.png");
+  const ImportRun r = Import(ws, "--queries " + Quote(tmp / "queries.txt") + " --masks " + Quote(tmp / "m"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("2 masks name 1 photos that SfM did not register (unregistered): skipped"), std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(ws / "masks/q000/unregistered.png"));
+  const auto w = Workspace::Open(ws, Workspace::Mode::kReadOnly);
+  EXPECT_EQ(w.Stage("masks").results["num_masks"], 1);
+  EXPECT_EQ(w.Stage("masks").results["num_unregistered"], 2);
+}
+
 TEST(ImportMasks, BadInputsExitTwoNamingTheFileAndWriteNothing) {
   TempDir tmp;
   const fs::path ws = CopyWorkspace(false, tmp / "ws");

@@ -40,12 +40,21 @@ void UndistortWithColmap(const ColmapCli& cli, const fs::path& images_dir, const
     args.insert(args.end(), {"--max_image_size", std::to_string(max_image_size)});
   }
   RunWithProgress(cli, "undistort", "image_undistorter", args, num_images);
-  const Reconstruction out = ReadReconstruction(output_dir / "sparse");
-  for (const auto& [id, camera] : out.cameras) {
+  // COLMAP keeps a SIMPLE_PINHOLE camera as it is (it has nothing to
+  // undistort); training reads PINHOLE only, so such cameras are rewritten.
+  Reconstruction out = ReadReconstruction(output_dir / "sparse");
+  bool rewritten = false;
+  for (auto& [id, camera] : out.cameras) {
+    if (camera.model_id == CameraModelId::kSimplePinhole) {
+      camera = Camera::Pinhole(id, camera.width, camera.height, camera.params[0], camera.params[0], camera.params[1],
+                               camera.params[2]);
+      rewritten = true;
+    }
     if (camera.model_id != CameraModelId::kPinhole) {
       ThrowError("image_undistorter produced a {} camera, expected PINHOLE", camera.ModelName());
     }
   }
+  if (rewritten) WriteReconstruction(out, output_dir / "sparse", DetectModelFormat(output_dir / "sparse"));
 }
 
 void WritePinholeCopy(const Reconstruction& rec, const fs::path& images_dir, const fs::path& output_dir) {

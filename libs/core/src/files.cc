@@ -1,6 +1,7 @@
 #include "carf/core/files.h"
 
 #include <fcntl.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -34,6 +35,16 @@ fs::path TempSiblingPath(const fs::path& path) {
                      counter.fetch_add(1));
 }
 
+// Why a stream write failed: the stream keeps no error code, so the
+// filesystem is asked (no space left), else errno when it names a write
+// failure (it may be stale otherwise).
+static std::string WriteFailureReason(const fs::path& path, int err) {
+  struct statvfs st {};
+  if (::statvfs(path.parent_path().c_str(), &st) == 0 && st.f_bavail == 0) return std::strerror(ENOSPC);
+  if (err == ENOSPC || err == EDQUOT || err == EIO || err == EFBIG || err == EROFS) return std::strerror(err);
+  return "write failed (disk full?)";
+}
+
 AtomicOutputFile::AtomicOutputFile(fs::path path, bool binary)
     : path_(std::move(path)), temp_path_(TempSiblingPath(path_)) {
   std::error_code ec;
@@ -53,12 +64,14 @@ AtomicOutputFile::~AtomicOutputFile() {
 void AtomicOutputFile::Commit() {
   if (committed_) return;
   stream_.flush();
+  stream_.flush();
   const bool ok = static_cast<bool>(stream_);
+  const int err = errno;
   stream_.close();
   if (!ok) {
     std::error_code ec;
     fs::remove(temp_path_, ec);
-    ThrowError("failed writing {} (disk full?)", path_.string());
+    ThrowError("cannot write {}: {}", path_.string(), WriteFailureReason(path_, err));
   }
   FsyncPath(temp_path_);
   KillPoint("write.rename");

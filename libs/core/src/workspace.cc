@@ -77,7 +77,11 @@ std::string StageStatusName(StageStatus s) {
 
 FileLock::FileLock(const fs::path& path) {
   fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-  if (fd_ < 0) ThrowInput("cannot open lock file {}: {}", path.string(), std::strerror(errno));
+  // A runtime failure (exit 1), not bad input: a read-only or full disk, permissions.
+  if (fd_ < 0) {
+    ThrowError("workspace {} is not writable: cannot open its lock file: {}", path.parent_path().string(),
+               std::strerror(errno));
+  }
   if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
     std::string holder;
     char buf[64] = {0};
@@ -314,7 +318,13 @@ void Workspace::RecordFailure(const std::string& stage, const std::string& messa
   auto& j = manifest_["stages"][stage];
   if (!j.is_object()) j = {{"status", "failed"}};
   j["last_failure"] = {{"at", UtcNowIso8601()}, {"message", message}};
-  SaveManifest();
+  // Best effort: the failure being recorded may be a full disk, and its own
+  // message is the one the user needs.
+  try {
+    SaveManifest();
+  } catch (const Error& e) {
+    log::Debug("could not record the failure of {}: {}", stage, e.what());
+  }
 }
 
 void Workspace::SaveManifest() {

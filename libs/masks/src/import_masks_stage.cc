@@ -3,6 +3,7 @@
 #include <chrono>
 #include <map>
 #include <optional>
+#include <algorithm>
 #include <set>
 
 #include <fmt/format.h>
@@ -27,6 +28,40 @@ using nlohmann::json;
 namespace {
 
 constexpr size_t kMaxWarningsLogged = 20;
+
+// Masks of photos that SfM did not register have no camera to train with:
+// they are dropped with one warning, not refused, since a partial
+// registration is common. A name that is not even one of the workspace's
+// photos (ws/images/, by name or stem) stays an error of the input.
+void DropUnregisteredEntries(const Workspace& ws, const WorkspaceImages& images, MaskSource* source,
+                             ImportMasksResult* result) {
+  std::set<std::string> photos;
+  std::error_code ec;
+  for (fs::recursive_directory_iterator it(ws.Path("images"), ec), end; !ec && it != end; it.increment(ec)) {
+    if (!it->is_regular_file()) continue;
+    const fs::path rel = fs::relative(it->path(), ws.Path("images"));
+    photos.insert(rel.generic_string());
+    photos.insert((rel.parent_path() / rel.stem()).generic_string());
+  }
+  std::vector<std::string> dropped;
+  auto& entries = source->entries;
+  entries.erase(std::remove_if(entries.begin(), entries.end(),
+                               [&](const MaskEntry& e) {
+                                 if (images.Find(e.image) || !photos.count(e.image)) return false;
+                                 dropped.push_back(e.image);
+                                 return true;
+                               }),
+                entries.end());
+  result->num_unregistered = dropped.size();
+  if (dropped.empty()) return;
+  std::sort(dropped.begin(), dropped.end());
+  dropped.erase(std::unique(dropped.begin(), dropped.end()), dropped.end());
+  std::string sample;
+  for (size_t i = 0; i < std::min<size_t>(dropped.size(), 4); ++i) sample += (i ? ", " : "") + dropped[i];
+  if (dropped.size() > 4) sample += fmt::format(", ... ({} more)", dropped.size() - 4);
+  result->warnings.push_back(fmt::format("{} masks name {} photos that SfM did not register ({}): skipped",
+                                         result->num_unregistered, dropped.size(), sample));
+}
 
 enum class Outcome { kWritten, kEmptyKept, kEmptySkipped, kNoCandidate };
 
@@ -194,6 +229,8 @@ ImportMasksResult RunImportMasksStage(const ImportMasksOptions& options) {
     return result;
   }
 
+  DropUnregisteredEntries(ws, images, &source, &result);
+
   // Resolve every entry to a workspace image, serially, so the first bad
   // name in input order is the one reported.
   std::vector<const WorkspaceImage*> targets(source.entries.size(), nullptr);
@@ -318,6 +355,7 @@ ImportMasksResult RunImportMasksStage(const ImportMasksOptions& options) {
     record.results = {{"format", MaskFormatName(format)},   {"num_entries", result.num_entries},
                       {"num_masks", result.num_masks},        {"num_empty_kept", result.num_empty_kept},
                       {"num_empty_skipped", result.num_empty_skipped}, {"num_no_candidate", result.num_no_candidate},
+                      {"num_unregistered", result.num_unregistered},
                       {"num_warped", result.num_warped},      {"num_resized", result.num_resized},
                       {"num_thresholded", result.num_thresholded}, {"num_queries", queries.size()},
                       {"num_warnings", result.warnings.size()}};

@@ -89,8 +89,7 @@ void WriteCheckpoint(const TrainerState& state, const nlohmann::json& options, c
   fs::create_directories(path.parent_path());
   AtomicOutputFile file(path, /*binary=*/true);
   WriteCheckpoint(state, options, file.stream());
-  if (!file.stream()) ThrowError("{}: write failed", path.string());
-  file.Commit();
+  file.Commit();  // says why a write failed
 }
 
 Checkpoint ReadCheckpoint(std::istream& in, const std::string& name) {

@@ -96,8 +96,7 @@ void WriteSafetensors(const fs::path& path, const std::vector<NamedTensor>& tens
     for (int64_t d : t.shape) numel *= static_cast<size_t>(d);
     out.write(reinterpret_cast<const char*>(t.data), static_cast<std::streamsize>(numel * 4));
   }
-  if (!out) ThrowError("{}: write failed", path.string());
-  file.Commit();
+  file.Commit();  // says why a write failed
 }
 
 void WriteField(const fs::path& dir, const FieldFiles& field) {
@@ -196,8 +195,7 @@ void WriteTrainerCheckpoint(const fs::path& path, const TrainerState& state, con
   rng << state.rng;
   PutString(out, rng.str());
   PutString(out, match.dump());
-  if (!out) ThrowError("{}: write failed", path.string());
-  file.Commit();
+  file.Commit();  // says why a write failed
 }
 
 TrainerState ReadTrainerCheckpoint(const fs::path& path, const json& match, size_t num_params) {

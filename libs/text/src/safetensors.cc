@@ -143,7 +143,9 @@ std::shared_ptr<const SafetensorsFile> SafetensorsFile::Open(const std::filesyst
   }
   if (!header.is_object()) ThrowInput("{}: safetensors header is not a JSON object", name);
 
-  for (const auto& [key, entry] : header.items()) {
+  for (const auto& item : header.items()) {
+    const std::string key = item.key();  // a variable, not a binding: the lambda below captures it
+    const auto& entry = item.value();
     if (key == "__metadata__") {
       if (entry.is_object()) {
         for (const auto& [mk, mv] : entry.items()) {

@@ -30,7 +30,7 @@ CARF_FUZZ_TARGET(workspace_json) {
   const fs::path file = input.WriteFile("ws/workspace.json");
   ExpectValueOrInputError(file, [&] {
     const Workspace ws = Workspace::Open(input.dir() / "ws", Workspace::Mode::kReadOnly);
-    for (const char* stage : {"sfm", "pretrain", "import_masks", "mine_pairs", "train", "render", "eval"}) {
+    for (const char* stage : {"sfm", "pretrain", "masks", "pairs", "train", "render", "eval"}) {
       ws.Stage(stage);
       ws.WhyOutOfDate(stage, {{"images", "fnv1a64:0123456789abcdef"}}, {{"steps", 2000}});
     }

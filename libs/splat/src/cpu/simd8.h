@@ -118,7 +118,8 @@ inline V Fnma8(const V& a, const V& b, const V& c) {
 #if defined(CARF_SIMD8_AVX)
 template <>
 inline Simd8<float>::V Fnma8(const Simd8<float>::V& a, const Simd8<float>::V& b, const Simd8<float>::V& c) {
-  return __builtin_ia32_vfnmaddps256(a, b, c);
+  // fma(-a, b, c) is vfnmadd exactly (negation is exact); clang has no vfnmadd builtin.
+  return __builtin_ia32_vfmaddps256(-a, b, c);
 }
 #endif
 

@@ -61,6 +61,7 @@ struct ImportMasksResult {
   size_t num_empty_kept = 0;
   size_t num_empty_skipped = 0;
   size_t num_no_candidate = 0;  // every candidate above the area cap
+  size_t num_unregistered = 0;  // entries naming a photo SfM did not register (skipped)
   size_t num_warped = 0;        // original frame, warped
   size_t num_resized = 0;
   size_t num_thresholded = 0;
