@@ -35,7 +35,7 @@ cmake --build "$BUILD" -j "$(nproc)" --target fuzz_targets
 if [ "$#" -gt 0 ]; then
   TARGETS=("$@")
 else
-  IFS=';' read -r -a TARGETS < "$BUILD/fuzz_targets.txt"
+  IFS=";" read -r -a TARGETS < "$BUILD/fuzz_targets.txt" || true  # one line without a newline
 fi
 
 export ASAN_OPTIONS="abort_on_error=1:detect_leaks=1:${ASAN_OPTIONS:-}"
@@ -47,11 +47,15 @@ fuzz_one() {
   local t="$1" work="$BUILD/fuzz-corpus/$1" art="$RUN/$1/artifacts"
   rm -rf "$RUN/$t"
   mkdir -p "$work" "$art"
+  cp -n "$ROOT/tests/fuzz/corpus/$t"/* "$work"/  # the seeds; the committed corpus is never written to
   # -rss_limit_mb: an input that makes a parser allocate more than 2 GB is a
   # finding (a count in a header trusted before the file's size was checked).
+  local start
+  start=$(date +%s)
   "$BUILD/bin/fuzz_$t" -max_total_time="$SECONDS_EACH" -rss_limit_mb=2048 -timeout=20 \
-    -print_final_stats=1 -artifact_prefix="$art/" "$work" "$ROOT/tests/fuzz/corpus/$t" \
+    -print_final_stats=1 -artifact_prefix="$art/" "$work" \
     > "$RUN/$t/log" 2>&1 || true
+  echo $(( $(date +%s) - start )) > "$RUN/$t/seconds"  # less than asked when it stopped at a crash
 }
 export -f fuzz_one
 export BUILD RUN ROOT SECONDS_EACH
@@ -59,7 +63,7 @@ printf '%s\n' "${TARGETS[@]}" | xargs -P "$JOBS" -I{} bash -c 'fuzz_one {}'
 
 python3 - "$RUN" "$ROOT" "$SECONDS_EACH" "${TARGETS[@]}" <<'PY'
 import json, os, re, shutil, sys, datetime
-run, root, seconds, targets = sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4:]
+run, root, asked, targets = sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4:]
 out = os.path.join(root, "docs", "bench", "fuzz.json")
 previous = {}
 if os.path.exists(out):
@@ -77,6 +81,7 @@ for t in targets:
         shutil.copy(os.path.join(art, f), os.path.join(regress, f))
     open_crashes += len(found)
     prev = previous.get(t, {})
+    seconds = int(open(os.path.join(run, t, "seconds")).read())
     rows.append({"target": t, "seconds": seconds, "executions": int(execs[-1]) if execs else 0,
                  "coverage": int(cov[-1]) if cov else 0, "crashes": len(found), "inputs": found,
                  "seconds_total": prev.get("seconds_total", 0) + seconds,
@@ -85,7 +90,7 @@ for t, prev in previous.items():
     if t not in targets:
         rows.append(prev)
 rows.sort(key=lambda r: r["target"])
-json.dump({"date": datetime.date.today().isoformat(), "seconds_per_target": seconds, "targets": rows},
+json.dump({"date": datetime.date.today().isoformat(), "seconds_per_target": asked, "targets": rows},
           open(out, "w"), indent=1)
 print(f"{'target':26} {'seconds':>7} {'executions':>11} {'coverage':>8} {'crashes':>7} {'total s':>8}")
 for r in rows:

@@ -69,12 +69,20 @@ Database::Database(const fs::path& path, Mode mode) : path_(path) {
     db_ = nullptr;
     ThrowInput("cannot open database {}: {}", path.string(), msg);
   }
-  // A file that is not SQLite fails on the first query; probe now for a clear error.
-  if (mode == Mode::kReadWrite) {
-    Exec(kSchema);
-  } else {
-    Statement probe(db_, "SELECT COUNT(*) FROM sqlite_master", path_);
-    if (sqlite3_step(probe.get()) != SQLITE_ROW) ThrowInput("{} is not a SQLite database", path.string());
+  // A file that is not SQLite fails on the first query; probe now for a clear
+  // error. The destructor does not run for a constructor that throws, so the
+  // handle is closed here (found by fuzzing: a leak per refused file).
+  try {
+    if (mode == Mode::kReadWrite) {
+      Exec(kSchema);
+    } else {
+      Statement probe(db_, "SELECT COUNT(*) FROM sqlite_master", path_);
+      if (sqlite3_step(probe.get()) != SQLITE_ROW) ThrowInput("{} is not a SQLite database", path.string());
+    }
+  } catch (...) {
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw;
   }
 }
 

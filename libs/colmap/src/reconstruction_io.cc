@@ -355,6 +355,16 @@ auto ReadOne(const fs::path& path, bool binary, Fn&& fn) {
 }
 }  // namespace
 
+std::map<camera_t, Camera> ReadCamerasFile(const fs::path& path) {
+  const bool bin = path.extension() == ".bin";
+  return ReadOne(path, bin, [&](std::istream& in) { return bin ? ReadCamerasBinary(in) : ReadCamerasText(in); });
+}
+
+std::map<image_t, Image> ReadImagesFile(const fs::path& path) {
+  const bool bin = path.extension() == ".bin";
+  return ReadOne(path, bin, [&](std::istream& in) { return bin ? ReadImagesBinary(in) : ReadImagesText(in); });
+}
+
 bool IsModelDirectory(const fs::path& dir) {
   for (const char* ext : {".bin", ".txt"}) {
     bool all = true;

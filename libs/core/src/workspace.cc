@@ -36,22 +36,50 @@ nlohmann::json NewManifest() {
           {"stages", nlohmann::json::object()}};
 }
 
-nlohmann::json LoadManifest(const fs::path& path) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(ReadFile(path));
-  } catch (const nlohmann::json::exception& e) {
-    ThrowInput("{} is not valid JSON: {}", path.string(), e.what());
+// The types Stage() and the split reader rely on, so that a damaged or
+// hand-edited manifest is one input error naming the file, not a JSON type
+// error deep inside a stage.
+void CheckManifestStructure(const nlohmann::json& j, const fs::path& path) {
+  auto bad = [&](const std::string& where, const char* want) {
+    ThrowInput("{}: {} must be {}", path.string(), where, want);
+  };
+  for (const auto& [name, record] : j["stages"].items()) {
+    const std::string where = "stage \"" + name + "\"";
+    if (!record.is_object()) bad(where, "an object");
+    for (const char* key : {"status", "finished_at"}) {
+      if (record.contains(key) && !record[key].is_string()) bad(where + " \"" + key + "\"", "a string");
+    }
+    if (record.contains("seconds") && !record["seconds"].is_number()) bad(where + " \"seconds\"", "a number");
+    for (const char* key : {"flags", "inputs", "results"}) {
+      if (record.contains(key) && !record[key].is_object()) bad(where + " \"" + key + "\"", "an object");
+    }
   }
-  if (!j.is_object() || j.value("format", "") != "carf-workspace") {
+  if (j.contains("split")) {
+    const auto& split = j["split"];
+    if (!split.is_object() || !split.contains("test_views") || !split["test_views"].is_array()) {
+      bad("\"split\"", "an object with a \"test_views\" list");
+    }
+    for (const auto& v : split["test_views"]) {
+      if (!v.is_string()) bad("\"split\".\"test_views\"", "a list of image names");
+    }
+    if (split.contains("source") && !split["source"].is_string()) bad("\"split\".\"source\"", "a string");
+  }
+}
+
+nlohmann::json LoadManifest(const fs::path& path) {
+  nlohmann::json j = ReadJsonFile(path);
+  if (!j.is_object() || !j.contains("format") || j["format"] != "carf-workspace") {
     ThrowInput("{} is not a CaRF workspace manifest", path.string());
   }
-  const int version = j.value("version", 0);
+  if (!j.contains("version")) j["version"] = kWorkspaceFormatVersion;
+  if (!j["version"].is_number_integer()) ThrowInput("{}: \"version\" must be an integer", path.string());
+  const int version = j["version"].get<int>();
   if (version > kWorkspaceFormatVersion) {
     ThrowInput("{} has format version {}, newer than this toolkit's {}", path.string(), version,
                kWorkspaceFormatVersion);
   }
   if (!j.contains("stages") || !j["stages"].is_object()) j["stages"] = nlohmann::json::object();
+  CheckManifestStructure(j, path);
   return j;
 }
 

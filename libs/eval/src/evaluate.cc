@@ -152,7 +152,7 @@ struct FieldScores {
 // The pseudo masks of the training views against the same ground truth.
 void ScorePseudoMasks(Workspace& ws, const FieldInputs& in, FieldScores* s) {
   if (!fs::is_regular_file(ws.Path("masks/manifest.json"))) return;
-  const json manifest = json::parse(ReadFile(ws.Path("masks/manifest.json")));
+  const json manifest = ReadJsonFile(ws.Path("masks/manifest.json"));
   std::set<std::string> test;
   for (const json& v : in.predictor->field().info.value("split", json::object()).value("test_views", json::array())) {
     test.insert(v.get<std::string>());
@@ -352,7 +352,7 @@ EvalResult RunEval(const EvalOptions& o) {
                                : std::string("--out is not recorded in the workspace"));
   if (default_out && !o.force && ws.IsUpToDate("eval", inputs, flags) && fs::is_regular_file(ws.Path("eval/summary.json"))) {
     log::Info("eval: up to date (same field, ground truth and flags); use --force to rerun");
-    result.summary = json::parse(ReadFile(ws.Path("eval/summary.json")));
+    result.summary = ReadJsonFile(ws.Path("eval/summary.json"));
     return result;
   }
 

@@ -34,14 +34,6 @@ const char* TruthLayoutName(TruthLayout layout) {
 
 namespace {
 
-json ReadJson(const fs::path& path) {
-  try {
-    return json::parse(ReadFile(path));
-  } catch (const json::exception& e) {
-    ThrowInput("{}: not JSON ({})", path.string(), e.what());
-  }
-}
-
 std::function<masks::MaskImage(int, int)> FileLoader(const fs::path& path) {
   return [path](int, int) { return masks::ReadMaskFile(path).mask; };
 }
@@ -104,7 +96,7 @@ struct TruthReaders {
   static void InstanceLabels(GroundTruth& gt, const masks::QuerySet& queries) {
     std::map<std::string, int> label_of;  // object id -> label
     if (fs::is_regular_file(gt.dir_ / "scene.json")) {
-      const json scene = ReadJson(gt.dir_ / "scene.json");
+      const json scene = ReadJsonFile(gt.dir_ / "scene.json");
       for (const json& o : scene.value("objects", json::array())) {
         if (o.contains("id") && o["id"].is_string() && o.contains("label") && o["label"].is_number_integer()) {
           label_of[o["id"].get<std::string>()] = o["label"].get<int>();
@@ -159,7 +151,7 @@ struct TruthReaders {
   static void LerfOvs(GroundTruth& gt, const masks::QuerySet& queries, const std::vector<fs::path>& frames) {
     std::set<std::string> unknown;
     for (const fs::path& file : frames) {
-      const json j = ReadJson(file);
+      const json j = ReadJsonFile(file);
       const json info = j.value("info", json::object());
       if (!info.contains("name") || !info["name"].is_string() || !j.contains("objects") || !j["objects"].is_array()) {
         ThrowInput("{}: expected {{\"info\": {{\"name\", \"width\", \"height\"}}, \"objects\": [{{\"category\", \"segmentation\"}}]}}",

@@ -77,12 +77,7 @@ std::map<std::string, LanguageLevel> ReadLevelsTsv(const fs::path& path) {
 }
 
 std::map<std::string, LanguageLevel> ReadSceneQueries(const fs::path& path) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(ReadFile(path));
-  } catch (const nlohmann::json::exception& e) {
-    ThrowInput("{}: not JSON ({})", path.string(), e.what());
-  }
+  const nlohmann::json j = ReadJsonFile(path);
   std::map<std::string, LanguageLevel> out;
   if (!j.is_array()) return out;  // another tool's queries.json: no levels
   for (const auto& q : j) {

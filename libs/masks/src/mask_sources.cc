@@ -22,16 +22,6 @@ using nlohmann::json;
 
 namespace {
 
-json ReadJsonFile(const fs::path& path) {
-  if (!fs::is_regular_file(path)) ThrowInput("{}: file not found", path.string());
-  const std::string text = ReadFile(path);
-  try {
-    return json::parse(text);
-  } catch (const json::parse_error& e) {
-    ThrowInput("{}: invalid JSON ({})", path.string(), e.what());
-  }
-}
-
 MaskCandidate FileCandidate(const fs::path& file, double confidence) {
   MaskCandidate c;
   c.source = file.string();

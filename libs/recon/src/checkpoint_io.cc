@@ -1,6 +1,9 @@
 #include "carf/recon/checkpoint_io.h"
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
+#include <limits>
 #include <fstream>
 #include <sstream>
 
@@ -31,18 +34,31 @@ void PutString(std::ostream& out, const std::string& s) {
 
 class Reader {
  public:
-  Reader(std::istream& in, const std::string& name) : in_(in), name_(name) {}
+  // Knows how many bytes the stream has left, so that an array count is
+  // checked against them before anything is allocated (a damaged count made
+  // a 200 GB allocation; found by fuzzing).
+  Reader(std::istream& in, const std::string& name) : in_(in), name_(name) {
+    const auto here = in_.tellg();
+    in_.seekg(0, std::ios::end);
+    const auto end = in_.tellg();
+    in_.seekg(here);
+    if (here >= 0 && end >= here) remaining_ = static_cast<uint64_t>(end - here);
+  }
   template <typename T>
   T Get() {
     T v{};
     in_.read(reinterpret_cast<char*>(&v), sizeof(T));
     if (!in_) ThrowInput("{}: truncated checkpoint", name_);
+    remaining_ -= std::min<uint64_t>(remaining_, sizeof(T));
     return v;
   }
   template <typename T>
   std::vector<T> GetVector() {
     const uint64_t n = Get<uint64_t>();
-    if (n > kMaxCount) ThrowInput("{}: corrupt checkpoint (array of {} values)", name_, n);
+    if (n > kMaxCount || n * sizeof(T) > remaining_) {
+      ThrowInput("{}: corrupt checkpoint (an array of {} values, {} bytes left)", name_, n, remaining_);
+    }
+    remaining_ -= n * sizeof(T);
     std::vector<T> v(n);
     in_.read(reinterpret_cast<char*>(v.data()), static_cast<std::streamsize>(n * sizeof(T)));
     if (!in_) ThrowInput("{}: truncated checkpoint", name_);
@@ -56,7 +72,15 @@ class Reader {
  private:
   std::istream& in_;
   const std::string& name_;
+  uint64_t remaining_ = std::numeric_limits<uint64_t>::max();
 };
+
+// InputError naming the array and the first index whose value is NaN or infinite.
+void CheckFinite(const std::vector<float>& v, const char* what, const std::string& name) {
+  for (size_t i = 0; i < v.size(); ++i) {
+    if (!std::isfinite(v[i])) ThrowInput("{}: {}[{}] is {} (checkpoint damaged)", name, what, i, v[i]);
+  }
+}
 
 }  // namespace
 
@@ -136,6 +160,14 @@ Checkpoint ReadCheckpoint(std::istream& in, const std::string& name) {
     ThrowInput("{}: corrupt checkpoint (array sizes disagree)", name);
   }
   g.Check();
+  const std::pair<const std::vector<float>*, const char*> arrays[] = {
+      {&g.means, "means"}, {&g.log_scales, "log_scales"}, {&g.rotations, "rotations"},
+      {&g.logit_opacities, "logit_opacities"}, {&g.sh, "sh"}};
+  for (const auto& [v, what] : arrays) CheckFinite(*v, what, name);
+  for (int k = 0; k < kNumParamGroups; ++k) {
+    CheckFinite(s.adam.groups[k].m, "adam.m", name);
+    CheckFinite(s.adam.groups[k].v, "adam.v", name);
+  }
   return c;
 }
 

@@ -71,12 +71,12 @@ FieldConfig FieldConfig::FromJson(const nlohmann::json& j, const std::string& so
     c.selection = ParseSelection(j.at("selection").get<std::string>());
     c.layer_norm_eps = j.at("layer_norm_eps").get<double>();
     c.contrastive_temperature = j.at("contrastive_temperature").get<double>();
+    c.Check();
   } catch (const nlohmann::json::exception& e) {
     ThrowInput("{}: bad field config: {}", source, e.what());
   } catch (const InputError& e) {
     ThrowInput("{}: {}", source, e.what());
   }
-  c.Check();
   return c;
 }
 

@@ -49,7 +49,7 @@ class Reader {
     if (expected && n != *expected) ThrowInput("{}: an array holds {} values where {} were expected", name_, n, *expected);
     Need(n * sizeof(float));
     std::vector<float> v(n);
-    std::memcpy(v.data(), data_.data() + pos_, n * sizeof(float));
+    if (n > 0) std::memcpy(v.data(), data_.data() + pos_, n * sizeof(float));
     pos_ += n * sizeof(float);
     return v;
   }
@@ -126,12 +126,7 @@ void WriteField(const fs::path& dir, const FieldFiles& field) {
 FieldFiles ReadField(const fs::path& dir) {
   const fs::path config_path = dir / kFieldConfigFile;
   if (!fs::is_regular_file(config_path)) ThrowInput("{}: no trained field (run carf_train)", config_path.string());
-  json config;
-  try {
-    config = json::parse(ReadFile(config_path));
-  } catch (const json::exception& e) {
-    ThrowInput("{}: not valid JSON: {}", config_path.string(), e.what());
-  }
+  const json config = ReadJsonFile(config_path);
   if (config.value("format", "") != "carf-field" || config.value("version", 0) != 1) {
     ThrowInput("{}: not a carf-field version 1 file", config_path.string());
   }

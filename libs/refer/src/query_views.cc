@@ -64,11 +64,9 @@ std::vector<QueryView> LoadWorkspaceViews(Workspace& ws, const std::vector<std::
 
 std::vector<QueryView> LoadCameraFileViews(const fs::path& cameras_txt) {
   const fs::path images_txt = cameras_txt.parent_path() / "images.txt";
-  std::ifstream cin(cameras_txt), iin(images_txt);
-  if (!cin) ThrowInput("{}: cannot read", cameras_txt.string());
-  if (!iin) ThrowInput("{}: cannot read (the images.txt beside --camera)", images_txt.string());
-  const auto cameras = colmap::ReadCamerasText(cin);
-  const auto images = colmap::ReadImagesText(iin);
+  if (!fs::is_regular_file(images_txt)) ThrowInput("{}: cannot read (the images.txt beside --camera)", images_txt.string());
+  const auto cameras = colmap::ReadCamerasFile(cameras_txt);
+  const auto images = colmap::ReadImagesFile(images_txt);
   std::vector<QueryView> out;
   for (const auto& [id, image] : images) {
     const auto it = cameras.find(image.camera_id);

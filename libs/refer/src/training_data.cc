@@ -156,13 +156,7 @@ TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& optio
 
   // Queries and their word states.
   const fs::path queries_path = ws.Path("queries.json");
-  json qj;
-  try {
-    qj = json::parse(ReadFile(queries_path));
-  } catch (const json::exception& e) {
-    ThrowInput("{}: not valid JSON: {}", queries_path.string(), e.what());
-  }
-  const masks::QuerySet queries = masks::ParseQueriesJson(qj, queries_path.string());
+  const masks::QuerySet queries = masks::ParseQueriesJson(ReadJsonFile(queries_path), queries_path.string());
   if (queries.empty()) ThrowInput("{}: no queries", queries_path.string());
   std::map<std::string, int> object_index;
   std::map<std::string, int> query_index;
@@ -181,12 +175,7 @@ TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& optio
 
   // Pseudo masks of the training views (the manifest lists every stored mask).
   const fs::path manifest_path = ws.Path("masks/manifest.json");
-  json manifest;
-  try {
-    manifest = json::parse(ReadFile(manifest_path));
-  } catch (const json::exception& e) {
-    ThrowInput("{}: not valid JSON: {}", manifest_path.string(), e.what());
-  }
+  const json manifest = ReadJsonFile(manifest_path);
   if (!manifest.contains("masks") || !manifest["masks"].is_array()) {
     ThrowInput("{}: no \"masks\" list", manifest_path.string());
   }

@@ -9,12 +9,7 @@ namespace carf::text {
 
 BertConfig BertConfig::Load(const std::filesystem::path& path) {
   const std::string name = path.string();
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(ReadFile(path));
-  } catch (const nlohmann::json::exception& e) {
-    ThrowInput("{}: not valid JSON ({})", name, e.what());
-  }
+  const nlohmann::json j = ReadJsonFile(path);
   if (!j.is_object()) ThrowInput("{}: expected a JSON object", name);
 
   BertConfig c;

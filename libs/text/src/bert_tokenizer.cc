@@ -76,12 +76,7 @@ TokenizerOptions TokenizerOptions::FromModelDir(const std::filesystem::path& mod
   TokenizerOptions options;
   const std::filesystem::path path = model_dir / "tokenizer_config.json";
   if (!std::filesystem::exists(path)) return options;
-  nlohmann::json config;
-  try {
-    config = nlohmann::json::parse(ReadFile(path));
-  } catch (const nlohmann::json::exception& e) {
-    ThrowInput("{}: not valid JSON ({})", path.string(), e.what());
-  }
+  const nlohmann::json config = ReadJsonFile(path);
   if (!config.is_object()) ThrowInput("{}: expected a JSON object", path.string());
   auto read_bool = [&](const char* key, bool& value) {
     const auto it = config.find(key);

@@ -36,6 +36,11 @@ void WriteCamerasText(const std::map<camera_t, Camera>& cameras, std::ostream& o
 void WriteImagesText(const std::map<image_t, Image>& images, std::ostream& out);
 void WritePoints3DText(const std::map<point3D_t, Point3D>& points, std::ostream& out);
 
+// One file by path, binary or text by its extension (.bin / .txt); InputError
+// naming the file.
+std::map<camera_t, Camera> ReadCamerasFile(const fs::path& path);
+std::map<image_t, Image> ReadImagesFile(const fs::path& path);
+
 // Which format a folder holds: binary when cameras.bin, images.bin and
 // points3D.bin exist, text when the three .txt files do; throws InputError
 // otherwise (naming what is missing).
