@@ -1,6 +1,7 @@
 #include "carf/recon/trainer.h"
 
 #include <cmath>
+#include <cstring>
 #include <sstream>
 
 #include <gtest/gtest.h>
@@ -98,6 +99,25 @@ TEST(CheckpointTest, RejectsCorruptData) {
   const std::string bytes = buffer.str();
   std::stringstream truncated(bytes.substr(0, bytes.size() / 2));
   EXPECT_THROW(ReadCheckpoint(truncated, "x"), InputError);
+  // A count larger than the bytes left is refused before anything is allocated.
+  std::string huge = bytes;
+  const uint64_t count = uint64_t{1} << 33;
+  std::memcpy(&huge[8 + 4 + 8 + 4 + 8], &count, sizeof(count));  // the means' array count
+  std::stringstream huge_in(huge);
+  EXPECT_THROW(ReadCheckpoint(huge_in, "x"), InputError);
+  // Non-finite values are refused naming the array and the index.
+  for (float bad : {std::nanf(""), INFINITY}) {
+    TrainerState damaged = state;
+    damaged.gaussians.log_scales[5] = bad;
+    std::stringstream out;
+    WriteCheckpoint(damaged, nlohmann::json::object(), out);
+    try {
+      ReadCheckpoint(out, "state.bin");
+      ADD_FAILURE() << "accepted " << bad;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("state.bin: log_scales[5] is"), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST(InitTest, KnnScalesAndInitialValues) {

@@ -22,14 +22,21 @@ using nlohmann::json;
 
 namespace {
 
-MaskCandidate FileCandidate(const fs::path& file, double confidence) {
+// `referred_by` (a JSON entry that names the file) prefixes its load errors,
+// so that a missing or bad mask says which entry asked for it.
+MaskCandidate FileCandidate(const fs::path& file, double confidence, const std::string& referred_by = "") {
   MaskCandidate c;
   c.source = file.string();
   c.confidence = confidence;
-  c.load = [file](int, int, bool* thresholded) {
-    LoadedMask m = ReadMaskFile(file);
-    if (thresholded) *thresholded = m.thresholded;
-    return std::move(m.mask);
+  c.load = [file, referred_by](int, int, bool* thresholded) {
+    try {
+      LoadedMask m = ReadMaskFile(file);
+      if (thresholded) *thresholded = m.thresholded;
+      return std::move(m.mask);
+    } catch (const InputError& e) {
+      if (referred_by.empty()) throw;
+      ThrowInput("{}: {}", referred_by, e.what());
+    }
   };
   return c;
 }
@@ -106,7 +113,7 @@ MaskSource ReadCandidates(const fs::path& dir, const QuerySet& queries) {
         ThrowInput("{}: every candidate needs a \"file\"", at);
       }
       const double conf = c.contains("confidence") ? RequireConfidence(c["confidence"], at) : 1.0;
-      entry.candidates.push_back(FileCandidate(dir / c["file"].get<std::string>(), conf));
+      entry.candidates.push_back(FileCandidate(dir / c["file"].get<std::string>(), conf, at));
     }
     if (entry.candidates.empty()) ThrowInput("{}: no candidates", at);
     src.entries.push_back(std::move(entry));
@@ -261,7 +268,7 @@ MaskSource ReadRefLerf(const fs::path& dir) {
         e.query_id = it->second;
         e.image = frame;
         e.where = at;
-        e.candidates.push_back(FileCandidate(mask_file, 1.0));
+        e.candidates.push_back(FileCandidate(mask_file, 1.0, at));
         src.entries.push_back(std::move(e));
       }
     }

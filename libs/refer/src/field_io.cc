@@ -123,13 +123,52 @@ void WriteField(const fs::path& dir, const FieldFiles& field) {
   WriteFileAtomic(dir / kFieldConfigFile, config.dump(2) + "\n");
 }
 
+namespace {
+
+// The fields of config.json that the field's users read, with their types,
+// so that a damaged file is one error naming it (not a JSON type error in
+// carf_query or carf_eval).
+void CheckFieldInfo(const json& config, const fs::path& path) {
+  auto bad = [&](const std::string& what) { ThrowInput("{}: {}", path.string(), what); };
+  if (!config.is_object()) bad("expected a JSON object");
+  if (!config.contains("format") || config["format"] != "carf-field" || !config.contains("version") ||
+      config["version"] != 1) {
+    bad("not a carf-field version 1 file");
+  }
+  for (const char* key : {"model", "text_model", "training", "inputs", "split"}) {
+    if (config.contains(key) && !config[key].is_object()) bad(fmt::format("\"{}\" must be an object", key));
+  }
+  if (config.contains("text_model")) {
+    for (const char* key : {"fingerprint", "dir"}) {
+      if (config["text_model"].contains(key) && !config["text_model"][key].is_string()) {
+        bad(fmt::format("\"text_model\".\"{}\" must be a string", key));
+      }
+    }
+  }
+  if (config.contains("queries")) {
+    if (!config["queries"].is_array()) bad("\"queries\" must be a list");
+    for (const json& q : config["queries"]) {
+      if (!q.is_object() || !q.contains("id") || !q["id"].is_string() || !q.contains("text") || !q["text"].is_string()) {
+        bad("every query needs an \"id\" and a \"text\" (strings)");
+      }
+    }
+  }
+  if (config.contains("split") && config["split"].contains("test_views")) {
+    const json& views = config["split"]["test_views"];
+    if (!views.is_array()) bad("\"split\".\"test_views\" must be a list");
+    for (const json& v : views) {
+      if (!v.is_string()) bad("\"split\".\"test_views\" must list image names");
+    }
+  }
+}
+
+}  // namespace
+
 FieldFiles ReadField(const fs::path& dir) {
   const fs::path config_path = dir / kFieldConfigFile;
   if (!fs::is_regular_file(config_path)) ThrowInput("{}: no trained field (run carf_train)", config_path.string());
   const json config = ReadJsonFile(config_path);
-  if (config.value("format", "") != "carf-field" || config.value("version", 0) != 1) {
-    ThrowInput("{}: not a carf-field version 1 file", config_path.string());
-  }
+  CheckFieldInfo(config, config_path);
   FieldFiles field;
   field.config = FieldConfig::FromJson(config.value("model", json::object()), config_path.string());
   try {
@@ -138,8 +177,18 @@ FieldFiles ReadField(const fs::path& dir) {
     ThrowInput("{}: missing num_gaussians", config_path.string());
   }
   field.info = config;
-  const FieldLayout layout = FieldLayout::Build(field.config, field.num_gaussians);
   const auto st = text::SafetensorsFile::Open(dir / kFieldWeightsFile);
+  // The weights are in the file: a size the file cannot hold is damage, refused before allocating.
+  const uint64_t file_bytes = fs::file_size(st->path());
+  if (field.num_gaussians > file_bytes / 4) {
+    ThrowInput("{}: {} Gaussians do not fit {} ({} bytes)", config_path.string(), field.num_gaussians,
+               st->path().string(), file_bytes);
+  }
+  const FieldLayout layout = FieldLayout::Build(field.config, field.num_gaussians);
+  if (layout.params.total() > file_bytes / 4) {
+    ThrowInput("{}: the model needs {} weights, more than {} holds", config_path.string(), layout.params.total(),
+               st->path().string());
+  }
   auto read = [&](const std::string& name, size_t numel) {
     const text::TensorInfo* info = st->Find(name);
     if (!info) ThrowInput("{}: tensor {} is missing", st->path().string(), name);

@@ -73,7 +73,11 @@ std::vector<QueryView> LoadCameraFileViews(const fs::path& cameras_txt) {
     if (it == cameras.end()) ThrowInput("{}: image {} names camera {} which is not in {}", images_txt.string(), image.name, image.camera_id, cameras_txt.string());
     QueryView v;
     v.name = image.name;
-    v.camera = splat::RasterCameraFromColmap(it->second, image);
+    try {
+      v.camera = splat::RasterCameraFromColmap(it->second, image);
+    } catch (const InputError& e) {
+      ThrowInput("{}: camera {}: {}", cameras_txt.string(), image.camera_id, e.what());
+    }
     out.push_back(std::move(v));
   }
   if (out.empty()) ThrowInput("{}: no image", images_txt.string());
