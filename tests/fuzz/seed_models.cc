@@ -101,13 +101,7 @@ const FileSet& TinyColmapModel() {
 const FileSet& TinyPinholeCameras() {
   static const FileSet files = [] {
     colmap::Reconstruction rec;
-    colmap::Camera camera;
-    camera.camera_id = 1;
-    camera.model_id = colmap::CameraModelId::kPinhole;
-    camera.width = 64;
-    camera.height = 48;
-    camera.params = {60, 62, 32, 24};
-    rec.cameras[1] = camera;
+    rec.cameras[1] = colmap::Camera::Pinhole(1, 64, 48, 60, 62, 32, 24);
     for (int i = 0; i < 2; ++i) {
       colmap::Image image;
       image.image_id = static_cast<colmap::image_t>(i + 1);

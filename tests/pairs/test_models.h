@@ -21,13 +21,7 @@ namespace carf::pairs::testing {
 inline colmap::Reconstruction MakeModel(const std::vector<colmap::image_t>& image_ids,
                                         const std::vector<std::vector<colmap::image_t>>& tracks) {
   colmap::Reconstruction rec;
-  colmap::Camera cam;
-  cam.camera_id = 1;
-  cam.model_id = colmap::CameraModelId::kPinhole;
-  cam.width = 64;
-  cam.height = 48;
-  cam.params = {50.0, 50.0, 32.0, 24.0};
-  rec.cameras.emplace(1, cam);
+  rec.cameras.emplace(1, colmap::Camera::Pinhole(1, 64, 48, 50.0, 50.0, 32.0, 24.0));
   for (const colmap::image_t id : image_ids) {
     colmap::Image image;
     image.image_id = id;
