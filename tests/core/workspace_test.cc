@@ -208,5 +208,28 @@ TEST(WorkspaceCommit, KilledAnywhereLeavesTheOldOrTheNewStateNeverAMix) {
   }
 }
 
+// A commit whose rename is refused (here: a file stands where a folder must
+// go) fails with an error and keeps its journal and staged outputs; once
+// the obstacle is gone, the next open finishes it.
+TEST(WorkspaceCommit, AFailedRenameKeepsTheCommitForTheNextOpen) {
+  testing::TempDir tmp;
+  const fs::path root = tmp / "ws";
+  {
+    Workspace ws = Workspace::Open(root, Workspace::Mode::kCreate);
+    WriteFileAtomic(root / "out", "in the way");
+    auto staging = ws.MakeStaging("sfm");
+    WriteFileAtomic(staging.Path("out/x.txt"), "new");
+    StageRecord record;
+    record.flags = {{"v", 3}};
+    EXPECT_THROW(ws.CommitStage(staging, {"out/x.txt"}, "sfm", record), Error);
+  }
+  EXPECT_TRUE(fs::exists(root / ".commit.json"));
+  fs::remove(root / "out");
+  const Workspace ws = Workspace::Open(root, Workspace::Mode::kExisting);
+  EXPECT_EQ(ReadFile(root / "out" / "x.txt"), "new");
+  EXPECT_EQ(ws.Stage("sfm").flags, nlohmann::json({{"v", 3}}));
+  EXPECT_FALSE(fs::exists(root / ".commit.json"));
+}
+
 }  // namespace
 }  // namespace carf

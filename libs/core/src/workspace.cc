@@ -255,6 +255,10 @@ Workspace::Staging::Staging(Staging&& other) noexcept : dir_(std::move(other.dir
 Workspace::Staging::~Staging() {
   if (dir_.empty()) return;
   std::error_code ec;
+  // A commit that failed half-way (a rename refused) leaves its journal,
+  // which names this folder: it holds outputs moved aside and the staged
+  // rest, so it stays for the next open to finish the commit.
+  if (fs::exists(dir_.parent_path().parent_path() / kJournalName, ec)) return;
   fs::remove_all(dir_, ec);
 }
 
