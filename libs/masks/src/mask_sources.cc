@@ -41,6 +41,17 @@ MaskCandidate FileCandidate(const fs::path& file, double confidence, const std::
   return c;
 }
 
+// An optional integer field (an image's width or height): `fallback` when
+// absent, InputError naming `where` when it is not an integer.
+int OptionalInt(const json& j, const char* key, int fallback, const std::string& where) {
+  if (!j.contains(key)) return fallback;
+  const json& v = j[key];
+  if (!v.is_number_integer() || v.get<int64_t>() < 0 || v.get<int64_t>() > (1 << 20)) {
+    ThrowInput("{}: \"{}\" must be a non-negative integer, got {}", where, key, v.dump());
+  }
+  return v.get<int>();
+}
+
 const Query& RequireQuery(const QuerySet& queries, const std::string& id, const std::string& where) {
   const Query* q = queries.Find(id);
   if (!q) ThrowInput("{}: unknown query id '{}' (not in the queries file)", where, id);
@@ -144,7 +155,8 @@ MaskSource ReadCoco(const fs::path& file, const QuerySet& queries) {
             !im["file_name"].is_string()) {
           ThrowInput("{}: every image needs an integer \"id\" and a \"file_name\"", where);
         }
-        ImageInfo info{im["file_name"].get<std::string>(), im.value("width", 0), im.value("height", 0)};
+        ImageInfo info{im["file_name"].get<std::string>(), OptionalInt(im, "width", 0, where),
+                       OptionalInt(im, "height", 0, where)};
         images[im["id"].get<int64_t>()] = info;
       }
     }
@@ -177,8 +189,8 @@ MaskSource ReadCoco(const fs::path& file, const QuerySet& queries) {
     } else {
       ThrowInput("{}: needs \"image_id\", \"file_name\" or \"image\"", at);
     }
-    info.width = a.value("width", info.width);
-    info.height = a.value("height", info.height);
+    info.width = OptionalInt(a, "width", info.width, at);
+    info.height = OptionalInt(a, "height", info.height, at);
     // Query: an id, or a category whose name is a query id or a query's text.
     std::string qname;
     if (a.contains("query_id") && a["query_id"].is_string()) qname = a["query_id"].get<std::string>();
