@@ -36,7 +36,7 @@ bool RecordedUpToDate(const Workspace& ws, const nlohmann::json& inputs, const n
 // `check`, opened read-only, and a missing one is reported as never run.
 Workspace OpenSfmWorkspace(const fs::path& dir, bool check, bool force);
 
-// Writes the successful sfm record into the manifest.
+// Swaps images/ and colmap/ in and records sfm as done, as one commit (Workspace::CommitStage).
 void CommitSfm(Workspace& ws, const Workspace::Staging& staging, const nlohmann::json& flags,
                const nlohmann::json& inputs, const SfmSummary& summary);
 

@@ -173,8 +173,7 @@ Workspace Workspace::Open(const fs::path& root_in, Mode mode) {
   // A stage killed while committing: finish its commit (its outputs were complete).
   if (fs::exists(ws.root_ / kJournalName)) {
     const nlohmann::json journal = ReadJsonFile(ws.root_ / kJournalName);
-    log::Warn("{}: finishing the commit of stage '{}', interrupted by a killed process", ws.root_.string(),
-              journal.value("stage", "?"));
+    log::Warn("{}: finishing a stage's commit, interrupted by a killed process", ws.root_.string());
     ws.RollForward(journal);
   }
   // Leftovers of a killed stage: staging folders are scratch by definition.
@@ -317,6 +316,13 @@ void Workspace::CommitStage(const Staging& staging, const std::vector<fs::path>&
 // off the filesystem (the staged path exists until the second), so a
 // journal interrupted anywhere is finished by running this again.
 void Workspace::RollForward(const nlohmann::json& journal) {
+  // Written atomically by CommitStage, so only a hand-edited file fails here.
+  const bool valid = journal.is_object() && journal.contains("staging") && journal["staging"].is_string() &&
+                     journal.contains("paths") && journal["paths"].is_array() && journal.contains("stage") &&
+                     journal["stage"].is_string() && journal.contains("record") && journal["record"].is_object();
+  bool paths_valid = valid;
+  for (const auto& p : valid ? journal["paths"] : nlohmann::json::array()) paths_valid = paths_valid && p.is_string();
+  if (!paths_valid) ThrowInput("{}: damaged commit journal", (root_ / kJournalName).string());
   const fs::path staging = root_ / journal.at("staging").get<std::string>();
   for (const auto& p : journal.at("paths")) {
     const fs::path relative = p.get<std::string>();

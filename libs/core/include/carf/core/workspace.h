@@ -110,7 +110,8 @@ class Workspace {
   void CommitStage(const Staging& staging, const std::vector<fs::path>& relatives, const std::string& stage,
                    const StageRecord& record);
 
-  // Records a successful stage run without outputs (atomic manifest rewrite).
+  // Records a successful stage run without outputs (atomic manifest rewrite);
+  // every stage with outputs ends with CommitStage instead (tests set up records with this).
   void RecordSuccess(const std::string& stage, const StageRecord& record);
   // Records a failed attempt without touching the last successful record.
   void RecordFailure(const std::string& stage, const std::string& message);
