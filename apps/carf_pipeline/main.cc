@@ -31,6 +31,20 @@ int main(int argc, char** argv) {
     app.add_option("--force", o.force, "Rerun this stage even when up to date (repeatable)");
     app.add_option("--stage-args", o.stage_args, "Extra arguments of one stage: STAGE=ARGS, e.g. 'train=--steps 1000' (repeatable)");
     app.add_flag("--dry-run", o.dry_run, "Print the plan and stop");
+    auto* cluster = "Cluster (docs/cluster.md)";
+    app.add_option("--executor", o.executor, "Where the stages run: local, or slurm (one sbatch job per stage, chained)")
+        ->capture_default_str()->group(cluster);
+    app.add_option("--partition", o.partition, "slurm: the partition of every job")->group(cluster);
+    app.add_option("--gpus-per-stage", o.gpus_per_stage, "slurm: GPUs of each training stage's job (0: none)")
+        ->capture_default_str()->group(cluster);
+    app.add_option("--cpus-per-stage", o.cpus_per_stage, "slurm: --cpus-per-task of every job (0: the cluster's default)")
+        ->capture_default_str()->group(cluster);
+    app.add_option("--slurm-opt", o.slurm_opts, "slurm: more sbatch options, e.g. '--time=02:00:00' (repeatable)")->group(cluster);
+    app.add_flag("--wait", o.wait, "slurm: follow the jobs to their end (also those of an earlier submission)")->group(cluster);
+    app.add_option("--probe-timeout", o.probe_timeout_s, "slurm: seconds the shared-filesystem probe job may take")
+        ->capture_default_str()->group(cluster);
+    app.add_flag("--skip-probe", o.skip_probe, "slurm: submit without first checking that the nodes see the workspace")
+        ->group(cluster);
     app.add_flag("-q,--quiet", quiet, "Stages log warnings and errors only");
     app.add_flag("-v,--verbose", verbose, "Stages log debug messages");
     int exit_code = 0;

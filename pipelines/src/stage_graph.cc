@@ -24,6 +24,8 @@ std::string StageNameList() {
 PipelineOptions ResolveDefaults(PipelineOptions o) {
   const fs::path parent = fs::absolute(o.images_dir).lexically_normal().parent_path();
   if (o.workspace.empty()) o.workspace = parent / "carf_workspace";
+  // Absolute: a batch job starts in another folder, possibly on another machine.
+  o.workspace = fs::absolute(o.workspace).lexically_normal();
   if (o.masks_dir.empty() && fs::is_directory(parent / "masks")) o.masks_dir = parent / "masks";
   return o;
 }
@@ -74,8 +76,14 @@ std::vector<StageNode> BuildStageGraph(const PipelineOptions& o) {
     if (o.single_camera) a.push_back("--single-camera");
     g.push_back({"sfm", "carf_sfm", common(a), {}, "IMAGES_DIR", "images/, colmap/", true});
   } else {
-    g.push_back({"sfm", "carf_sfm", common({"--colmap-workspace", fs::absolute(o.colmap_workspace).string(), "--workspace", ws}),
-                 {}, "the COLMAP project", "images/, colmap/", true});
+    std::vector<std::string> a = {"--colmap-workspace", fs::absolute(o.colmap_workspace).string(), "--workspace", ws};
+    // A model without its photos beside it (e.g. ground-truth poses): the
+    // photos are IMAGES_DIR.
+    if (!fs::is_directory(o.colmap_workspace / "images") && fs::is_directory(o.images_dir)) {
+      a.push_back("--colmap-images");
+      a.push_back(fs::absolute(o.images_dir).string());
+    }
+    g.push_back({"sfm", "carf_sfm", common(a), {}, "the COLMAP project", "images/, colmap/", true});
   }
   std::vector<std::string> pretrain = {"--workspace", ws, "--device", o.device};
   if (o.preset == "quick") pretrain.push_back("--quick");

@@ -1,5 +1,7 @@
 #include "carf/core/thread_pool.h"
 
+#include <sched.h>
+
 #include <algorithm>
 #include <atomic>
 #include <cstdlib>
@@ -16,7 +18,18 @@ int ResolveThreadCount(int requested) {
     const int n = std::atoi(env);
     if (n > 0) return n;
   }
-  return std::max(1u, std::thread::hardware_concurrency());
+  // The CPUs this process may run on (taskset, a cgroup cpuset, a batch
+  // job's binding), not the machine's; and within a Slurm job no more than
+  // it was given, since not every cluster binds jobs to their CPUs.
+  int n = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (::sched_getaffinity(0, sizeof(set), &set) == 0) n = std::max(1, CPU_COUNT(&set));
+  if (const char* env = std::getenv("SLURM_CPUS_PER_TASK")) {
+    const int given = std::atoi(env);
+    if (given > 0) n = std::min(n, given);
+  }
+  return n;
 }
 }  // namespace
 

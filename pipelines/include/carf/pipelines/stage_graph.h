@@ -29,6 +29,16 @@ struct PipelineOptions {
   bool dry_run = false;
   int verbosity = 0;                // -1 quiet, 1 verbose: passed on to every stage
   fs::path bin_dir;                 // where the stage executables are; empty: beside this program
+
+  // Where the stages run (executor.h, docs/cluster.md).
+  std::string executor = "local";   // local | slurm
+  std::string partition;            // slurm: sbatch --partition
+  int gpus_per_stage = 1;           // slurm: GPUs of each training stage's job (0: none)
+  int cpus_per_stage = 0;           // slurm: --cpus-per-task of every job (0: the cluster's default)
+  std::vector<std::string> slurm_opts;  // slurm: extra sbatch options, each split at spaces
+  bool wait = false;                // slurm: follow the jobs to the end instead of returning
+  double probe_timeout_s = 300;     // slurm: how long the shared-filesystem probe job may take
+  bool skip_probe = false;          // slurm: submit without the probe
 };
 
 struct StageNode {
