@@ -20,6 +20,8 @@ PACKAGES=(
   python3 python3-pip python3-numpy python3-torch
   # the report test renders eval/report.html headless
   chromium
+  # the Slurm executor's test starts a one-node cluster (scripts/slurm_local.sh)
+  slurmctld slurmd slurm-client munge
 )
 
 export DEBIAN_FRONTEND=noninteractive

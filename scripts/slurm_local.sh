@@ -11,6 +11,10 @@
 #   CARF_SLURM_DIR  state folder (default /tmp/carf-slurm)
 #   CARF_SLURM_PORT first of two TCP ports on 127.0.0.1 (default 16817)
 #
+# $CARF_SLURM_DIR/unshared/ is a folder the node does not see (when
+# $CARF_SLURM_DIR/unshared.ok exists): tests put a workspace there to play
+# one on a disk the nodes do not mount.
+#
 # The node offers every core, most of the memory and one counted GPU (a GRES
 # with no device file): jobs that ask for a GPU are scheduled as on a cluster,
 # so tests can see which stages asked for one. Needs slurmctld, slurmd and munge
@@ -33,7 +37,7 @@ need_tools() {
   [ "$(id -u)" = 0 ] || die "must run as root (the daemons run as the user that starts them)"
 }
 
-pid_alive() { [ -f "$1" ] && kill -0 "$(cat "$1")" 2> /dev/null; }
+pid_alive() { [ -f "$1" ] && kill -0 "$(cat "$1" 2> /dev/null)" 2> /dev/null; }
 
 write_conf() {
   local cpus mem_mb
@@ -97,7 +101,18 @@ start() {
     --pid-file="$dir/munged.pid" --log-file="$dir/log/munged.log" --seed-file="$dir/munge.seed"
   export SLURM_CONF="$conf"
   slurmctld -f "$conf"
-  slurmd -f "$conf"
+  # The node sees an empty folder over $dir/unshared (its own mount
+  # namespace): a workspace there is one the node cannot see, as on a
+  # node-local disk, for the executor's probe to find. Without the rights for
+  # that, slurmd sees everything and no unshared.ok is written.
+  mkdir -p "$dir/unshared"
+  rm -f "$dir/unshared.ok"
+  if unshare -m --propagation private sh -c "mount -t tmpfs -o size=1m carf-unshared '$dir/unshared' && exec slurmd -f '$conf'" \
+      2> /dev/null; then
+    touch "$dir/unshared.ok"
+  else
+    slurmd -f "$conf"
+  fi
   # The node registers with the controller within a few seconds; jobs
   # submitted before that would wait, and a failed start should say so here.
   local i state=""

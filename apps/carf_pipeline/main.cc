@@ -1,12 +1,13 @@
 // carf_pipeline: photos and queries to a trained referring field, its renders
 // and its report, one stage executable at a time over a resumable workspace
-// (docs/pipeline.md).
+// (docs/pipeline.md), on this machine or as Slurm jobs (docs/cluster.md).
 #include <string>
 #include <vector>
 
 #include <CLI/CLI.hpp>
 
 #include "carf/core/app.h"
+#include "carf/pipelines/cli_options.h"
 #include "carf/pipelines/pipeline.h"
 
 int main(int argc, char** argv) {
@@ -23,32 +24,17 @@ int main(int argc, char** argv) {
     app.add_option("--colmap-workspace", colmap, "Import this COLMAP project instead of running SfM");
     app.add_option("--test-views", test_views, "Held-out image names, one a line");
     app.add_option("--ground-truth", gt, "Ground-truth masks: adds the eval stage and its report");
-    app.add_option("--preset", o.preset, "quick or paper")->check(CLI::IsMember({"quick", "paper"}))->capture_default_str();
-    app.add_option("--device", o.device, "cpu, cuda or auto")->capture_default_str();
-    app.add_flag("--single-camera", o.single_camera, "SfM: one camera shared by all photos");
+    carf::pipelines::AddStageOptions(app, o, &quiet, &verbose);
     app.add_option("--from", o.from, "First stage to consider");
     app.add_option("--to", o.to, "Last stage to consider");
     app.add_option("--force", o.force, "Rerun this stage even when up to date (repeatable)");
-    app.add_option("--stage-args", o.stage_args, "Extra arguments of one stage: STAGE=ARGS, e.g. 'train=--steps 1000' (repeatable)");
     app.add_flag("--dry-run", o.dry_run, "Print the plan and stop");
-    auto* cluster = "Cluster (docs/cluster.md)";
-    app.add_option("--executor", o.executor, "Where the stages run: local, or slurm (one sbatch job per stage, chained)")
-        ->capture_default_str()->group(cluster);
-    app.add_option("--partition", o.partition, "slurm: the partition of every job")->group(cluster);
-    app.add_option("--gpus-per-stage", o.gpus_per_stage, "slurm: GPUs of each training stage's job (0: none)")
-        ->capture_default_str()->group(cluster);
-    app.add_option("--cpus-per-stage", o.cpus_per_stage, "slurm: --cpus-per-task of every job (0: the cluster's default)")
-        ->capture_default_str()->group(cluster);
-    app.add_option("--slurm-opt", o.slurm_opts, "slurm: more sbatch options, e.g. '--time=02:00:00' (repeatable)")->group(cluster);
-    app.add_flag("--wait", o.wait, "slurm: follow the jobs to their end (also those of an earlier submission)")->group(cluster);
-    app.add_option("--probe-timeout", o.probe_timeout_s, "slurm: seconds the shared-filesystem probe job may take")
-        ->capture_default_str()->group(cluster);
-    app.add_flag("--skip-probe", o.skip_probe, "slurm: submit without first checking that the nodes see the workspace")
-        ->group(cluster);
-    app.add_flag("-q,--quiet", quiet, "Stages log warnings and errors only");
-    app.add_flag("-v,--verbose", verbose, "Stages log debug messages");
+    carf::pipelines::AddClusterOptions(app, o);
+    std::vector<std::string> args = carf::pipelines::JoinOptionValues(argc, argv);
+    std::vector<char*> argv2;
+    for (std::string& a : args) argv2.push_back(a.data());
     int exit_code = 0;
-    if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;
+    if (!carf::ParseCommandLine(app, static_cast<int>(argv2.size()), argv2.data(), &exit_code)) return exit_code;
     o.images_dir = images;
     o.queries_file = queries;
     o.masks_dir = masks;

@@ -41,7 +41,7 @@ int main(int argc, char** argv) {
     app.add_option("--vocab-tree", sfm.vocab_tree, "Vocabulary tree file for --matcher vocab_tree");
     app.add_option("--sequential-overlap", sfm.sequential_overlap, "Neighbours per image for the sequential matcher")
         ->capture_default_str();
-    app.add_option("--threads", sfm.num_threads, "COLMAP threads (-1 = all cores)")->capture_default_str();
+    app.add_option("--threads", sfm.num_threads, "COLMAP threads (-1: as every stage, CARF_NUM_THREADS or the CPUs this process may use)")->capture_default_str();
     app.add_option("--colmap", sfm.colmap_binary, "COLMAP executable (default: $CARF_COLMAP or colmap on PATH)");
     bool force = false, check = false;
     app.add_flag("--force", force, "Rerun even when the workspace already holds results for these inputs and flags");

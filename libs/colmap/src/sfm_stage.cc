@@ -13,6 +13,7 @@
 #include "carf/core/log.h"
 #include "carf/core/progress.h"
 #include "carf/core/stage_check.h"
+#include "carf/core/thread_pool.h"
 #include "stage_common.h"
 
 namespace carf::colmap {
@@ -213,7 +214,11 @@ SfmSummary RunSfm(const SfmOptions& options, const fs::path& workspace_dir) {
     const fs::path colmap_dir = staging.Path("colmap");
     fs::create_directories(colmap_dir);
     const fs::path database = colmap_dir / "database.db";
-    const std::string threads = std::to_string(options.num_threads);
+    // -1: the threads every stage uses (CARF_NUM_THREADS, else the CPUs this
+    // process may use, within a batch job's allocation), not COLMAP's "all
+    // cores of the machine".
+    const std::string threads =
+        std::to_string(options.num_threads > 0 ? options.num_threads : ThreadPool::Global().num_threads());
 
     std::vector<std::string> extract = {
         "--database_path", database.string(), "--image_path", images_dir.string(),

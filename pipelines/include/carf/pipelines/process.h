@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace carf::pipelines {
@@ -16,5 +17,12 @@ struct ProcessResult {
 
 // InternalError when the process cannot be started.
 ProcessResult RunProcess(const std::filesystem::path& executable, const std::vector<std::string>& args, bool capture);
+
+// Starts a child whose stdout and stderr go to `log` (created or truncated)
+// and returns without waiting: its pid. The child dies with this process.
+int StartProcess(const std::filesystem::path& executable, const std::vector<std::string>& args,
+                 const std::filesystem::path& log);
+// Waits for any child of StartProcess to end: its pid and exit code (128 + signal when killed).
+std::pair<int, int> WaitAnyProcess();
 
 }  // namespace carf::pipelines
