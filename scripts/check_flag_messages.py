@@ -7,7 +7,8 @@ flags (--name) and checks each against the --help of the executables in
 BIN_DIR: a flag that follows an executable's name in the same clause
 ("run carf_sfm --images DIR") must be one of that executable's flags; any
 other must be a flag that some executable has. Flags of the COLMAP binary (--image_path: with an
-underscore) are not ours and are skipped. Prints each offender with its
+underscore) are not ours and are skipped, and so are the options that
+pipelines/src/slurm_*.cc passes to Slurm's clients (sbatch, squeue). Prints each offender with its
 file and line; exit 1 when there is one.
 
   check_flag_messages.py BIN_DIR SOURCE_DIR
@@ -31,6 +32,9 @@ every = set().union(*helps.values())
 
 literal_re = re.compile(r'"((?:[^"\\\n]|\\.)*)"')
 definition_re = re.compile(r"add_(option|flag|subcommand)\s*\(")
+# Options of Slurm's clients, passed (not suggested) by the Slurm executor.
+slurm_flags = {"--parsable", "--states", "--job-name", "--output", "--chdir", "--kill-on-invalid-dep",
+               "--dependency", "--gres", "--cpus-per-task", "--time"}
 offenders, checked = [], 0
 for top in ("libs", "apps", "pipelines"):
     for dirpath, _, files in os.walk(os.path.join(root, top)):
@@ -48,6 +52,8 @@ for top in ("libs", "apps", "pipelines"):
                         flag = m.group(0)
                         if "_" in flag:
                             continue  # COLMAP's own flags
+                        if name.startswith("slurm_") and flag in slurm_flags:
+                            continue
                         checked += 1
                         # The executable this clause is about: the last one named before
                         # the flag with no clause break (, ; or) between them.
