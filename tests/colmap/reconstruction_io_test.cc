@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <sstream>
+#include <streambuf>
 
 #include "carf/core/error.h"
 #include "carf/core/files.h"
@@ -106,6 +108,157 @@ TEST(ReconstructionIo, BytesAfterTheDeclaredDataAreInputErrors) {
   }
 }
 
+// A binary file whose elements come in the given order (COLMAP writes ids
+// ascending, but a file is still valid without that).
+template <typename Map, typename Write>
+std::string BinaryInOrder(const Map& map, const std::vector<typename Map::key_type>& order, Write write) {
+  uint64_t n = order.size();
+  std::string out(reinterpret_cast<const char*>(&n), sizeof(n));
+  for (const auto& id : order) {
+    std::ostringstream one;
+    write(Map{{id, map.at(id)}}, one);
+    out += one.str().substr(sizeof(uint64_t));
+  }
+  return out;
+}
+
+template <typename Map>
+std::vector<typename Map::key_type> Keys(const Map& map) {
+  std::vector<typename Map::key_type> keys;
+  for (const auto& [id, v] : map) keys.push_back(id);
+  return keys;
+}
+
+// The same model with ids far apart (image ids by 100,003, point ids by
+// 2^40), so that lookups cannot rely on ids being dense.
+Reconstruction WithSparseIds(const Reconstruction& rec) {
+  auto image_id = [](image_t id) { return static_cast<image_t>(id * 100003u); };
+  auto point_id = [](point3D_t id) { return id << 40; };
+  Reconstruction out;
+  out.cameras = rec.cameras;
+  for (auto [id, im] : rec.images) {
+    im.image_id = image_id(id);
+    for (auto& p : im.points2D) {
+      if (p.HasPoint3D()) p.point3D_id = point_id(p.point3D_id);
+    }
+    out.images[im.image_id] = im;
+  }
+  for (auto [id, p] : rec.points3D) {
+    for (auto& el : p.track) el.image_id = image_id(el.image_id);
+    out.points3D[point_id(id)] = p;
+  }
+  return out;
+}
+
+TEST(ReconstructionIo, BinaryElementsOutOfIdOrderReadTheSame) {
+  for (const Reconstruction& rec : {MakeRandomReconstruction(8, 9, 40), WithSparseIds(MakeRandomReconstruction(8, 9, 40))}) {
+    carf::testing::TempDir t;
+    WriteReconstruction(rec, t / "m", ModelFormat::kBinary);
+    auto cameras = Keys(rec.cameras), images = Keys(rec.images);
+    auto points = Keys(rec.points3D);
+    std::reverse(cameras.begin(), cameras.end());
+    std::rotate(images.begin(), images.begin() + 4, images.end());
+    std::swap(points[3], points[30]);
+    std::reverse(points.begin() + 10, points.begin() + 20);
+    WriteFileAtomic(t / "m" / "cameras.bin", BinaryInOrder(rec.cameras, cameras, WriteCamerasBinary));
+    WriteFileAtomic(t / "m" / "images.bin", BinaryInOrder(rec.images, images, WriteImagesBinary));
+    WriteFileAtomic(t / "m" / "points3D.bin", BinaryInOrder(rec.points3D, points, WritePoints3DBinary));
+    EXPECT_TRUE(ModelsEqual(rec, ReadReconstruction(t / "m"), 0.0));
+
+    // A repeated id is refused wherever it comes.
+    for (size_t k : {size_t{0}, size_t{5}, points.size() - 1}) {
+      auto repeated = points;
+      repeated.insert(repeated.begin() + k, points[points.size() / 2]);
+      WriteFileAtomic(t / "m" / "points3D.bin", BinaryInOrder(rec.points3D, repeated, WritePoints3DBinary));
+      try {
+        ReadReconstruction(t / "m");
+        ADD_FAILURE() << "a repeated point id at " << k << " was accepted";
+      } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("points3D.bin: duplicate 3D point id"), std::string::npos) << e.what();
+      }
+    }
+    images.insert(images.begin() + 2, images.back());
+    WriteFileAtomic(t / "m" / "images.bin", BinaryInOrder(rec.images, images, WriteImagesBinary));
+    EXPECT_THROW(ReadReconstruction(t / "m"), InputError);
+  }
+}
+
+// A count damaged into a huge number must be refused as truncated data, not
+// reserved (which would throw bad_alloc or exhaust memory).
+TEST(ReconstructionIo, HugeDamagedCountsAreRefusedWithoutAllocating) {
+  const Reconstruction rec = MakeRandomReconstruction(9, 5, 20);
+  const std::string name = rec.images.begin()->second.name;
+  // Offsets of the counts: the file's count, an image's 2D point count, a
+  // point's track length.
+  const std::vector<std::pair<const char*, size_t>> counts = {
+      {"cameras.bin", 0}, {"images.bin", 0}, {"images.bin", 8 + 4 + 32 + 24 + 4 + name.size() + 1},
+      {"points3D.bin", 0}, {"points3D.bin", 8 + 8 + 24 + 3 + 8}};
+  for (const auto& [file, offset] : counts) {
+    for (const uint64_t huge : {uint64_t{1} << 34, uint64_t{1} << 61, ~uint64_t{0}}) {
+      carf::testing::TempDir t;
+      WriteReconstruction(rec, t / "m", ModelFormat::kBinary);
+      std::string bytes = ReadFile(t / "m" / file);
+      std::memcpy(&bytes[offset], &huge, sizeof(huge));
+      WriteFileAtomic(t / "m" / file, bytes);
+      try {
+        ReadReconstruction(t / "m");
+        ADD_FAILURE() << file << " with count " << huge << " at " << offset << " was accepted";
+      } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find(file), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("truncated data"), std::string::npos) << e.what();
+      }
+    }
+  }
+}
+
+// A stream that cannot seek (a pipe) gives the reader no length to check
+// counts against; it must still read a sound model and refuse a damaged one.
+class ForwardOnlyBuf : public std::streambuf {
+ public:
+  explicit ForwardOnlyBuf(std::string bytes) : bytes_(std::move(bytes)) {
+    setg(bytes_.data(), bytes_.data(), bytes_.data() + bytes_.size());
+  }
+
+ private:
+  std::string bytes_;
+};
+
+TEST(ReconstructionIo, BinaryStreamsThatCannotSeekAreRead) {
+  const Reconstruction rec = MakeRandomReconstruction(10, 6, 300);
+  std::ostringstream points;
+  WritePoints3DBinary(rec.points3D, points);
+  ForwardOnlyBuf buf(points.str());
+  std::istream in(&buf);
+  ASSERT_EQ(in.tellg(), std::istream::pos_type(-1));
+  Reconstruction back = rec;
+  back.points3D = ReadPoints3DBinary(in);
+  EXPECT_TRUE(ModelsEqual(rec, back, 0.0));
+
+  std::string damaged = points.str();
+  const uint64_t huge = uint64_t{1} << 60;
+  std::memcpy(&damaged[8 + 8 + 24 + 3 + 8], &huge, sizeof(huge));
+  ForwardOnlyBuf damaged_buf(damaged);
+  std::istream damaged_in(&damaged_buf);
+  EXPECT_THROW(ReadPoints3DBinary(damaged_in), InputError);
+}
+
+TEST(ReconstructionIo, CheckFindsBrokenReferencesWithSparseIds) {
+  const Reconstruction sparse = WithSparseIds(MakeRandomReconstruction(7, 4, 10));
+  EXPECT_NO_THROW(sparse.Check());
+  Reconstruction rec = sparse;
+  rec.points3D.begin()->second.track.push_back({77, 0});
+  EXPECT_THROW(rec.Check(), InputError);
+  rec = sparse;
+  rec.points3D.begin()->second.track[0].point2D_idx = 100000;
+  EXPECT_THROW(rec.Check(), InputError);
+  rec = sparse;
+  rec.images.begin()->second.points2D[0].point3D_id = 5;  // no such point
+  EXPECT_THROW(rec.Check(), InputError);
+  rec = sparse;
+  rec.images.begin()->second.points2D[0].point3D_id = (uint64_t{1000} << 40) + 1;  // between two ids
+  EXPECT_THROW(rec.Check(), InputError);
+}
+
 TEST(ReconstructionIo, ImageReferencingMissingCameraIsRejected) {
   carf::testing::TempDir tmp;
   Reconstruction rec = MakeRandomReconstruction(6, 4, 10);
@@ -128,6 +281,12 @@ TEST(ReconstructionIo, BrokenTracksAreRejected) {
   EXPECT_THROW(rec.Check(), InputError);
   rec = MakeRandomReconstruction(7, 4, 10);
   rec.images.begin()->second.points2D[0].point3D_id = 5;  // no such point
+  EXPECT_THROW(rec.Check(), InputError);
+  rec = MakeRandomReconstruction(7, 4, 10);
+  rec.images.begin()->second.points2D[0].point3D_id = 1001;  // between two ids (1000 + 7 j)
+  EXPECT_THROW(rec.Check(), InputError);
+  rec = MakeRandomReconstruction(7, 4, 10);
+  rec.images.begin()->second.points2D[0].point3D_id = 1000 + 7 * 10;  // just past the last
   EXPECT_THROW(rec.Check(), InputError);
 }
 

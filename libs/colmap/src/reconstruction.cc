@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include "carf/core/error.h"
 
@@ -35,16 +36,80 @@ const Image* Reconstruction::FindImageByName(const std::string& name) const {
   return nullptr;
 }
 
+namespace {
+
+// Which 3D point ids exist, asked once per observation (12 million times for
+// a 10,000-image model). A binary search over the sorted ids missed the cache
+// at nearly every step and took 5 s there; COLMAP's ids are nearly dense, so
+// a bitmap over their range (2 million ids: 256 KiB) answers in one load.
+// Ids spread too thinly for a bitmap of at most 8 bytes per point fall back to
+// the binary search.
+class PointIdSet {
+ public:
+  explicit PointIdSet(const std::map<point3D_t, Point3D>& points) {
+    if (points.empty()) return;
+    first_ = points.begin()->first;
+    const uint64_t span = points.rbegin()->first - first_;
+    if (span / 64 < points.size()) {
+      bits_.assign(span / 64 + 1, 0);
+      for (const auto& [id, point] : points) bits_[(id - first_) >> 6] |= uint64_t{1} << ((id - first_) & 63);
+    } else {
+      sorted_.reserve(points.size());
+      for (const auto& [id, point] : points) sorted_.push_back(id);  // std::map: already sorted
+    }
+  }
+
+  bool Contains(point3D_t id) const {
+    if (!sorted_.empty()) return std::binary_search(sorted_.begin(), sorted_.end(), id);
+    if (bits_.empty() || id < first_ || ((id - first_) >> 6) >= bits_.size()) return false;
+    return (bits_[(id - first_) >> 6] >> ((id - first_) & 63)) & 1;
+  }
+
+ private:
+  point3D_t first_ = 0;
+  std::vector<uint64_t> bits_;
+  std::vector<point3D_t> sorted_;
+};
+
+// The number of 2D points of each image, asked once per track element: a
+// table indexed by id when the ids are dense enough, else the map.
+class ImageSizes {
+ public:
+  static constexpr size_t kMissing = std::numeric_limits<size_t>::max();
+
+  explicit ImageSizes(const std::map<image_t, Image>& images) : images_(images) {
+    if (images.empty()) return;
+    first_ = images.begin()->first;
+    const uint64_t span = uint64_t{images.rbegin()->first} - first_;
+    if (span < 4 * uint64_t{images.size()} + 1024) {
+      sizes_.assign(span + 1, kMissing);
+      for (const auto& [id, image] : images) sizes_[id - first_] = image.points2D.size();
+    }
+  }
+
+  // kMissing when the image is not in the model.
+  size_t NumPoints2D(image_t id) const {
+    if (sizes_.empty()) {
+      const auto it = images_.find(id);
+      return it == images_.end() ? kMissing : it->second.points2D.size();
+    }
+    return id < first_ || id - first_ >= sizes_.size() ? kMissing : sizes_[id - first_];
+  }
+
+ private:
+  const std::map<image_t, Image>& images_;
+  image_t first_ = 0;
+  std::vector<size_t> sizes_;
+};
+
+}  // namespace
+
 void Reconstruction::Check() const {
   for (const auto& [id, camera] : cameras) {
     if (id != camera.camera_id) throw InternalError("camera map key differs from camera_id");
     camera.Check();
   }
-  // Point ids in a sorted contiguous array: one binary search per observation
-  // is several times faster than map lookups on models with millions of points.
-  std::vector<point3D_t> point_ids;
-  point_ids.reserve(points3D.size());
-  for (const auto& [id, point] : points3D) point_ids.push_back(id);  // std::map: already sorted
+  const PointIdSet point_ids(points3D);
   for (const auto& [id, image] : images) {
     if (!cameras.count(image.camera_id)) {
       ThrowInput("image {} ('{}') references camera {}, which is not in the model", id, image.name,
@@ -55,21 +120,22 @@ void Reconstruction::Check() const {
     }
     for (size_t k = 0; k < image.points2D.size(); ++k) {
       const auto& p = image.points2D[k];
-      if (p.HasPoint3D() && !std::binary_search(point_ids.begin(), point_ids.end(), p.point3D_id)) {
+      if (p.HasPoint3D() && !point_ids.Contains(p.point3D_id)) {
         ThrowInput("image {} ('{}') point {} references 3D point {}, which is not in the model", id,
                    image.name, k, p.point3D_id);
       }
     }
   }
+  const ImageSizes image_sizes(images);
   for (const auto& [id, point] : points3D) {
     for (const auto& el : point.track) {
-      auto it = images.find(el.image_id);
-      if (it == images.end()) {
+      const size_t num_points2D = image_sizes.NumPoints2D(el.image_id);
+      if (num_points2D == ImageSizes::kMissing) {
         ThrowInput("3D point {} is observed by image {}, which is not in the model", id, el.image_id);
       }
-      if (el.point2D_idx >= it->second.points2D.size()) {
+      if (el.point2D_idx >= num_points2D) {
         ThrowInput("3D point {} references point {} of image {}, which has only {} points", id,
-                   el.point2D_idx, el.image_id, it->second.points2D.size());
+                   el.point2D_idx, el.image_id, num_points2D);
       }
     }
   }

@@ -1,3 +1,5 @@
+// COLMAP's text model files (.txt) and the folder functions; the binary
+// files are in reconstruction_io_binary.cc.
 #include "carf/colmap/reconstruction_io.h"
 
 #include <algorithm>
@@ -12,40 +14,6 @@
 
 namespace carf::colmap {
 namespace {
-
-// ---------------------------------------------------------------- binary ---
-// COLMAP writes little-endian; the toolkit targets little-endian hosts.
-static_assert(sizeof(double) == 8, "COLMAP binary files store IEEE doubles");
-
-template <typename T>
-T ReadBinary(std::istream& in, const char* what) {
-  T value{};
-  in.read(reinterpret_cast<char*>(&value), sizeof(T));
-  if (in.gcount() != static_cast<std::streamsize>(sizeof(T))) {
-    ThrowInput("truncated data while reading {}", what);
-  }
-  return value;
-}
-
-template <typename T>
-void WriteBinary(std::ostream& out, T value) {
-  out.write(reinterpret_cast<const char*>(&value), sizeof(T));
-}
-
-std::string ReadNullTerminated(std::istream& in) {
-  std::string s;
-  char c = 0;
-  while (in.get(c)) {
-    if (c == '\0') return s;
-    s.push_back(c);
-    if (s.size() > 4096) ThrowInput("image name longer than 4096 bytes (corrupt file?)");
-  }
-  ThrowInput("truncated data while reading an image name");
-}
-
-// Counts in a corrupt file can be huge; reserve only what a sane file holds
-// and let the truncation check catch the rest.
-size_t SafeReserve(uint64_t n) { return static_cast<size_t>(std::min<uint64_t>(n, 1u << 20)); }
 
 // ------------------------------------------------------------------ text ---
 bool NextDataLine(std::istream& in, std::string* line) {
@@ -70,131 +38,6 @@ std::ostream& Precise(std::ostream& out) {
 }
 
 }  // namespace
-
-// ------------------------------------------------------------ binary I/O ---
-namespace {
-// The counts fix where a binary file's data ends: bytes left over are damage
-// (or a file of another kind), never padding.
-void RequireEnd(std::istream& in, uint64_t count, const char* what) {
-  if (in.peek() != std::char_traits<char>::eof()) {
-    ThrowInput("data continues after the {} {} the file's count declares (damaged file)", count, what);
-  }
-}
-}  // namespace
-
-std::map<camera_t, Camera> ReadCamerasBinary(std::istream& in) {
-  std::map<camera_t, Camera> cameras;
-  const auto n = ReadBinary<uint64_t>(in, "the camera count");
-  for (uint64_t i = 0; i < n; ++i) {
-    Camera c;
-    c.camera_id = ReadBinary<uint32_t>(in, "a camera id");
-    const int model = ReadBinary<int32_t>(in, "a camera model id");
-    if (!IsValidCameraModelId(model)) ThrowInput("camera {} has unknown model id {}", c.camera_id, model);
-    c.model_id = static_cast<CameraModelId>(model);
-    c.width = ReadBinary<uint64_t>(in, "a camera width");
-    c.height = ReadBinary<uint64_t>(in, "a camera height");
-    c.params.resize(CameraModelNumParams(c.model_id));
-    for (double& p : c.params) p = ReadBinary<double>(in, "camera parameters");
-    if (!cameras.emplace(c.camera_id, c).second) ThrowInput("duplicate camera id {}", c.camera_id);
-  }
-  RequireEnd(in, n, "cameras");
-  return cameras;
-}
-
-std::map<image_t, Image> ReadImagesBinary(std::istream& in) {
-  std::map<image_t, Image> images;
-  const auto n = ReadBinary<uint64_t>(in, "the image count");
-  for (uint64_t i = 0; i < n; ++i) {
-    Image im;
-    im.image_id = ReadBinary<uint32_t>(in, "an image id");
-    double q[4], t[3];
-    for (double& v : q) v = ReadBinary<double>(in, "an image rotation");
-    for (double& v : t) v = ReadBinary<double>(in, "an image translation");
-    im.cam_from_world_rotation = Eigen::Quaterniond(q[0], q[1], q[2], q[3]);
-    im.cam_from_world_translation = Eigen::Vector3d(t[0], t[1], t[2]);
-    im.camera_id = ReadBinary<uint32_t>(in, "an image's camera id");
-    im.name = ReadNullTerminated(in);
-    const auto num_points = ReadBinary<uint64_t>(in, "an image's point count");
-    im.points2D.reserve(SafeReserve(num_points));
-    for (uint64_t k = 0; k < num_points; ++k) {
-      Point2D p;
-      p.xy.x() = ReadBinary<double>(in, "2D points");
-      p.xy.y() = ReadBinary<double>(in, "2D points");
-      p.point3D_id = ReadBinary<uint64_t>(in, "2D points");
-      im.points2D.push_back(p);
-    }
-    if (!images.emplace(im.image_id, std::move(im)).second) ThrowInput("duplicate image id");
-  }
-  RequireEnd(in, n, "images");
-  return images;
-}
-
-std::map<point3D_t, Point3D> ReadPoints3DBinary(std::istream& in) {
-  std::map<point3D_t, Point3D> points;
-  const auto n = ReadBinary<uint64_t>(in, "the point count");
-  for (uint64_t i = 0; i < n; ++i) {
-    const auto id = ReadBinary<uint64_t>(in, "a point id");
-    Point3D p;
-    for (int k = 0; k < 3; ++k) p.xyz[k] = ReadBinary<double>(in, "point coordinates");
-    for (int k = 0; k < 3; ++k) p.rgb[k] = ReadBinary<uint8_t>(in, "point colours");
-    p.error = ReadBinary<double>(in, "a point error");
-    const auto len = ReadBinary<uint64_t>(in, "a track length");
-    p.track.reserve(SafeReserve(len));
-    for (uint64_t k = 0; k < len; ++k) {
-      TrackElement el;
-      el.image_id = ReadBinary<uint32_t>(in, "a track");
-      el.point2D_idx = ReadBinary<uint32_t>(in, "a track");
-      p.track.push_back(el);
-    }
-    if (!points.emplace(id, std::move(p)).second) ThrowInput("duplicate 3D point id {}", id);
-  }
-  RequireEnd(in, n, "points");
-  return points;
-}
-
-void WriteCamerasBinary(const std::map<camera_t, Camera>& cameras, std::ostream& out) {
-  WriteBinary<uint64_t>(out, cameras.size());
-  for (const auto& [id, c] : cameras) {
-    WriteBinary<uint32_t>(out, id);
-    WriteBinary<int32_t>(out, static_cast<int32_t>(c.model_id));
-    WriteBinary<uint64_t>(out, c.width);
-    WriteBinary<uint64_t>(out, c.height);
-    for (double p : c.params) WriteBinary<double>(out, p);
-  }
-}
-
-void WriteImagesBinary(const std::map<image_t, Image>& images, std::ostream& out) {
-  WriteBinary<uint64_t>(out, images.size());
-  for (const auto& [id, im] : images) {
-    WriteBinary<uint32_t>(out, id);
-    const auto& q = im.cam_from_world_rotation;
-    for (double v : {q.w(), q.x(), q.y(), q.z()}) WriteBinary<double>(out, v);
-    for (int k = 0; k < 3; ++k) WriteBinary<double>(out, im.cam_from_world_translation[k]);
-    WriteBinary<uint32_t>(out, im.camera_id);
-    out.write(im.name.c_str(), static_cast<std::streamsize>(im.name.size() + 1));
-    WriteBinary<uint64_t>(out, im.points2D.size());
-    for (const auto& p : im.points2D) {
-      WriteBinary<double>(out, p.xy.x());
-      WriteBinary<double>(out, p.xy.y());
-      WriteBinary<uint64_t>(out, p.point3D_id);
-    }
-  }
-}
-
-void WritePoints3DBinary(const std::map<point3D_t, Point3D>& points, std::ostream& out) {
-  WriteBinary<uint64_t>(out, points.size());
-  for (const auto& [id, p] : points) {
-    WriteBinary<uint64_t>(out, id);
-    for (int k = 0; k < 3; ++k) WriteBinary<double>(out, p.xyz[k]);
-    for (int k = 0; k < 3; ++k) WriteBinary<uint8_t>(out, p.rgb[k]);
-    WriteBinary<double>(out, p.error);
-    WriteBinary<uint64_t>(out, p.track.size());
-    for (const auto& el : p.track) {
-      WriteBinary<uint32_t>(out, el.image_id);
-      WriteBinary<uint32_t>(out, el.point2D_idx);
-    }
-  }
-}
 
 // -------------------------------------------------------------- text I/O ---
 std::map<camera_t, Camera> ReadCamerasText(std::istream& in) {
