@@ -10,6 +10,18 @@
 #   SCENES=tabletop,fern FULL=0 THREADS=2 SHARED_DATA=../shared/data WORK=/tmp/x CARF_SFM=build/bin/carf_sfm \
 #     scripts/bench_pretrain.sh build-recon
 #
+# ABLATION=1 instead compares schedules on fern (docs/recon.md, "The quick
+# preset: ablation on fern"): SFM_RUNS (3) separate carf_sfm runs of fern
+# (COLMAP differs run to run), then every variant of VARIANTS on a copy of each
+# SfM workspace (SFM_SELECT=2,3: only those), JOBS (1) trainings at a time; prints per variant the held-out
+# PSNR of each SfM run, mean, worst, Gaussians, peak RSS, seconds and writes
+# docs/bench/pretrain_ablation.json (OUT). VARIANTS: "label=flags;label=flags"
+# (flags after --quick); the default is the ablation's list below. Rows collect
+# in WORK/ablation.jsonl across invocations with the same WORK.
+#
+#   ABLATION=1 SFM_RUNS=3 JOBS=3 VARIANTS="quick=;noreset=--opacity-reset-interval 3000" \
+#     scripts/bench_pretrain.sh build-recon
+#
 # Targets (issue 8, 2 cores): fern --quick held-out PSNR >= 25 dB in under
 # 5 minutes; tabletop --quick under 5 minutes. Both need carf_sfm (COLMAP)
 # first; the script runs it once per work folder (reuse WORK to skip it). Times on shared machines
@@ -28,15 +40,26 @@ for exe in "$bin/carf_pretrain" "$sfm"; do
 done
 shared="${SHARED_DATA:-$root/../shared/data}"
 work="${WORK:-$(mktemp -d /tmp/carf_bench_pretrain.XXXXXX)}"
-out="${OUT:-$root/docs/bench/pretrain.json}"
+if [[ "${ABLATION:-0}" == "1" ]]; then
+  out="${OUT:-$root/docs/bench/pretrain_ablation.json}"
+else
+  out="${OUT:-$root/docs/bench/pretrain.json}"
+fi
 threads="${THREADS:-2}"
 IFS=',' read -r -a scenes <<< "${SCENES:-tabletop,fern}"
 mkdir -p "$work" "$(dirname "$out")"
 results="$work/results.jsonl"
-: > "$results"
+if [[ "${ABLATION:-0}" == "1" ]]; then
+  # Kept across invocations with the same WORK, so variants can be added later;
+  # a rerun of a (SfM run, variant) replaces its row.
+  results="$work/ablation.jsonl"
+  touch "$results"
+else
+  : > "$results"
+fi
 
-prepare() {  # scene -> workspace with colmap/undistorted
-  local scene="$1" ws="$work/$1"
+prepare() {  # scene [workspace] -> workspace with colmap/undistorted
+  local scene="$1" ws="${2:-$work/$1}"
   if [[ -d "$ws/colmap/undistorted/sparse" ]]; then return; fi
   case "$scene" in
     tabletop)
@@ -47,9 +70,9 @@ prepare() {  # scene -> workspace with colmap/undistorted
   esac
 }
 
-run() {  # scene label extra-flags...
+run() {  # scene label extra-flags...  (workspace $work/$scene, or $RUN_WS)
   local scene="$1" label="$2"; shift 2
-  local ws="$work/$scene"
+  local ws="${RUN_WS:-$work/$scene}"
   local tlog="$work/$scene.$label.time"
   CARF_NUM_THREADS="$threads" /usr/bin/time -v -o "$tlog" \
     "$bin/carf_pretrain" -q -w "$ws" --device cpu --force "$@" > "$work/$scene.$label.log"
@@ -76,6 +99,51 @@ print(json.dumps({"scene": scene, "run": label, "flags": flags, "threads": int(t
                   "per_view": m["final"]["views"], "evaluations": evals}))
 PY
 }
+
+if [[ "${ABLATION:-0}" == "1" ]]; then
+  default_variants="quick=;noreset=--opacity-reset-interval 3000"
+  IFS=';' read -r -a variants <<< "${VARIANTS:-$default_variants}"
+  sfm_runs="${SFM_RUNS:-3}" jobs="${JOBS:-1}"
+  for ((k = 1; k <= sfm_runs; k++)); do prepare fern "$work/fern.sfm$k"; done
+  IFS=',' read -r -a train_on <<< "${SFM_SELECT:-$(seq -s, 1 "$sfm_runs")}"
+  for k in "${train_on[@]}"; do
+    for v in "${variants[@]}"; do
+      label="${v%%=*}" flags="${v#*=}"
+      ws="$work/fern.sfm$k.$label"
+      rm -rf "$ws" && cp -r "$work/fern.sfm$k" "$ws"
+      # shellcheck disable=SC2086  # flags split on purpose
+      (RUN_WS="$ws" run "fern.sfm$k" "$label" --quick $flags) &
+      while (( $(jobs -rp | wc -l) >= jobs )); do wait -n; done
+    done
+  done
+  wait
+  python3 - "$results" "$out" <<'PY'
+import json, platform, statistics, sys, time
+rows = list({(r["scene"], r["run"]): r for r in (json.loads(l) for l in open(sys.argv[1]) if l.strip())}.values())
+by = {}
+for r in rows:
+    by.setdefault(r["run"], []).append(r)
+summary = []
+print(f"{'variant':14} {'PSNR per SfM run':24} {'mean':>6} {'worst':>6} {'#G':>14} {'RSS MB':>10} {'sec':>12}")
+for label, rs in by.items():
+    rs.sort(key=lambda r: r["scene"])
+    p = [r["held_out_psnr"] for r in rs]
+    g = [r["num_gaussians"] for r in rs]
+    m = [r["peak_rss_mb"] for r in rs]
+    t = [r["seconds"] for r in rs]
+    summary.append({"variant": label, "flags": rs[0]["flags"], "sfm_runs": [r["scene"] for r in rs], "psnr": p,
+                    "mean_psnr": statistics.mean(p), "worst_psnr": min(p), "num_gaussians": g,
+                    "peak_rss_mb": m, "seconds": t})
+    print(f"{label:14} {' / '.join(f'{x:.2f}' for x in p):24} {statistics.mean(p):6.2f} {min(p):6.2f} "
+          f"{min(g) // 1000:5d}k-{max(g) // 1000:4d}k {min(m):4.0f}-{max(m):4.0f} {min(t):5.0f}-{max(t):5.0f}")
+json.dump({"benchmark": "pretrain_ablation", "scene": "fern",
+           "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+           "machine": platform.processor() or platform.machine(), "summary": summary, "results": rows},
+          open(sys.argv[2], "w"), indent=2)
+print(f"wrote {sys.argv[2]}")
+PY
+  exit 0
+fi
 
 for scene in "${scenes[@]}"; do
   prepare "$scene"
