@@ -21,7 +21,7 @@ PACKAGES=(
   # the report test renders eval/report.html headless
   chromium
   # the Slurm executor's test starts a one-node cluster (scripts/slurm_local.sh)
-  slurmctld slurmd slurm-client munge
+  slurm-wlm munge
 )
 
 export DEBIAN_FRONTEND=noninteractive

@@ -18,7 +18,7 @@
 # The node offers every core, most of the memory and one counted GPU (a GRES
 # with no device file): jobs that ask for a GPU are scheduled as on a cluster,
 # so tests can see which stages asked for one. Needs slurmctld, slurmd and munge
-# (Debian: slurmctld slurmd slurm-client munge) and root, as the daemons'
+# (Debian: slurm-wlm munge) and root, as the daemons'
 # users are root here.
 set -euo pipefail
 
@@ -32,7 +32,7 @@ die() { echo "slurm_local.sh: $*" >&2; exit 2; }
 need_tools() {
   local t
   for t in slurmctld slurmd munged mungekey sinfo; do
-    command -v "$t" > /dev/null || [ -x "/usr/sbin/$t" ] || die "$t not found (apt-get install slurmctld slurmd slurm-client munge)"
+    command -v "$t" > /dev/null || [ -x "/usr/sbin/$t" ] || die "$t not found (apt-get install slurm-wlm munge)"
   done
   [ "$(id -u)" = 0 ] || die "must run as root (the daemons run as the user that starts them)"
 }

@@ -53,6 +53,8 @@ int main(int argc, char** argv) {
   Write(out, "field_safetensors", "carf", TinyField().at("field.safetensors"));
   Write(out, "field_checkpoint", "carf", TinyField().at("checkpoint/state.bin"));
   Write(out, "query_camera_file", "carf", TinyPinholeCameras().at("cameras.txt"));
+  Write(out, "scenes_tsv", "carf", "# images\tqueries\tworkspace\ns/images\ts/queries.txt\tws_a\n");
+  Write(out, "scenes_tsv", "header", "images\tqueries\tworkspace\tmasks\tground_truth\ns/images\ts/queries.txt\tws_b\t-\t-\n");
   for (const auto& [name, fn] : Targets()) {
     if (!fs::is_directory(out / name)) {
       std::fprintf(stderr, "fuzz_make_seeds: target %s has no seed\n", name.c_str());

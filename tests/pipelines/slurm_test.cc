@@ -131,7 +131,7 @@ class SlurmTest : public ::testing::Test {
   }
   void SetUp() override {
     if (BinDir().empty()) GTEST_SKIP() << "CARF_BIN_DIR not set";
-    if (!HaveSlurm()) GTEST_SKIP() << "Slurm is not installed here (apt-get install slurmctld slurmd slurm-client munge)";
+    if (!HaveSlurm()) GTEST_SKIP() << "Slurm is not installed here (apt-get install slurm-wlm munge)";
   }
   static fs::path Dir() { return dir_->path(); }
   static std::string Batch(const fs::path& table, const std::string& extra) {
