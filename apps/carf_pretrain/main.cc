@@ -55,8 +55,8 @@ int RunPretrain(int argc, char** argv) {
   std::string workspace, device = "auto";
   bool quick = false, resume = false, force = false, no_renders = false, check = false;
   Override<int64_t> steps, densify_from, densify_until, densify_interval, opacity_reset, sh_interval,
-      checkpoint_every, log_every, resolution_schedule;
-  Override<double> images_scale, grad_threshold, prune_opacity, ssim_lambda;
+      checkpoint_every, log_every, resolution_schedule, position_lr_steps;
+  Override<double> images_scale, grad_threshold, prune_opacity, ssim_lambda, position_lr_final;
   Override<int> max_side, test_every, sh_degree, num_downscales;
   Override<size_t> max_gaussians, max_cached;
   Override<uint64_t> seed;
@@ -64,7 +64,7 @@ int RunPretrain(int argc, char** argv) {
   app.add_option("-w,--workspace", workspace, "Workspace folder")->required();
   app.add_flag("--quick", quick,
                "Preset for small scenes and CPUs: 2000 steps, max side 800, densify 100..1500, SH every 250, "
-               "opacity reset at 1000, coarse-to-fine over the first 400 steps, at most 150k Gaussians "
+               "no opacity reset (interval 3000), coarse-to-fine over the first 400 steps, at most 150k Gaussians "
                "(explicit flags override it)");
   steps.Add(app, "--steps", "Training steps (default 30000; quick 2000)");
   images_scale.Add(app, "--images-scale", "Divide image sizes by this (>= 1; default 1)");
@@ -83,7 +83,14 @@ int RunPretrain(int argc, char** argv) {
   grad_threshold.Add(app, "--densify-grad-threshold", "Mean 2D gradient (NDC units) to clone/split (default 2e-4)");
   prune_opacity.Add(app, "--prune-opacity", "Prune below this opacity (default 0.005)");
   max_gaussians.Add(app, "--max-gaussians", "Cap on the number of Gaussians, 0 = none (default 0; quick 150000)");
-  opacity_reset.Add(app, "--opacity-reset-interval", "Reset opacities every this many steps (default 3000)");
+  opacity_reset.Add(app, "--opacity-reset-interval",
+                    "Reset opacities every this many steps, none in the last interval of the run (default 3000: "
+                    "none in quick's 2000 steps)");
+  position_lr_final.Add(app, "--position-lr-final",
+                        "Position learning rate (x scene extent) reached at --position-lr-steps (default 1.6e-6)");
+  position_lr_steps.Add(app, "--position-lr-steps",
+                        "Steps over which the position rate decays from 1.6e-4 to --position-lr-final "
+                        "(default: the run's steps)");
   ssim_lambda.Add(app, "--ssim-lambda", "Weight of D-SSIM in the loss (default 0.2)");
   seed.Add(app, "--seed", "Random seed (default 0)");
   eval_at.Add(app, "--eval-at",
@@ -139,6 +146,8 @@ int RunPretrain(int argc, char** argv) {
   prune_opacity.ApplyTo(&t.densify.min_opacity);
   max_gaussians.ApplyTo(&t.densify.max_gaussians);
   opacity_reset.ApplyTo(&t.opacity_reset_interval);
+  position_lr_final.ApplyTo(&t.lr.position_final);
+  position_lr_steps.ApplyTo(&t.lr.position_decay_steps);
   ssim_lambda.ApplyTo(&t.ssim_lambda);
   seed.ApplyTo(&t.seed);
   checkpoint_every.ApplyTo(&p.checkpoint_every);

@@ -33,6 +33,7 @@ void PretrainOptions::Check() const {
   if (t.num_downscales < 0 || t.num_downscales > 4) ThrowInput("--num-downscales must be in 0..4 (got {})", t.num_downscales);
   if (t.resolution_schedule < 1) ThrowInput("--resolution-schedule must be >= 1 (got {})", t.resolution_schedule);
   if (t.densify_from < 0 || t.densify_until < 0) ThrowInput("--densify-from/--densify-until must be >= 0");
+  if (t.lr.position_decay_steps < 1) ThrowInput("--position-lr-steps must be >= 1 (got {})", t.lr.position_decay_steps);
   if (t.opacity_reset_interval < 0) ThrowInput("--opacity-reset-interval must be >= 0");
   if (!(t.opacity_reset_value > 0 && t.opacity_reset_value < 1)) ThrowInput("opacity reset value must be in (0, 1)");
   if (t.background.size() != 3) ThrowInput("background must have 3 values");
@@ -87,11 +88,14 @@ nlohmann::json PretrainOptions::ToJson() const {
           {"max_side", views.max_side}};
 }
 
-// Sized on fern (17 training views at 504x378) for a 2-core CPU: 2000 steps
-// with the reference's schedule compressed (densify 100..1500 every 100, one
-// opacity reset at 1000, SH degree every 250), the first 400 steps coarse to
-// fine (1/4, then 1/2 resolution), at most 150k Gaussians; docs/recon.md has
-// the measurements behind it.
+// Sized on fern (17 training / 3 held-out views at 504x378) for a 2-core CPU:
+// 2000 steps with the reference's schedule compressed (densify 100..1500 every
+// 100, SH degree every 250), the first 400 steps coarse to fine (1/4, then 1/2
+// resolution), at most 150k Gaussians, and the reference's opacity reset
+// interval (3000), which a 2000-step run never reaches: a reset at 1000 left
+// too few steps to win the opacities back (-1.8 dB held-out on fern over three
+// SfM runs). docs/recon.md, "The quick preset: ablation on fern", has the
+// measurements behind it.
 PretrainOptions PretrainOptions::Quick() {
   PretrainOptions o;
   o.views.downscale = 1.0;
@@ -103,7 +107,7 @@ PretrainOptions PretrainOptions::Quick() {
   t.densify_from = 100;
   t.densify_until = 1500;
   t.densify_interval = 100;
-  t.opacity_reset_interval = 1000;
+  t.opacity_reset_interval = 3000;  // none within the 2000 steps
   t.num_downscales = 2;
   t.resolution_schedule = 200;
   t.densify.max_gaussians = 150000;
