@@ -169,19 +169,26 @@ SceneResult DescribeScene(const SceneRow& row) {
   nlohmann::json stages = nlohmann::json::object();
   if (fs::is_regular_file(row.workspace / "workspace.json")) {
     try {
-      stages = ReadJsonFile(row.workspace / "workspace.json").value("stages", nlohmann::json::object());
+      const nlohmann::json manifest = ReadJsonFile(row.workspace / "workspace.json");
+      if (manifest.is_object() && manifest.contains("stages") && manifest["stages"].is_object()) stages = manifest["stages"];
     } catch (const Error&) {
+      // A damaged manifest: the scene's stages show as unknown; its pipeline's log says why.
     }
   }
   for (const auto& [stage, record] : RecordColumns()) {
     std::string status = "-";
-    if (stages.contains(record) && stages[record].is_object()) status = stages[record].value("status", "-");
+    if (stages.contains(record) && stages[record].is_object() && stages[record].contains("status") &&
+        stages[record]["status"].is_string()) {
+      status = stages[record]["status"].get<std::string>();
+    }
     if (const auto it = active.find(stage); it != active.end()) status = it->second;
     r.stages.emplace_back(stage, status);
   }
-  if (stages.contains("eval") && stages["eval"].is_object() && stages["eval"].value("status", "") == "done") {
-    const nlohmann::json results = stages["eval"].value("results", nlohmann::json::object());
-    if (results.contains("miou_queries") && results["miou_queries"].is_number()) r.test_miou = results["miou_queries"].get<double>();
+  const auto* eval = stages.contains("eval") ? &stages["eval"] : nullptr;
+  if (eval && eval->is_object() && eval->contains("status") && (*eval)["status"] == "done" && eval->contains("results") &&
+      (*eval)["results"].is_object() && (*eval)["results"].contains("miou_queries") &&
+      (*eval)["results"]["miou_queries"].is_number()) {
+    r.test_miou = (*eval)["results"]["miou_queries"].get<double>();
   }
   return r;
 }

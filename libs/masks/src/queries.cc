@@ -167,7 +167,8 @@ QuerySet ReadQueriesFile(const std::filesystem::path& path) {
 }
 
 QuerySet ParseQueriesJson(const nlohmann::json& j, const std::string& source) {
-  if (!j.is_object() || j.value("format", "") != "carf-queries" || !j.contains("queries") ||
+  // value("format", "") would throw a JSON type error for a non-string format.
+  if (!j.is_object() || !j.contains("format") || j["format"] != "carf-queries" || !j.contains("queries") ||
       !j["queries"].is_array()) {
     ThrowInput("{}: not a carf-queries file", source);
   }
