@@ -153,14 +153,18 @@ bool HasImageExtension(const fs::path& path) {
 std::vector<fs::path> ListImageFiles(const fs::path& dir) {
   std::vector<fs::path> files;
   std::error_code ec;
-  for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::recursive_directory_iterator();
-       it.increment(ec)) {
+  // An entry whose type cannot be read (a permission, a file removed while
+  // listing) is no image: the error-code forms, as the throwing ones would
+  // end the listing with a filesystem error.
+  for (auto it = fs::recursive_directory_iterator(dir, fs::directory_options::skip_permission_denied, ec);
+       !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
     const fs::path name = it->path().filename();
+    std::error_code type_ec;
     if (!name.empty() && name.string()[0] == '.') {
-      if (it->is_directory()) it.disable_recursion_pending();
+      if (it->is_directory(type_ec)) it.disable_recursion_pending();
       continue;
     }
-    if (it->is_regular_file() && HasImageExtension(it->path())) {
+    if (it->is_regular_file(type_ec) && HasImageExtension(it->path())) {
       files.push_back(fs::relative(it->path(), dir));
     }
   }
