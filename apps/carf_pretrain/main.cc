@@ -64,7 +64,8 @@ int RunPretrain(int argc, char** argv) {
   app.add_option("-w,--workspace", workspace, "Workspace folder")->required();
   app.add_flag("--quick", quick,
                "Preset for small scenes and CPUs: 2000 steps, max side 800, densify 100..1500, SH every 250, "
-               "no opacity reset (interval 3000), coarse-to-fine over the first 400 steps, at most 150k Gaussians "
+               "no opacity reset (interval 3000), position rate decaying over 30000 steps, coarse-to-fine over the "
+               "first 400 steps, at most 150k Gaussians "
                "(explicit flags override it)");
   steps.Add(app, "--steps", "Training steps (default 30000; quick 2000)");
   images_scale.Add(app, "--images-scale", "Divide image sizes by this (>= 1; default 1)");
@@ -90,7 +91,7 @@ int RunPretrain(int argc, char** argv) {
                         "Position learning rate (x scene extent) reached at --position-lr-steps (default 1.6e-6)");
   position_lr_steps.Add(app, "--position-lr-steps",
                         "Steps over which the position rate decays from 1.6e-4 to --position-lr-final "
-                        "(default: the run's steps)");
+                        "(default: the run's steps; quick 30000)");
   ssim_lambda.Add(app, "--ssim-lambda", "Weight of D-SSIM in the loss (default 0.2)");
   seed.Add(app, "--seed", "Random seed (default 0)");
   eval_at.Add(app, "--eval-at",
@@ -130,7 +131,9 @@ int RunPretrain(int argc, char** argv) {
   carf::recon::TrainOptions& t = p.train;
   steps.ApplyTo(&t.steps);
   if (steps.option->count() > 0 && !quick) p.eval_steps = {7000, t.steps};
-  if (steps.option->count() > 0) t.lr.position_decay_steps = std::max<int64_t>(t.steps, 1);
+  // Without --quick the position rate decays over the run, as the reference's
+  // over its 30k steps; the quick preset keeps the 30k horizon for any --steps.
+  if (steps.option->count() > 0 && !quick) t.lr.position_decay_steps = std::max<int64_t>(t.steps, 1);
   images_scale.ApplyTo(&p.views.downscale);
   max_side.ApplyTo(&p.views.max_side);
   test_every.ApplyTo(&p.views.test_every);

@@ -91,18 +91,19 @@ nlohmann::json PretrainOptions::ToJson() const {
 // Sized on fern (17 training / 3 held-out views at 504x378) for a 2-core CPU:
 // 2000 steps with the reference's schedule compressed (densify 100..1500 every
 // 100, SH degree every 250), the first 400 steps coarse to fine (1/4, then 1/2
-// resolution), at most 150k Gaussians, and the reference's opacity reset
-// interval (3000), which a 2000-step run never reaches: a reset at 1000 left
-// too few steps to win the opacities back (-1.8 dB held-out on fern over three
-// SfM runs). docs/recon.md, "The quick preset: ablation on fern", has the
-// measurements behind it.
+// resolution), at most 150k Gaussians. Two things stay the reference's (issue
+// 24): the opacity reset interval (3000, which a 2000-step run never reaches;
+// a reset at 1000 left too few steps to win the opacities back) and the
+// position rate's decay over 30000 steps (decayed over 2000 it froze the
+// positions while densification still ran). docs/recon.md, "The quick
+// preset: ablation on fern", has the measurements behind it.
 PretrainOptions PretrainOptions::Quick() {
   PretrainOptions o;
   o.views.downscale = 1.0;
   o.views.max_side = 800;
   TrainOptions& t = o.train;
   t.steps = 2000;
-  t.lr.position_decay_steps = 2000;
+  t.lr.position_decay_steps = 30000;  // the reference's horizon: 1.6e-4 -> 1.18e-4 x extent at step 2000
   t.sh_degree_interval = 250;
   t.densify_from = 100;
   t.densify_until = 1500;
