@@ -26,11 +26,28 @@ PipelineOptions ResolveDefaults(PipelineOptions o) {
   if (o.workspace.empty()) o.workspace = parent / "carf_workspace";
   // Absolute: a batch job starts in another folder, possibly on another machine.
   o.workspace = fs::absolute(o.workspace).lexically_normal();
-  if (o.masks_dir.empty() && fs::is_directory(parent / "masks")) o.masks_dir = parent / "masks";
+  std::error_code ec;  // a path the system refuses (too long, ...) has no masks beside it
+  if (o.masks_dir.empty() && fs::is_directory(parent / "masks", ec)) o.masks_dir = parent / "masks";
   return o;
 }
 
+namespace {
+std::vector<StageNode> BuildGraph(const PipelineOptions& o);
+}  // namespace
+
 std::vector<StageNode> BuildStageGraph(const PipelineOptions& o) {
+  // A path the system refuses to look at (too long, a loop of links, no
+  // permission) is the user's input, said with the path, not a crash.
+  try {
+    return BuildGraph(o);
+  } catch (const fs::filesystem_error& e) {
+    ThrowInput("{}", e.what());
+  }
+}
+
+namespace {
+
+std::vector<StageNode> BuildGraph(const PipelineOptions& o) {
   if (o.colmap_workspace.empty() && !fs::is_directory(o.images_dir)) ThrowInput("{}: no such folder of images", o.images_dir.string());
   if (!o.colmap_workspace.empty() && !fs::is_directory(o.colmap_workspace)) {
     ThrowInput("--colmap-workspace {}: no such folder", o.colmap_workspace.string());
@@ -126,5 +143,7 @@ std::vector<StageNode> BuildStageGraph(const PipelineOptions& o) {
   }
   return g;
 }
+
+}  // namespace
 
 }  // namespace carf::pipelines
