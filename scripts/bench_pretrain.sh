@@ -101,7 +101,17 @@ PY
 }
 
 if [[ "${ABLATION:-0}" == "1" ]]; then
-  default_variants="quick=;noreset=--opacity-reset-interval 3000"
+  # The issue-24 ablation in terms of today's --quick (no reset, position rate
+  # on the 30k decay); old_quick is the preset before it (reset at 1000, rate
+  # decayed over the 2000 steps). pretrain_ablation.json names them relative
+  # to the old preset: noreset = lr2000, nr_lr30k = quick.
+  local_old="--opacity-reset-interval 1000 --position-lr-steps 2000"
+  default_variants="quick=;old_quick=$local_old;lr2000=--position-lr-steps 2000"
+  default_variants+=";lr2000_d1000=--position-lr-steps 2000 --densify-until 1000"
+  default_variants+=";reset700_lr2000=--opacity-reset-interval 700 --position-lr-steps 2000"
+  default_variants+=";lr2000_d1000_noc2f=--position-lr-steps 2000 --densify-until 1000 --num-downscales 0"
+  default_variants+=";lr2000_f500_d1000=--position-lr-steps 2000 --densify-from 500 --densify-until 1000"
+  default_variants+=";lrfinal16e-6=--position-lr-steps 2000 --position-lr-final 1.6e-5"
   IFS=';' read -r -a variants <<< "${VARIANTS:-$default_variants}"
   sfm_runs="${SFM_RUNS:-3}" jobs="${JOBS:-1}"
   for ((k = 1; k <= sfm_runs; k++)); do prepare fern "$work/fern.sfm$k"; done
