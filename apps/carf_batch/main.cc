@@ -26,11 +26,8 @@ int main(int argc, char** argv) {
     app.add_option("--from", o.pipeline.from, "First stage to consider, in every scene");
     app.add_option("--to", o.pipeline.to, "Last stage to consider, in every scene");
     carf::pipelines::AddClusterOptions(app, o.pipeline);
-    std::vector<std::string> args = carf::pipelines::JoinOptionValues(argc, argv);
-    std::vector<char*> argv2;
-    for (std::string& a : args) argv2.push_back(a.data());
     int exit_code = 0;
-    if (!carf::ParseCommandLine(app, static_cast<int>(argv2.size()), argv2.data(), &exit_code)) return exit_code;
+    if (!carf::pipelines::ParseCommandLineWithSlurmOptions(app, argc, argv, &exit_code)) return exit_code;
     o.table = table;
     o.json = json;
     o.logs = logs;

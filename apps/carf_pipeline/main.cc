@@ -30,11 +30,8 @@ int main(int argc, char** argv) {
     app.add_option("--force", o.force, "Rerun this stage even when up to date (repeatable)");
     app.add_flag("--dry-run", o.dry_run, "Print the plan and stop");
     carf::pipelines::AddClusterOptions(app, o);
-    std::vector<std::string> args = carf::pipelines::JoinOptionValues(argc, argv);
-    std::vector<char*> argv2;
-    for (std::string& a : args) argv2.push_back(a.data());
     int exit_code = 0;
-    if (!carf::ParseCommandLine(app, static_cast<int>(argv2.size()), argv2.data(), &exit_code)) return exit_code;
+    if (!carf::pipelines::ParseCommandLineWithSlurmOptions(app, argc, argv, &exit_code)) return exit_code;
     o.images_dir = images;
     o.queries_file = queries;
     o.masks_dir = masks;

@@ -1,5 +1,7 @@
 #include "carf/pipelines/cli_options.h"
 
+#include "carf/core/app.h"
+
 namespace carf::pipelines {
 
 void AddStageOptions(CLI::App& app, PipelineOptions& o, bool* quiet, bool* verbose) {
@@ -33,7 +35,7 @@ void AddClusterOptions(CLI::App& app, PipelineOptions& o) {
       ->group(group);
 }
 
-std::vector<std::string> JoinOptionValues(int argc, char** argv) {
+bool ParseCommandLineWithSlurmOptions(CLI::App& app, int argc, char** argv, int* exit_code) {
   std::vector<std::string> args;
   for (int i = 0; i < argc; ++i) {
     const std::string a = argv[i];
@@ -43,7 +45,9 @@ std::vector<std::string> JoinOptionValues(int argc, char** argv) {
       args.push_back(a);
     }
   }
-  return args;
+  std::vector<char*> joined;
+  for (std::string& a : args) joined.push_back(a.data());
+  return ParseCommandLine(app, static_cast<int>(joined.size()), joined.data(), exit_code);
 }
 
 }  // namespace carf::pipelines

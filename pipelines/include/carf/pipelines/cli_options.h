@@ -14,8 +14,9 @@ void AddStageOptions(CLI::App& app, PipelineOptions& o, bool* quiet, bool* verbo
 // --executor and the Slurm options (--partition, --gpus-per-stage, ...).
 void AddClusterOptions(CLI::App& app, PipelineOptions& o);
 
-// "--slurm-opt --time=1:00:00" as "--slurm-opt=--time=1:00:00": an sbatch
-// option as the value would otherwise be read as one of ours.
-std::vector<std::string> JoinOptionValues(int argc, char** argv);
+// carf::ParseCommandLine after reading "--slurm-opt --time=1:00:00" as
+// "--slurm-opt=--time=1:00:00": an sbatch option as the value would
+// otherwise be read as one of ours.
+bool ParseCommandLineWithSlurmOptions(CLI::App& app, int argc, char** argv, int* exit_code);
 
 }  // namespace carf::pipelines
