@@ -42,12 +42,6 @@ double Now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
-fs::path SelfDir() {
-  std::error_code ec;
-  const fs::path self = fs::read_symlink("/proc/self/exe", ec);
-  return ec ? fs::path() : self.parent_path();
-}
-
 // carf_pipeline's command line for one scene. Values are given as
 // --flag=value: a value that starts with "--" (an sbatch option) would
 // otherwise be read as a flag.
@@ -219,7 +213,7 @@ int RunBatch(const BatchOptions& given) {
     ThrowInput("--executor {}: unknown (executors: local, slurm)", o.pipeline.executor);
   }
   if (o.pipeline.executor == "slurm") slurm::Client::FromPath();  // exit 2 before any scene when sbatch is missing
-  const fs::path pipeline = (o.pipeline.bin_dir.empty() ? SelfDir() : o.pipeline.bin_dir) / "carf_pipeline";
+  const fs::path pipeline = (o.pipeline.bin_dir.empty() ? ExecutableDir() : o.pipeline.bin_dir) / "carf_pipeline";
   if (!fs::is_regular_file(pipeline)) ThrowInput("carf_pipeline: not found beside carf_batch ({})", pipeline.parent_path().string());
   // A Slurm batch's pipelines only submit and wait; locally, scenes share
   // the cores, so each pipeline's stages get their share of the threads.

@@ -58,6 +58,12 @@ int StartProcess(const std::filesystem::path& executable, const std::vector<std:
   return pid;
 }
 
+std::filesystem::path ExecutableDir() {
+  std::error_code ec;
+  const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
+  return ec ? std::filesystem::path() : self.parent_path();
+}
+
 std::pair<int, int> WaitAnyProcess() {
   int status = 0;
   pid_t pid = -1;

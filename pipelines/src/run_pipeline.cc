@@ -9,16 +9,11 @@
 #include "carf/core/progress.h"
 #include "carf/pipelines/executor.h"
 #include "carf/pipelines/pipeline.h"
+#include "carf/pipelines/process.h"
 
 namespace carf::pipelines {
 
 namespace {
-
-fs::path SelfDir() {
-  std::error_code ec;
-  const fs::path self = fs::read_symlink("/proc/self/exe", ec);
-  return ec ? fs::path() : self.parent_path();
-}
 
 void PrintSummary(std::vector<StageOutcome> outcomes, double wall, const PipelineOptions& o, bool blocked) {
   // In plan order, whatever order the executor learnt the outcomes in.
@@ -45,7 +40,7 @@ void PrintSummary(std::vector<StageOutcome> outcomes, double wall, const Pipelin
 
 int RunPipeline(const PipelineOptions& given) {
   PipelineOptions o = ResolveDefaults(given);
-  if (o.bin_dir.empty()) o.bin_dir = SelfDir();
+  if (o.bin_dir.empty()) o.bin_dir = ExecutableDir();
   const std::unique_ptr<Executor> executor = MakeExecutor(o.executor);
   const std::vector<StageNode> graph = BuildStageGraph(o);
   for (const StageNode& n : graph) {

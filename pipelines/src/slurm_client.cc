@@ -33,11 +33,6 @@ std::string Trim(std::string s) {
   return s.substr(b);
 }
 
-std::string Join(const std::vector<std::string>& ids, const char* sep) {
-  std::string out;
-  for (const std::string& id : ids) out += (out.empty() ? "" : sep) + id;
-  return out;
-}
 
 }  // namespace
 
@@ -111,6 +106,12 @@ int Client::ExitCode(const std::string& id) const {
 
 void Client::Cancel(const std::vector<std::string>& ids) const {
   if (!ids.empty()) RunProcess(scancel_, ids, true);
+}
+
+std::string Join(const std::vector<std::string>& items, const std::string& sep) {
+  std::string out;
+  for (const std::string& x : items) out += (out.empty() ? "" : sep) + x;
+  return out;
 }
 
 std::string ShellQuote(const std::string& word) {

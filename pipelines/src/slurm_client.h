@@ -44,6 +44,9 @@ class Client {
   fs::path sbatch_, squeue_, scontrol_, scancel_;
 };
 
+// "a,b,c" for Join({"a", "b", "c"}, ",").
+std::string Join(const std::vector<std::string>& items, const std::string& sep);
+
 // A word for /bin/sh: single-quoted, with embedded quotes escaped.
 std::string ShellQuote(const std::string& word);
 

@@ -29,6 +29,7 @@ namespace {
 
 using slurm::Client;
 using slurm::JobState;
+using slurm::Join;
 using slurm::ShellQuote;
 
 struct Job {
@@ -50,25 +51,13 @@ double PollSeconds() {
 
 void Sleep(double seconds) { std::this_thread::sleep_for(std::chrono::duration<double>(seconds)); }
 
-std::string Join(const std::vector<std::string>& v, const std::string& sep) {
-  std::string out;
-  for (const std::string& x : v) out += (out.empty() ? "" : sep) + x;
-  return out;
-}
 
 // --slurm-opt values, each split at spaces ("--time=02:00:00 --qos=long" is two options).
 std::vector<std::string> UserOptions(const PipelineOptions& o) {
   std::vector<std::string> out;
   for (const std::string& opt : o.slurm_opts) {
-    std::string word;
-    for (char c : opt + " ") {
-      if (c == ' ') {
-        if (!word.empty()) out.push_back(word);
-        word.clear();
-      } else {
-        word += c;
-      }
-    }
+    const std::vector<std::string> words = SplitWords(opt);
+    out.insert(out.end(), words.begin(), words.end());
   }
   return out;
 }

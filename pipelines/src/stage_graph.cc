@@ -15,6 +15,20 @@ const std::vector<std::string>& StageNames() {
   return kNames;
 }
 
+std::vector<std::string> SplitWords(const std::string& text) {
+  std::vector<std::string> words;
+  std::string word;
+  for (char c : text + " ") {
+    if (c == ' ') {
+      if (!word.empty()) words.push_back(word);
+      word.clear();
+    } else {
+      word += c;
+    }
+  }
+  return words;
+}
+
 std::string StageNameList() {
   std::string list;
   for (const std::string& n : StageNames()) list += (list.empty() ? "" : ", ") + n;
@@ -130,15 +144,8 @@ std::vector<StageNode> BuildGraph(const PipelineOptions& o) {
     }
     for (StageNode& n : g) {
       if (n.name != stage) continue;
-      std::string word;
-      for (char c : spec.substr(eq + 1) + " ") {
-        if (c == ' ') {
-          if (!word.empty()) n.args.push_back(word);
-          word.clear();
-        } else {
-          word += c;
-        }
-      }
+      const std::vector<std::string> words = SplitWords(spec.substr(eq + 1));
+      n.args.insert(n.args.end(), words.begin(), words.end());
     }
   }
   return g;

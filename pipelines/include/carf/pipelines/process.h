@@ -22,6 +22,10 @@ ProcessResult RunProcess(const std::filesystem::path& executable, const std::vec
 // and returns without waiting: its pid. The child dies with this process.
 int StartProcess(const std::filesystem::path& executable, const std::vector<std::string>& args,
                  const std::filesystem::path& log);
+// The folder of this program's executable (where the stage executables are
+// installed beside it); empty when /proc cannot say.
+std::filesystem::path ExecutableDir();
+
 // Waits for any child of StartProcess to end: its pid and exit code (128 + signal when killed).
 std::pair<int, int> WaitAnyProcess();
 

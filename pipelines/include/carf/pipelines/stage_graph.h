@@ -58,6 +58,10 @@ PipelineOptions ResolveDefaults(PipelineOptions options);
 // unknown query id), an unknown stage name, a bad preset.
 std::vector<StageNode> BuildStageGraph(const PipelineOptions& options);
 
+// The words of an option value that holds several ("--steps 1000 --views 3"
+// of --stage-args, "--time=1:00:00 --qos=long" of --slurm-opt), split at spaces.
+std::vector<std::string> SplitWords(const std::string& text);
+
 const std::vector<std::string>& StageNames();  // in order
 std::string StageNameList();                   // "sfm, pretrain, ...": for messages
 
