@@ -241,7 +241,7 @@ TEST_F(SlurmTest, BatchEqualsALocalRunInChainOrderAndResubmitsWhatWasCancelled) 
         << name << ": the field differs from the local run's";
     EXPECT_EQ(ReadFile(Dir() / "local" / name / "renders/index.csv"), ReadFile(Dir() / "slurm" / name / "renders/index.csv")) << name;
   }
-  EXPECT_NE(r.output.find("ws_A"), std::string::npos) << r.output;  // the table
+  EXPECT_NE(r.output.find("scene  exit  sfm"), std::string::npos) << r.output;  // the table of all scenes
 }
 
 TEST_F(SlurmTest, AFailedJobStopsTheChainAndTheSummaryNamesItsLog) {
