@@ -1,31 +1,80 @@
 #!/usr/bin/env bash
-# The GPU check, in one run on a machine with an NVIDIA GPU: device info, a
-# CUDA build, the GPU-labelled tests, CPU-vs-CUDA parity tests and the
-# benchmarks that have a CUDA variant. Output is also written to $OUT (or
-# docs/bench/gpu_check.log) so it can be recorded under docs/bench/.
+# The GPU check, in one run on a machine with an NVIDIA GPU (under 8 minutes
+# on an H100): device info, the GPU-labelled tests (CPU-vs-CUDA parity of the
+# rasterizer and of the pretraining; they skip on machines without a device)
+# and the CUDA benchmarks, then a short table last. Output is also written to
+# $OUT/gpu_check.log (or docs/bench/gpu_check.log) for docs/bench/gpu.md.
+#
+# Executables: from gpu_bundle/ when it exists (scripts/gpu_bundle.sh built
+# it elsewhere, with the libraries a bare CUDA machine lacks), else a CUDA
+# build here (needs the Debian -dev packages of scripts/setup.sh).
+#
+#   scripts/gpu_check.sh            CARF_BUILD_DIR (default build-gpu), JOBS (default nproc)
 set -uo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 BUILD="${CARF_BUILD_DIR:-$ROOT/build-gpu}"
-LOG="${OUT:-$ROOT/docs/bench}/gpu_check.log"
-mkdir -p "$(dirname "$LOG")"
+DEST="${OUT:-$ROOT/docs/bench}"
+LOG="$DEST/gpu_check.log"
+mkdir -p "$DEST"
 exec > >(tee "$LOG") 2>&1
+start=$(date +%s)
+status=()
 
-echo "== device"
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv || echo "nvidia-smi unavailable"
-echo "== build (CUDA on)"
-GEN=()
-if command -v ninja > /dev/null; then GEN=(-G Ninja); fi
-cmake -S "$ROOT" -B "$BUILD" "${GEN[@]}" -DCMAKE_BUILD_TYPE=Release -DCARF_WITH_CUDA=ON || exit 1
-cmake --build "$BUILD" -j "$(nproc)" || exit 1
-echo "== device selection"
-ctest --test-dir "$BUILD" -R '^core$' --output-on-failure
-echo "== GPU tests and CPU-vs-CUDA parity (label gpu)"
-ctest --test-dir "$BUILD" -L gpu --output-on-failure || echo "gpu tests: failures above"
-echo "== benchmarks with a CUDA variant"
-for bench in "$ROOT"/scripts/bench_*.sh; do
-  if grep -q -- "--device" "$bench"; then
-    echo "-- $(basename "$bench")"
-    CARF_DEVICE=cuda bash "$bench" "$BUILD" || echo "$(basename "$bench") failed"
-  fi
-done
-echo "== done"
+echo "== device ($(date -u +%Y-%m-%dT%H:%MZ))"
+nvidia-smi --query-gpu=name,memory.total,driver_version,compute_cap --format=csv || echo "nvidia-smi unavailable"
+if [[ -x "$ROOT/gpu_bundle/bin/test_cuda_parity" ]]; then
+  BIN="$ROOT/gpu_bundle/bin"
+  export LD_LIBRARY_PATH="$ROOT/gpu_bundle/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+  echo "== executables from gpu_bundle/ (commit $(cat "$ROOT/gpu_bundle/commit" 2> /dev/null || echo '?'))"
+else
+  echo "== build (CUDA on, this card's architecture)"
+  GEN=()
+  if command -v ninja > /dev/null; then GEN=(-G Ninja); fi
+  ARCH="$(nvidia-smi --query-gpu=compute_cap --format=csv,noheader 2> /dev/null | head -n1 | tr -d '. ')"
+  ARCH_FLAG=()
+  if [[ -n "$ARCH" ]]; then ARCH_FLAG=(-DCMAKE_CUDA_ARCHITECTURES="$ARCH"); fi
+  cmake -S "$ROOT" -B "$BUILD" "${GEN[@]}" -DCMAKE_BUILD_TYPE=Release -DCARF_WITH_CUDA=ON "${ARCH_FLAG[@]}" || exit 1
+  cmake --build "$BUILD" -j "${JOBS:-$(nproc)}" \
+    --target test_cuda_parity test_cuda_pretrain carf_bench_raster_cuda carf_bench_train_cuda || exit 1
+  BIN="$BUILD/bin"
+  echo "build: $(( $(date +%s) - start )) s"
+fi
+
+run() {  # name, command...
+  local name="$1"
+  shift
+  local t0
+  t0=$(date +%s)
+  if "$@"; then status+=("$name|pass|$(( $(date +%s) - t0 )) s"); else status+=("$name|FAIL|$(( $(date +%s) - t0 )) s"); fi
+}
+echo "== GPU tests: the rasterizer against the CPU"
+run "cuda_parity" "$BIN/test_cuda_parity"
+echo "== GPU tests: the pretraining against the CPU"
+run "cuda_pretrain" "$BIN/test_cuda_pretrain"
+echo "== benchmarks"
+run "bench_raster_cuda" "$BIN/carf_bench_raster_cuda" --runs 10 --json "$DEST/raster_cuda.json"
+run "bench_train_cuda" "$BIN/carf_bench_train_cuda" --steps 200 --cpu-steps 1 --json "$DEST/train_cuda.json"
+
+echo "== summary ($(( $(date +%s) - start )) s in all)"
+printf '%-20s %-6s %s\n' "check" "result" "time"
+for row in "${status[@]}"; do IFS='|' read -r a b c <<< "$row"; printf '%-20s %-6s %s\n' "$a" "$b" "$c"; done
+if [[ -f "$DEST/raster_cuda.json" ]]; then
+  python3 - "$DEST/raster_cuda.json" << 'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+print(f"rasterizer on {d['device']} (device-resident API, ms; targets: 1M RGB 1080p fwd+bwd <= 10, C=1 channel-only <= 50 %)")
+for r in d["rows"]:
+    print(f"  {r['case']:<16} {r['gaussians']:>8} {r['width']}x{r['height']}: fwd {r['device_forward_ms']:.2f}, "
+          f"fwd+bwd {r['device_forward_backward_ms']:.2f}, {r['context_mib'] + r['inputs_mib']:.0f} MiB")
+PY
+fi
+if [[ -f "$DEST/train_cuda.json" ]]; then
+  python3 - "$DEST/train_cuda.json" << 'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+print(f"pretraining {d['gaussians']} Gaussians at {d['width']}x{d['height']}: "
+      f"{d['gpu_steps_per_second']:.1f} steps/s on the GPU (target >= 40), {d['cpu_steps_per_second']:.3f} on the CPU")
+PY
+fi
+for row in "${status[@]}"; do [[ "$row" == *"|FAIL|"* ]] && exit 1; done
+exit 0

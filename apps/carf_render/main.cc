@@ -11,6 +11,7 @@
 
 #include "carf/core/app.h"
 #include "carf/core/device.h"
+#include "carf/splat/device_raster.h"
 #include "carf/core/error.h"
 #include "carf/splat/ply_io.h"
 #include "render_views.h"
@@ -65,9 +66,10 @@ int main(int argc, char** argv) {
     int exit_code = 0;
     if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;
     common.Apply();
-    // Only the CPU backend exists so far; "auto" falls back to it.
-    if (carf::ResolveDevice(device) == carf::Device::kCuda && device == "cuda")
-      throw carf::InputError("--device cuda: the CUDA rasterizer is not available yet; use --device cpu");
+    // auto: CUDA when the build has the rasterizer's backend and a device exists.
+    options.device = carf::ResolveDevice(device) == carf::Device::kCuda && carf::splat::DeviceRasterAvailable()
+                         ? carf::splat::RasterDevice::kCuda
+                         : carf::splat::RasterDevice::kCpu;
     options.background = ParseNumbers(background, 3, "--background");
     if (camera_flag.empty() && workspace.empty()) throw carf::InputError("give --workspace DIR or --camera W,H,fx,fy,cx,cy");
     if (!pose_flag.empty() && camera_flag.empty()) throw carf::InputError("--pose needs --camera");

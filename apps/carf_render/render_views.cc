@@ -28,6 +28,7 @@ int RenderViews(const splat::GaussianSet& gaussians, const splat::NamedCameras& 
   const splat::RasterInputs<float> inputs = splat::ShInputs(gaussians);
   splat::RasterOptions raster;
   raster.background = options.background;
+  raster.device = options.device;
   splat::RasterContext<float> ctx;  // reused across views
   splat::RasterOutput<float> out;
   int written = 0;

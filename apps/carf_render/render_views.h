@@ -9,6 +9,7 @@
 
 #include "carf/splat/gaussians.h"
 #include "carf/splat/raster_camera.h"
+#include "carf/splat/rasterizer.h"
 
 namespace carf::render {
 
@@ -17,6 +18,7 @@ namespace fs = std::filesystem;
 struct RenderViewsOptions {
   fs::path out_dir;
   std::vector<double> background = {0, 0, 0};  // RGB in [0, 1]
+  splat::RasterDevice device = splat::RasterDevice::kCpu;
   bool write_depth = false;  // <name>.depth.png: 16-bit, mean depth (depth/alpha) in millimetres, 0 = empty
   bool write_alpha = false;  // <name>.alpha.png: 8-bit accumulated alpha
 };

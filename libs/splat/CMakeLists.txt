@@ -2,12 +2,26 @@ carf_add_library(NAME splat
   SOURCES src/gaussians.cc src/ply_io.cc src/raster_camera.cc src/rasterizer.cc
           src/cpu/preprocess.cc src/cpu/binning.cc src/cpu/tiles.cc
           src/cpu/preprocess_backward.cc src/weight_cache.cc
+  # The CUDA backend (docs/splat.md), compiled whenever nvcc is found.
+  CUDA_SOURCES src/cuda/preprocess.cu src/cuda/binning.cu src/cuda/forward.cu
+               src/cuda/backward.cu src/cuda/preprocess_backward.cu src/cuda/rasterizer_cuda.cu
   DEPS carf::core carf::colmap Eigen3::Eigen)
+if(CARF_CUDA_ENABLED)
+  # The shared math headers call std:: functions and constexpr helpers from
+  # host-device code.
+  target_compile_options(carf_splat PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr>)
+  target_link_libraries(carf_splat PUBLIC ${CARF_CUDART})
+endif()
 
 # Benchmark of the rasterizer (scripts/bench_raster.sh runs it).
 carf_add_app(NAME carf_bench_raster SOURCES bench/bench_raster.cc DEPS carf::splat CLI11::CLI11 nlohmann_json::nlohmann_json)
 # The naive reference rasterizer of the tests is the yardstick.
 target_include_directories(carf_bench_raster PRIVATE ${CMAKE_SOURCE_DIR}/tests/splat)
+if(CARF_CUDA_ENABLED)
+  # The CUDA rasterizer's benchmark (scripts/bench_raster_cuda.sh, run by scripts/gpu_check.sh).
+  carf_add_app(NAME carf_bench_raster_cuda SOURCES bench/bench_raster_cuda.cc
+               DEPS carf::splat CLI11::CLI11 nlohmann_json::nlohmann_json ${CARF_CUDART})
+endif()
 
 # The tile loops are written branch-free; GCC if-converts (and so vectorises)
 # their float selects only when it may assume that comparisons do not trap.

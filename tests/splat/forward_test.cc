@@ -6,8 +6,10 @@
 #include <cstdio>
 #include <string>
 
+#include "carf/core/device.h"
 #include "carf/core/error.h"
 #include "carf/splat/math/compositing.h"
+#include "carf/splat/device_raster.h"
 #include "carf/splat/rasterizer.h"
 #include "cpu/cpu_rasterizer.h"
 #include "reference_rasterizer.h"
@@ -258,8 +260,12 @@ TEST(RasterForward, RejectsBadInputs) {
   bad.fx = 0;
   EXPECT_THROW(RasterizeForward(ShInputs(g), bad, {}, &ctx, &out), InputError);
   opt.background.clear();
-  opt.device = RasterDevice::kCuda;
-  EXPECT_THROW(RasterizeForward(ShInputs(g), cam, opt, &ctx, &out), InputError);
+  opt.device = RasterDevice::kCuda;  // refused without a backend or a device (cuda_parity_test.cc has the rest)
+  if (CudaDeviceCount() == 0) EXPECT_THROW(RasterizeForward(ShInputs(g), cam, opt, &ctx, &out), InputError);
+  if (!DeviceRasterAvailable()) {
+    DeviceRasterOutput device;
+    EXPECT_THROW(RasterizeForwardOnDevice(ShInputs(g), cam, {}, &ctx, &device), InputError);
+  }
 }
 
 }  // namespace

@@ -200,6 +200,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
   eval_raster.background = po.train.background;
   eval_raster.render_depth = false;
   auto save_checkpoint = [&] {
+    SyncTrainerState(&scratch, &state);
     WriteCheckpoint(state, ckpt_options, result.checkpoint_path);
     WriteFileAtomic(ws.Path(kCheckpointLog), std::string(kLogHeader) + log_rows);
     KillPoint("checkpoint.written");
@@ -240,6 +241,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
     if (options.on_step) options.on_step(report, elapsed());
     if (std::find(po.eval_steps.begin(), po.eval_steps.end(), state.step) != po.eval_steps.end() &&
         state.step < po.train.steps) {
+      SyncTrainerState(&scratch, &state);
       evaluations.push_back(Evaluate(views, state, eval_raster, nullptr));
       log::Info("step {}: held-out PSNR {:.2f} dB, SSIM {:.4f}", state.step, evaluations.back().mean_psnr,
                 evaluations.back().mean_ssim);
@@ -248,6 +250,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
       save_checkpoint();
     }
   }
+  SyncTrainerState(&scratch, &state);
   result.final_step = state.step;
   result.num_gaussians = state.gaussians.size();
   if (result.interrupted) {

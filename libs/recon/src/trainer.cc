@@ -10,6 +10,10 @@
 #include "carf/core/error.h"
 #include "carf/core/thread_pool.h"
 #include "carf/recon/image_loss.h"
+#include "carf/splat/device_raster.h"
+#if defined(CARF_WITH_CUDA)
+#include "device_trainer.h"
+#endif
 
 namespace carf::recon {
 
@@ -52,8 +56,24 @@ size_t NextTrainView(size_t num_views, TrainerState* state) {
   return state->view_order[state->view_cursor++];
 }
 
+void SyncTrainerState(TrainScratch* scratch, TrainerState* state) {
+#if defined(CARF_WITH_CUDA)
+  detail::SyncFromDevice(scratch, state);
+#else
+  (void)scratch;
+  (void)state;
+#endif
+}
+
 StepReport TrainStep(const TrainOptions& o, double extent, const splat::RasterCamera& camera,
                      const ViewImage& target, TrainerState* state, TrainScratch* scratch) {
+#if defined(CARF_WITH_CUDA)
+  if (scratch->raster.device == splat::RasterDevice::kCuda) {
+    if (!splat::DeviceRasterAvailable())
+      ThrowInput("pretraining: no usable CUDA device on this machine; use --device cpu");
+    return detail::TrainStepCuda(o, extent, camera, target, state, scratch);
+  }
+#endif
   splat::GaussianSet& g = state->gaussians;
   CARF_ASSERT(target.width == camera.width && target.height == camera.height);
   CARF_ASSERT(g.size() > 0);

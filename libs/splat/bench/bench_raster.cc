@@ -32,11 +32,16 @@
 #include "carf/splat/ply_io.h"
 #include "carf/splat/rasterizer.h"
 #include "carf/splat/weight_cache.h"
+#include "bench_scene.h"
 #include "reference_rasterizer.h"
 
 namespace {
 
 using namespace carf::splat;
+using bench::BenchCamera;
+using bench::BenchScene;
+using bench::Median;
+using bench::PixelGradients;
 
 std::vector<int> ParseList(const std::string& s) {
   std::vector<int> v;
@@ -49,65 +54,6 @@ std::vector<int> ParseList(const std::string& s) {
 using Clock = std::chrono::steady_clock;
 
 double ms(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
-
-// The fixed pseudo-random dL/dpixel of every measurement: n values in [-1, 1).
-std::vector<float> PixelGradients(size_t n) {
-  std::vector<float> v(n);
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<float> u(-1, 1);
-  for (float& x : v) x = u(rng);
-  return v;
-}
-
-RasterCamera BenchCamera(int size) {
-  RasterCamera c;
-  c.width = c.height = size;
-  c.fx = c.fy = 0.8 * size;  // about 64 degrees field of view
-  c.cx = c.cy = 0.5 * size;
-  return c;
-}
-
-// footprint_sigma: the 30 px^2 is the area of the k-sigma ellipse (1 = the
-// issue's reading used for the main table; 3 = the splat's drawn extent).
-GaussianSet BenchScene(int n, unsigned seed, double footprint_sigma = 1.0) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> u(0.0f, 1.0f);
-  std::normal_distribution<float> normal(0.0f, 1.0f);
-  GaussianSet g;
-  g.sh_degree = 3;
-  g.num_extra = 1;
-  g.Resize(n);
-  // Box: z in [3, 8], |x|, |y| <= 0.55 z_min (inside the view at every depth).
-  // At 512 px, f = 409.6: a Gaussian with sigma s at depth z covers
-  // pi (f s / z)^2 px^2 at 1 sigma; median depth 5.5 -> s = 0.0413 for 30 px^2.
-  const float s_median = std::sqrt(30.0f / 3.14159265f) * 5.5f / 409.6f / static_cast<float>(footprint_sigma);
-  for (int i = 0; i < n; ++i) {
-    g.means[i * 3 + 0] = (u(rng) * 2 - 1) * 1.65f;
-    g.means[i * 3 + 1] = (u(rng) * 2 - 1) * 1.65f;
-    g.means[i * 3 + 2] = 3.0f + 5.0f * u(rng);
-    // Anisotropic: per-axis factors around the median, geometric mean 1.
-    const float a = std::exp(0.4f * normal(rng)), b = std::exp(0.4f * normal(rng));
-    g.log_scales[i * 3 + 0] = std::log(s_median * a);
-    g.log_scales[i * 3 + 1] = std::log(s_median * b);
-    g.log_scales[i * 3 + 2] = std::log(s_median / std::sqrt(a * b));
-    float q[4], n2 = 0;
-    for (float& v : q) {
-      v = normal(rng);
-      n2 += v * v;
-    }
-    for (int k = 0; k < 4; ++k) g.rotations[i * 4 + k] = q[k] / std::sqrt(n2);
-    const float op = 0.05f + 0.9f * u(rng);
-    g.logit_opacities[i] = std::log(op / (1 - op));
-    for (int k = 0; k < 48; ++k) g.sh[i * 48 + k] = (k < 3 ? 1.0f : 0.2f) * (u(rng) * 2 - 1);
-    g.extra[i] = u(rng) * 4 - 2;
-  }
-  return g;
-}
-
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
 
 struct Result {
   int gaussians = 0, size = 0, channels = 0, runs = 0;

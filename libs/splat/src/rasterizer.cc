@@ -1,10 +1,17 @@
-// Validation and dispatch of the rasterizer; the stages live in cpu/.
+// Validation and dispatch of the rasterizer; the stages live in cpu/ and,
+// in builds with CUDA, cuda/.
 #include "carf/splat/rasterizer.h"
 
+#include <type_traits>
+
 #include "carf/core/error.h"
+#include "carf/splat/device_raster.h"
 #include "carf/splat/math/compositing.h"
 #include "carf/splat/math/sh.h"
 #include "cpu/cpu_rasterizer.h"
+#if defined(CARF_WITH_CUDA)
+#include "cuda/cuda_rasterizer.h"
+#endif
 
 namespace carf::splat {
 
@@ -62,22 +69,29 @@ std::vector<T> Background(const RasterOptions& options, int channels) {
   return bg;
 }
 
-void CheckDevice(const RasterOptions& options) {
-  if (options.device == RasterDevice::kCuda)
-    throw InputError("rasterizer: the CUDA backend is not available in this build; use --device cpu");
+// Whether this call runs on the CUDA backend: InputError when it was asked
+// for and cannot (no backend in this build, no device, or double precision).
+template <typename T>
+bool UseCuda(const RasterOptions& options) {
+  if (options.device != RasterDevice::kCuda) return false;
+#if defined(CARF_WITH_CUDA)
+  if (!std::is_same_v<T, float>) ThrowInput("rasterizer: the CUDA backend renders in float only; use --device cpu");
+  if (!cuda::DeviceUsable()) ThrowInput("rasterizer: no usable CUDA device on this machine; use --device cpu");
+  return true;
+#else
+  ThrowInput("rasterizer: the CUDA backend is not available in this build; use --device cpu");
+#endif
 }
 
-}  // namespace
-
+// Validation and the context's shape fields, shared by both backends and
+// the device-resident API; returns the background (C values).
 template <typename T>
-void RasterizeForward(const RasterInputs<T>& inputs, const RasterCamera& camera, const RasterOptions& options,
-                      RasterContext<T>* ctx, RasterOutput<T>* out) {
-  CARF_ASSERT(ctx != nullptr && out != nullptr);
+std::vector<T> BeginForward(const RasterInputs<T>& inputs, const RasterCamera& camera, const RasterOptions& options,
+                            RasterContext<T>* ctx) {
   inputs.Check();
   camera.Check();
-  CheckDevice(options);
   const int C = inputs.channels();
-  const std::vector<T> bg = Background<T>(options, C);
+  std::vector<T> bg = Background<T>(options, C);
   ctx->width = camera.width;
   ctx->height = camera.height;
   ctx->tiles_x = (camera.width + kTileSize - 1) / kTileSize;
@@ -86,6 +100,41 @@ void RasterizeForward(const RasterInputs<T>& inputs, const RasterCamera& camera,
   ctx->num_gaussians = inputs.num_gaussians;
   ctx->view = cpu::MakeView<T>(camera);
   ctx->render_depth = options.render_depth;
+  ctx->forward_device = options.device;
+  return bg;
+}
+
+template <typename T>
+void BeginBackward(const RasterInputs<T>& inputs, const RasterCamera& camera, const RasterOptions& options,
+                   const RasterOutputGrads<T>& output_grads, const RasterContext<T>& ctx) {
+  inputs.Check();
+  if (ctx.forward_device != options.device)
+    throw InternalError("rasterizer: backward on another device than its forward pass");
+  if (ctx.num_gaussians != inputs.num_gaussians || ctx.width != camera.width || ctx.height != camera.height ||
+      ctx.channels != inputs.channels())
+    throw InternalError("rasterizer: backward called with inputs that do not match the forward pass");
+  if (!output_grads.image) ThrowInput("rasterizer: backward needs the image gradient");
+}
+
+}  // namespace
+
+template <typename T>
+void RasterizeForward(const RasterInputs<T>& inputs, const RasterCamera& camera, const RasterOptions& options,
+                      RasterContext<T>* ctx, RasterOutput<T>* out) {
+  CARF_ASSERT(ctx != nullptr && out != nullptr);
+  const bool cuda = UseCuda<T>(options);
+  const std::vector<T> bg = BeginForward(inputs, camera, options, ctx);
+#if defined(CARF_WITH_CUDA)
+  if constexpr (std::is_same_v<T, float>) {
+    if (cuda) {
+      DeviceRasterOutput device;
+      cuda::ForwardCuda(inputs, false, options, bg.data(), ctx, &device);
+      cuda::DownloadOutput(device, inputs.num_gaussians, out);
+      return;
+    }
+  }
+#endif
+  (void)cuda;
   cpu::PreprocessCpu(inputs, ctx);
   cpu::BinGaussiansCpu(ctx);
   const T* colors = inputs.sh ? ctx->colors.data() : inputs.features;
@@ -97,12 +146,19 @@ template <typename T>
 void RasterizeBackward(const RasterInputs<T>& inputs, const RasterCamera& camera, const RasterOptions& options,
                        const RasterOutputGrads<T>& output_grads, RasterContext<T>* ctx, RasterGradients<T>* grads) {
   CARF_ASSERT(ctx != nullptr && grads != nullptr);
-  inputs.Check();
-  CheckDevice(options);
-  if (ctx->num_gaussians != inputs.num_gaussians || ctx->width != camera.width || ctx->height != camera.height ||
-      ctx->channels != inputs.channels())
-    throw InternalError("rasterizer: backward called with inputs that do not match the forward pass");
-  if (!output_grads.image) ThrowInput("rasterizer: backward needs the image gradient");
+  const bool cuda = UseCuda<T>(options);
+  BeginBackward(inputs, camera, options, output_grads, *ctx);
+#if defined(CARF_WITH_CUDA)
+  if constexpr (std::is_same_v<T, float>) {
+    if (cuda) {
+      DeviceRasterGradients device;
+      cuda::BackwardCuda(inputs, false, options, output_grads, ctx, &device);
+      cuda::DownloadGradients(device, inputs, grads);
+      return;
+    }
+  }
+#endif
+  (void)cuda;
   const std::vector<T> bg = Background<T>(options, ctx->channels);
   const T* colors = inputs.sh ? ctx->colors.data() : inputs.features;
   if (options.channel_grads_only) {
@@ -112,6 +168,48 @@ void RasterizeBackward(const RasterInputs<T>& inputs, const RasterCamera& camera
   }
   cpu::RenderTilesBackwardCpu(colors, bg.data(), output_grads, ctx);
   cpu::PreprocessBackwardCpu(inputs, ctx, grads);
+}
+
+bool DeviceRasterAvailable() {
+#if defined(CARF_WITH_CUDA)
+  return cuda::DeviceUsable();
+#else
+  return false;
+#endif
+}
+
+void RasterizeForwardOnDevice(const RasterInputs<float>& inputs, const RasterCamera& camera,
+                              const RasterOptions& options, RasterContext<float>* ctx, DeviceRasterOutput* out) {
+  CARF_ASSERT(ctx != nullptr && out != nullptr);
+  RasterOptions o = options;
+  o.device = RasterDevice::kCuda;
+  UseCuda<float>(o);
+  const std::vector<float> bg = BeginForward(inputs, camera, o, ctx);
+#if defined(CARF_WITH_CUDA)
+  cuda::ForwardCuda(inputs, true, o, bg.data(), ctx, out);
+#endif
+}
+
+void RasterizeBackwardOnDevice(const RasterInputs<float>& inputs, const RasterCamera& camera,
+                               const RasterOptions& options, const RasterOutputGrads<float>& output_grads,
+                               RasterContext<float>* ctx, DeviceRasterGradients* grads) {
+  CARF_ASSERT(ctx != nullptr && grads != nullptr);
+  RasterOptions o = options;
+  o.device = RasterDevice::kCuda;
+  UseCuda<float>(o);
+  BeginBackward(inputs, camera, o, output_grads, *ctx);
+#if defined(CARF_WITH_CUDA)
+  cuda::BackwardCuda(inputs, true, o, output_grads, ctx, grads);
+#endif
+}
+
+size_t DeviceRasterBytes(const RasterContext<float>& ctx) {
+#if defined(CARF_WITH_CUDA)
+  return cuda::StateBytes(ctx);
+#else
+  (void)ctx;
+  return 0;
+#endif
 }
 
 template struct RasterInputs<float>;

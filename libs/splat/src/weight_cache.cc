@@ -57,6 +57,8 @@ void BackwardRows(const CompositingWeights& w, const float* dimage, int runtime_
 
 void CaptureCompositingWeights(const RasterContext<float>& ctx, CompositingWeights* w) {
   CARF_ASSERT(w != nullptr);
+  if (ctx.forward_device != RasterDevice::kCpu)
+    ThrowInput("compositing weights: captured from CPU forward passes only; render the view with --device cpu");
   const size_t pixels = static_cast<size_t>(ctx.width) * ctx.height;
   if (pixels == 0 || ctx.num_contrib.size() != pixels || ctx.tile_masks.size() != ctx.tile_lists.size())
     throw InternalError("compositing weights: the context holds no forward pass");

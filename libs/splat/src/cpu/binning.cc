@@ -8,7 +8,7 @@
 #include <cstring>
 
 #include "carf/core/thread_pool.h"
-#include "carf/splat/math/compositing.h"
+#include "carf/splat/math/gaussian_preprocess.h"
 #include "cpu/cpu_rasterizer.h"
 
 namespace carf::splat::cpu {
@@ -51,18 +51,11 @@ void BinGaussiansCpu(RasterContext<T>* ctx) {
   pool.ParallelForChunks(0, static_cast<std::ptrdiff_t>(n), [&](std::ptrdiff_t begin, std::ptrdiff_t end, int) {
     for (std::ptrdiff_t id = begin; id < end; ++id) {
       int* b = &bins[id * 4];
-      b[0] = b[1] = b[2] = b[3] = 0;
-      if (ctx->radii[id] <= 0) continue;
-      const int* r = &ctx->rects[id * 4];
-      const int* f = &ctx->footprints[id * 4];
-      if (f[2] <= f[0] || f[3] <= f[1]) continue;
-      const int b0 = std::max(r[0], f[0] / kTileSize), b1 = std::max(r[1], f[1] / kTileSize);
-      const int b2 = std::min(r[2], (f[2] - 1) / kTileSize + 1), b3 = std::min(r[3], (f[3] - 1) / kTileSize + 1);
-      if (b2 <= b0 || b3 <= b1) continue;
-      b[0] = b0;
-      b[1] = b1;
-      b[2] = b2;
-      b[3] = b3;
+      if (ctx->radii[id] <= 0) {
+        b[0] = b[1] = b[2] = b[3] = 0;
+        continue;
+      }
+      BinRect(&ctx->rects[id * 4], &ctx->footprints[id * 4], b);
     }
   }, 4096);
   std::vector<uint32_t>& ids = ctx->sorted_ids;

@@ -1,11 +1,11 @@
-// Per-Gaussian backward of the projection. Work maps to threads as chunks of
+// Per-Gaussian backward of the projection (math/gaussian_preprocess.h). Work maps to threads as chunks of
 // Gaussians; each reduces its own records over the slot buffers and writes
 // only its own gradient entries: no hazards.
 #include <algorithm>
 #include <cmath>
 
 #include "carf/core/thread_pool.h"
-#include "carf/splat/math/sh.h"
+#include "carf/splat/math/gaussian_preprocess.h"
 #include "cpu/cpu_rasterizer.h"
 
 namespace carf::splat::cpu {
@@ -45,12 +45,10 @@ template <typename T>
 void ChannelBackward(const RasterInputs<T>& in, const RasterContext<T>& ctx, size_t i, const T* dcolor,
                      T* channel_grads, int per_gaussian, T dmean[3]) {
   if (in.sh) {
-    T dir[3];
-    const T dist = ViewDirection(in.means + i * 3, ctx.view.center, dir);
     bool cl[3];
     for (int c = 0; c < 3; ++c) cl[c] = ctx.rgb_clamped[i * 3 + c] != 0;
-    ShToRgbBackward(in.sh_degree, dir, dist, in.sh + i * per_gaussian, cl, dcolor, channel_grads + i * per_gaussian,
-                    dmean);
+    GaussianColorBackward(ctx.view, in.sh_degree, in.means + i * 3, in.sh + i * per_gaussian, cl, dcolor,
+                          channel_grads + i * per_gaussian, dmean);
   } else {
     std::copy_n(dcolor, per_gaussian, channel_grads + i * per_gaussian);
   }
@@ -100,42 +98,18 @@ void PreprocessBackwardCpu(const RasterInputs<T>& in, RasterContext<T>* ctx, Ras
         continue;
       }
       ReduceSlots(*ctx, rank, record, slot_size, slots, r);
-      const T* p = in.means + i * 3;
       T dmean[3] = {T(0), T(0), T(0)};
-      // Opacity.
-      const T op = ctx->conic_opacity[i * 4 + 3];
-      grads->logit_opacities[i] = r[kGOpacity] * op * (T(1) - op);
-      // Channels.
       ChannelBackward(in, *ctx, i, &r[kGColor], channel_grads, channel_values, dmean);
-      // Geometry: recompute the forward quantities.
-      T tc[3], qn[4], R[9], s[3], Sigma[9], J[6], Tm[6], cov2[3];
-      TransformToCamera(view, p, tc);
-      const T qnorm = NormalizeQuaternion(in.rotations + i * 4, qn);
-      RotationFromUnitQuaternion(qn, R);
-      for (int a = 0; a < 3; ++a) s[a] = std::exp(in.log_scales[i * 3 + a]);
-      Covariance3D(s, R, Sigma);
-      bool clamped[2];
-      EwaJacobian(view, tc, J, clamped);
-      ProjectCovariance(view, J, Sigma, Tm, cov2);
-
-      const T dmean2d[2] = {r[kGMeanX], r[kGMeanY]};
-      grads->means2d[i * 2] = dmean2d[0];
-      grads->means2d[i * 2 + 1] = dmean2d[1];
-      T dt[3] = {T(0), T(0), r[kGDepth]};
-      ProjectMeanBackward(view, tc, dmean2d, dt);
-      const T dconic[3] = {r[kGConicA], r[kGConicB], r[kGConicC]};
-      T dcov2[3], dSigma[9], dJ[6];
-      ConicBackward(cov2, dconic, dcov2);
-      ProjectCovarianceBackward(view, Tm, Sigma, dcov2, dSigma, dJ);
-      EwaJacobianBackward(view, tc, clamped, dJ, dt);
-      for (int j = 0; j < 3; ++j)
-        dmean[j] += view.R[0 * 3 + j] * dt[0] + view.R[1 * 3 + j] * dt[1] + view.R[2 * 3 + j] * dt[2];
+      const ProjectedGradient<T> pg = {{r[kGMeanX], r[kGMeanY]},
+                                       {r[kGConicA], r[kGConicB], r[kGConicC]},
+                                       r[kGOpacity],
+                                       r[kGDepth]};
+      grads->means2d[i * 2] = pg.mean2d[0];
+      grads->means2d[i * 2 + 1] = pg.mean2d[1];
+      ProjectGaussianBackward(view, in.means + i * 3, in.log_scales + i * 3, in.rotations + i * 4,
+                              ctx->conic_opacity[i * 4 + 3], pg, dmean, &grads->log_scales[i * 3],
+                              &grads->rotations[i * 4], &grads->logit_opacities[i]);
       for (int j = 0; j < 3; ++j) grads->means[i * 3 + j] = dmean[j];
-      T ds[3], dR[9], dq[4];
-      Covariance3DBackward(s, R, dSigma, ds, dR);
-      for (int a = 0; a < 3; ++a) grads->log_scales[i * 3 + a] = ds[a] * s[a];
-      RotationFromUnitQuaternionBackward(qn, dR, dq);
-      NormalizeQuaternionBackward(qn, qnorm, dq, &grads->rotations[i * 4]);
     }
   }, 256);
 }

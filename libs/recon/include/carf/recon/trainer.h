@@ -18,6 +18,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "carf/recon/adam.h"
@@ -49,8 +50,18 @@ struct TrainScratch {
   splat::RasterOutput<float> output;
   splat::RasterGradients<float> grads;
   std::vector<float> image_grad;
-  splat::RasterOptions raster;
+  splat::RasterOptions raster;  // raster.device = kCuda: the steps run on the GPU (below)
+  // The GPU's copy of the state's arrays while training on CUDA (device_trainer.cc).
+  std::shared_ptr<void> device;
 };
+
+// With scratch.raster.device = kCuda, TrainStep keeps the parameters, the Adam
+// moments and the densification statistics on the GPU between steps: the
+// scalars of `state` (step, random engine, view order, Adam step counts) are
+// current after every step, its arrays only after this call. Call it before
+// reading or saving them (evaluation, checkpoints, the final model); a no-op
+// when nothing is on the device. Training continues from either copy.
+void SyncTrainerState(TrainScratch* scratch, TrainerState* state);
 
 struct StepReport {
   int64_t step = 0;

@@ -33,6 +33,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "carf/splat/gaussians.h"
@@ -150,6 +151,10 @@ struct RasterContext {
   std::vector<T> final_transmittance;  // H x W
   std::vector<uint32_t> num_contrib;   // H x W: Gaussians of the tile list walked up to the last contributor
   std::vector<T> slot_grads;           // backward: slots x ranks x (7 + C)
+  // The device the forward ran on (its backward must run there too) and the
+  // CUDA backend's device buffers (cuda/raster_state.h), created on its first use.
+  RasterDevice forward_device = RasterDevice::kCpu;
+  std::shared_ptr<void> device_state;
 };
 
 // Renders. `context` receives what the backward needs; `output` is resized.

@@ -1,0 +1,92 @@
+// Pretraining throughput on the GPU (scripts/gpu_check.sh runs it): steps/s
+// of TrainStep on CUDA for a seeded scene of N Gaussians at W x H (default
+// 1M at 1296 x 968, about 1.25 MP: issue 21's target of >= 40 steps/s),
+// against a few CPU steps of the same scene side by side. The target image
+// is a render of the scene itself with its colours perturbed, so the loss
+// and every gradient are non-trivial; densification is off (a throughput
+// figure for a fixed N, as in the rasterizer benchmark).
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <chrono>
+#include <random>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "bench_scene.h"
+#include "carf/core/app.h"
+#include "carf/core/error.h"
+#include "carf/core/files.h"
+#include "carf/recon/trainer.h"
+#include "carf/splat/device_raster.h"
+
+namespace {
+
+using namespace carf;
+using Clock = std::chrono::steady_clock;
+
+double StepsPerSecond(splat::RasterDevice device, const recon::TrainOptions& o, const splat::GaussianSet& initial,
+                      const splat::RasterCamera& cam, const recon::ViewImage& target, int steps) {
+  recon::TrainerState state;
+  state.Initialise(initial, 0);
+  recon::TrainScratch scratch;
+  scratch.raster.device = device;
+  recon::TrainStep(o, 5.0, cam, target, &state, &scratch);  // warm-up: allocations, upload
+  const auto t0 = Clock::now();
+  for (int i = 0; i < steps; ++i) recon::TrainStep(o, 5.0, cam, target, &state, &scratch);
+  recon::SyncTrainerState(&scratch, &state);  // the steps' results on the host, as a stage would need
+  const double s = std::chrono::duration<double>(Clock::now() - t0).count();
+  return steps / s;
+}
+
+int Run(int argc, char** argv) {
+  CLI::App app{"Pretraining throughput on the GPU"};
+  int gaussians = 1000000, width = 1296, height = 968, steps = 200, cpu_steps = 2;
+  std::string json;
+  app.add_option("--gaussians", gaussians, "Scene size")->capture_default_str();
+  app.add_option("--width", width, "Image width")->capture_default_str();
+  app.add_option("--height", height, "Image height")->capture_default_str();
+  app.add_option("--steps", steps, "Timed GPU steps")->capture_default_str();
+  app.add_option("--cpu-steps", cpu_steps, "Timed CPU steps (0: none)")->capture_default_str();
+  app.add_option("--json", json, "Write results as JSON here");
+  int exit_code = 0;
+  if (!ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;
+  if (!splat::DeviceRasterAvailable()) ThrowInput("no usable CUDA device (or no CUDA backend in this build)");
+  const splat::GaussianSet scene =
+      splat::bench::BenchScene(gaussians, 42, 1.0, static_cast<float>(width) / height);
+  const splat::RasterCamera cam = splat::bench::BenchCamera(width, height);
+  // Target: the scene with its SH perturbed, rendered once.
+  splat::GaussianSet perturbed = scene;
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<float> u(-0.1f, 0.1f);
+  for (float& v : perturbed.sh) v += u(rng);
+  splat::RasterContext<float> ctx;
+  splat::RasterOutput<float> out;
+  splat::RasterOptions raster;
+  raster.device = splat::RasterDevice::kCuda;
+  raster.render_depth = false;
+  splat::RasterizeForward(splat::ShInputs(perturbed), cam, raster, &ctx, &out);
+  recon::ViewImage target;
+  target.width = width;
+  target.height = height;
+  target.rgb = out.image;
+  recon::TrainOptions o;
+  o.steps = 1 << 30;
+  o.densify_until = 0;  // fixed N
+  o.sh_degree_interval = 1 << 30;
+  const double gpu = StepsPerSecond(splat::RasterDevice::kCuda, o, scene, cam, target, steps);
+  const double cpu = cpu_steps > 0 ? StepsPerSecond(splat::RasterDevice::kCpu, o, scene, cam, target, cpu_steps) : 0;
+  fmt::print("pretraining, {} Gaussians at {}x{}: GPU {:.1f} steps/s ({:.2f} ms/step); CPU {:.3f} steps/s\n",
+             gaussians, width, height, gpu, 1000.0 / gpu, cpu);
+  if (!json.empty())
+    WriteFileAtomic(json, nlohmann::json{{"gaussians", gaussians}, {"width", width}, {"height", height},
+                                         {"gpu_steps_per_second", gpu}, {"cpu_steps_per_second", cpu},
+                                         {"gpu_steps", steps}, {"cpu_steps", cpu_steps}}
+                              .dump(2) + "\n");
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) { return carf::RunApp("carf_bench_train_cuda", [&] { return Run(argc, argv); }); }

@@ -1,0 +1,44 @@
+// Launchers of the pretraining's device kernels (internal; CUDA builds).
+// Host-visible: raw device pointers, no CUDA types. Each launches on the
+// default stream; the ones that return values synchronise.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+namespace carf::recon::cuda {
+
+// Scratch of DevicePhotometricLoss: planes of the blurred moments and
+// adjoints, and the sums (owned by the caller, grown as needed).
+struct LossScratch;
+LossScratch* NewLossScratch();
+void DeleteLossScratch(LossScratch* scratch);
+
+struct DeviceLossSums {
+  double ssim = 0, abs_sum = 0, sq_sum = 0;
+};
+
+// The photometric loss of image_loss.h on the device: grad (C x H x W) =
+// d/drendered of (1 - lambda) L1 + lambda (1 - SSIM); returns the SSIM mean
+// and the sums of |d| and d^2 (d = rendered - target), in double.
+DeviceLossSums DevicePhotometricLoss(int channels, int height, int width, const float* rendered,
+                                     const float* target, double ssim_lambda, float* grad, LossScratch* scratch);
+
+// One Adam step over n values (adam.h's update in float): step_dc for every
+// value, or, when period > 0, step_dc for value i with i % period < 3 and
+// step_rest for the others (the SH group: DC and higher coefficients).
+// step_* = lr / (1 - beta1^t); inv_sqrt_c2 = 1 / sqrt(1 - beta2^t).
+struct AdamScalarsF {
+  float b1, one_minus_b1, b2, one_minus_b2, inv_sqrt_c2, eps;
+};
+void DeviceAdam(size_t n, const AdamScalarsF& k, float step_dc, float step_rest, int period, const float* grads,
+                float* params, float* m, float* v);
+
+// DensifyStats::Accumulate on the device.
+void DeviceAccumulateStats(size_t n, const float* grad_means2d, const int* radii, int width, int height,
+                           float* grad_accum, int32_t* denom, float* max_radii);
+
+// Whether all n values are finite (synchronises).
+bool DeviceAllFinite(const float* values, size_t n);
+
+}  // namespace carf::recon::cuda

@@ -1,0 +1,80 @@
+// Element-wise pretraining kernels on the device: Adam (adam.h's update, in
+// float and in the same order of operations), the densification statistics
+// (densify.h's DensifyStats::Accumulate) and a finiteness test.
+//
+// Work mapping: one thread per value (Adam, finiteness) or per Gaussian
+// (statistics), blocks of 256; each thread writes only its own entries (the
+// finiteness flag is one word that any thread may set).
+#include "carf/core/cuda_memory.h"
+#include "cuda/device_kernels.h"
+
+namespace carf::recon::cuda {
+
+using carf::cuda::BlocksFor;
+using carf::cuda::DeviceBuffer;
+
+namespace {
+
+__global__ void AdamKernel(size_t n, AdamScalarsF k, float step_dc, float step_rest, int period,
+                           const float* __restrict__ g, float* __restrict__ p, float* __restrict__ m,
+                           float* __restrict__ v) {
+  const size_t i = blockIdx.x * static_cast<size_t>(blockDim.x) + threadIdx.x;
+  if (i >= n) return;
+  const float step = period > 0 && static_cast<int>(i % period) >= 3 ? step_rest : step_dc;
+  const float gi = g[i];
+  // __fmul_rn / __fadd_rn: no contraction into fused multiply-adds, the
+  // CPU's operations one by one.
+  const float mi = __fadd_rn(__fmul_rn(k.b1, m[i]), __fmul_rn(k.one_minus_b1, gi));
+  const float vi = __fadd_rn(__fmul_rn(k.b2, v[i]), __fmul_rn(k.one_minus_b2, __fmul_rn(gi, gi)));
+  m[i] = mi;
+  v[i] = vi;
+  const float denom = __fadd_rn(__fmul_rn(sqrtf(vi), k.inv_sqrt_c2), k.eps);
+  p[i] = __fsub_rn(p[i], __fmul_rn(step, __fdiv_rn(mi, denom)));
+}
+
+__global__ void StatsKernel(size_t n, const float* __restrict__ grad_means2d, const int* __restrict__ radii,
+                            float hw, float hh, float* __restrict__ grad_accum, int32_t* __restrict__ denom,
+                            float* __restrict__ max_radii) {
+  const size_t i = blockIdx.x * static_cast<size_t>(blockDim.x) + threadIdx.x;
+  if (i >= n || radii[i] <= 0) return;
+  const float gx = __fmul_rn(grad_means2d[2 * i], hw), gy = __fmul_rn(grad_means2d[2 * i + 1], hh);
+  grad_accum[i] += sqrtf(__fadd_rn(__fmul_rn(gx, gx), __fmul_rn(gy, gy)));
+  denom[i] += 1;
+  max_radii[i] = fmaxf(max_radii[i], static_cast<float>(radii[i]));
+}
+
+__global__ void FiniteKernel(const float* __restrict__ values, size_t n, unsigned* __restrict__ bad) {
+  const size_t i = blockIdx.x * static_cast<size_t>(blockDim.x) + threadIdx.x;
+  if (i >= n) return;
+  if ((__float_as_uint(values[i]) & 0x7f800000u) == 0x7f800000u) *bad = 1u;
+}
+
+}  // namespace
+
+void DeviceAdam(size_t n, const AdamScalarsF& k, float step_dc, float step_rest, int period, const float* grads,
+                float* params, float* m, float* v) {
+  if (n == 0) return;
+  AdamKernel<<<BlocksFor(n), 256>>>(n, k, step_dc, step_rest, period, grads, params, m, v);
+  CARF_CUDA_CHECK_LAUNCH("AdamKernel");
+}
+
+void DeviceAccumulateStats(size_t n, const float* grad_means2d, const int* radii, int width, int height,
+                           float* grad_accum, int32_t* denom, float* max_radii) {
+  if (n == 0) return;
+  StatsKernel<<<BlocksFor(n), 256>>>(n, grad_means2d, radii, 0.5f * width, 0.5f * height, grad_accum, denom,
+                                     max_radii);
+  CARF_CUDA_CHECK_LAUNCH("StatsKernel");
+}
+
+bool DeviceAllFinite(const float* values, size_t n) {
+  if (n == 0) return true;
+  static thread_local DeviceBuffer<unsigned> flag;
+  flag.Zero(1);
+  FiniteKernel<<<BlocksFor(n), 256>>>(values, n, flag.data());
+  CARF_CUDA_CHECK_LAUNCH("FiniteKernel");
+  unsigned bad = 0;
+  flag.Download(&bad, 1);
+  return bad == 0;
+}
+
+}  // namespace carf::recon::cuda

@@ -1,0 +1,129 @@
+// Front-to-back compositing on the device.
+//
+// Work mapping: one block of 16 x 16 threads per tile, one thread per pixel.
+// The tile's list (depth order) is walked in batches of 256 Gaussians that the
+// block's threads load together into shared memory; each thread then
+// composites the batch for its pixel, with the reference's rules
+// (math/compositing.h: the power guard, alpha = min(0.99, opacity exp),
+// skip below 1/255, stop before T would fall under 1e-4). A thread that has
+// stopped only helps load; the block leaves when all have stopped. Per pixel
+// it keeps the final transmittance and how far into the list its last
+// contributor was, for the backward.
+#include "carf/splat/math/compositing.h"
+#include "carf/splat/rasterizer.h"
+#include "cuda/raster_state.h"
+#include "cuda/tile_pixel.cuh"
+
+namespace carf::splat::cuda {
+namespace {
+
+constexpr int kBlock = kTileBlock;
+
+struct ForwardArgs {
+  int width, height, tiles_x, runtime_c;
+  bool render_depth;
+  const uint32_t* ranges;
+  const uint32_t* ids;
+  const float2* mean2d;
+  const float4* conic_opacity;
+  const float* depths;
+  const float* colors;  // N x C
+  const float* background;
+  float* image;
+  float* depth;
+  float* alpha;
+  float* final_transmittance;
+  uint32_t* last_contributor;
+};
+
+// kC > 0: that many channels, held in registers; 0: runtime_c (<= 32).
+template <int kC>
+__global__ void __launch_bounds__(kBlock) ForwardKernel(ForwardArgs a) {
+  constexpr int kAcc = kC > 0 ? kC : kMaxChannels;
+  const int C = kC > 0 ? kC : a.runtime_c;
+  const TilePixel t(a.tiles_x, a.width, a.height, a.ranges);
+  const int rank = t.rank;
+  const uint32_t begin = t.begin, end = t.end;
+
+  __shared__ uint32_t s_id[kBlock];
+  __shared__ float2 s_mean[kBlock];
+  __shared__ float4 s_conic[kBlock];
+  __shared__ float s_depth[kBlock];
+
+  bool done = !t.inside;
+  float trans = 1.0f, acc_depth = 0.0f;
+  float acc[kAcc];
+  for (int c = 0; c < kAcc; ++c) acc[c] = 0.0f;
+  uint32_t walked = 0, last = 0;
+  const float fx = static_cast<float>(t.px), fy = static_cast<float>(t.py);
+  for (uint32_t batch = begin; batch < end; batch += kBlock) {
+    if (__syncthreads_count(done) == kBlock) break;
+    const uint32_t k = batch + rank;
+    if (k < end) {
+      const uint32_t id = a.ids[k];
+      s_id[rank] = id;
+      s_mean[rank] = a.mean2d[id];
+      s_conic[rank] = a.conic_opacity[id];
+      s_depth[rank] = a.depths[id];
+    }
+    __syncthreads();
+    const int count = min(kBlock, static_cast<int>(end - batch));
+    for (int j = 0; !done && j < count; ++j) {
+      ++walked;
+      const float4 co = s_conic[j];
+      const float conic[3] = {co.x, co.y, co.z};
+      const float power = GaussianPower(conic, s_mean[j].x - fx, s_mean[j].y - fy);
+      if (power > 0.0f) continue;
+      const float alpha = fminf(float(kMaxAlpha), co.w * GaussianExp<float>(power));
+      if (alpha < float(kMinAlpha)) continue;
+      const float next = trans * (1.0f - alpha);
+      if (next < float(kMinTransmittance)) {
+        done = true;
+        continue;
+      }
+      const float* col = a.colors + static_cast<size_t>(s_id[j]) * C;
+      for (int c = 0; c < C; ++c) acc[c] += col[c] * alpha * trans;
+      acc_depth += s_depth[j] * alpha * trans;
+      trans = next;
+      last = walked;
+    }
+  }
+  if (!t.inside) return;
+  const size_t plane = t.plane, pix = t.pix;
+  for (int c = 0; c < C; ++c) a.image[c * plane + pix] = acc[c] + trans * a.background[c];
+  if (a.render_depth) a.depth[pix] = acc_depth;
+  a.alpha[pix] = 1.0f - trans;
+  a.final_transmittance[pix] = trans;
+  a.last_contributor[pix] = last;
+}
+
+}  // namespace
+
+void RenderForward(RasterState& s) {
+  const size_t plane = s.pixels();
+  const int C = s.channels;
+  ForwardArgs a;
+  a.width = s.width;
+  a.height = s.height;
+  a.tiles_x = s.tiles_x;
+  a.runtime_c = C;
+  a.render_depth = s.render_depth;
+  a.ranges = s.tile_ranges.data();
+  a.ids = s.ids_sorted.data();
+  a.mean2d = reinterpret_cast<const float2*>(s.mean2d.data());
+  a.conic_opacity = reinterpret_cast<const float4*>(s.conic_opacity.data());
+  a.depths = s.depths.data();
+  a.colors = s.channel_colors();
+  a.background = s.background.data();
+  a.image = s.image.Reserve(plane * C);
+  a.depth = s.depth.Reserve(s.render_depth ? plane : 1);
+  a.alpha = s.alpha.Reserve(plane);
+  a.final_transmittance = s.final_transmittance.Reserve(plane);
+  a.last_contributor = s.last_contributor.Reserve(plane);
+  if (plane == 0) return;
+  const dim3 grid(s.tiles_x, s.tiles_y), block(kTileSize, kTileSize);
+  ForChannelCount(C, [&](auto k) { ForwardKernel<decltype(k)::value><<<grid, block>>>(a); });
+  CARF_CUDA_CHECK_LAUNCH("ForwardKernel");
+}
+
+}  // namespace carf::splat::cuda
