@@ -1,10 +1,11 @@
 carf_add_library(NAME splat
   SOURCES src/gaussians.cc src/ply_io.cc src/raster_camera.cc src/rasterizer.cc
           src/cpu/preprocess.cc src/cpu/binning.cc src/cpu/tiles.cc
-          src/cpu/preprocess_backward.cc src/weight_cache.cc
+          src/cpu/preprocess_backward.cc src/weight_cache.cc src/device_weights.cc
   # The CUDA backend (docs/splat.md), compiled whenever nvcc is found.
   CUDA_SOURCES src/cuda/preprocess.cu src/cuda/binning.cu src/cuda/forward.cu
                src/cuda/backward.cu src/cuda/preprocess_backward.cu src/cuda/rasterizer_cuda.cu
+               src/cuda/weights.cu
   DEPS carf::core carf::colmap Eigen3::Eigen)
 if(CARF_CUDA_ENABLED)
   # The shared math headers call std:: functions and constexpr helpers from

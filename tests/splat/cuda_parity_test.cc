@@ -19,6 +19,7 @@
 #include "carf/core/device.h"
 #include "carf/core/error.h"
 #include "carf/splat/device_raster.h"
+#include "carf/splat/device_weights.h"
 #include "carf/splat/rasterizer.h"
 #include "carf/splat/weight_cache.h"
 #include "test_scenes.h"
@@ -284,6 +285,56 @@ TEST(CudaParity, DeviceResidentCallsEqualTheHostApi) {
   EXPECT_LT(RelativeError(ToHost(grads.means, n * 3), host.grads.means), 1e-5);
   EXPECT_LT(RelativeError(ToHost(grads.channels, g.sh.size()), host.grads.sh), 1e-5);
   EXPECT_LT(RelativeError(ToHost(grads.logit_opacities, n), host.grads.logit_opacities), 1e-5);
+}
+
+TEST(CudaParity, CapturedWeightsOnTheDeviceMatchTheCpu) {
+  CARF_REQUIRE_CUDA();
+  const RasterCamera cam = TestCamera(83, 61);
+  SceneOptions o;
+  o.num = 400;
+  o.num_extra = 4;
+  const GaussianSet g = RandomScene(cam, o, 77);
+  const RasterInputs<float> in = ExtraInputs(g);
+  RasterOptions cpu_opt, gpu_opt;
+  gpu_opt.device = RasterDevice::kCuda;
+  RasterContext<float> cpu_ctx, gpu_ctx;
+  RasterOutput<float> cpu_out, gpu_out;
+  RasterizeForward(in, cam, cpu_opt, &cpu_ctx, &cpu_out);
+  RasterizeForward(in, cam, gpu_opt, &gpu_ctx, &gpu_out);
+  CompositingWeights cpu_w;
+  CaptureCompositingWeights(cpu_ctx, &cpu_w);
+  DeviceCompositingWeights gpu_w;
+  CaptureCompositingWeightsOnDevice(gpu_ctx, &gpu_w);
+  EXPECT_GT(gpu_w.bytes(), 0u);
+  // The same pairs (up to a rare 1/255 or 1e-4 threshold decided the other
+  // way by float rounding) and weights.
+  const CompositingWeights host = gpu_w.ToHost();
+  ASSERT_EQ(host.offsets.size(), cpu_w.offsets.size());
+  EXPECT_NEAR(static_cast<double>(host.num_entries()), static_cast<double>(cpu_w.num_entries()),
+              1e-3 * cpu_w.num_entries());
+  // Products: the device's sparse render against the CPU's, and its backward.
+  const size_t plane = 83 * 61;
+  DeviceArray values(g.extra), image(std::vector<float>(plane * 4, 0.0f));
+  RenderWithWeightsOnDevice(gpu_w, values.ptr, 4, image.ptr);
+  std::vector<float> cpu_image;
+  RenderWithWeights(cpu_w, g.extra.data(), 4, &cpu_image);
+  EXPECT_LT(MaxAbsDiff(ToHost(image.ptr, plane * 4), cpu_image), 1e-4);
+  EXPECT_LT(MaxAbsDiff(ToHost(image.ptr, plane * 4), gpu_out.image), 1e-5);  // the forward's own image
+  const std::vector<float> dimage = RandomGrad(plane * 4, 41);
+  DeviceArray d_image(dimage), dvalues(std::vector<float>(g.extra.size(), 0.0f));
+  RenderWithWeightsBackwardOnDevice(gpu_w, d_image.ptr, 4, dvalues.ptr);
+  std::vector<float> cpu_dvalues;
+  WeightsBackwardScratch scratch;
+  RenderWithWeightsBackward(cpu_w, dimage.data(), 4, &cpu_dvalues, &scratch);
+  EXPECT_LT(RelativeError(ToHost(dvalues.ptr, g.extra.size()), cpu_dvalues), 1e-3);
+  // Twice the same backward: the gather is deterministic.
+  RenderWithWeightsBackwardOnDevice(gpu_w, d_image.ptr, 4, dvalues.ptr);
+  const std::vector<float> first = ToHost(dvalues.ptr, g.extra.size());
+  RenderWithWeightsBackwardOnDevice(gpu_w, d_image.ptr, 4, dvalues.ptr);
+  EXPECT_EQ(ToHost(dvalues.ptr, g.extra.size()), first);
+  // A CPU pass cannot be captured on the device.
+  DeviceCompositingWeights other;
+  EXPECT_THROW(CaptureCompositingWeightsOnDevice(cpu_ctx, &other), InputError);
 }
 #endif
 

@@ -10,6 +10,7 @@
 #include "carf/core/error.h"
 #include "carf/splat/math/compositing.h"
 #include "carf/splat/device_raster.h"
+#include "carf/splat/device_weights.h"
 #include "carf/splat/rasterizer.h"
 #include "cpu/cpu_rasterizer.h"
 #include "reference_rasterizer.h"
@@ -265,6 +266,8 @@ TEST(RasterForward, RejectsBadInputs) {
   if (!DeviceRasterAvailable()) {
     DeviceRasterOutput device;
     EXPECT_THROW(RasterizeForwardOnDevice(ShInputs(g), cam, {}, &ctx, &device), InputError);
+    DeviceCompositingWeights weights;
+    EXPECT_THROW(CaptureCompositingWeightsOnDevice(ctx, &weights), InputError);
   }
 }
 

@@ -20,6 +20,7 @@
 #include "carf/core/error.h"
 #include "carf/core/files.h"
 #include "carf/splat/device_raster.h"
+#include "carf/splat/device_weights.h"
 #include "carf/splat/rasterizer.h"
 
 namespace {
@@ -52,6 +53,9 @@ struct Row {
   Case c;
   double device_fwd_ms = 0, device_both_ms = 0, host_fwd_ms = 0, host_both_ms = 0;
   double context_mib = 0, inputs_mib = 0;
+  // Channel-only cases: the captured weights' render and backward (the
+  // referring stage's frozen-geometry path), and the weights' memory.
+  double weights_fwd_ms = 0, weights_both_ms = 0, weights_mib = 0;
 };
 
 Row Measure(const Case& c, int runs) {
@@ -102,6 +106,35 @@ Row Measure(const Case& c, int runs) {
   row.device_fwd_ms = bench::Median(fwd);
   row.device_both_ms = bench::Median(both);
   row.context_mib = DeviceRasterBytes(ctx) / 1048576.0;
+  if (c.channel_only) {
+    DeviceCompositingWeights weights;
+    CaptureCompositingWeightsOnDevice(ctx, &weights);
+    float* image = nullptr;
+    float* dvalues = nullptr;
+    Check(cudaMalloc(&image, plane * c.channels * sizeof(float)), "cudaMalloc");
+    Check(cudaMalloc(&dvalues, static_cast<size_t>(c.gaussians) * c.channels * sizeof(float)), "cudaMalloc");
+    fwd.clear();
+    both.clear();
+    for (int r = 0; r <= runs; ++r) {
+      Check(cudaDeviceSynchronize(), "sync");
+      const auto t0 = Clock::now();
+      RenderWithWeightsOnDevice(weights, channels.ptr, c.channels, image);
+      Check(cudaDeviceSynchronize(), "sync");
+      const auto t1 = Clock::now();
+      RenderWithWeightsBackwardOnDevice(weights, d_image.ptr, c.channels, dvalues);
+      Check(cudaDeviceSynchronize(), "sync");
+      const auto t2 = Clock::now();
+      if (r > 0) {
+        fwd.push_back(Ms(t0, t1));
+        both.push_back(Ms(t0, t2));
+      }
+    }
+    row.weights_fwd_ms = bench::Median(fwd);
+    row.weights_both_ms = bench::Median(both);
+    row.weights_mib = weights.bytes() / 1048576.0;
+    cudaFree(image);
+    cudaFree(dvalues);
+  }
 
   // Host API: the same work plus the copies.
   RasterContext<float> hctx;
@@ -156,7 +189,13 @@ int Run(int argc, char** argv) {
     fmt::print("{:<16} {:>9} {:>10} {:>10.2f} {:>12.2f} {:>10.2f} {:>12.2f} {:>11.1f}\n", c.name, c.gaussians,
                fmt::format("{}x{}", c.width, c.height), r.device_fwd_ms, r.device_both_ms, r.host_fwd_ms,
                r.host_both_ms, r.context_mib + r.inputs_mib);
-    rows.push_back({{"case", c.name}, {"gaussians", c.gaussians}, {"width", c.width}, {"height", c.height},
+    if (c.channel_only)
+      fmt::print("{:<16} {:>9} {:>10} {:>10.2f} {:>12.2f} {:>10} {:>12} {:>11.1f}   (captured weights)\n",
+                 c.name + "_cached", c.gaussians, fmt::format("{}x{}", c.width, c.height), r.weights_fwd_ms,
+                 r.weights_both_ms, "-", "-", r.weights_mib);
+    rows.push_back({{"case", c.name},
+                    {"weights_forward_ms", r.weights_fwd_ms}, {"weights_forward_backward_ms", r.weights_both_ms},
+                    {"weights_mib", r.weights_mib}, {"gaussians", c.gaussians}, {"width", c.width}, {"height", c.height},
                     {"channels", c.channels}, {"channel_grads_only", c.channel_only},
                     {"device_forward_ms", r.device_fwd_ms}, {"device_forward_backward_ms", r.device_both_ms},
                     {"host_forward_ms", r.host_fwd_ms}, {"host_forward_backward_ms", r.host_both_ms},

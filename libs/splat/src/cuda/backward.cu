@@ -99,7 +99,12 @@ __global__ void __launch_bounds__(kBlock) BackwardKernel(BackwardArgs a) {
   // composited by this pixel only when p < last.
   const uint32_t count_all = end - begin;
   for (uint32_t done_count = 0; done_count < count_all; done_count += kBlock) {
-    __syncthreads();  // the previous batch has been read by every thread
+    const int count = min(static_cast<uint32_t>(kBlock), count_all - done_count);
+    // Positions [lowest, lowest + count) come in this batch; it is skipped
+    // when no pixel of the tile composited any of them (the tail of a
+    // saturated tile's list). Also the barrier after the previous batch.
+    const uint32_t lowest = count_all - done_count - count;
+    if (__syncthreads_count(inside && last > lowest) == 0) continue;
     const uint32_t load = done_count + rank;
     if (load < count_all) {
       const uint32_t k = end - 1 - load;
@@ -110,7 +115,6 @@ __global__ void __launch_bounds__(kBlock) BackwardKernel(BackwardArgs a) {
       s_depth[rank] = a.depths[id];
     }
     __syncthreads();
-    const int count = min(static_cast<uint32_t>(kBlock), count_all - done_count);
     for (int j = 0; j < count; ++j) {
       const uint32_t position = count_all - 1 - (done_count + j);
       float dx = 0.0f, dy = 0.0f, alpha = 0.0f;

@@ -14,6 +14,7 @@
 #include <cstddef>
 
 #include "carf/splat/device_raster.h"
+#include "carf/splat/device_weights.h"
 #include "carf/splat/rasterizer.h"
 
 namespace carf::splat::cuda {
@@ -37,5 +38,13 @@ void DownloadGradients(const DeviceRasterGradients& device, const RasterInputs<f
                        RasterGradients<float>* grads);
 
 size_t StateBytes(const RasterContext<float>& context);
+
+// Captured weights (weights.cu); the context holds a CUDA forward pass.
+void CaptureWeightsCuda(const RasterContext<float>& context, DeviceCompositingWeights* weights);
+void RenderWeightsCuda(const DeviceCompositingWeights& weights, const float* values, int channels, float* image);
+void RenderWeightsBackwardCuda(const DeviceCompositingWeights& weights, const float* dimage, int channels,
+                               float* dvalues);
+size_t WeightsBytesCuda(const DeviceCompositingWeights& weights);
+void WeightsToHostCuda(const DeviceCompositingWeights& weights, CompositingWeights* host);
 
 }  // namespace carf::splat::cuda
