@@ -34,12 +34,8 @@ __device__ __forceinline__ float WarpSum(float v) {
 }
 
 struct BackwardArgs {
-  int width, height, tiles_x, runtime_c;
-  const uint32_t* ranges;
-  const uint32_t* ids;
-  const float2* mean2d;
-  const float4* conic_opacity;
-  const float* depths;
+  TileLists l;
+  int runtime_c;
   const float* colors;      // N x C
   const float* background;  // C
   const float* final_transmittance;
@@ -50,24 +46,12 @@ struct BackwardArgs {
   float* records;       // N x (kRecColor + C) (full) or N x C (channel-only)
 };
 
-// The alpha the forward composited pixel (fx, fy) with, or 0 where it skipped
-// the Gaussian (the same operations as forward.cu, so the same values).
-__device__ __forceinline__ float ForwardAlpha(float2 mean, float4 co, float fx, float fy, float* dx, float* dy) {
-  *dx = mean.x - fx;
-  *dy = mean.y - fy;
-  const float conic[3] = {co.x, co.y, co.z};
-  const float power = GaussianPower(conic, *dx, *dy);
-  if (power > 0.0f) return 0.0f;
-  const float alpha = fminf(float(kMaxAlpha), co.w * GaussianExp<float>(power));
-  return alpha < float(kMinAlpha) ? 0.0f : alpha;
-}
-
 template <int kC>
 __global__ void __launch_bounds__(kBlock) BackwardKernel(BackwardArgs a) {
   constexpr int kDp = kC > 0 ? kC : kMaxChannels;
   const int C = kC > 0 ? kC : a.runtime_c;
   const int record = kRecColor + C;
-  const TilePixel tp(a.tiles_x, a.width, a.height, a.ranges);
+  const TilePixel tp(a.l);
   const int rank = tp.rank, lane = tp.lane;
   const bool inside = tp.inside;
   const uint32_t begin = tp.begin, end = tp.end;
@@ -108,17 +92,17 @@ __global__ void __launch_bounds__(kBlock) BackwardKernel(BackwardArgs a) {
     const uint32_t load = done_count + rank;
     if (load < count_all) {
       const uint32_t k = end - 1 - load;
-      const uint32_t id = a.ids[k];
+      const uint32_t id = a.l.ids[k];
       s_id[rank] = id;
-      s_mean[rank] = a.mean2d[id];
-      s_conic[rank] = a.conic_opacity[id];
-      s_depth[rank] = a.depths[id];
+      s_mean[rank] = a.l.mean2d[id];
+      s_conic[rank] = a.l.conic_opacity[id];
+      s_depth[rank] = a.l.depths[id];
     }
     __syncthreads();
     for (int j = 0; j < count; ++j) {
       const uint32_t position = count_all - 1 - (done_count + j);
       float dx = 0.0f, dy = 0.0f, alpha = 0.0f;
-      if (inside && position < last) alpha = ForwardAlpha(s_mean[j], s_conic[j], fx, fy, &dx, &dy);
+      if (inside && position < last) alpha = PixelAlpha(s_mean[j], s_conic[j], fx, fy, &dx, &dy);
       const bool contributes = alpha > 0.0f;
       if (!__any_sync(kFullMask, contributes)) continue;
       const uint32_t id = s_id[j];
@@ -162,7 +146,7 @@ template <int kC>
 __global__ void __launch_bounds__(kBlock) BackwardChannelsKernel(BackwardArgs a) {
   constexpr int kDp = kC > 0 ? kC : kMaxChannels;
   const int C = kC > 0 ? kC : a.runtime_c;
-  const TilePixel tp(a.tiles_x, a.width, a.height, a.ranges);
+  const TilePixel tp(a.l);
   const int rank = tp.rank, lane = tp.lane;
   const bool inside = tp.inside;
   const uint32_t begin = tp.begin, end = tp.end;
@@ -182,17 +166,17 @@ __global__ void __launch_bounds__(kBlock) BackwardChannelsKernel(BackwardArgs a)
     if (__syncthreads_count(batch - begin < last) == 0) break;
     const uint32_t k = batch + rank;
     if (k < end) {
-      const uint32_t id = a.ids[k];
+      const uint32_t id = a.l.ids[k];
       s_id[rank] = id;
-      s_mean[rank] = a.mean2d[id];
-      s_conic[rank] = a.conic_opacity[id];
+      s_mean[rank] = a.l.mean2d[id];
+      s_conic[rank] = a.l.conic_opacity[id];
     }
     __syncthreads();
     const int count = min(kBlock, static_cast<int>(end - batch));
     for (int j = 0; j < count; ++j) {
       const uint32_t position = batch - begin + j;
       float dx, dy, alpha = 0.0f;
-      if (position < last) alpha = ForwardAlpha(s_mean[j], s_conic[j], fx, fy, &dx, &dy);
+      if (position < last) alpha = PixelAlpha(s_mean[j], s_conic[j], fx, fy, &dx, &dy);
       const bool contributes = alpha > 0.0f;
       if (!__any_sync(kFullMask, contributes)) continue;
       const float w = alpha * trans;
@@ -208,15 +192,8 @@ __global__ void __launch_bounds__(kBlock) BackwardChannelsKernel(BackwardArgs a)
 
 BackwardArgs MakeArgs(RasterState& s, float* records) {
   BackwardArgs a;
-  a.width = s.width;
-  a.height = s.height;
-  a.tiles_x = s.tiles_x;
+  a.l = ListsOf(s);
   a.runtime_c = s.channels;
-  a.ranges = s.tile_ranges.data();
-  a.ids = s.ids_sorted.data();
-  a.mean2d = reinterpret_cast<const float2*>(s.mean2d.data());
-  a.conic_opacity = reinterpret_cast<const float4*>(s.conic_opacity.data());
-  a.depths = s.depths.data();
   a.colors = s.channel_colors();
   a.background = s.background.data();
   a.final_transmittance = s.final_transmittance.data();

@@ -20,13 +20,9 @@ namespace {
 constexpr int kBlock = kTileBlock;
 
 struct ForwardArgs {
-  int width, height, tiles_x, runtime_c;
+  TileLists l;
+  int runtime_c;
   bool render_depth;
-  const uint32_t* ranges;
-  const uint32_t* ids;
-  const float2* mean2d;
-  const float4* conic_opacity;
-  const float* depths;
   const float* colors;  // N x C
   const float* background;
   float* image;
@@ -41,7 +37,7 @@ template <int kC>
 __global__ void __launch_bounds__(kBlock) ForwardKernel(ForwardArgs a) {
   constexpr int kAcc = kC > 0 ? kC : kMaxChannels;
   const int C = kC > 0 ? kC : a.runtime_c;
-  const TilePixel t(a.tiles_x, a.width, a.height, a.ranges);
+  const TilePixel t(a.l);
   const int rank = t.rank;
   const uint32_t begin = t.begin, end = t.end;
 
@@ -60,22 +56,19 @@ __global__ void __launch_bounds__(kBlock) ForwardKernel(ForwardArgs a) {
     if (__syncthreads_count(done) == kBlock) break;
     const uint32_t k = batch + rank;
     if (k < end) {
-      const uint32_t id = a.ids[k];
+      const uint32_t id = a.l.ids[k];
       s_id[rank] = id;
-      s_mean[rank] = a.mean2d[id];
-      s_conic[rank] = a.conic_opacity[id];
-      s_depth[rank] = a.depths[id];
+      s_mean[rank] = a.l.mean2d[id];
+      s_conic[rank] = a.l.conic_opacity[id];
+      s_depth[rank] = a.l.depths[id];
     }
     __syncthreads();
     const int count = min(kBlock, static_cast<int>(end - batch));
     for (int j = 0; !done && j < count; ++j) {
       ++walked;
-      const float4 co = s_conic[j];
-      const float conic[3] = {co.x, co.y, co.z};
-      const float power = GaussianPower(conic, s_mean[j].x - fx, s_mean[j].y - fy);
-      if (power > 0.0f) continue;
-      const float alpha = fminf(float(kMaxAlpha), co.w * GaussianExp<float>(power));
-      if (alpha < float(kMinAlpha)) continue;
+      float dx, dy;
+      const float alpha = PixelAlpha(s_mean[j], s_conic[j], fx, fy, &dx, &dy);
+      if (alpha == 0.0f) continue;
       const float next = trans * (1.0f - alpha);
       if (next < float(kMinTransmittance)) {
         done = true;
@@ -103,16 +96,9 @@ void RenderForward(RasterState& s) {
   const size_t plane = s.pixels();
   const int C = s.channels;
   ForwardArgs a;
-  a.width = s.width;
-  a.height = s.height;
-  a.tiles_x = s.tiles_x;
+  a.l = ListsOf(s);
   a.runtime_c = C;
   a.render_depth = s.render_depth;
-  a.ranges = s.tile_ranges.data();
-  a.ids = s.ids_sorted.data();
-  a.mean2d = reinterpret_cast<const float2*>(s.mean2d.data());
-  a.conic_opacity = reinterpret_cast<const float4*>(s.conic_opacity.data());
-  a.depths = s.depths.data();
   a.colors = s.channel_colors();
   a.background = s.background.data();
   a.image = s.image.Reserve(plane * C);

@@ -8,10 +8,33 @@
 #include <type_traits>
 
 #include "carf/splat/math/compositing.h"
+#include "cuda/raster_state.h"
 
 namespace carf::splat::cuda {
 
 constexpr int kTileBlock = kTileSize * kTileSize;
+
+// The sorted tile lists and the per-Gaussian compositing inputs every
+// per-tile kernel reads (device pointers into a RasterState).
+struct TileLists {
+  int width, height, tiles_x;
+  const uint32_t* ranges;  // tiles x 2
+  const uint32_t* ids;     // Gaussian per list entry
+  const float2* mean2d;
+  const float4* conic_opacity;
+  const float* depths;
+};
+
+inline TileLists ListsOf(const RasterState& s) {
+  return {s.width,
+          s.height,
+          s.tiles_x,
+          s.tile_ranges.data(),
+          s.ids_sorted.data(),
+          reinterpret_cast<const float2*>(s.mean2d.data()),
+          reinterpret_cast<const float4*>(s.conic_opacity.data()),
+          s.depths.data()};
+}
 
 struct TilePixel {
   int px, py;        // the pixel
@@ -20,6 +43,7 @@ struct TilePixel {
   uint32_t begin, end;  // the tile's range of the sorted (tile, depth) list
   size_t plane, pix;    // H x W, and the pixel's index (0 outside)
 
+  __device__ explicit TilePixel(const TileLists& l) : TilePixel(l.tiles_x, l.width, l.height, l.ranges) {}
   __device__ TilePixel(int tiles_x, int width, int height, const uint32_t* ranges) {
     const uint32_t tile = blockIdx.y * tiles_x + blockIdx.x;
     px = blockIdx.x * kTileSize + threadIdx.x;
@@ -33,6 +57,21 @@ struct TilePixel {
     pix = inside ? static_cast<size_t>(py) * width + px : 0;
   }
 };
+
+// The alpha pixel (fx, fy) composites a Gaussian with (mean, conic and
+// opacity co), by the reference's rules, or 0 where it skips the Gaussian
+// (power > 0, alpha < 1/255); dx, dy = mean - pixel. Every kernel that
+// walks a tile list calls this one function, so the backward and the weight
+// capture meet exactly the forward's alphas.
+__device__ __forceinline__ float PixelAlpha(float2 mean, float4 co, float fx, float fy, float* dx, float* dy) {
+  *dx = mean.x - fx;
+  *dy = mean.y - fy;
+  const float conic[3] = {co.x, co.y, co.z};
+  const float power = GaussianPower(conic, *dx, *dy);
+  if (power > 0.0f) return 0.0f;
+  const float alpha = fminf(float(kMaxAlpha), co.w * GaussianExp<float>(power));
+  return alpha < float(kMinAlpha) ? 0.0f : alpha;
+}
 
 // Calls launch(std::integral_constant<int, K>) with K = C for the widths that
 // have compiled-in kernels (1, 3) and K = 0 (run-time width) otherwise.

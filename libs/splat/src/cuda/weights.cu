@@ -37,18 +37,14 @@ namespace cuda {
 namespace {
 
 struct ReplayArgs {
-  int width, height, tiles_x;
-  const uint32_t* ranges;
-  const uint32_t* ids;
-  const float2* mean2d;
-  const float4* conic_opacity;
+  TileLists l;
   const uint32_t* last_contributor;
 };
 
 // Front to back over the pixel's contributors: visit(id, w = alpha T).
 template <typename Visit>
 __device__ void ReplayPixel(const ReplayArgs& a, Visit&& visit) {
-  const TilePixel t(a.tiles_x, a.width, a.height, a.ranges);
+  const TilePixel t(a.l);
   __shared__ uint32_t s_id[kTileBlock];
   __shared__ float2 s_mean[kTileBlock];
   __shared__ float4 s_conic[kTileBlock];
@@ -59,21 +55,17 @@ __device__ void ReplayPixel(const ReplayArgs& a, Visit&& visit) {
     if (__syncthreads_count(batch - t.begin < last) == 0) break;
     const uint32_t k = batch + t.rank;
     if (k < t.end) {
-      const uint32_t id = a.ids[k];
+      const uint32_t id = a.l.ids[k];
       s_id[t.rank] = id;
-      s_mean[t.rank] = a.mean2d[id];
-      s_conic[t.rank] = a.conic_opacity[id];
+      s_mean[t.rank] = a.l.mean2d[id];
+      s_conic[t.rank] = a.l.conic_opacity[id];
     }
     __syncthreads();
     const int count = min(kTileBlock, static_cast<int>(t.end - batch));
     for (int j = 0; j < count && batch - t.begin + j < last; ++j) {
-      // The forward's operations (forward.cu), so the same alpha.
-      const float4 co = s_conic[j];
-      const float conic[3] = {co.x, co.y, co.z};
-      const float power = GaussianPower(conic, s_mean[j].x - fx, s_mean[j].y - fy);
-      if (power > 0.0f) continue;
-      const float alpha = fminf(float(kMaxAlpha), co.w * GaussianExp<float>(power));
-      if (alpha < float(kMinAlpha)) continue;
+      float dx, dy;
+      const float alpha = PixelAlpha(s_mean[j], s_conic[j], fx, fy, &dx, &dy);  // the forward's alpha
+      if (alpha == 0.0f) continue;
       visit(s_id[j], alpha * trans, t.pix);
       trans *= 1.0f - alpha;
     }
@@ -83,14 +75,14 @@ __device__ void ReplayPixel(const ReplayArgs& a, Visit&& visit) {
 __global__ void __launch_bounds__(kTileBlock) CountKernel(ReplayArgs a, uint64_t* counts) {
   uint64_t n = 0;
   ReplayPixel(a, [&](uint32_t, float, size_t) { ++n; });
-  const TilePixel t(a.tiles_x, a.width, a.height, a.ranges);
+  const TilePixel t(a.l);
   if (t.inside) counts[t.pix] = n;
 }
 
 __global__ void __launch_bounds__(kTileBlock) FillKernel(ReplayArgs a, const uint64_t* offsets, uint32_t* ids,
                                                          float* weights, uint32_t* entry_pixel,
                                                          uint32_t* entry_index) {
-  const TilePixel t(a.tiles_x, a.width, a.height, a.ranges);
+  const TilePixel t(a.l);
   uint64_t at = t.inside ? offsets[t.pix] : 0;
   ReplayPixel(a, [&](uint32_t id, float w, size_t p) {
     ids[at] = id;
@@ -156,9 +148,7 @@ void CaptureWeightsCuda(const RasterContext<float>& ctx, DeviceCompositingWeight
   w->width = s.width;
   w->height = s.height;
   w->num_gaussians = s.n;
-  ReplayArgs a{s.width, s.height, s.tiles_x, s.tile_ranges.data(), s.ids_sorted.data(),
-               reinterpret_cast<const float2*>(s.mean2d.data()),
-               reinterpret_cast<const float4*>(s.conic_opacity.data()), s.last_contributor.data()};
+  const ReplayArgs a{ListsOf(s), s.last_contributor.data()};
   const dim3 grid(s.tiles_x, s.tiles_y), block(kTileSize, kTileSize);
   b.counts.Zero(pixels + 1);
   CountKernel<<<grid, block>>>(a, b.counts.data());
