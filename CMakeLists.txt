@@ -4,8 +4,9 @@ project(carf VERSION 0.1.0 LANGUAGES CXX)
 # ---------------------------------------------------------------------------
 # Options
 option(CARF_BUILD_TESTS "Build the GoogleTest suite" ON)
-set(CARF_WITH_CUDA "AUTO" CACHE STRING "Build the CUDA backend: AUTO (when nvcc is found), ON or OFF")
-set_property(CACHE CARF_WITH_CUDA PROPERTY STRINGS AUTO ON OFF)
+set(CARF_WITH_CUDA "AUTO" CACHE STRING
+    "Build the CUDA backend: AUTO (when nvcc is found), ON, OFF, or EMULATE (its sources as C++ on the CPU, for tests)")
+set_property(CACHE CARF_WITH_CUDA PROPERTY STRINGS AUTO ON OFF EMULATE)
 
 # Sanitizers for the whole build, e.g. -DCARF_SANITIZE=address,undefined
 # (scripts/sanitize.sh builds such a tree in build-sanitize/ and runs the unit tests).
@@ -64,7 +65,19 @@ message(STATUS "CaRF instruction set: ${CARF_ARCH} (x86-64-v3: ${CARF_ARCH_V3})"
 # CUDA (optional): compiled whenever nvcc is present, used at run time only
 # when a device exists.
 set(CARF_CUDA_ENABLED OFF)
-if(NOT CARF_WITH_CUDA STREQUAL "OFF")
+set(CARF_CUDA_EMULATION OFF)
+if(CARF_WITH_CUDA STREQUAL "EMULATE")
+  # The CUDA sources compiled as C++ against tests/cuda_emulation (a CPU
+  # stand-in for the runtime, CUB and the kernel launch): their kernels run,
+  # one block at a time, and the GPU tests compare them with the CPU backend
+  # on machines without a GPU (scripts/cuda_emulation.sh).
+  set(CARF_CUDA_ENABLED ON)
+  set(CARF_CUDA_EMULATION ON)
+  set(CARF_CUDART carf_cuda_emulation)
+  add_library(carf_cuda_emulation INTERFACE)
+  target_include_directories(carf_cuda_emulation INTERFACE ${CMAKE_SOURCE_DIR}/tests/cuda_emulation/include)
+  target_compile_definitions(carf_cuda_emulation INTERFACE CARF_CUDA_EMULATION=1)
+elseif(NOT CARF_WITH_CUDA STREQUAL "OFF")
   include(CheckLanguage)
   if(NOT DEFINED CMAKE_CUDA_COMPILER AND EXISTS /usr/local/cuda/bin/nvcc)
     set(CMAKE_CUDA_COMPILER /usr/local/cuda/bin/nvcc)
@@ -91,7 +104,7 @@ if(NOT CARF_WITH_CUDA STREQUAL "OFF")
     message(FATAL_ERROR "CARF_WITH_CUDA=ON but no CUDA compiler was found")
   endif()
 endif()
-message(STATUS "CaRF CUDA backend: ${CARF_CUDA_ENABLED}")
+message(STATUS "CaRF CUDA backend: ${CARF_CUDA_ENABLED} (emulated on the CPU: ${CARF_CUDA_EMULATION})")
 
 # ---------------------------------------------------------------------------
 # Dependencies (Debian 12 packages, installed by scripts/setup.sh)

@@ -185,13 +185,13 @@ DeviceLossSums DevicePhotometricLoss(int C, int H, int W, const float* rendered,
   float* adj = s->adjoints.Reserve(n * 3);
   s->sums.Zero(3);
   const unsigned blocks = BlocksFor(n, kThreads);
-  HorizontalMomentsKernel<<<blocks, kThreads>>>(window, C, H, W, rendered, target, hb);
+  CARF_LAUNCH(HorizontalMomentsKernel, blocks, kThreads)(window, C, H, W, rendered, target, hb);
   CARF_CUDA_CHECK_LAUNCH("HorizontalMomentsKernel");
-  VerticalSsimKernel<<<blocks, kThreads>>>(window, C, H, W, inv_n, hb, adj, s->sums.data());
+  CARF_LAUNCH(VerticalSsimKernel, blocks, kThreads)(window, C, H, W, inv_n, hb, adj, s->sums.data());
   CARF_CUDA_CHECK_LAUNCH("VerticalSsimKernel");
-  HorizontalAdjointsKernel<<<blocks, kThreads>>>(window, C, H, W, adj, hb);
+  CARF_LAUNCH(HorizontalAdjointsKernel, blocks, kThreads)(window, C, H, W, adj, hb);
   CARF_CUDA_CHECK_LAUNCH("HorizontalAdjointsKernel");
-  VerticalCombineKernel<<<blocks, kThreads>>>(window, C, H, W, inv_n, static_cast<float>(1.0 - ssim_lambda),
+  CARF_LAUNCH(VerticalCombineKernel, blocks, kThreads)(window, C, H, W, inv_n, static_cast<float>(1.0 - ssim_lambda),
                                               static_cast<float>(ssim_lambda), rendered, target, hb, grad,
                                               s->sums.data());
   CARF_CUDA_CHECK_LAUNCH("VerticalCombineKernel");

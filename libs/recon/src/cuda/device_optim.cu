@@ -54,14 +54,14 @@ __global__ void FiniteKernel(const float* __restrict__ values, size_t n, unsigne
 void DeviceAdam(size_t n, const AdamScalarsF& k, float step_dc, float step_rest, int period, const float* grads,
                 float* params, float* m, float* v) {
   if (n == 0) return;
-  AdamKernel<<<BlocksFor(n), 256>>>(n, k, step_dc, step_rest, period, grads, params, m, v);
+  CARF_LAUNCH(AdamKernel, BlocksFor(n), 256)(n, k, step_dc, step_rest, period, grads, params, m, v);
   CARF_CUDA_CHECK_LAUNCH("AdamKernel");
 }
 
 void DeviceAccumulateStats(size_t n, const float* grad_means2d, const int* radii, int width, int height,
                            float* grad_accum, int32_t* denom, float* max_radii) {
   if (n == 0) return;
-  StatsKernel<<<BlocksFor(n), 256>>>(n, grad_means2d, radii, 0.5f * width, 0.5f * height, grad_accum, denom,
+  CARF_LAUNCH(StatsKernel, BlocksFor(n), 256)(n, grad_means2d, radii, 0.5f * width, 0.5f * height, grad_accum, denom,
                                      max_radii);
   CARF_CUDA_CHECK_LAUNCH("StatsKernel");
 }
@@ -70,7 +70,7 @@ bool DeviceAllFinite(const float* values, size_t n) {
   if (n == 0) return true;
   static thread_local DeviceBuffer<unsigned> flag;
   flag.Zero(1);
-  FiniteKernel<<<BlocksFor(n), 256>>>(values, n, flag.data());
+  CARF_LAUNCH(FiniteKernel, BlocksFor(n), 256)(values, n, flag.data());
   CARF_CUDA_CHECK_LAUNCH("FiniteKernel");
   unsigned bad = 0;
   flag.Download(&bad, 1);

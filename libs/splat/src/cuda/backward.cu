@@ -28,9 +28,16 @@ namespace {
 constexpr int kBlock = kTileBlock;
 constexpr unsigned kFullMask = 0xFFFFFFFFu;
 
-__device__ __forceinline__ float WarpSum(float v) {
-  for (int offset = 16; offset > 0; offset /= 2) v += __shfl_down_sync(kFullMask, v, offset);
-  return v;
+// v[0 .. n) summed over the warp into lane 0's v (other lanes keep partial
+// sums). The CUDA emulation of the tests has this as one warp operation
+// (each shuffle there is 32 context switches), the device a shuffle tree.
+__device__ __forceinline__ void WarpSums(float* v, int n) {
+#if defined(CARF_CUDA_EMULATION)
+  ::carf::emu::WarpSumToLaneZero(v, n);
+#else
+  for (int q = 0; q < n; ++q)
+    for (int offset = 16; offset > 0; offset /= 2) v[q] += __shfl_down_sync(kFullMask, v[q], offset);
+#endif
 }
 
 struct BackwardArgs {
@@ -107,12 +114,14 @@ __global__ void __launch_bounds__(kBlock) BackwardKernel(BackwardArgs a) {
       if (!__any_sync(kFullMask, contributes)) continue;
       const uint32_t id = s_id[j];
       const float* col = a.colors + static_cast<size_t>(id) * C;
-      float g_mx = 0.0f, g_my = 0.0f, g_ca = 0.0f, g_cb = 0.0f, g_cc = 0.0f, g_op = 0.0f, g_depth = 0.0f;
-      float w = 0.0f;
+      // This pixel's share of the Gaussian's record (zeros where it does not
+      // contribute), summed over the warp, then added by lane 0.
+      float v[kRecColor + kDp];
+      for (int q = 0; q < kRecColor + C; ++q) v[q] = 0.0f;
       if (contributes) {
         const float inv_one_minus = 1.0f / (1.0f - alpha);
         const float trans_i = trans * inv_one_minus;
-        w = alpha * trans_i;
+        const float w = alpha * trans_i;
         float cdot = s_depth[j] * dp_depth + dp_alpha;
         for (int c = 0; c < C; ++c) cdot += col[c] * dpix[c];
         const float dl_da = trans_i * cdot - behind * inv_one_minus;
@@ -121,22 +130,19 @@ __global__ void __launch_bounds__(kBlock) BackwardKernel(BackwardArgs a) {
         // No gradient through the 0.99 clamp.
         const float t = alpha < float(kMaxAlpha) ? alpha * dl_da : 0.0f;  // dL/dpower
         const float4 co = s_conic[j];
-        g_mx = -t * (co.x * dx + co.y * dy);
-        g_my = -t * (co.z * dy + co.y * dx);
-        g_ca = -0.5f * t * dx * dx;
-        g_cb = -t * dx * dy;
-        g_cc = -0.5f * t * dy * dy;
-        g_op = t / co.w;
-        g_depth = w * dp_depth;
+        v[kRecMeanX] = -t * (co.x * dx + co.y * dy);
+        v[kRecMeanY] = -t * (co.z * dy + co.y * dx);
+        v[kRecConicA] = -0.5f * t * dx * dx;
+        v[kRecConicB] = -t * dx * dy;
+        v[kRecConicC] = -0.5f * t * dy * dy;
+        v[kRecOpacity] = t / co.w;
+        v[kRecDepth] = w * dp_depth;
+        for (int c = 0; c < C; ++c) v[kRecColor + c] = w * dpix[c];
       }
-      float* rec = a.records + static_cast<size_t>(id) * record;
-      const float sums[kRecColor] = {WarpSum(g_mx), WarpSum(g_my), WarpSum(g_ca), WarpSum(g_cb),
-                                     WarpSum(g_cc), WarpSum(g_op), WarpSum(g_depth)};
-      if (lane == 0)
-        for (int q = 0; q < kRecColor; ++q) atomicAdd(rec + q, sums[q]);
-      for (int c = 0; c < C; ++c) {
-        const float v = WarpSum(w * dpix[c]);
-        if (lane == 0) atomicAdd(rec + kRecColor + c, v);
+      WarpSums(v, kRecColor + C);
+      if (lane == 0) {
+        float* rec = a.records + static_cast<size_t>(id) * record;
+        for (int q = 0; q < kRecColor + C; ++q) atomicAdd(rec + q, v[q]);
       }
     }
   }
@@ -181,10 +187,12 @@ __global__ void __launch_bounds__(kBlock) BackwardChannelsKernel(BackwardArgs a)
       if (!__any_sync(kFullMask, contributes)) continue;
       const float w = alpha * trans;
       if (contributes) trans *= 1.0f - alpha;
-      float* rec = a.records + static_cast<size_t>(s_id[j]) * C;
-      for (int c = 0; c < C; ++c) {
-        const float v = WarpSum(w * dpix[c]);
-        if (lane == 0) atomicAdd(rec + c, v);
+      float v[kDp];
+      for (int c = 0; c < C; ++c) v[c] = w * dpix[c];
+      WarpSums(v, C);
+      if (lane == 0) {
+        float* rec = a.records + static_cast<size_t>(s_id[j]) * C;
+        for (int c = 0; c < C; ++c) atomicAdd(rec + c, v[c]);
       }
     }
   }
@@ -213,7 +221,7 @@ void RenderBackward(RasterState& s) {
   if (s.pixels() == 0 || s.n == 0) return;
   const BackwardArgs a = MakeArgs(s, s.records.data());
   const dim3 grid(s.tiles_x, s.tiles_y), block(kTileSize, kTileSize);
-  ForChannelCount(C, [&](auto k) { BackwardKernel<decltype(k)::value><<<grid, block>>>(a); });
+  ForChannelCount(C, [&](auto k) { CARF_LAUNCH(BackwardKernel<decltype(k)::value>, grid, block)(a); });
   CARF_CUDA_CHECK_LAUNCH("BackwardKernel");
 }
 
@@ -223,7 +231,7 @@ void RenderBackwardChannels(RasterState& s) {
   if (s.pixels() == 0 || s.n == 0) return;
   const BackwardArgs a = MakeArgs(s, s.records.data());
   const dim3 grid(s.tiles_x, s.tiles_y), block(kTileSize, kTileSize);
-  ForChannelCount(C, [&](auto k) { BackwardChannelsKernel<decltype(k)::value><<<grid, block>>>(a); });
+  ForChannelCount(C, [&](auto k) { CARF_LAUNCH(BackwardChannelsKernel<decltype(k)::value>, grid, block)(a); });
   CARF_CUDA_CHECK_LAUNCH("BackwardChannelsKernel");
 }
 

@@ -78,7 +78,7 @@ void BinGaussians(RasterState& s) {
   s.ids.Reserve(total);
   s.keys_sorted.Reserve(total);
   s.ids_sorted.Reserve(total);
-  WritePairsKernel<<<BlocksFor(n), 256>>>(n, s.tiles_x, s.depths.data(), s.bins.data(), s.touched.data(),
+  CARF_LAUNCH(WritePairsKernel, BlocksFor(n), 256)(n, s.tiles_x, s.depths.data(), s.bins.data(), s.touched.data(),
                                           s.offsets.data(), s.keys.data(), s.ids.data());
   CARF_CUDA_CHECK_LAUNCH("WritePairsKernel");
   const int end_bit = 32 + TileBits(tiles);
@@ -87,7 +87,7 @@ void BinGaussians(RasterState& s) {
   CARF_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(s.cub_scratch.Reserve(scratch), scratch, s.keys.data(),
                                                   s.keys_sorted.data(), s.ids.data(), s.ids_sorted.data(), total,
                                                   0, end_bit));
-  TileRangesKernel<<<BlocksFor(total), 256>>>(total, s.keys_sorted.data(), s.tile_ranges.data());
+  CARF_LAUNCH(TileRangesKernel, BlocksFor(total), 256)(total, s.keys_sorted.data(), s.tile_ranges.data());
   CARF_CUDA_CHECK_LAUNCH("TileRangesKernel");
 }
 

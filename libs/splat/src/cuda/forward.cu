@@ -108,7 +108,7 @@ void RenderForward(RasterState& s) {
   a.last_contributor = s.last_contributor.Reserve(plane);
   if (plane == 0) return;
   const dim3 grid(s.tiles_x, s.tiles_y), block(kTileSize, kTileSize);
-  ForChannelCount(C, [&](auto k) { ForwardKernel<decltype(k)::value><<<grid, block>>>(a); });
+  ForChannelCount(C, [&](auto k) { CARF_LAUNCH(ForwardKernel<decltype(k)::value>, grid, block)(a); });
   CARF_CUDA_CHECK_LAUNCH("ForwardKernel");
 }
 

@@ -59,7 +59,7 @@ void Preprocess(RasterState& s) {
     s.rgb_clamped.Reserve(n * 3);
   }
   if (n == 0) return;
-  PreprocessKernel<<<BlocksFor(n), 256>>>(
+  CARF_LAUNCH(PreprocessKernel, BlocksFor(n), 256)(
       n, s.view, s.width, s.height, s.tiles_x, s.tiles_y, s.in.means, s.in.log_scales, s.in.rotations,
       s.in.logit_opacities, s.sh_mode ? s.in.channel_values : nullptr, s.sh_degree, s.mean2d.data(),
       s.conic_opacity.data(), s.depths.data(), s.sh_mode ? s.colors.data() : nullptr,

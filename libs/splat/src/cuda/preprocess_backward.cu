@@ -91,7 +91,7 @@ void PreprocessBackward(RasterState& s) {
   s.g_logit_opacities.Reserve(n);
   s.g_channels.Reserve(ChannelValues(s));
   if (n == 0) return;
-  PreprocessBackwardKernel<<<BlocksFor(n), 256>>>(
+  CARF_LAUNCH(PreprocessBackwardKernel, BlocksFor(n), 256)(
       n, s.view, s.channels, s.in.means, s.in.log_scales, s.in.rotations, s.sh_mode ? s.in.channel_values : nullptr, s.sh_degree, s.conic_opacity.data(),
       s.sh_mode ? s.rgb_clamped.data() : nullptr, s.radii.data(), s.touched.data(), s.records.data(),
       s.g_means.data(), s.g_means2d.data(), s.g_log_scales.data(), s.g_rotations.data(), s.g_logit_opacities.data(),
@@ -103,7 +103,7 @@ void PreprocessBackwardChannels(RasterState& s) {
   const size_t n = s.n;
   s.g_channels.Reserve(ChannelValues(s));
   if (n == 0) return;
-  ChannelsBackwardKernel<<<BlocksFor(n), 256>>>(n, s.view, s.channels, s.in.means,
+  CARF_LAUNCH(ChannelsBackwardKernel, BlocksFor(n), 256)(n, s.view, s.channels, s.in.means,
                                                 s.sh_mode ? s.in.channel_values : nullptr, s.sh_degree,
                                                 s.sh_mode ? s.rgb_clamped.data() : nullptr, s.radii.data(),
                                                 s.touched.data(), s.records.data(), s.g_channels.data());

@@ -151,7 +151,7 @@ void CaptureWeightsCuda(const RasterContext<float>& ctx, DeviceCompositingWeight
   const ReplayArgs a{ListsOf(s), s.last_contributor.data()};
   const dim3 grid(s.tiles_x, s.tiles_y), block(kTileSize, kTileSize);
   b.counts.Zero(pixels + 1);
-  CountKernel<<<grid, block>>>(a, b.counts.data());
+  CARF_LAUNCH(CountKernel, grid, block)(a, b.counts.data());
   CARF_CUDA_CHECK_LAUNCH("CountKernel");
   b.offsets.Reserve(pixels + 1);
   size_t bytes = 0;
@@ -169,7 +169,7 @@ void CaptureWeightsCuda(const RasterContext<float>& ctx, DeviceCompositingWeight
   b.entry_index.Reserve(entries);
   b.g_ranges.Zero(2 * s.n);  // Gaussians without entries: [0, 0)
   if (entries == 0) return;
-  FillKernel<<<grid, block>>>(a, b.offsets.data(), b.ids.data(), b.weights.data(), b.entry_pixel.data(),
+  CARF_LAUNCH(FillKernel, grid, block)(a, b.offsets.data(), b.ids.data(), b.weights.data(), b.entry_pixel.data(),
                               b.entry_index.data());
   CARF_CUDA_CHECK_LAUNCH("FillKernel");
   b.sorted_ids.Reserve(entries);
@@ -182,10 +182,10 @@ void CaptureWeightsCuda(const RasterContext<float>& ctx, DeviceCompositingWeight
                                                   b.entry_index.data(), b.sorted_entries.data(), entries, 0, end_bit));
   b.g_pixel.Reserve(entries);
   b.g_weight.Reserve(entries);
-  GatherKernel<<<BlocksFor(entries), 256>>>(entries, b.sorted_entries.data(), b.entry_pixel.data(), b.weights.data(),
+  CARF_LAUNCH(GatherKernel, BlocksFor(entries), 256)(entries, b.sorted_entries.data(), b.entry_pixel.data(), b.weights.data(),
                                             b.g_pixel.data(), b.g_weight.data());
   CARF_CUDA_CHECK_LAUNCH("GatherKernel");
-  GaussianRangesKernel<<<BlocksFor(entries), 256>>>(entries, b.sorted_ids.data(), b.g_ranges.data());
+  CARF_LAUNCH(GaussianRangesKernel, BlocksFor(entries), 256)(entries, b.sorted_ids.data(), b.g_ranges.data());
   CARF_CUDA_CHECK_LAUNCH("GaussianRangesKernel");
 }
 
@@ -193,7 +193,7 @@ void RenderWeightsCuda(const DeviceCompositingWeights& w, const float* values, i
   const size_t pixels = static_cast<size_t>(w.width) * w.height;
   if (pixels == 0) return;
   const auto& b = *w.buffers;
-  RenderKernel<<<BlocksFor(pixels), 256>>>(pixels, C, b.offsets.data(), b.ids.data(), b.weights.data(), values,
+  CARF_LAUNCH(RenderKernel, BlocksFor(pixels), 256)(pixels, C, b.offsets.data(), b.ids.data(), b.weights.data(), values,
                                            image);
   CARF_CUDA_CHECK_LAUNCH("RenderKernel");
 }
@@ -202,7 +202,7 @@ void RenderWeightsBackwardCuda(const DeviceCompositingWeights& w, const float* d
   if (w.num_gaussians == 0) return;
   const auto& b = *w.buffers;
   const size_t pixels = static_cast<size_t>(w.width) * w.height;
-  BackwardKernel<<<BlocksFor(w.num_gaussians), 256>>>(w.num_gaussians, pixels, C, b.g_ranges.data(),
+  CARF_LAUNCH(BackwardKernel, BlocksFor(w.num_gaussians), 256)(w.num_gaussians, pixels, C, b.g_ranges.data(),
                                                       b.g_pixel.data(), b.g_weight.data(), dimage, dvalues);
   CARF_CUDA_CHECK_LAUNCH("BackwardKernel");
 }

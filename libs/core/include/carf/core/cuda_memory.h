@@ -12,6 +12,14 @@
 #include <string>
 #include <utility>
 
+// kernel<<<grid, block>>>(args...), written so that the CUDA emulation of
+// the tests (tests/cuda_emulation) can run the same source on the CPU.
+#if defined(CARF_CUDA_EMULATION)
+#define CARF_LAUNCH(kernel, grid, block) (::carf::emu::Launcher{dim3(grid), dim3(block)}.Bind(&kernel))
+#else
+#define CARF_LAUNCH(kernel, grid, block) kernel<<<grid, block>>>
+#endif
+
 namespace carf::cuda {
 
 // carf::Error with the message (core/src/cuda_errors.cc: host-compiled, so that no
