@@ -134,6 +134,20 @@ inline void FiberEntry() {
   _longjmp(b.scheduler_jump, 1);
 }
 
+// Runs fiber i of the block until it yields or finishes. Its own frame, so
+// that nothing of the caller's lives across the _setjmp.
+__attribute__((noinline)) inline void Resume(Block& b, int i) {
+  b.current = i;
+  if (_setjmp(b.scheduler_jump) != 0) return;  // the fiber jumped back
+  Fiber& f = b.fibers[i];
+  if (!f.started) {
+    f.started = true;
+    swapcontext(&b.scheduler, &f.context);  // the fiber returns by _longjmp, not here
+  } else {
+    _longjmp(f.jump, 1);
+  }
+}
+
 // Runs every thread of one block to completion, switching at barriers.
 inline void RunBlock(Block& b) {
   const int n = static_cast<int>(b.block_dim.x * b.block_dim.y * b.block_dim.z);
@@ -158,17 +172,8 @@ inline void RunBlock(Block& b) {
     bool ran = false;
     for (int i = 0; i < n; ++i) {
       if (b.fibers[i].state != Fiber::kReady) continue;
-      b.current = i;
       ran = true;
-      if (_setjmp(b.scheduler_jump) == 0) {
-        Fiber& f = b.fibers[i];
-        if (!f.started) {
-          f.started = true;
-          swapcontext(&b.scheduler, &f.context);  // returns only if the fiber swaps back: it longjmps
-        } else {
-          _longjmp(f.jump, 1);
-        }
-      }
+      Resume(b, i);
     }
     int done = 0, block_wait = 0;
     for (const Fiber& f : b.fibers) {
