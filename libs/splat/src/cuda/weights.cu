@@ -187,6 +187,11 @@ void CaptureWeightsCuda(const RasterContext<float>& ctx, DeviceCompositingWeight
   CARF_CUDA_CHECK_LAUNCH("GatherKernel");
   CARF_LAUNCH(GaussianRangesKernel, BlocksFor(entries), 256)(entries, b.sorted_ids.data(), b.g_ranges.data());
   CARF_CUDA_CHECK_LAUNCH("GaussianRangesKernel");
+  // Kept: the pixel-major pairs and the Gaussian-major copy, 16 bytes per
+  // pair; the capture's own buffers go.
+  for (auto* buffer : {&b.entry_pixel, &b.entry_index, &b.sorted_ids, &b.sorted_entries}) buffer->Release();
+  b.counts.Release();
+  b.scratch.Release();
 }
 
 void RenderWeightsCuda(const DeviceCompositingWeights& w, const float* values, int C, float* image) {

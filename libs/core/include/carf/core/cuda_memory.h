@@ -89,6 +89,13 @@ class DeviceBuffer {
     if (n) CARF_CUDA_CHECK(cudaMemset(data_, 0, n * sizeof(T)));
   }
 
+  // Frees the allocation (a later Reserve allocates again).
+  void Release() {
+    if (data_) CARF_CUDA_CHECK(cudaFree(data_));
+    data_ = nullptr;
+    size_ = capacity_ = 0;
+  }
+
   T* data() { return data_; }
   const T* data() const { return data_; }
   size_t size() const { return size_; }
