@@ -64,10 +64,7 @@ __global__ void __launch_bounds__(kBlock) BackwardKernel(BackwardArgs a) {
   const uint32_t begin = tp.begin, end = tp.end;
   const size_t plane = tp.plane, pix = tp.pix;
 
-  __shared__ uint32_t s_id[kBlock];
-  __shared__ float2 s_mean[kBlock];
-  __shared__ float4 s_conic[kBlock];
-  __shared__ float s_depth[kBlock];
+  __shared__ SharedBatch s;
 
   float dpix[kDp];
   float trans = 1.0f, behind = 0.0f, dp_depth = 0.0f, dp_alpha = 0.0f;
@@ -97,22 +94,15 @@ __global__ void __launch_bounds__(kBlock) BackwardKernel(BackwardArgs a) {
     const uint32_t lowest = count_all - done_count - count;
     if (__syncthreads_count(inside && last > lowest) == 0) continue;
     const uint32_t load = done_count + rank;
-    if (load < count_all) {
-      const uint32_t k = end - 1 - load;
-      const uint32_t id = a.l.ids[k];
-      s_id[rank] = id;
-      s_mean[rank] = a.l.mean2d[id];
-      s_conic[rank] = a.l.conic_opacity[id];
-      s_depth[rank] = a.l.depths[id];
-    }
+    if (load < count_all) s.Load(a.l, rank, end - 1 - load);
     __syncthreads();
     for (int j = 0; j < count; ++j) {
       const uint32_t position = count_all - 1 - (done_count + j);
       float dx = 0.0f, dy = 0.0f, alpha = 0.0f;
-      if (inside && position < last) alpha = PixelAlpha(s_mean[j], s_conic[j], fx, fy, &dx, &dy);
+      if (inside && position < last) alpha = PixelAlpha(s.mean[j], s.conic[j], fx, fy, &dx, &dy);
       const bool contributes = alpha > 0.0f;
       if (!__any_sync(kFullMask, contributes)) continue;
-      const uint32_t id = s_id[j];
+      const uint32_t id = s.id[j];
       const float* col = a.colors + static_cast<size_t>(id) * C;
       // This pixel's share of the Gaussian's record (zeros where it does not
       // contribute), summed over the warp, then added by lane 0.
@@ -122,14 +112,14 @@ __global__ void __launch_bounds__(kBlock) BackwardKernel(BackwardArgs a) {
         const float inv_one_minus = 1.0f / (1.0f - alpha);
         const float trans_i = trans * inv_one_minus;
         const float w = alpha * trans_i;
-        float cdot = s_depth[j] * dp_depth + dp_alpha;
+        float cdot = s.depth[j] * dp_depth + dp_alpha;
         for (int c = 0; c < C; ++c) cdot += col[c] * dpix[c];
         const float dl_da = trans_i * cdot - behind * inv_one_minus;
         behind += w * cdot;
         trans = trans_i;
         // No gradient through the 0.99 clamp.
         const float t = alpha < float(kMaxAlpha) ? alpha * dl_da : 0.0f;  // dL/dpower
-        const float4 co = s_conic[j];
+        const float4 co = s.conic[j];
         v[kRecMeanX] = -t * (co.x * dx + co.y * dy);
         v[kRecMeanY] = -t * (co.z * dy + co.y * dx);
         v[kRecConicA] = -0.5f * t * dx * dx;
@@ -158,9 +148,7 @@ __global__ void __launch_bounds__(kBlock) BackwardChannelsKernel(BackwardArgs a)
   const uint32_t begin = tp.begin, end = tp.end;
   const size_t plane = tp.plane, pix = tp.pix;
 
-  __shared__ uint32_t s_id[kBlock];
-  __shared__ float2 s_mean[kBlock];
-  __shared__ float4 s_conic[kBlock];
+  __shared__ SharedBatch s;
 
   float dpix[kDp];
   const uint32_t last = inside ? a.last_contributor[pix] : 0;
@@ -171,18 +159,13 @@ __global__ void __launch_bounds__(kBlock) BackwardChannelsKernel(BackwardArgs a)
     // Leave when no pixel of the tile has contributors left.
     if (__syncthreads_count(batch - begin < last) == 0) break;
     const uint32_t k = batch + rank;
-    if (k < end) {
-      const uint32_t id = a.l.ids[k];
-      s_id[rank] = id;
-      s_mean[rank] = a.l.mean2d[id];
-      s_conic[rank] = a.l.conic_opacity[id];
-    }
+    if (k < end) s.Load(a.l, rank, k);
     __syncthreads();
     const int count = min(kBlock, static_cast<int>(end - batch));
     for (int j = 0; j < count; ++j) {
       const uint32_t position = batch - begin + j;
       float dx, dy, alpha = 0.0f;
-      if (position < last) alpha = PixelAlpha(s_mean[j], s_conic[j], fx, fy, &dx, &dy);
+      if (position < last) alpha = PixelAlpha(s.mean[j], s.conic[j], fx, fy, &dx, &dy);
       const bool contributes = alpha > 0.0f;
       if (!__any_sync(kFullMask, contributes)) continue;
       const float w = alpha * trans;
@@ -191,7 +174,7 @@ __global__ void __launch_bounds__(kBlock) BackwardChannelsKernel(BackwardArgs a)
       for (int c = 0; c < C; ++c) v[c] = w * dpix[c];
       WarpSums(v, C);
       if (lane == 0) {
-        float* rec = a.records + static_cast<size_t>(s_id[j]) * C;
+        float* rec = a.records + static_cast<size_t>(s.id[j]) * C;
         for (int c = 0; c < C; ++c) atomicAdd(rec + c, v[c]);
       }
     }

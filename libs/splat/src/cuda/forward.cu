@@ -41,10 +41,7 @@ __global__ void __launch_bounds__(kBlock) ForwardKernel(ForwardArgs a) {
   const int rank = t.rank;
   const uint32_t begin = t.begin, end = t.end;
 
-  __shared__ uint32_t s_id[kBlock];
-  __shared__ float2 s_mean[kBlock];
-  __shared__ float4 s_conic[kBlock];
-  __shared__ float s_depth[kBlock];
+  __shared__ SharedBatch s;
 
   bool done = !t.inside;
   float trans = 1.0f, acc_depth = 0.0f;
@@ -55,28 +52,22 @@ __global__ void __launch_bounds__(kBlock) ForwardKernel(ForwardArgs a) {
   for (uint32_t batch = begin; batch < end; batch += kBlock) {
     if (__syncthreads_count(done) == kBlock) break;
     const uint32_t k = batch + rank;
-    if (k < end) {
-      const uint32_t id = a.l.ids[k];
-      s_id[rank] = id;
-      s_mean[rank] = a.l.mean2d[id];
-      s_conic[rank] = a.l.conic_opacity[id];
-      s_depth[rank] = a.l.depths[id];
-    }
+    if (k < end) s.Load(a.l, rank, k);
     __syncthreads();
     const int count = min(kBlock, static_cast<int>(end - batch));
     for (int j = 0; !done && j < count; ++j) {
       ++walked;
       float dx, dy;
-      const float alpha = PixelAlpha(s_mean[j], s_conic[j], fx, fy, &dx, &dy);
+      const float alpha = PixelAlpha(s.mean[j], s.conic[j], fx, fy, &dx, &dy);
       if (alpha == 0.0f) continue;
       const float next = trans * (1.0f - alpha);
       if (next < float(kMinTransmittance)) {
         done = true;
         continue;
       }
-      const float* col = a.colors + static_cast<size_t>(s_id[j]) * C;
+      const float* col = a.colors + static_cast<size_t>(s.id[j]) * C;
       for (int c = 0; c < C; ++c) acc[c] += col[c] * alpha * trans;
-      acc_depth += s_depth[j] * alpha * trans;
+      acc_depth += s.depth[j] * alpha * trans;
       trans = next;
       last = walked;
     }

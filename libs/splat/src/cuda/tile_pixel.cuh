@@ -58,6 +58,24 @@ struct TilePixel {
   }
 };
 
+// One batch of a tile's list in shared memory: the block's threads load one
+// entry each, then every thread walks the batch.
+struct SharedBatch {
+  uint32_t id[kTileBlock];
+  float2 mean[kTileBlock];
+  float4 conic[kTileBlock];
+  float depth[kTileBlock];
+
+  // Thread `rank` loads list entry k.
+  __device__ __forceinline__ void Load(const TileLists& l, int rank, uint32_t k) {
+    const uint32_t g = l.ids[k];
+    id[rank] = g;
+    mean[rank] = l.mean2d[g];
+    conic[rank] = l.conic_opacity[g];
+    depth[rank] = l.depths[g];
+  }
+};
+
 // The alpha pixel (fx, fy) composites a Gaussian with (mean, conic and
 // opacity co), by the reference's rules, or 0 where it skips the Gaussian
 // (power > 0, alpha < 1/255); dx, dy = mean - pixel. Every kernel that

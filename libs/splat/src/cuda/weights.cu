@@ -45,28 +45,21 @@ struct ReplayArgs {
 template <typename Visit>
 __device__ void ReplayPixel(const ReplayArgs& a, Visit&& visit) {
   const TilePixel t(a.l);
-  __shared__ uint32_t s_id[kTileBlock];
-  __shared__ float2 s_mean[kTileBlock];
-  __shared__ float4 s_conic[kTileBlock];
+  __shared__ SharedBatch s;
   const uint32_t last = t.inside ? a.last_contributor[t.pix] : 0;
   const float fx = static_cast<float>(t.px), fy = static_cast<float>(t.py);
   float trans = 1.0f;
   for (uint32_t batch = t.begin; batch < t.end; batch += kTileBlock) {
     if (__syncthreads_count(batch - t.begin < last) == 0) break;
     const uint32_t k = batch + t.rank;
-    if (k < t.end) {
-      const uint32_t id = a.l.ids[k];
-      s_id[t.rank] = id;
-      s_mean[t.rank] = a.l.mean2d[id];
-      s_conic[t.rank] = a.l.conic_opacity[id];
-    }
+    if (k < t.end) s.Load(a.l, t.rank, k);
     __syncthreads();
     const int count = min(kTileBlock, static_cast<int>(t.end - batch));
     for (int j = 0; j < count && batch - t.begin + j < last; ++j) {
       float dx, dy;
-      const float alpha = PixelAlpha(s_mean[j], s_conic[j], fx, fy, &dx, &dy);  // the forward's alpha
+      const float alpha = PixelAlpha(s.mean[j], s.conic[j], fx, fy, &dx, &dy);  // the forward's alpha
       if (alpha == 0.0f) continue;
-      visit(s_id[j], alpha * trans, t.pix);
+      visit(s.id[j], alpha * trans, t.pix);
       trans *= 1.0f - alpha;
     }
   }
