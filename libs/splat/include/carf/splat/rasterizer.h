@@ -72,6 +72,9 @@ RasterInputs<float> ExtraInputs(const GaussianSet& gaussians);  // gaussians.ext
 
 struct RasterOptions {
   std::vector<double> background;  // empty: zero; else one value per channel
+  // kCuda: the CUDA backend (float only; an InputError without the backend or
+  // a device). Same outputs to float rounding; inputs and outputs are copied
+  // per call (device_raster.h takes them on the GPU).
   RasterDevice device = RasterDevice::kCpu;
   // Backward: gradients of the channel values only (SH or features), for
   // frozen geometry (the referring stage). The geometry vectors of
