@@ -11,8 +11,6 @@
 #include <vector>
 
 #if defined(CARF_WITH_CUDA)
-#include <cuda_runtime.h>
-
 #include "cuda/device_kernels.h"
 #endif
 
@@ -22,6 +20,7 @@
 #include "carf/recon/image_loss.h"
 #include "carf/recon/trainer.h"
 #include "carf/splat/device_raster.h"
+#include "gpu_test_support.h"
 #include "training_fixture.h"
 
 namespace carf::recon {
@@ -32,21 +31,10 @@ using testing::MakeSyntheticScene;
 using testing::ShortSchedule;
 using testing::SyntheticScene;
 
-#define CARF_REQUIRE_CUDA()                                                                       \
-  do {                                                                                            \
-    if (!CudaCompiled()) GTEST_SKIP() << "no CUDA backend in this build (nvcc was not found)";    \
-    if (!splat::DeviceRasterAvailable()) GTEST_SKIP() << "no CUDA device on this machine: GPU test skipped"; \
-  } while (0)
-
-double RelativeError(const std::vector<float>& a, const std::vector<float>& b) {
-  EXPECT_EQ(a.size(), b.size());
-  double diff = 0, scale = 0;
-  for (size_t i = 0; i < std::min(a.size(), b.size()); ++i) {
-    diff = std::max(diff, std::abs(static_cast<double>(a[i]) - b[i]));
-    scale = std::max(scale, std::abs(static_cast<double>(b[i])));
-  }
-  return scale > 0 ? diff / scale : diff;
-}
+using carf::testing::RelativeError;
+#if defined(CARF_WITH_CUDA)
+using carf::testing::DeviceArray;
+#endif
 
 std::vector<float> RandomValues(size_t n, unsigned seed, float lo, float hi) {
   std::mt19937 rng(seed);
@@ -57,21 +45,6 @@ std::vector<float> RandomValues(size_t n, unsigned seed, float lo, float hi) {
 }
 
 #if defined(CARF_WITH_CUDA)
-struct DeviceArray {
-  float* ptr = nullptr;
-  size_t n = 0;
-  explicit DeviceArray(const std::vector<float>& host) : n(host.size()) {
-    EXPECT_EQ(cudaMalloc(&ptr, std::max<size_t>(1, n) * 4), cudaSuccess);
-    EXPECT_EQ(cudaMemcpy(ptr, host.data(), n * 4, cudaMemcpyHostToDevice), cudaSuccess);
-  }
-  ~DeviceArray() { cudaFree(ptr); }
-  std::vector<float> ToHost() const {
-    std::vector<float> v(n);
-    EXPECT_EQ(cudaMemcpy(v.data(), ptr, n * 4, cudaMemcpyDeviceToHost), cudaSuccess);
-    return v;
-  }
-};
-
 TEST(CudaPretrain, PhotometricLossAndGradientMatchTheCpu) {
   CARF_REQUIRE_CUDA();
   // Sizes with interior pixels, with every pixel near a border, and odd ones.

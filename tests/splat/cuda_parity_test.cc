@@ -12,16 +12,13 @@
 #include <string>
 #include <vector>
 
-#if defined(CARF_WITH_CUDA)
-#include <cuda_runtime.h>
-#endif
-
 #include "carf/core/device.h"
 #include "carf/core/error.h"
 #include "carf/splat/device_raster.h"
 #include "carf/splat/device_weights.h"
 #include "carf/splat/rasterizer.h"
 #include "carf/splat/weight_cache.h"
+#include "gpu_test_support.h"
 #include "test_scenes.h"
 
 namespace carf::splat {
@@ -31,33 +28,13 @@ using testing::RandomScene;
 using testing::SceneOptions;
 using testing::TestCamera;
 
-#define CARF_REQUIRE_CUDA()                                                                       \
-  do {                                                                                            \
-    if (!CudaCompiled()) GTEST_SKIP() << "no CUDA backend in this build (nvcc was not found)";    \
-    if (CudaDeviceCount() == 0) GTEST_SKIP() << "no CUDA device on this machine: GPU test skipped"; \
-  } while (0)
-
-double MaxAbs(const std::vector<float>& v) {
-  double m = 0;
-  for (float x : v) m = std::max(m, std::abs(static_cast<double>(x)));
-  return m;
-}
-
-double MaxAbsDiff(const std::vector<float>& a, const std::vector<float>& b) {
-  EXPECT_EQ(a.size(), b.size());
-  double m = 0;
-  for (size_t i = 0; i < std::min(a.size(), b.size()); ++i)
-    m = std::max(m, std::abs(static_cast<double>(a[i]) - b[i]));
-  return m;
-}
-
-// Largest difference relative to the array's largest magnitude (gradients of
-// single Gaussians can be tiny, so per-element ratios would measure noise).
-double RelativeError(const std::vector<float>& cuda, const std::vector<float>& cpu) {
-  const double scale = MaxAbs(cpu);
-  if (scale == 0) return MaxAbs(cuda);
-  return MaxAbsDiff(cuda, cpu) / scale;
-}
+using carf::testing::MaxAbs;
+using carf::testing::MaxAbsDiff;
+using carf::testing::RelativeError;
+#if defined(CARF_WITH_CUDA)
+using carf::testing::DeviceArray;
+using carf::testing::ToHost;
+#endif
 
 std::vector<float> RandomGrad(size_t n, unsigned seed) {
   std::mt19937 rng(seed);
@@ -229,24 +206,6 @@ TEST(CudaParity, MisuseIsRefused) {
 }
 
 #if defined(CARF_WITH_CUDA)
-// A device copy of a host array, freed with the object.
-struct DeviceArray {
-  float* ptr = nullptr;
-  explicit DeviceArray(const std::vector<float>& host) {
-    EXPECT_EQ(cudaMalloc(&ptr, std::max<size_t>(1, host.size()) * sizeof(float)), cudaSuccess);
-    if (!host.empty()) EXPECT_EQ(cudaMemcpy(ptr, host.data(), host.size() * 4, cudaMemcpyHostToDevice), cudaSuccess);
-  }
-  ~DeviceArray() { cudaFree(ptr); }
-  DeviceArray(const DeviceArray&) = delete;
-  DeviceArray& operator=(const DeviceArray&) = delete;
-};
-
-std::vector<float> ToHost(const float* device, size_t n) {
-  std::vector<float> v(n);
-  if (n) EXPECT_EQ(cudaMemcpy(v.data(), device, n * 4, cudaMemcpyDeviceToHost), cudaSuccess);
-  return v;
-}
-
 TEST(CudaParity, DeviceResidentCallsEqualTheHostApi) {
   CARF_REQUIRE_CUDA();
   const RasterCamera cam = TestCamera(70, 50);

@@ -10,6 +10,7 @@
 // format and the CPU trainer define, so checkpoints stay interchangeable.
 // The order of a step is trainer.cc's TrainStep.
 #include <cmath>
+#include <iterator>
 #include <limits>
 #include <memory>
 
@@ -182,13 +183,10 @@ StepReport TrainStepCuda(const TrainOptions& o, double extent, const splat::Rast
   splat::DeviceRasterGradients gr;
   splat::RasterizeBackwardOnDevice(in, camera, raster, og, &d.context, &gr);
   const size_t n = g.size();
-  const struct {
-    const float* values;
-    size_t count;
-  } checks[] = {{gr.means, n * 3}, {gr.log_scales, n * 3}, {gr.rotations, n * 4}, {gr.logit_opacities, n},
-                {gr.channels, g.sh.size()}};
-  for (const auto& c : checks)
-    if (!cuda::DeviceAllFinite(c.values, c.count)) ThrowError("training diverged: non-finite gradient at step {}", s);
+  const cuda::DeviceSpan checks[] = {{gr.means, n * 3}, {gr.log_scales, n * 3}, {gr.rotations, n * 4},
+                                     {gr.logit_opacities, n}, {gr.channels, g.sh.size()}};
+  if (!cuda::DeviceAllFinite(checks, std::size(checks)))
+    ThrowError("training diverged: non-finite gradient at step {}", s);
 
   // Optimiser step, one group at a time (trainer.cc's rates).
   d.host_stale = true;

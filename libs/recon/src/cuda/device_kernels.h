@@ -38,7 +38,12 @@ void DeviceAdam(size_t n, const AdamScalarsF& k, float step_dc, float step_rest,
 void DeviceAccumulateStats(size_t n, const float* grad_means2d, const int* radii, int width, int height,
                            float* grad_accum, int32_t* denom, float* max_radii);
 
-// Whether all n values are finite (synchronises).
-bool DeviceAllFinite(const float* values, size_t n);
+// Whether every value of every (array, count) is finite: one kernel per
+// array into one flag, one synchronising read.
+struct DeviceSpan {
+  const float* values;
+  size_t count;
+};
+bool DeviceAllFinite(const DeviceSpan* spans, size_t num_spans);
 
 }  // namespace carf::recon::cuda

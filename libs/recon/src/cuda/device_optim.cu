@@ -66,12 +66,14 @@ void DeviceAccumulateStats(size_t n, const float* grad_means2d, const int* radii
   CARF_CUDA_CHECK_LAUNCH("StatsKernel");
 }
 
-bool DeviceAllFinite(const float* values, size_t n) {
-  if (n == 0) return true;
+bool DeviceAllFinite(const DeviceSpan* spans, size_t num_spans) {
   static thread_local DeviceBuffer<unsigned> flag;
   flag.Zero(1);
-  CARF_LAUNCH(FiniteKernel, BlocksFor(n), 256)(values, n, flag.data());
-  CARF_CUDA_CHECK_LAUNCH("FiniteKernel");
+  for (size_t k = 0; k < num_spans; ++k) {
+    if (spans[k].count == 0) continue;
+    CARF_LAUNCH(FiniteKernel, BlocksFor(spans[k].count), 256)(spans[k].values, spans[k].count, flag.data());
+    CARF_CUDA_CHECK_LAUNCH("FiniteKernel");
+  }
   unsigned bad = 0;
   flag.Download(&bad, 1);
   return bad == 0;
