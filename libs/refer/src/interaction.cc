@@ -21,6 +21,7 @@
 #include <cmath>
 #include <limits>
 
+#include "carf/refer/attention_keys.h"
 #include "carf/refer/field_model.h"
 
 namespace carf::refer {
@@ -103,9 +104,6 @@ void FieldModel<T>::InteractionForward(const T* params, const GaussianTape<T>& g
   });
 
   // Keys, values and the query projections folded into the keys (W x d algebra).
-  ConstRowVecMap<T> bq(params + l.q.b, d), bk(params + l.k.b, d), bkp(params + l.kp.b, d), bv(params + l.v.b, d);
-  ConstMatMap<T> wq(params + l.q.w, d, d), wqp(params + l.qp.w, d, d), wk(params + l.k.w, d, d),
-      wkp(params + l.kp.w, d, d), wv(params + l.v.w, d, d);
   RowVec<T> sum = RowVec<T>::Zero(W);
   st->AP.setZero(W, d);
   for (const Block& blk : blocks_) {
@@ -114,14 +112,7 @@ void FieldModel<T>::InteractionForward(const T* params, const GaussianTape<T>& g
   }
   st->inv_sum = sum.cwiseInverse();
   st->AP = st->inv_sum.asDiagonal() * st->AP;
-  st->K.noalias() = st->E * wk;
-  st->K.noalias() += st->AP * wkp;
-  st->K.rowwise() += bk + bkp;
-  st->V.noalias() = st->E * wv;
-  st->V.rowwise() += bv;
-  st->Kq.noalias() = st->K * wq.transpose();
-  st->Kqp.noalias() = st->K * wqp.transpose();
-  st->c.noalias() = (st->K * bq.transpose()).transpose();
+  KeysForward(l, params, st);
 
   // Per tile: the scores of every pass at once; then per pass the softmax
   // over its words, values, residual, LayerNorm, and g reduced at once to its
@@ -282,27 +273,11 @@ void FieldModel<T>::InteractionBackward(const T* params, const GaussianTape<T>& 
   }
 
   // Keys and values (W x d algebra).
-  ConstRowVecMap<T> bq(params + l.q.b, d);
-  ConstMatMap<T> wq(params + l.q.w, d, d), wqp(params + l.qp.w, d, d), wk(params + l.k.w, d, d),
-      wkp(params + l.kp.w, d, d), wv(params + l.v.w, d, d);
-  Mat<T> dK = dKq * wq;
-  dK.noalias() += dKqp * wqp;
-  dK.noalias() += dc.transpose() * bq;
-  MatMap<T>(grads + l.q.w, d, d).noalias() += dKq.transpose() * st.K;
-  MatMap<T>(grads + l.qp.w, d, d).noalias() += dKqp.transpose() * st.K;
-  RowVecMap<T>(grads + l.q.b, d).noalias() += dc * st.K;
-  Mat<T> dE = dK * wk.transpose();
-  MatMap<T>(grads + l.k.w, d, d).noalias() += st.E.transpose() * dK;
-  RowVecMap<T>(grads + l.k.b, d) += dK.colwise().sum();
-  MatMap<T>(grads + l.kp.w, d, d).noalias() += st.AP.transpose() * dK;
-  RowVecMap<T>(grads + l.kp.b, d) += dK.colwise().sum();
-  const Mat<T> dAP = dK * wkp.transpose();
-  dE.noalias() += dV * wv.transpose();
-  MatMap<T>(grads + l.v.w, d, d).noalias() += st.E.transpose() * dV;
-  RowVecMap<T>(grads + l.v.b, d) += dV.colwise().sum();
-  // The softmax over Gaussians' sum over i of A_il dA_il, with dA = P dAP^T,
-  // is AP_l . dAP_l: no pass over the Gaussians is needed for it.
-  const RowVec<T> dots = st.AP.cwiseProduct(dAP).rowwise().sum().transpose();
+  KeysGrad<T> kg;
+  KeysBackward(l, params, st, dKq, dKqp, dc, dV, grads, &kg);
+  Mat<T>& dE = kg.dE;
+  const Mat<T>& dAP = kg.dAP;
+  const RowVec<T>& dots = kg.dots;
 
   // The softmax over Gaussians behind A P, per tile over the stack:
   // dA = P dAP^T, dP += A dAP, dS = A (dA - dots) = dL/d(E G^T).

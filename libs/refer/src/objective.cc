@@ -113,6 +113,7 @@ typename FieldObjective<T>::TermPasses FieldObjective<T>::AddQueryPasses(const M
     InteractionTape<T>& t = tapes_[static_cast<size_t>(tp.first + p)];
     t.E = E;
     if (lang) t.E.rowwise() += camera_tape_.output().row(row0 + p);
+    t.ebar = t.E.colwise().sum();
     t.units.resize(layout_->config.dim, 0);
   }
   return tp;
@@ -183,13 +184,9 @@ Mat<T> FieldObjective<T>::PoolingUnits(int query, size_t nqueries) const {
 }
 
 template <typename T>
-double FieldObjective<T>::Contrastive(const T* params, const StepProblem<T>& pb, int query,
-                                      const InteractionTape<T>& t0, bool lerf, bool want_grads,
-                                      Eigen::RowVectorXd* dfg, std::vector<Eigen::RowVectorXd>* det,
-                                      std::vector<size_t>* top) {
-  const Index d = layout_->config.dim;
+Eigen::RowVectorXd FieldObjective<T>::Pool(const T* params, size_t pass, bool lerf, size_t k) {
   const Index n = static_cast<Index>(layout_->num_gaussians);
-  const size_t nq = pb.word_states.size();
+  const InteractionTape<T>& t0 = tapes_[pass];
   // Cosines of g against the units, projected in the forward's tile loop.
   scores_.resize(static_cast<size_t>(n));
   const ConstMatMap<T> dots = t0.proj.map();
@@ -203,12 +200,21 @@ double FieldObjective<T>::Contrastive(const T* params, const StepProblem<T>& pb,
       scores_[r] = (static_cast<double>(dots(i, 0)) - (lerf ? worst : 0.0)) * inv;
     }
   });
-  const size_t k = std::max<size_t>(1, static_cast<size_t>(std::ceil(pb.tau * static_cast<double>(n))));
-  *top = TopIndices(scores_, k);
-  model_.InteractionRows(params, gaussians_, stack_, t0, *top, &top_rows_);
-  Eigen::RowVectorXd fg = Eigen::RowVectorXd::Zero(d);
+  if (tops_.size() <= pass) tops_.resize(pass + 1);
+  std::vector<size_t>& top = tops_[pass];
+  top = TopIndices(scores_, k);
+  model_.InteractionRows(params, gaussians_, stack_, t0, top, &top_rows_);
+  Eigen::RowVectorXd fg = Eigen::RowVectorXd::Zero(layout_->config.dim);
   for (Index r = 0; r < top_rows_.rows(); ++r) fg += top_rows_.row(r).template cast<double>();
-  fg /= static_cast<double>(top->size());
+  return fg / static_cast<double>(top.size());
+}
+
+template <typename T>
+double FieldObjective<T>::Contrastive(const StepProblem<T>& pb, int query, const Eigen::RowVectorXd& fg,
+                                      bool want_grads, Eigen::RowVectorXd* dfg,
+                                      std::vector<Eigen::RowVectorXd>* det) const {
+  const Index d = layout_->config.dim;
+  const size_t nq = pb.word_states.size();
   const double temp = layout_->config.contrastive_temperature;
   std::vector<double> s(nq);
   for (size_t q = 0; q < nq; ++q) s[q] = Cosine(fg, et_[q]) / temp;
@@ -247,8 +253,88 @@ double FieldObjective<T>::Contrastive(const T* params, const StepProblem<T>& pb,
 }
 
 template <typename T>
+void FieldObjective<T>::GaussiansForward(const T* params, const Mat<T>& positions) {
+  model_.GaussiansForward(params, positions, &gaussians_);
+}
+
+template <typename T>
+void FieldObjective<T>::InteractionForward(const T* params) {
+  std::vector<InteractionTape<T>*> passes;
+  for (size_t p = 0; p < num_passes_; ++p) passes.push_back(&tapes_[p]);
+  model_.InteractionForward(params, gaussians_, passes, &stack_);
+}
+
+template <typename T>
+void FieldObjective<T>::BeginBackward() {
+  const Index n = static_cast<Index>(layout_->num_gaussians), d = layout_->config.dim;
+  dG_.setZero(n, d);
+  dP_.setZero(n, d);
+  if (dm_.size() < num_passes_) dm_.resize(num_passes_);
+  for (size_t p = 0; p < num_passes_; ++p) dm_[p].setZero(n);
+}
+
+template <typename T>
+double FieldObjective<T>::ViewBce(int pass, T offset, const ViewTerm<T>& vt, double weight, bool grads,
+                                  double* dlogit_sum) {
+  const Index n = static_cast<Index>(layout_->num_gaussians);
+  logits_.resize(1);
+  logits_[0].resize(static_cast<size_t>(n));
+  Eigen::Map<ColVec<T>>(logits_[0].data(), n) = tapes_[static_cast<size_t>(pass)].base.array() + offset;
+  renderer_->Render(vt.view, logits_[0].data(), &image_);
+  const size_t pixels = image_.size();
+  CARF_ASSERT(pixels == renderer_->Pixels(vt.view) && pixels > 0);
+  double bce = 0;
+  dimage_.resize(pixels);
+  const T scale = static_cast<T>(weight / static_cast<double>(pixels));
+  for (size_t p = 0; p < pixels; ++p) {
+    const T m = image_[p], y = vt.mask[p];
+    bce += static_cast<double>(SoftplusT(m) - y * m);
+    dimage_[p] = (Sigmoid(m) - y) * scale;
+  }
+  if (!grads) return bce / static_cast<double>(pixels);
+  renderer_->Backward(vt.view, dimage_.data(), &dlogits_);
+  // dlogits_ is a plain vector: summed in index order (an Eigen reduction over
+  // a mapped, arbitrarily aligned array would round by its address).
+  ColVec<T>& dm = dm_[static_cast<size_t>(pass)];
+  double sum = 0;
+  for (Index i = 0; i < n; ++i) {
+    dm[i] += dlogits_[static_cast<size_t>(i)];
+    sum += dlogits_[static_cast<size_t>(i)];
+  }
+  *dlogit_sum = sum;
+  return bce / static_cast<double>(pixels);
+}
+
+template <typename T>
+void FieldObjective<T>::InteractionBackward(const T* params, T* grads) {
+  pass_grads_.resize(num_passes_);
+  for (size_t p = 0; p < num_passes_; ++p) {
+    InteractionGrad<T>& pg = pass_grads_[p];
+    pg.tape = &tapes_[p];
+    pg.dm = &dm_[p];
+    pg.dE = &dE_pass_[p];
+    pg.share = shares_[p];
+    pg.extra.clear();
+    if (shares_[p].size() > 0) pg.extra = tops_[p];
+  }
+  model_.InteractionBackward(params, gaussians_, stack_, pass_grads_, &dG_, &dP_, grads);
+  for (size_t p = 0; p < num_passes_; ++p) debar_pass_[p] = pass_grads_[p].debar;
+}
+
+template <typename T>
+void FieldObjective<T>::GaussiansBackward(const T* params, const Mat<T>& positions, T* grads) {
+  model_.GaussiansBackward(params, positions, gaussians_, dG_, dP_, grads);
+}
+
+template <typename T>
 StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb, LogitRenderer<T>& renderer,
                                        T* grads) {
+  renderer_ = &renderer;
+  return Run(params, pb, grads);
+}
+
+template <typename T>
+StepLosses FieldObjective<T>::Run(const T* params, const StepProblem<T>& pb, T* grads) {
   const FieldLayout& l = *layout_;
   const CamFusion fusion = l.config.cam_fusion;
   const Index d = l.config.dim;
@@ -296,7 +382,7 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
   }
   CameraForward(params, cameras);
   clock.Lap(&prof.camera);
-  model_.GaussiansForward(params, *pb.positions, &gaussians_);
+  GaussiansForward(params, *pb.positions);
   clock.Lap(&prof.gaussians_forward);
 
   // Every pass of the step in one batched forward.
@@ -312,61 +398,34 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
     if (contrastive[k]) tapes_[static_cast<size_t>(term_passes[k].first)].units = PoolingUnits(term.query, nq);
     row0 += static_cast<int>(term.views.size());
   }
-  {
-    std::vector<InteractionTape<T>*> passes;
-    for (size_t p = 0; p < num_passes_; ++p) passes.push_back(&tapes_[p]);
-    model_.InteractionForward(params, gaussians_, passes, &stack_);
-  }
+  InteractionForward(params);
   for (const TermPasses& tp : term_passes) ComputeOffsets(params, tp);
   clock.Lap(&prof.interaction_forward);
 
   // Renders and BCE-with-logits against the soft masks; the logits'
   // gradients summed per pass, with the camera's share of them.
   if (grads) {
-    dG_.setZero(n, d);
-    dP_.setZero(n, d);
+    BeginBackward();
     if (l.config.uses_camera()) dfcam_.setZero(static_cast<Index>(cameras.size()), d);
-    if (dm_.size() < num_passes_) dm_.resize(num_passes_);
-    debar_cam_.assign(num_passes_, RowVec<T>::Zero(d));
-    for (size_t p = 0; p < num_passes_; ++p) dm_[p].setZero(n);
   }
-  logits_.resize(1);
+  std::vector<RowVec<T>> debar_cam(num_passes_, RowVec<T>::Zero(d));
   for (size_t k = 0; k < num_terms; ++k) {
     const QueryTerm<T>& term = pb.terms[k];
     const TermPasses& tp = term_passes[k];
     double two_view = 0;
     for (int v = 0; v < tp.views; ++v) {
       const ViewTerm<T>& vt = term.views[static_cast<size_t>(v)];
-      ViewLogits(tp, v, &logits_[0]);
-      renderer.Render(vt.view, logits_[0].data(), &image_);
-      const size_t pixels = image_.size();
-      CARF_ASSERT(pixels == renderer.Pixels(vt.view) && pixels > 0);
-      double bce = 0;
-      dimage_.resize(pixels);
-      const T scale = static_cast<T>(pb.lambda_2view * vt.weight * term_scale / static_cast<double>(pixels));
-      for (size_t p = 0; p < pixels; ++p) {
-        const T m = image_[p], y = vt.mask[p];
-        bce += static_cast<double>(SoftplusT(m) - y * m);
-        dimage_[p] = (Sigmoid(m) - y) * scale;
-      }
-      bce /= static_cast<double>(pixels);
+      const size_t pass = static_cast<size_t>(tp.pass_of_view(v));
+      const Index row = tp.row0 + v;
+      double sum = 0;
+      const double bce = ViewBce(static_cast<int>(pass), offsets_[static_cast<size_t>(row)], vt,
+                                 pb.lambda_2view * vt.weight * term_scale, grads != nullptr, &sum);
       losses.bce.push_back(bce);
       two_view += vt.weight * bce;
       if (!grads) continue;
-      renderer.Backward(vt.view, dimage_.data(), &dlogits_);
-      // dlogits_ is a plain vector: summed in index order (an Eigen reduction over
-      // a mapped, arbitrarily aligned array would round by its address).
-      const size_t pass = static_cast<size_t>(tp.pass_of_view(v));
-      ColVec<T>& dm = dm_[pass];
-      double sum = 0;
-      for (Index i = 0; i < n; ++i) {
-        dm[i] += dlogits_[static_cast<size_t>(i)];
-        sum += dlogits_[static_cast<size_t>(i)];
-      }
       const T total = static_cast<T>(sum);
-      const Index row = tp.row0 + v;
       if (fusion == CamFusion::kMlp) {
-        debar_cam_[pass] += total * camera_tape_.output().row(row);
+        debar_cam[pass] += total * camera_tape_.output().row(row);
         dfcam_.row(row) += total * tapes_[pass].ebar;
       } else if (fusion == CamFusion::kPost) {
         RowVecMap<T>(grads + l.post.w, d) += total * camera_tape_.output().row(row);
@@ -380,24 +439,18 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
 
   // Contrastive loss of each term, pooled over the top-tau Gaussians of its first pass.
   const double con_scale = pb.lambda_con * term_scale;
-  pass_grads_.resize(num_passes_);
-  for (size_t p = 0; p < num_passes_; ++p) {
-    pass_grads_[p].extra.clear();
-    pass_grads_[p].share.resize(0);
-  }
+  shares_.assign(num_passes_, RowVec<T>());
   std::vector<std::vector<Eigen::RowVectorXd>> dets(num_terms);
+  const size_t k_top = std::min<size_t>(
+      static_cast<size_t>(n), std::max<size_t>(1, static_cast<size_t>(std::ceil(pb.tau * static_cast<double>(n)))));
   for (size_t k = 0; k < num_terms; ++k) {
     if (!contrastive[k]) continue;
     const size_t first = static_cast<size_t>(term_passes[k].first);
+    const Eigen::RowVectorXd fg = Pool(params, first, lerf, k_top);
     Eigen::RowVectorXd dfg;
-    std::vector<size_t> top;
-    losses.contrastive += term_scale * Contrastive(params, pb, pb.terms[k].query, tapes_[first], lerf,
-                                                   grads != nullptr, &dfg, &dets[k], &top);
-    losses.pooled = top.size();
-    if (grads) {
-      pass_grads_[first].share = (dfg * (con_scale / static_cast<double>(top.size()))).template cast<T>();
-      pass_grads_[first].extra = std::move(top);  // ascending
-    }
+    losses.contrastive += term_scale * Contrastive(pb, pb.terms[k].query, fg, grads != nullptr, &dfg, &dets[k]);
+    losses.pooled = k_top;
+    if (grads) shares_[first] = (dfg * (con_scale / static_cast<double>(k_top))).template cast<T>();
   }
   clock.Lap(&prof.contrastive);
   losses.total = pb.lambda_2view * losses.two_view + pb.lambda_con * losses.contrastive;
@@ -406,21 +459,16 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
   // Backward of every pass at once: g -> dG, dP and the words; through
   // base = g ebar and the camera's offset, the word sums.
   if (dE_pass_.size() < num_passes_) dE_pass_.resize(num_passes_);
-  for (size_t p = 0; p < num_passes_; ++p) {
-    dE_pass_[p].setZero(tapes_[p].E.rows(), d);
-    InteractionGrad<T>& pg = pass_grads_[p];
-    pg.tape = &tapes_[p];
-    pg.dm = &dm_[p];
-    pg.dE = &dE_pass_[p];
-  }
-  model_.InteractionBackward(params, gaussians_, stack_, pass_grads_, &dG_, &dP_, grads);
+  debar_pass_.assign(num_passes_, RowVec<T>::Zero(d));
+  for (size_t p = 0; p < num_passes_; ++p) dE_pass_[p].setZero(tapes_[p].E.rows(), d);
+  InteractionBackward(params, grads);
   for (size_t k = 0; k < num_terms; ++k) {
     const TermPasses& tp = term_passes[k];
     Mat<T>& dEq = dE_text_[static_cast<size_t>(pb.terms[k].query)];
     for (int p = 0; p < tp.count; ++p) {
       const size_t pass = static_cast<size_t>(tp.first + p);
       Mat<T>& dE = dE_pass_[pass];
-      dE.rowwise() += debar_cam_[pass] + pass_grads_[pass].debar;
+      dE.rowwise() += debar_cam[pass] + debar_pass_[pass];
       if (fusion == CamFusion::kLang) dfcam_.row(tp.row0 + p) += dE.colwise().sum();
       dEq += dE;
     }
@@ -433,7 +481,7 @@ StepLosses FieldObjective<T>::Evaluate(const T* params, const StepProblem<T>& pb
   }
   clock.Lap(&prof.interaction_backward);
 
-  model_.GaussiansBackward(params, *pb.positions, gaussians_, dG_, dP_, grads);
+  GaussiansBackward(params, *pb.positions, grads);
   clock.Lap(&prof.gaussians_backward);
   for (size_t k = 0; k < nq; ++k) {
     if (!needed[k]) continue;

@@ -70,10 +70,17 @@ struct StepLosses {
 };
 
 // Scratch and tapes of a step, reused across steps.
+//
+// Evaluate orchestrates a step; the work over the N Gaussians goes through
+// the protected hooks below, which run on the CPU here and on the GPU in the
+// CUDA backend (src/device_objective.h), so both share everything else: the
+// text and camera branches, the keys' algebra, the camera offsets and the
+// contrastive loss over the pooled features.
 template <typename T>
 class FieldObjective {
  public:
   FieldObjective(const FieldLayout& layout, int num_blocks = 0);
+  virtual ~FieldObjective() = default;
 
   // Forward, and with grads != nullptr (a zeroed, full-size vector) the backward too.
   StepLosses Evaluate(const T* params, const StepProblem<T>& problem, LogitRenderer<T>& renderer, T* grads);
@@ -85,7 +92,31 @@ class FieldObjective {
 
   FieldModel<T>& model() { return model_; }
 
- private:
+ protected:
+  // A step on `params` (host values of everything but, on the device, the
+  // per-Gaussian features) adding into host `grads` (nullptr: forward only).
+  StepLosses Run(const T* params, const StepProblem<T>& problem, T* grads);
+
+  // The hooks (CPU versions here). Passes are tapes_[0, num_passes_), their
+  // E, ebar and units set.
+  virtual void GaussiansForward(const T* params, const Mat<T>& positions);
+  virtual void InteractionForward(const T* params);
+  // Zeroes the backward's per-Gaussian accumulators.
+  virtual void BeginBackward();
+  // BCE of pass `pass`'s logits (+ offset) rendered in view vt.view against
+  // vt.mask; with grads, dL/dlogits (dL/dimage = (sigmoid - y) weight /
+  // pixels) is added to the pass's dL/dbase and its sum written to *dlogit_sum.
+  virtual double ViewBce(int pass, T offset, const ViewTerm<T>& view, double weight, bool grads,
+                         double* dlogit_sum);
+  // The mean of g over the k Gaussians of pass `pass` that rank highest for
+  // `units` (column 0 the query; with lerf minus the best of the others),
+  // remembered as the pass's pooled rows for the backward.
+  virtual Eigen::RowVectorXd Pool(const T* params, size_t pass, bool lerf, size_t k);
+  // From each pass's dL/dbase and pooled share (shares_): adds into grads and
+  // fills dE_pass_ (zeroed by the caller) and debar_pass_.
+  virtual void InteractionBackward(const T* params, T* grads);
+  virtual void GaussiansBackward(const T* params, const Mat<T>& positions, T* grads);
+
   // The interaction passes of one query term: one, or one per view with
   // --cam-fusion lang; its views are camera rows [row0, row0 + views).
   struct TermPasses {
@@ -101,13 +132,14 @@ class FieldObjective {
   // d x (1 + canonical) unit text directions that rank Gaussians for `query`'s
   // pooling (et_ holds the nqueries queries, then the canonical phrases).
   Mat<T> PoolingUnits(int query, size_t nqueries) const;
-  // The contrastive loss of `query` over its first pass t0; with want_grads, dfg and det (per query) filled.
-  double Contrastive(const T* params, const StepProblem<T>& pb, int query, const InteractionTape<T>& t0, bool lerf,
-                     bool want_grads, Eigen::RowVectorXd* dfg, std::vector<Eigen::RowVectorXd>* det,
-                     std::vector<size_t>* top);
+  // The contrastive loss of `query` for the pooled feature fg; with
+  // want_grads, dfg and det (per query) filled.
+  double Contrastive(const StepProblem<T>& pb, int query, const Eigen::RowVectorXd& fg, bool want_grads,
+                     Eigen::RowVectorXd* dfg, std::vector<Eigen::RowVectorXd>* det) const;
 
   const FieldLayout* layout_;
   FieldModel<T> model_;
+  LogitRenderer<T>* renderer_ = nullptr;
   GaussianTape<T> gaussians_;
   MlpTape<T> camera_tape_;
   Mat<T> camera_in_;
@@ -121,12 +153,15 @@ class FieldObjective {
   size_t num_passes_ = 0;
   InteractionStack<T> stack_;
   std::vector<T> offsets_;  // per camera row: the camera's scalar logit offset (mlp, post)
-  // Backward scratch, per pass.
+  // Backward, per pass: the pooled rows' share of dL/dg (empty: none), dL/dE and dL/debar.
+  std::vector<RowVec<T>> shares_;
+  std::vector<Mat<T>> dE_pass_;
+  std::vector<RowVec<T>> debar_pass_;
+  // CPU scratch.
   Mat<T> dG_, dP_;
   std::vector<ColVec<T>> dm_;
-  std::vector<RowVec<T>> debar_cam_;
-  std::vector<Mat<T>> dE_pass_;
   std::vector<InteractionGrad<T>> pass_grads_;
+  std::vector<std::vector<size_t>> tops_;
   Mat<T> top_rows_;
   std::vector<double> scores_;
   std::vector<std::vector<T>> logits_;
