@@ -111,11 +111,9 @@ int RunTrain(int argc, char** argv) {
   options.cache_mb = cache_mb;
   options.checkpoint_every = checkpoint_every;
   options.log_every = log_every;
-  if (carf::ResolveDevice(device) == carf::Device::kCuda) {
-    if (device == "cuda") throw carf::InputError("--device cuda: the referring field has no CUDA backend in this build yet");
-    carf::log::Info("a CUDA device exists but the referring field trains on the CPU in this build");
-  }
-  options.device = carf::splat::RasterDevice::kCpu;
+  // auto: the GPU when this build has the CUDA backend and a device exists.
+  options.device = carf::ResolveDevice(device) == carf::Device::kCuda ? carf::splat::RasterDevice::kCuda
+                                                                      : carf::splat::RasterDevice::kCpu;
 
   carf::ProgressBar bar("train", t.steps);
   std::optional<int64_t> first;

@@ -187,55 +187,13 @@ TEST(ObjectiveTest, GradientAcrossTiles) {
 // The float path (what training runs) against the double path (checked above
 // against the reference and finite differences), on several tiles and blocks.
 TEST(ObjectiveTest, FloatMatchesDouble) {
-  using MatF = Mat<float>;
-  struct FloatRenderer : LogitRenderer<float> {
-    std::vector<Eigen::MatrixXf> weights;
-    size_t Pixels(int view) const override { return static_cast<size_t>(weights[static_cast<size_t>(view)].rows()); }
-    void Render(int view, const float* logits, std::vector<float>* image) override {
-      const Eigen::MatrixXf& w = weights[static_cast<size_t>(view)];
-      image->resize(static_cast<size_t>(w.rows()));
-      Eigen::Map<Eigen::VectorXf>(image->data(), w.rows()) = w * Eigen::Map<const Eigen::VectorXf>(logits, w.cols());
-    }
-    void Backward(int view, const float* dimage, std::vector<float>* dlogits) override {
-      const Eigen::MatrixXf& w = weights[static_cast<size_t>(view)];
-      dlogits->resize(static_cast<size_t>(w.cols()));
-      Eigen::Map<Eigen::VectorXf>(dlogits->data(), w.cols()) = w.transpose() * Eigen::Map<const Eigen::VectorXf>(dimage, w.rows());
-    }
-  };
   for (CamFusion fusion : {CamFusion::kMlp, CamFusion::kLang, CamFusion::kNone}) {
     auto t = MakeTinyProblem(TinyConfig(fusion, Selection::kCosine), 2, 700, 5, 3);
     const StepProblem<double>& pd = t->problem;
-    // The same problem in float.
-    const MatF positions = t->positions.cast<float>();
-    std::vector<MatF> words, canonical;
-    for (const MatD& w : t->words) words.push_back(w.cast<float>());
-    for (const MatD& w : t->canonical) canonical.push_back(w.cast<float>());
-    std::vector<std::vector<float>> masks;
-    for (const auto& m : t->masks) masks.emplace_back(m.begin(), m.end());
-    FloatRenderer renderer;
-    for (const MatD& w : t->renderer.weights) renderer.weights.push_back(w.cast<float>());
-    StepProblem<float> pf;
-    pf.positions = &positions;
-    for (const MatF& w : words) pf.word_states.push_back(&w);
-    for (const MatF& w : canonical) pf.canonical_states.push_back(&w);
-    pf.objects = pd.objects;
-    pf.tau = pd.tau;
-    pf.lambda_2view = pd.lambda_2view;
-    pf.lambda_con = pd.lambda_con;
-    for (const QueryTerm<double>& qt : pd.terms) {
-      QueryTerm<float> q;
-      q.query = qt.query;
-      for (const ViewTerm<double>& v : qt.views) {
-        ViewTerm<float> vf;
-        vf.view = v.view;
-        vf.weight = v.weight;
-        vf.mask = masks[static_cast<size_t>(v.view)].data();
-        vf.camera = v.camera.cast<float>();
-        q.views.push_back(vf);
-      }
-      pf.terms.push_back(q);
-    }
-    AlignedVector<float> params(t->params.begin(), t->params.end());
+    auto f = testing::ToFloat(*t);
+    const StepProblem<float>& pf = f->problem;
+    AlignedVector<float>& params = f->params;
+    testing::DenseRendererF& renderer = f->renderer;
     FieldObjective<double> od(*t->layout, 2);
     FieldObjective<float> of(*t->layout, 2);
     std::vector<double> gd(t->params.size(), 0.0);

@@ -111,6 +111,66 @@ inline std::unique_ptr<TinyProblem> MakeTinyProblem(const FieldConfig& config, i
   return t;
 }
 
+// The same problem in float (what training runs), with the dense renderer in float.
+class DenseRendererF : public LogitRenderer<float> {
+ public:
+  std::vector<Eigen::MatrixXf> weights;
+  size_t Pixels(int view) const override { return static_cast<size_t>(weights[static_cast<size_t>(view)].rows()); }
+  void Render(int view, const float* logits, std::vector<float>* image) override {
+    const Eigen::MatrixXf& w = weights[static_cast<size_t>(view)];
+    image->resize(static_cast<size_t>(w.rows()));
+    Eigen::Map<Eigen::VectorXf>(image->data(), w.rows()) = w * Eigen::Map<const Eigen::VectorXf>(logits, w.cols());
+  }
+  void Backward(int view, const float* dimage, std::vector<float>* dlogits) override {
+    const Eigen::MatrixXf& w = weights[static_cast<size_t>(view)];
+    dlogits->resize(static_cast<size_t>(w.cols()));
+    Eigen::Map<Eigen::VectorXf>(dlogits->data(), w.cols()) =
+        w.transpose() * Eigen::Map<const Eigen::VectorXf>(dimage, w.rows());
+  }
+};
+
+struct FloatProblem {
+  Mat<float> positions;
+  std::vector<Mat<float>> words, canonical;
+  std::vector<std::vector<float>> masks;
+  DenseRendererF renderer;
+  AlignedVector<float> params;
+  StepProblem<float> problem;
+};
+
+inline std::unique_ptr<FloatProblem> ToFloat(const TinyProblem& t) {
+  auto f = std::make_unique<FloatProblem>();
+  const StepProblem<double>& pd = t.problem;
+  f->positions = t.positions.cast<float>();
+  for (const MatD& w : t.words) f->words.push_back(w.cast<float>());
+  for (const MatD& w : t.canonical) f->canonical.push_back(w.cast<float>());
+  for (const auto& m : t.masks) f->masks.emplace_back(m.begin(), m.end());
+  for (const MatD& w : t.renderer.weights) f->renderer.weights.push_back(w.cast<float>());
+  f->params.assign(t.params.begin(), t.params.end());
+  StepProblem<float>& pf = f->problem;
+  pf.positions = &f->positions;
+  for (const Mat<float>& w : f->words) pf.word_states.push_back(&w);
+  for (const Mat<float>& w : f->canonical) pf.canonical_states.push_back(&w);
+  pf.objects = pd.objects;
+  pf.tau = pd.tau;
+  pf.lambda_2view = pd.lambda_2view;
+  pf.lambda_con = pd.lambda_con;
+  for (const QueryTerm<double>& qt : pd.terms) {
+    QueryTerm<float> q;
+    q.query = qt.query;
+    for (const ViewTerm<double>& v : qt.views) {
+      ViewTerm<float> vf;
+      vf.view = v.view;
+      vf.weight = v.weight;
+      vf.mask = f->masks[static_cast<size_t>(v.view)].data();
+      vf.camera = v.camera.cast<float>();
+      q.views.push_back(vf);
+    }
+    pf.terms.push_back(q);
+  }
+  return f;
+}
+
 // ---- The naive reference ----------------------------------------------------
 
 inline MatD RefMlp(const MlpSlots& mlp, const double* p, const MatD& x) {

@@ -16,6 +16,7 @@
 
 #include "carf/core/cuda_memory.h"
 #include "carf/core/error.h"
+#include "carf/recon/device_adam.h"
 #include "carf/recon/image_loss.h"
 #include "carf/splat/device_raster.h"
 #include "cuda/device_kernels.h"
@@ -111,21 +112,6 @@ void Download(DeviceTrainer& d, TrainerState* state) {
   d.host_stale = false;
 }
 
-// adam.cc's AdamUpdate on the device buffers of one group (its step count
-// stays on the host: it is part of the state's scalars).
-void AdamStep(const AdamOptions& o, double lr_dc, double lr_rest, int period, const float* grads, size_t count,
-              float* params, float* m, float* v, AdamMoments* moments) {
-  moments->step += 1;
-  const double b1 = o.beta1, b2 = o.beta2;
-  const double c1 = 1.0 - std::pow(b1, static_cast<double>(moments->step));
-  const double c2 = 1.0 - std::pow(b2, static_cast<double>(moments->step));
-  const cuda::AdamScalarsF k{static_cast<float>(b1), static_cast<float>(1.0 - b1), static_cast<float>(b2),
-                             static_cast<float>(1.0 - b2), static_cast<float>(1.0 / std::sqrt(c2)),
-                             static_cast<float>(o.epsilon)};
-  cuda::DeviceAdam(count, k, static_cast<float>(lr_dc / c1), static_cast<float>(lr_rest / c1), period, grads, params,
-                   m, v);
-}
-
 }  // namespace
 
 void SyncFromDevice(TrainScratch* scratch, TrainerState* state) {
@@ -193,18 +179,18 @@ StepReport TrainStepCuda(const TrainOptions& o, double extent, const splat::Rast
   const AdamOptions& adam = o.adam;
   auto group = [&](ParamGroup pg) { return static_cast<int>(pg); };
   const double position_lr = o.lr.Position(s, extent);
-  AdamStep(adam, position_lr, position_lr, 0, gr.means, n * 3, d.means.data(), d.m[group(ParamGroup::kMeans)].data(),
+  DeviceAdamStep(adam, position_lr, position_lr, 0, gr.means, n * 3, d.means.data(), d.m[group(ParamGroup::kMeans)].data(),
            d.v[group(ParamGroup::kMeans)].data(), &state->adam[ParamGroup::kMeans]);
-  AdamStep(adam, o.lr.scale, o.lr.scale, 0, gr.log_scales, n * 3, d.log_scales.data(),
+  DeviceAdamStep(adam, o.lr.scale, o.lr.scale, 0, gr.log_scales, n * 3, d.log_scales.data(),
            d.m[group(ParamGroup::kLogScales)].data(), d.v[group(ParamGroup::kLogScales)].data(),
            &state->adam[ParamGroup::kLogScales]);
-  AdamStep(adam, o.lr.rotation, o.lr.rotation, 0, gr.rotations, n * 4, d.rotations.data(),
+  DeviceAdamStep(adam, o.lr.rotation, o.lr.rotation, 0, gr.rotations, n * 4, d.rotations.data(),
            d.m[group(ParamGroup::kRotations)].data(), d.v[group(ParamGroup::kRotations)].data(),
            &state->adam[ParamGroup::kRotations]);
-  AdamStep(adam, o.lr.opacity, o.lr.opacity, 0, gr.logit_opacities, n, d.logit_opacities.data(),
+  DeviceAdamStep(adam, o.lr.opacity, o.lr.opacity, 0, gr.logit_opacities, n, d.logit_opacities.data(),
            d.m[group(ParamGroup::kLogitOpacities)].data(), d.v[group(ParamGroup::kLogitOpacities)].data(),
            &state->adam[ParamGroup::kLogitOpacities]);
-  AdamStep(adam, o.lr.sh_dc, o.lr.sh_dc / o.lr.sh_rest_divisor, g.num_sh_coeffs() * 3, gr.channels, g.sh.size(),
+  DeviceAdamStep(adam, o.lr.sh_dc, o.lr.sh_dc / o.lr.sh_rest_divisor, g.num_sh_coeffs() * 3, gr.channels, g.sh.size(),
            d.sh.data(), d.m[group(ParamGroup::kSh)].data(), d.v[group(ParamGroup::kSh)].data(),
            &state->adam[ParamGroup::kSh]);
 

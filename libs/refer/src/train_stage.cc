@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <chrono>
 #include <deque>
+#include <functional>
+#include <memory>
 #include <numeric>
 #include <set>
 #include <sstream>
@@ -24,6 +26,10 @@
 #include "carf/refer/field_io.h"
 #include "carf/refer/training_data.h"
 #include "carf/refer/view_renderer.h"
+#if defined(CARF_WITH_CUDA)
+#include "carf/refer/device_trainer.h"
+#include "carf/refer/device_view_renderer.h"
+#endif
 #include "carf/text/model_location.h"
 #include "carf/text/text_encoder.h"
 
@@ -51,6 +57,70 @@ std::string MasksFingerprint(const Workspace& ws) {
   }
   std::sort(files.begin() + 1, files.end());
   return FingerprintFiles(ws.Path("masks"), files);
+}
+
+// The renders and the step of the chosen device, behind one interface.
+struct StepRunner {
+  std::function<StepReport(TrainerState*)> step;
+  std::function<void(TrainerState*)> sync = [](TrainerState*) {};
+  size_t cached_views = 0, cache_bytes = 0;
+  std::shared_ptr<void> owner;  // what step and sync refer to
+};
+
+StepRunner MakeCpuRunner(const FieldLayout& layout, const TrainOptions& options, const TrainingData& data,
+                         const std::vector<int>& used_views, size_t budget) {
+  struct Owner {
+    ViewRenderer renderer;
+    Trainer trainer;
+    Owner(const FieldLayout& l, const TrainOptions& o, const TrainingData& d)
+        : renderer(d.gaussians, d.cameras, splat::RasterDevice::kCpu), trainer(l, o, d.set, renderer) {}
+  };
+  auto owner = std::make_shared<Owner>(layout, options, data);
+  StepRunner r;
+  r.cached_views = owner->renderer.CaptureWeights(used_views, budget);
+  r.cache_bytes = owner->renderer.cache_bytes();
+  {
+    // How many Gaussians any captured training render uses (the rest only enter the global softmax).
+    std::vector<float> best(data.gaussians.size(), 0.0f);
+    for (int v : used_views) {
+      if (const splat::CompositingWeights* w = owner->renderer.weights(v)) {
+        for (size_t e = 0; e < w->ids.size(); ++e) best[w->ids[e]] = std::max(best[w->ids[e]], w->weights[e]);
+      }
+    }
+    size_t any = 0, visible = 0;
+    for (float b : best) {
+      any += b > 0;
+      visible += b >= 1.0f / 255.0f;
+    }
+    log::Info("{} of {} Gaussians appear in a captured training render ({} with a weight >= 1/255)", any,
+              best.size(), visible);
+  }
+  r.step = [o = owner.get()](TrainerState* s) { return o->trainer.Step(s); };
+  r.owner = owner;
+  return r;
+}
+
+StepRunner MakeCudaRunner(const FieldLayout& layout, const TrainOptions& options, const TrainingData& data,
+                          const std::vector<int>& used_views, size_t budget) {
+#if defined(CARF_WITH_CUDA)
+  struct Owner {
+    DeviceViewRenderer renderer;
+    DeviceTrainer trainer;
+    Owner(const FieldLayout& l, const TrainOptions& o, const TrainingData& d)
+        : renderer(d.gaussians, d.cameras), trainer(l, o, d.set, renderer) {}
+  };
+  auto owner = std::make_shared<Owner>(layout, options, data);
+  StepRunner r;
+  r.cached_views = owner->renderer.CaptureWeights(used_views, budget);
+  r.cache_bytes = owner->renderer.cache_bytes();
+  r.step = [o = owner.get()](TrainerState* s) { return o->trainer.Step(s); };
+  r.sync = [o = owner.get()](TrainerState* s) { o->trainer.Sync(s); };
+  r.owner = owner;
+  return r;
+#else
+  (void)layout, (void)options, (void)data, (void)used_views, (void)budget;
+  ThrowInput("--device cuda: this build has no CUDA backend (nvcc was not found when it was built)");
+#endif
 }
 
 }  // namespace
@@ -147,36 +217,22 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   result.start_step = state.step;
 
   // Renders: captured weights for as many trained views as the budget holds.
-  ViewRenderer renderer(data.gaussians, data.cameras, options.device);
   std::set<int> used;
   for (const TrainQuery& q : data.set.queries) used.insert(q.mask_views.begin(), q.mask_views.end());
   const std::vector<int> used_views(used.begin(), used.end());
   const size_t budget = CacheBudgetBytes(options.cache_mb);
-  result.cached_views = renderer.CaptureWeights(used_views, budget);
+  StepRunner runner = options.device == splat::RasterDevice::kCuda
+                          ? MakeCudaRunner(layout, options.train, data, used_views, budget)
+                          : MakeCpuRunner(layout, options.train, data, used_views, budget);
+  result.cached_views = runner.cached_views;
   result.rasterised_views = used_views.size() - result.cached_views;
-  result.cache_bytes = renderer.cache_bytes();
-  log::Info("renders: {} views from captured weights ({:.1f} MB), {} re-rasterised (budget {:.0f} MB)",
-            result.cached_views, static_cast<double>(result.cache_bytes) / 1048576.0, result.rasterised_views,
+  result.cache_bytes = runner.cache_bytes;
+  log::Info("renders{}: {} views from captured weights ({:.1f} MB), {} re-rasterised (budget {:.0f} MB)",
+            options.device == splat::RasterDevice::kCuda ? " on the GPU" : "", result.cached_views,
+            static_cast<double>(result.cache_bytes) / 1048576.0, result.rasterised_views,
             static_cast<double>(budget) / 1048576.0);
-
-  {
-    // How many Gaussians any captured training render uses (the rest only enter the global softmax).
-    std::vector<float> best(data.gaussians.size(), 0.0f);
-    for (int v : used_views) {
-      if (const splat::CompositingWeights* w = renderer.weights(v)) {
-        for (size_t e = 0; e < w->ids.size(); ++e) best[w->ids[e]] = std::max(best[w->ids[e]], w->weights[e]);
-      }
-    }
-    size_t any = 0, visible = 0;
-    for (float b : best) {
-      any += b > 0;
-      visible += b >= 1.0f / 255.0f;
-    }
-    log::Info("{} of {} Gaussians appear in a captured training render ({} with a weight >= 1/255)", any,
-              best.size(), visible);
-  }
-  Trainer trainer(layout, options.train, data.set, renderer);
   auto save_checkpoint = [&] {
+    runner.sync(&state);
     WriteTrainerCheckpoint(result.checkpoint_path, state, match);
     WriteFileAtomic(ws.Path(kCheckpointLog), std::string(kLogHeader) + log_rows);
     KillPoint("checkpoint.written");
@@ -193,7 +249,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
     }
     StepReport report;
     try {
-      report = trainer.Step(&state);
+      report = runner.step(&state);
     } catch (const InputError&) {
       throw;
     } catch (const Error& e) {
@@ -222,6 +278,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
       save_checkpoint();
     }
   }
+  runner.sync(&state);
   result.final_step = state.step;
   result.seconds = elapsed();
   result.steps_per_second = static_cast<double>(state.step - first_step) / std::max(result.seconds - loop_start, 1e-9);

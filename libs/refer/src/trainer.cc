@@ -20,19 +20,16 @@ TrainerState InitialTrainerState(const FieldLayout& layout, uint64_t seed) {
   return s;
 }
 
-Trainer::Trainer(const FieldLayout& layout, const TrainOptions& options, const TrainingSet& data,
-                 LogitRenderer<float>& renderer, int num_blocks)
-    : layout_(&layout), options_(options), data_(&data), renderer_(&renderer), objective_(layout, num_blocks) {
+StepSampler::StepSampler(const TrainOptions& options, const TrainingSet& data) : options_(options), data_(&data) {
   options_.Check();
   for (size_t q = 0; q < data.queries.size(); ++q) {
     if (!data.queries[q].mask_views.empty()) trainable_.push_back(static_cast<int>(q));
     objects_.push_back(data.queries[q].object);
   }
   if (trainable_.empty()) ThrowInput("no query has a pseudo mask on a training view");
-  grads_.assign(layout.params.total(), 0.0f);
 }
 
-std::vector<int> Trainer::SampleViews(const TrainQuery& q, recon::Rng& rng) const {
+std::vector<int> StepSampler::SampleViews(const TrainQuery& q, recon::Rng& rng) const {
   if (options_.views == 1 || q.pairs.empty()) {
     return {q.mask_views[recon::UniformIndex(rng, q.mask_views.size())]};
   }
@@ -56,11 +53,10 @@ std::vector<int> Trainer::SampleViews(const TrainQuery& q, recon::Rng& rng) cons
   return chosen;
 }
 
-StepReport Trainer::Step(TrainerState* state) {
-  recon::Rng rng = state->rng;  // committed only after a good step
+StepReport StepSampler::Sample(int64_t step, recon::Rng& rng, StepProblem<float>* out) {
   StepReport report;
-  report.step = state->step + 1;
-  report.tau = options_.TauAt(state->step);
+  report.step = step + 1;
+  report.tau = options_.TauAt(step);
   // Distinct queries, drawn one after the other from those not yet drawn.
   std::vector<int> pool = trainable_;
   const size_t count = std::min<size_t>(static_cast<size_t>(options_.queries_per_step), pool.size());
@@ -71,7 +67,8 @@ StepReport Trainer::Step(TrainerState* state) {
     report.views.push_back(SampleViews(data_->queries[static_cast<size_t>(report.queries.back())], rng));
   }
 
-  StepProblem<float> pb;
+  StepProblem<float>& pb = *out;
+  pb = StepProblem<float>();
   pb.positions = &data_->positions;
   for (const TrainQuery& k : data_->queries) pb.word_states.push_back(&k.words);
   for (const Mat<float>& c : data_->canonical) pb.canonical_states.push_back(&c);
@@ -106,6 +103,45 @@ StepReport Trainer::Step(TrainerState* state) {
     }
     pb.terms.push_back(std::move(qt));
   }
+  return report;
+}
+
+void CheckStepFinite(const StepReport& report, const TrainingSet& data) {
+  auto bad = [](double x) { return !std::isfinite(x); };
+  if (bad(report.losses.total) || bad(report.grad_norm)) {
+    const char* which = bad(report.losses.two_view) ? "L_2view" : bad(report.losses.contrastive) ? "L_con" : "gradient";
+    ThrowError("step {}: the {} is not finite (L_2view {}, L_con {}, query {})", report.step, which,
+               report.losses.two_view, report.losses.contrastive,
+               data.queries[static_cast<size_t>(report.queries.front())].id);
+  }
+}
+
+recon::AdamOptions FieldAdamOptions() {
+  recon::AdamOptions adam;
+  adam.epsilon = 1e-8;  // torch's default (the field's optimiser is torch.optim.Adam)
+  return adam;
+}
+
+std::array<double, kNumLrGroups> LearningRates(const TrainOptions& o, int64_t step) {
+  const double scale = o.LrScaleAt(step);
+  return {o.lr_field * scale, o.lr_text * scale, o.lr_camera * scale};
+}
+
+Trainer::Trainer(const FieldLayout& layout, const TrainOptions& options, const TrainingSet& data,
+                 LogitRenderer<float>& renderer, int num_blocks)
+    : layout_(&layout),
+      options_(options),
+      data_(&data),
+      renderer_(&renderer),
+      objective_(layout, num_blocks),
+      sampler_(options, data) {
+  grads_.assign(layout.params.total(), 0.0f);
+}
+
+StepReport Trainer::Step(TrainerState* state) {
+  recon::Rng rng = state->rng;  // committed only after a good step
+  StepProblem<float> pb;
+  StepReport report = sampler_.Sample(state->step, rng, &pb);
 
   const auto t0 = std::chrono::steady_clock::now();
   std::fill(grads_.begin(), grads_.end(), 0.0f);
@@ -115,27 +151,19 @@ StepReport Trainer::Step(TrainerState* state) {
   double norm2 = 0;
   for (float g : grads_) norm2 += static_cast<double>(g) * g;
   report.grad_norm = std::sqrt(norm2);
-  auto bad = [](double x) { return !std::isfinite(x); };
-  if (bad(report.losses.total) || bad(report.grad_norm)) {
-    const char* which = bad(report.losses.two_view) ? "L_2view" : bad(report.losses.contrastive) ? "L_con" : "gradient";
-    ThrowError("step {}: the {} is not finite (L_2view {}, L_con {}, query {})", report.step, which,
-               report.losses.two_view, report.losses.contrastive,
-               data_->queries[static_cast<size_t>(report.queries.front())].id);
-  }
+  CheckStepFinite(report, *data_);
   if (options_.clip_norm > 0 && report.grad_norm > options_.clip_norm) {
     const float s = static_cast<float>(options_.clip_norm / report.grad_norm);
     for (float& g : grads_) g *= s;
   }
-  recon::AdamOptions adam;
-  adam.epsilon = 1e-8;  // torch's default (the field's optimiser is torch.optim.Adam)
-  const double scale = options_.LrScaleAt(report.step);
-  const double lrs[kNumLrGroups] = {options_.lr_field * scale, options_.lr_text * scale, options_.lr_camera * scale};
+  const recon::AdamOptions adam = FieldAdamOptions();
+  const std::array<double, kNumLrGroups> lrs = LearningRates(options_, report.step);
   for (int g = 0; g < kNumLrGroups; ++g) {
     const size_t begin = layout_->params.GroupBegin(static_cast<LrGroup>(g));
     const size_t end = layout_->params.GroupEnd(static_cast<LrGroup>(g));
     if (end == begin) continue;
-    recon::AdamUpdate(adam, lrs[g], grads_.data() + begin, end - begin, state->params.data() + begin,
-                      &state->adam[static_cast<size_t>(g)]);
+    recon::AdamUpdate(adam, lrs[static_cast<size_t>(g)], grads_.data() + begin, end - begin,
+                      state->params.data() + begin, &state->adam[static_cast<size_t>(g)]);
   }
   report.losses.profile.optimiser += std::chrono::duration<double>(t1 - t0).count() +
                                      std::chrono::duration<double>(std::chrono::steady_clock::now() - t2).count();

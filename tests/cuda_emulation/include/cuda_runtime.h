@@ -285,6 +285,17 @@ inline T __shfl_down_sync(unsigned, T value, int delta) {
   Yield(Fiber::kWarpWait);
   return lane + delta < 32 ? FromSlot<T>(slots[rank + delta]) : value;
 }
+template <typename T>
+inline T __shfl_xor_sync(unsigned, T value, int mask) {
+  using namespace ::carf::emu;
+  Block& b = *CurrentBlock();
+  const int rank = Rank(), lane = rank % 32, first = rank - lane;
+  std::vector<uint64_t>& slots = b.slots[Self().warp_ops++ % 2];
+  slots[rank] = ToSlot(value);
+  Yield(Fiber::kWarpWait);
+  const int other = first + (lane ^ mask);
+  return other < static_cast<int>(slots.size()) ? FromSlot<T>(slots[other]) : value;
+}
 inline int __any_sync(unsigned, int predicate) {
   using namespace ::carf::emu;
   Block& b = *CurrentBlock();

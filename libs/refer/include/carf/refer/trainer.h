@@ -72,6 +72,33 @@ struct StepReport {
 // Fresh parameters and optimiser state for `layout`.
 TrainerState InitialTrainerState(const FieldLayout& layout, uint64_t seed);
 
+// A step's draw (queries, views, tau) and its problem, shared by Trainer and
+// the CUDA trainer (device_trainer.h).
+class StepSampler {
+ public:
+  // InputError when no query has a pseudo mask on a training view.
+  StepSampler(const TrainOptions& options, const TrainingSet& data);
+  // The step after `step`, drawn from rng: the report's step, tau, queries
+  // and views, and *pb (pointing into the data and this sampler's targets).
+  StepReport Sample(int64_t step, recon::Rng& rng, StepProblem<float>* pb);
+
+ private:
+  std::vector<int> SampleViews(const TrainQuery& q, recon::Rng& rng) const;
+
+  TrainOptions options_;
+  const TrainingSet* data_;
+  std::vector<int> trainable_;  // queries with masks
+  std::vector<std::vector<float>> mask_buffers_;
+  std::vector<int> objects_;
+};
+
+// Error naming the step, the term and the query when the report's loss or
+// gradient norm is not finite.
+void CheckStepFinite(const StepReport& report, const TrainingSet& data);
+// Adam's options and the groups' learning rates for the step `step` (after it).
+recon::AdamOptions FieldAdamOptions();
+std::array<double, kNumLrGroups> LearningRates(const TrainOptions& options, int64_t step);
+
 class Trainer {
  public:
   Trainer(const FieldLayout& layout, const TrainOptions& options, const TrainingSet& data,
@@ -84,17 +111,13 @@ class Trainer {
   FieldObjective<float>& objective() { return objective_; }
 
  private:
-  std::vector<int> SampleViews(const TrainQuery& q, recon::Rng& rng) const;
-
   const FieldLayout* layout_;
   TrainOptions options_;
   const TrainingSet* data_;
   LogitRenderer<float>* renderer_;
   FieldObjective<float> objective_;
-  std::vector<int> trainable_;  // queries with masks
+  StepSampler sampler_;
   AlignedVector<float> grads_;
-  std::vector<std::vector<float>> mask_buffers_;
-  std::vector<int> objects_;
 };
 
 }  // namespace carf::refer
