@@ -15,8 +15,9 @@ if command -v ninja > /dev/null; then GEN=(-G Ninja); fi
 if [ ! -f "$BUILD/CMakeCache.txt" ]; then
   cmake -S "$ROOT" -B "$BUILD" "${GEN[@]}" -DCMAKE_BUILD_TYPE=Release -DCARF_WITH_CUDA=EMULATE
 fi
-cmake --build "$BUILD" -j "$(nproc)" --target test_cuda_parity test_cuda_pretrain test_cuda_field
+cmake --build "$BUILD" -j "$(nproc)" --target test_cuda_parity test_cuda_pretrain test_cuda_field test_cuda_trainer
 filter=("--gtest_filter=${1:-*}")
 "$BUILD/bin/test_cuda_parity" "${filter[@]}"
 "$BUILD/bin/test_cuda_pretrain" "${filter[@]}"
 "$BUILD/bin/test_cuda_field" "${filter[@]}"
+"$BUILD/bin/test_cuda_trainer" "${filter[@]}"

@@ -21,18 +21,21 @@ if command -v ninja > /dev/null; then GEN=(-G Ninja); fi
 # drops libraries the executables do not use (most of OpenCV's).
 cmake -S "$ROOT" -B "$BUILD" "${GEN[@]}" -DCMAKE_BUILD_TYPE=Release -DCARF_WITH_CUDA=ON \
   -DCMAKE_CUDA_ARCHITECTURES="$ARCH" -DCARF_CUDA_STATIC_RUNTIME=ON -DCMAKE_EXE_LINKER_FLAGS=-Wl,--as-needed
-targets=(test_cuda_parity test_cuda_pretrain carf_bench_raster_cuda carf_bench_train_cuda)
+targets=(test_cuda_parity test_cuda_pretrain test_cuda_field test_cuda_trainer carf_bench_raster_cuda carf_bench_train_cuda
+         carf_bench_field_cuda)
 cmake --build "$BUILD" -j "$(nproc)" --target "${targets[@]}"
 rm -rf "$BUNDLE"
 mkdir -p "$BUNDLE/bin" "$BUNDLE/lib"
 for t in "${targets[@]}"; do cp "$BUILD/bin/$t" "$BUNDLE/bin/"; done
-# Every shared library ldd resolves, but the C library's own, the loader and
-# the driver (the machine's: it must match its kernel module).
+# Every shared library ldd resolves, but the C library's own, the loader,
+# the driver (the machine's: it must match its kernel module) and cuBLAS
+# (600 MB with cublasLt: the GPU machine's CUDA toolkit has it, and
+# gpu_check.sh puts its folder on the library path).
 for t in "${targets[@]}"; do
   ldd "$BUILD/bin/$t" | awk '/=> \// {print $3}'
 done | sort -u | while read -r lib; do
   case "$(basename "$lib")" in
-    libc.so*|libm.so*|libpthread.so*|libdl.so*|librt.so*|ld-linux*|libcuda.so*|libnvidia*) ;;
+    libc.so*|libm.so*|libpthread.so*|libdl.so*|librt.so*|ld-linux*|libcuda.so*|libnvidia*|libcublas*) ;;
     *) cp -L "$lib" "$BUNDLE/lib/" ;;
   esac
 done

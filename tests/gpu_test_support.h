@@ -54,7 +54,9 @@ struct DeviceArray {
   size_t n = 0;
   explicit DeviceArray(const std::vector<float>& host) : n(host.size()) {
     EXPECT_EQ(cudaMalloc(&ptr, std::max<size_t>(1, n) * sizeof(float)), cudaSuccess);
-    if (n) EXPECT_EQ(cudaMemcpy(ptr, host.data(), n * sizeof(float), cudaMemcpyHostToDevice), cudaSuccess);
+    if (n) {
+      EXPECT_EQ(cudaMemcpy(ptr, host.data(), n * sizeof(float), cudaMemcpyHostToDevice), cudaSuccess);
+    }
   }
   ~DeviceArray() { cudaFree(ptr); }
   DeviceArray(const DeviceArray&) = delete;
@@ -64,7 +66,9 @@ struct DeviceArray {
 
 inline std::vector<float> ToHost(const float* device, size_t n) {
   std::vector<float> v(n);
-  if (n) EXPECT_EQ(cudaMemcpy(v.data(), device, n * sizeof(float), cudaMemcpyDeviceToHost), cudaSuccess);
+  if (n) {
+    EXPECT_EQ(cudaMemcpy(v.data(), device, n * sizeof(float), cudaMemcpyDeviceToHost), cudaSuccess);
+  }
   return v;
 }
 

@@ -4,3 +4,4 @@ target_compile_definitions(test_refer_stage PRIVATE CARF_TEXT_TEST_DIR="${CMAKE_
 add_dependencies(test_refer_stage carf_train carf_query)
 # The field's step on the GPU against the CPU; skips without a device (label gpu).
 carf_add_test(NAME cuda_field SOURCES cuda_field_test.cc DEPS carf::refer LABELS gpu)
+carf_add_test(NAME cuda_trainer SOURCES cuda_trainer_test.cc DEPS carf::refer LABELS gpu)
