@@ -62,7 +62,7 @@ run "cuda_trainer" "$BIN/test_cuda_trainer"
 echo "== benchmarks"
 run "bench_raster_cuda" "$BIN/carf_bench_raster_cuda" --runs 10 --json "$DEST/raster_cuda.json"
 run "bench_train_cuda" "$BIN/carf_bench_train_cuda" --steps 200 --cpu-steps 1 --json "$DEST/train_cuda.json"
-run "bench_field_cuda" "$BIN/carf_bench_field_cuda" --steps 100 --compare-steps 200 --json "$DEST/field_cuda.json"
+run "bench_field_cuda" "$BIN/carf_bench_field_cuda" --steps 100 --compare-steps 500 --json "$DEST/field_cuda.json"
 
 echo "== summary ($(( $(date +%s) - start )) s in all)"
 printf '%-20s %-6s %s\n' "check" "result" "time"
@@ -83,6 +83,11 @@ import json, sys
 d = json.load(open(sys.argv[1]))
 print(f"pretraining {d['gaussians']} Gaussians at {d['width']}x{d['height']}: "
       f"{d['gpu_steps_per_second']:.1f} steps/s on the GPU (target >= 40), {d['cpu_steps_per_second']:.3f} on the CPU")
+a = d.get("agreement")
+if a:
+    c, g = a["cpu"], a["gpu"]
+    print(f"  CPU vs GPU, {a['steps']} steps: PSNR {c['psnr']:.3f} vs {g['psnr']:.3f} dB, loss {c['tail_loss']:.5f} vs "
+          f"{g['tail_loss']:.5f}, {c['gaussians']} vs {g['gaussians']} Gaussians")
 PY
 fi
 if [[ -f "$DEST/field_cuda.json" ]]; then

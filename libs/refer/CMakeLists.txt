@@ -1,21 +1,29 @@
-carf_add_library(NAME refer
+# The field itself: model, objective, training step and renders, on the CPU
+# and (compiled whenever nvcc is found) on the GPU (docs/refer.md, docs/cuda.md).
+carf_add_library(NAME refer_model
   SOURCES src/tensor.cc src/field_config.cc src/field_params.cc src/layers.cc src/field_model.cc
-          src/interaction.cc src/attention_keys.cc src/objective.cc src/camera_descriptor.cc src/train_options.cc src/trainer.cc src/view_renderer.cc
-          src/field_io.cc src/training_data.cc src/train_stage.cc src/field_predictor.cc src/query_images.cc src/query_views.cc src/query.cc
-  # The field on the GPU (docs/cuda.md), compiled whenever nvcc is found.
-  CUDA_SOURCES src/device_objective.cc src/device_view_renderer.cc src/device_trainer.cc src/cuda/blas.cc src/cuda/gaussian_kernels.cu src/cuda/attention_kernels.cu
-               src/cuda/loss_kernels.cu
-  DEPS carf::core carf::colmap carf::splat carf::recon carf::masks carf::pairs carf::text Eigen3::Eigen
-       nlohmann_json::nlohmann_json ${OpenCV_LIBS})
+          src/interaction.cc src/attention_keys.cc src/objective.cc src/camera_descriptor.cc src/train_options.cc
+          src/trainer.cc src/view_renderer.cc
+  CUDA_SOURCES src/device_objective.cc src/device_view_renderer.cc src/device_trainer.cc src/cuda/blas.cc
+               src/cuda/gaussian_kernels.cu src/cuda/attention_kernels.cu src/cuda/loss_kernels.cu
+  DEPS carf::core carf::splat carf::recon Eigen3::Eigen nlohmann_json::nlohmann_json)
 if(CARF_CUDA_ENABLED)
-  target_link_libraries(carf_refer PUBLIC ${CARF_CUDART})
+  target_link_libraries(carf_refer_model PUBLIC ${CARF_CUDART})
   if(NOT CARF_CUDA_EMULATION)
-    target_link_libraries(carf_refer PUBLIC CUDA::cublas)
+    target_link_libraries(carf_refer_model PUBLIC CUDA::cublas)
   endif()
 endif()
+
+# The stages around it: workspace inputs, the field's files, training and queries.
+carf_add_library(NAME refer
+  SOURCES src/field_io.cc src/training_data.cc src/train_stage.cc src/field_predictor.cc src/query_images.cc
+          src/query_views.cc src/query.cc
+  DEPS carf::refer_model carf::core carf::colmap carf::splat carf::recon carf::masks carf::pairs carf::text
+       Eigen3::Eigen nlohmann_json::nlohmann_json ${OpenCV_LIBS})
+
 if(CARF_CUDA_ENABLED)
   # The field's training throughput on the GPU (scripts/gpu_check.sh runs it).
   carf_add_app(NAME carf_bench_field_cuda SOURCES bench/bench_field_cuda.cc
-               DEPS carf::refer CLI11::CLI11 nlohmann_json::nlohmann_json)
+               DEPS carf::refer_model CLI11::CLI11 nlohmann_json::nlohmann_json)
   target_include_directories(carf_bench_field_cuda PRIVATE ${CMAKE_SOURCE_DIR}/libs/splat/bench)
 endif()
