@@ -51,7 +51,7 @@ struct DeviceFieldObjective::Buffers {
   DeviceBuffer<float> P, norms;
   DeviceBuffer<float> E, A, inv_sum, AP, Kq, Kqp, c, V, B;  // A: W x N (softmax over Gaussians)
   std::vector<std::unique_ptr<PassBuffers>> passes;
-  DeviceBuffer<float> H, dH, dG, dP, dS, dA, dAP, dots, dKq, dKqp, dc, dV, dE, draw, back[2];
+  DeviceBuffer<float> H, dH, dG, dP, dS, dA, dAP, dots, dKq, dKqp, dc, dV, dE, back[2];
   DeviceBuffer<float> logits, mask, dimage, pooled, fg, grads_host;
   DeviceBuffer<double> partials, sum;
   DeviceBuffer<uint32_t> keys, rows, keys_sorted, rows_sorted;
@@ -90,7 +90,7 @@ size_t DeviceFieldObjective::DeviceBytes() const {
   size_t total = 0;
   for (const auto* v : {&b.X, &b.P, &b.norms, &b.E, &b.A, &b.inv_sum, &b.AP, &b.Kq, &b.Kqp, &b.c, &b.V, &b.B, &b.H,
                         &b.dH, &b.dG, &b.dP, &b.dS, &b.dA, &b.dAP, &b.dots, &b.dKq, &b.dKqp, &b.dc, &b.dV, &b.dE,
-                        &b.draw, &b.back[0], &b.back[1], &b.logits, &b.mask, &b.dimage, &b.pooled, &b.fg,
+                        &b.back[0], &b.back[1], &b.logits, &b.mask, &b.dimage, &b.pooled, &b.fg,
                         &b.grads_host}) {
     total += v->bytes();
   }
@@ -375,10 +375,11 @@ void DeviceFieldObjective::GaussiansBackward(const float*, const Mat<float>&, fl
   const FieldLayout& l = *layout_;
   Buffers& b = *buf_;
   const size_t n = l.num_gaussians, d = static_cast<size_t>(l.config.dim);
-  refer::cuda::NormaliseRowsBackward(b.dP.data(), b.P.data(), b.norms.data(), n, static_cast<int>(d),
-                                     b.draw.Reserve(n * d));
-  MlpBackwardOnDevice(b.blas, l.position_mlp, dparams_, b.X.data(), n, b.position_outs, b.draw.data(), dgrads_,
-                      b.back, nullptr);
+  // dL/d(raw P) in dH's buffer (free after the interaction's backward): 4 N d bytes less at the peak.
+  float* draw = b.dH.Reserve(n * d);
+  refer::cuda::NormaliseRowsBackward(b.dP.data(), b.P.data(), b.norms.data(), n, static_cast<int>(d), draw);
+  MlpBackwardOnDevice(b.blas, l.position_mlp, dparams_, b.X.data(), n, b.position_outs, draw, dgrads_, b.back,
+                      nullptr);
   MlpBackwardOnDevice(b.blas, l.feature_mlp, dparams_, dparams_ + l.features, n, b.feature_outs, b.dG.data(),
                       dgrads_, b.back, dgrads_ + l.features);
 }
