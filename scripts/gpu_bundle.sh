@@ -8,6 +8,10 @@
 #
 #   scripts/gpu_bundle.sh [ARCH]       ARCH: CUDA architecture, default 90 (H100, H200)
 #
+# CARF_GPU_SAMPLE_WS=WS adds WS's pretrained Gaussians and undistorted
+# cameras (e.g. the sample's, after scripts/run_sample.sh) as
+# gpu_bundle/sample/, on which gpu_check.sh compares the devices too.
+#
 # Then, on the GPU machine: bash scripts/gpu_check.sh (the device tool's
 # `run` with carry ["gpu_bundle"]).
 set -euo pipefail
@@ -22,7 +26,7 @@ if command -v ninja > /dev/null; then GEN=(-G Ninja); fi
 cmake -S "$ROOT" -B "$BUILD" "${GEN[@]}" -DCMAKE_BUILD_TYPE=Release -DCARF_WITH_CUDA=ON \
   -DCMAKE_CUDA_ARCHITECTURES="$ARCH" -DCARF_CUDA_STATIC_RUNTIME=ON -DCMAKE_EXE_LINKER_FLAGS=-Wl,--as-needed
 targets=(test_cuda_parity test_cuda_pretrain test_cuda_field test_cuda_trainer carf_bench_raster_cuda carf_bench_train_cuda
-         carf_bench_field_cuda)
+         carf_bench_field_cuda carf_sample_parity_cuda)
 cmake --build "$BUILD" -j "$(nproc)" --target "${targets[@]}"
 rm -rf "$BUNDLE"
 mkdir -p "$BUNDLE/bin" "$BUNDLE/lib"
@@ -39,5 +43,10 @@ done | sort -u | while read -r lib; do
     *) cp -L "$lib" "$BUNDLE/lib/" ;;
   esac
 done
+if [[ -n "${CARF_GPU_SAMPLE_WS:-}" ]]; then
+  mkdir -p "$BUNDLE/sample/gaussians" "$BUNDLE/sample/colmap/undistorted"
+  cp "$CARF_GPU_SAMPLE_WS/gaussians/point_cloud.ply" "$BUNDLE/sample/gaussians/"
+  cp -r "$CARF_GPU_SAMPLE_WS/colmap/undistorted/sparse" "$BUNDLE/sample/colmap/undistorted/"
+fi
 git -C "$ROOT" rev-parse HEAD > "$BUNDLE/commit"
 echo "gpu_bundle: $(du -sh "$BUNDLE" | cut -f1) in $BUNDLE (sm_$ARCH, commit $(cut -c1-12 "$BUNDLE/commit"))"

@@ -40,7 +40,7 @@ else
   cmake -S "$ROOT" -B "$BUILD" "${GEN[@]}" -DCMAKE_BUILD_TYPE=Release -DCARF_WITH_CUDA=ON "${ARCH_FLAG[@]}" || exit 1
   cmake --build "$BUILD" -j "${JOBS:-$(nproc)}" \
     --target test_cuda_parity test_cuda_pretrain test_cuda_field test_cuda_trainer carf_bench_raster_cuda \
-    carf_bench_train_cuda carf_bench_field_cuda || exit 1
+    carf_bench_train_cuda carf_bench_field_cuda carf_sample_parity_cuda || exit 1
   BIN="$BUILD/bin"
   echo "build: $(( $(date +%s) - start )) s"
 fi
@@ -59,6 +59,10 @@ run "cuda_pretrain" "$BIN/test_cuda_pretrain"
 echo "== GPU tests: the referring field's step and training against the CPU"
 run "cuda_field" "$BIN/test_cuda_field"
 run "cuda_trainer" "$BIN/test_cuda_trainer"
+if [[ -f "$ROOT/gpu_bundle/sample/gaussians/point_cloud.ply" ]]; then
+  echo "== the rasterizer against the CPU on the sample's pretrained Gaussians"
+  run "sample_parity" "$BIN/carf_sample_parity_cuda" --workspace "$ROOT/gpu_bundle/sample" --json "$DEST/sample_parity.json"
+fi
 echo "== benchmarks"
 run "bench_raster_cuda" "$BIN/carf_bench_raster_cuda" --runs 10 --json "$DEST/raster_cuda.json"
 run "bench_train_cuda" "$BIN/carf_bench_train_cuda" --steps 200 --cpu-steps 1 --json "$DEST/train_cuda.json"

@@ -70,7 +70,7 @@ int RunTrain(int argc, char** argv) {
                  "Held-out image names, one a line; recorded in workspace.json (default: the recorded split, "
                  "else every 8th image by name)");
   app.add_option("--text-model", text_model, "Text model folder (default: $CARF_TEXT_MODEL or the installed MiniLM)");
-  app.add_option("--cache-mb", cache_mb, "Memory for captured compositing weights in MB (default: a quarter of RAM)");
+  app.add_option("--cache-mb", cache_mb, "Memory for captured compositing weights in MB (default: a quarter of RAM; on the GPU 40 % of its free memory)");
   app.add_option("--checkpoint-every", checkpoint_every, "Steps between checkpoints, 0 = only at the end")
       ->capture_default_str();
   app.add_option("--log-every", log_every, "Steps between rows of field/log.csv")->capture_default_str();

@@ -22,6 +22,9 @@ if(CARF_CUDA_ENABLED)
   # The CUDA rasterizer's benchmark (scripts/bench_raster_cuda.sh, run by scripts/gpu_check.sh).
   carf_add_app(NAME carf_bench_raster_cuda SOURCES bench/bench_raster_cuda.cc
                DEPS carf::splat CLI11::CLI11 nlohmann_json::nlohmann_json ${CARF_CUDART})
+  # CPU / CUDA parity on a workspace's pretrained Gaussians (gpu_check.sh, with the sample carried).
+  carf_add_app(NAME carf_sample_parity_cuda SOURCES bench/sample_parity_cuda.cc
+               DEPS carf::splat CLI11::CLI11 nlohmann_json::nlohmann_json)
 endif()
 
 # The tile loops are written branch-free; GCC if-converts (and so vectorises)

@@ -41,6 +41,12 @@ DeviceViewRenderer::DeviceViewRenderer(const splat::GaussianSet& gaussians, std:
 
 DeviceViewRenderer::~DeviceViewRenderer() = default;
 
+size_t DeviceViewRenderer::DefaultBudgetBytes() {
+  size_t free = 0, total = 0;
+  CARF_CUDA_CHECK(cudaMemGetInfo(&free, &total));
+  return free / 10 * 4;
+}
+
 size_t DeviceViewRenderer::CaptureWeights(const std::vector<int>& views, size_t budget_bytes) {
   size_t added = 0;
   for (int v : views) {

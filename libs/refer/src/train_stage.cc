@@ -100,6 +100,15 @@ StepRunner MakeCpuRunner(const FieldLayout& layout, const TrainOptions& options,
   return r;
 }
 
+// The captured weights' default budget on the device (a share of its free memory).
+size_t DeviceBudgetBytes() {
+#if defined(CARF_WITH_CUDA)
+  return DeviceViewRenderer::DefaultBudgetBytes();
+#else
+  return 0;  // unreachable: MakeCudaRunner refuses first
+#endif
+}
+
 StepRunner MakeCudaRunner(const FieldLayout& layout, const TrainOptions& options, const TrainingData& data,
                           const std::vector<int>& used_views, size_t budget) {
 #if defined(CARF_WITH_CUDA)
@@ -220,15 +229,15 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   std::set<int> used;
   for (const TrainQuery& q : data.set.queries) used.insert(q.mask_views.begin(), q.mask_views.end());
   const std::vector<int> used_views(used.begin(), used.end());
-  const size_t budget = CacheBudgetBytes(options.cache_mb);
-  StepRunner runner = options.device == splat::RasterDevice::kCuda
-                          ? MakeCudaRunner(layout, options.train, data, used_views, budget)
-                          : MakeCpuRunner(layout, options.train, data, used_views, budget);
+  const bool on_device = options.device == splat::RasterDevice::kCuda;
+  const size_t budget = on_device && options.cache_mb < 0 ? DeviceBudgetBytes() : CacheBudgetBytes(options.cache_mb);
+  StepRunner runner = on_device ? MakeCudaRunner(layout, options.train, data, used_views, budget)
+                                : MakeCpuRunner(layout, options.train, data, used_views, budget);
   result.cached_views = runner.cached_views;
   result.rasterised_views = used_views.size() - result.cached_views;
   result.cache_bytes = runner.cache_bytes;
   log::Info("renders{}: {} views from captured weights ({:.1f} MB), {} re-rasterised (budget {:.0f} MB)",
-            options.device == splat::RasterDevice::kCuda ? " on the GPU" : "", result.cached_views,
+            on_device ? " on the GPU" : "", result.cached_views,
             static_cast<double>(result.cache_bytes) / 1048576.0, result.rasterised_views,
             static_cast<double>(budget) / 1048576.0);
   auto save_checkpoint = [&] {

@@ -68,6 +68,11 @@ cudaError_t cudaMalloc(T** p, size_t bytes) {
   *p = static_cast<T*>(std::malloc(bytes ? bytes : 1));
   return *p ? cudaSuccess : cudaErrorMemoryAllocation;
 }
+// The emulated device has the host's memory: 8 GiB are reported.
+inline cudaError_t cudaMemGetInfo(size_t* free, size_t* total) {
+  *free = *total = size_t{8} << 30;
+  return cudaSuccess;
+}
 inline cudaError_t cudaFree(void* p) {
   std::free(p);
   return cudaSuccess;

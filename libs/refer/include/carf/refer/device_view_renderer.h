@@ -22,6 +22,11 @@ class DeviceViewRenderer : public DeviceLogitRenderer {
   DeviceViewRenderer(const splat::GaussianSet& gaussians, std::vector<splat::RasterCamera> cameras);
   ~DeviceViewRenderer() override;
 
+  // The default budget of the captured weights (--cache-mb unset): 40 % of
+  // the device memory free now, leaving the rest to the step's buffers
+  // (about 6 GB at 1M Gaussians with the paper's model) and the rasterizer.
+  static size_t DefaultBudgetBytes();
+
   // Captures the weights of `views` in order while the device bytes stay
   // within budget_bytes; returns the number cached.
   size_t CaptureWeights(const std::vector<int>& views, size_t budget_bytes);
