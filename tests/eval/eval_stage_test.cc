@@ -192,7 +192,7 @@ TEST_F(EvalStageTest, AnotherLayoutGivesTheSameScoresAndMissingTruthIsSkipped) {
   EXPECT_TRUE(fs::is_regular_file(o.out_dir / "report.html"));
   // Queries q000..q003 have the same rows in both runs; their mean is unchanged.
   const std::string pa = ReadFile(a.out_dir / "per_view.csv"), pb = ReadFile(o.out_dir / "per_view.csv");
-  for (const std::string& row : {"q000,chair,view_00.png", "q003,table,view_08.png"}) {
+  for (const char* row : {"q000,chair,view_00.png", "q003,table,view_08.png"}) {
     const size_t ia = pa.find(row), ib = pb.find(row);
     ASSERT_NE(ia, std::string::npos);
     ASSERT_NE(ib, std::string::npos);

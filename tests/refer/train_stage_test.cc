@@ -61,6 +61,33 @@ class TrainStageTest : public ::testing::Test {
 };
 
 // --lr-final: a cosine from the full rate at step 1 to the fraction at the last step.
+// A checkpoint's record: a resume must match its flags and inputs; what
+// else it notes (the arithmetic: the CPU's thread count, or the GPU) is not
+// compared, so a CPU run resumes on the GPU and back.
+TEST(TrainCheckpointTest, ResumeMatchesFlagsAndInputsOnly) {
+  TempDir dir;
+  const fs::path path = dir.path() / "state.bin";
+  const FieldLayout layout = FieldLayout::Build(FieldConfig(), 3);
+  const TrainerState state = InitialTrainerState(layout, 2);
+  const nlohmann::json match = {{"flags", {{"steps", 10}}}, {"inputs", {{"gaussians", "a"}}}};
+  nlohmann::json record = match;
+  record["arithmetic"] = "cuda";
+  WriteTrainerCheckpoint(path, state, record);
+  nlohmann::json stored;
+  const TrainerState back = ReadTrainerCheckpoint(path, match, layout.params.total(), &stored);
+  EXPECT_EQ(stored, record);
+  EXPECT_EQ(back.params.size(), state.params.size());
+  EXPECT_TRUE(std::equal(back.params.begin(), back.params.end(), state.params.begin()));
+  nlohmann::json other = match;
+  other["inputs"]["gaussians"] = "b";
+  try {
+    ReadTrainerCheckpoint(path, other, layout.params.total());
+    ADD_FAILURE() << "a checkpoint of other inputs was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("another inputs"), std::string::npos) << e.what();
+  }
+}
+
 TEST(TrainOptionsTest, LearningRateFollowsACosineToTheFinalFraction) {
   TrainOptions o;
   o.steps = 101;

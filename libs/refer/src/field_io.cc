@@ -242,7 +242,7 @@ void WriteTrainerCheckpoint(const fs::path& path, const TrainerState& state, con
   file.Commit();  // says why a write failed
 }
 
-TrainerState ReadTrainerCheckpoint(const fs::path& path, const json& match, size_t num_params) {
+TrainerState ReadTrainerCheckpoint(const fs::path& path, const json& match, size_t num_params, json* stored_out) {
   if (!fs::is_regular_file(path)) ThrowInput("--resume: no checkpoint at {}", path.string());
   Reader r(ReadFile(path), path.string());
   char magic[8];
@@ -270,20 +270,17 @@ TrainerState ReadTrainerCheckpoint(const fs::path& path, const json& match, size
     ThrowInput("{}: damaged options record", path.string());
   }
   if (!r.AtEnd()) ThrowInput("{}: trailing bytes (checkpoint damaged)", path.string());
-  if (stored != match) {
-    std::string what = "options or inputs";
-    for (auto it = match.begin(); it != match.end(); ++it) {
-      if (!stored.contains(it.key()) || stored[it.key()] != it.value()) {
-        what = it.key();
-        break;
-      }
+  if (!stored.is_object()) ThrowInput("{}: damaged options record", path.string());
+  for (auto it = match.begin(); it != match.end(); ++it) {
+    if (!stored.contains(it.key()) || stored[it.key()] != it.value()) {
+      ThrowInput("--resume: {} was written with another {}; rerun without --resume or with the same flags",
+                 path.string(), it.key());
     }
-    ThrowInput("--resume: {} was written with another {}; rerun without --resume or with the same flags",
-               path.string(), what);
   }
   for (const float p : s.params) {
     if (!std::isfinite(p)) ThrowInput("{}: non-finite parameter (checkpoint damaged)", path.string());
   }
+  if (stored_out) *stored_out = std::move(stored);
   return s;
 }
 

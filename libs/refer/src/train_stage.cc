@@ -205,15 +205,30 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   }
 
   // The state: fresh, or the checkpoint of the same flags and inputs.
-  // A resume must match everything but the step count, which may grow.
+  // A resume must match everything but the step count, which may grow. The
+  // arithmetic (the CPU's block count, or the GPU) is recorded, not matched:
+  // a run resumed with another continues as that one rounds.
   json resumable = flags;
   resumable["training"].erase("steps");
-  const json match = {{"flags", resumable}, {"inputs", inputs}, {"threads", ThreadPool::Global().num_threads()}};
+  const bool on_device = options.device == splat::RasterDevice::kCuda;
+  const json match = {{"flags", resumable}, {"inputs", inputs}};
+  json checkpoint_record = match;
+  checkpoint_record["arithmetic"] = on_device ? json("cuda") : json(fmt::format("cpu, {} threads", ThreadPool::Global().num_threads()));
   TrainerState state;
   std::string log_rows;
   double seconds_offset = 0;
   if (options.resume) {
-    state = ReadTrainerCheckpoint(result.checkpoint_path, match, layout.params.total());
+    json stored;
+    state = ReadTrainerCheckpoint(result.checkpoint_path, match, layout.params.total(), &stored);
+    // Checkpoints before the arithmetic record noted the CPU's thread count.
+    const json before = stored.contains("arithmetic") ? stored["arithmetic"]
+                        : stored.contains("threads") ? json(fmt::format("cpu, {} threads", stored["threads"].dump()))
+                                                     : json("unknown");
+    if (before != checkpoint_record["arithmetic"]) {
+      log::Info("resuming a checkpoint written with {} arithmetic on {}: the run continues with this one's rounding",
+                before.is_string() ? before.get<std::string>() : before.dump(),
+                checkpoint_record["arithmetic"].get<std::string>());
+    }
     if (fs::is_regular_file(ws.Path(kCheckpointLog))) {
       log_rows = ReadFile(ws.Path(kCheckpointLog));
       if (log_rows.rfind(kLogHeader, 0) == 0) log_rows.erase(0, std::string(kLogHeader).size());
@@ -229,7 +244,6 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   std::set<int> used;
   for (const TrainQuery& q : data.set.queries) used.insert(q.mask_views.begin(), q.mask_views.end());
   const std::vector<int> used_views(used.begin(), used.end());
-  const bool on_device = options.device == splat::RasterDevice::kCuda;
   const size_t budget = on_device && options.cache_mb < 0 ? DeviceBudgetBytes() : CacheBudgetBytes(options.cache_mb);
   StepRunner runner = on_device ? MakeCudaRunner(layout, options.train, data, used_views, budget)
                                 : MakeCpuRunner(layout, options.train, data, used_views, budget);
@@ -242,7 +256,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
             static_cast<double>(budget) / 1048576.0);
   auto save_checkpoint = [&] {
     runner.sync(&state);
-    WriteTrainerCheckpoint(result.checkpoint_path, state, match);
+    WriteTrainerCheckpoint(result.checkpoint_path, state, checkpoint_record);
     WriteFileAtomic(ws.Path(kCheckpointLog), std::string(kLogHeader) + log_rows);
     KillPoint("checkpoint.written");
   };
@@ -322,7 +336,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
                 {"renders", {{"cached_views", result.cached_views}, {"rasterised_views", result.rasterised_views},
                              {"cache_bytes", result.cache_bytes}}}};
   WriteField(out, field);
-  WriteTrainerCheckpoint(out / "checkpoint" / "state.bin", state, match);
+  WriteTrainerCheckpoint(out / "checkpoint" / "state.bin", state, checkpoint_record);
   WriteFileAtomic(out / "checkpoint" / "log.csv", std::string(kLogHeader) + log_rows);
   WriteFileAtomic(out / "log.csv", std::string(kLogHeader) + log_rows);
 

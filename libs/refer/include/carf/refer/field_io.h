@@ -60,9 +60,14 @@ struct NamedTensor {
 };
 void WriteSafetensors(const fs::path& path, const std::vector<NamedTensor>& tensors);
 
-void WriteTrainerCheckpoint(const fs::path& path, const TrainerState& state, const nlohmann::json& match);
-// InputError when the file is damaged or `match` differs from the stored JSON
-// (the message says which), or the parameter count differs from `num_params`.
-TrainerState ReadTrainerCheckpoint(const fs::path& path, const nlohmann::json& match, size_t num_params);
+// `record`: a JSON object stored with the state (the flags and inputs a
+// resume must match, and whatever else the writer notes).
+void WriteTrainerCheckpoint(const fs::path& path, const TrainerState& state, const nlohmann::json& record);
+// InputError when the file is damaged, a key of `match` is missing from the
+// stored record or differs (the message says which), or the parameter count
+// differs from `num_params`. Keys the record has beyond `match` are not
+// compared; *stored (when non-null) receives the whole record.
+TrainerState ReadTrainerCheckpoint(const fs::path& path, const nlohmann::json& match, size_t num_params,
+                                   nlohmann::json* stored = nullptr);
 
 }  // namespace carf::refer

@@ -73,7 +73,7 @@ struct StepLosses {
 //
 // Evaluate orchestrates a step; the work over the N Gaussians goes through
 // the protected hooks below, which run on the CPU here and on the GPU in the
-// CUDA backend (src/device_objective.h), so both share everything else: the
+// CUDA backend (carf/refer/device_objective.h), so both share everything else: the
 // text and camera branches, the keys' algebra, the camera offsets and the
 // contrastive loss over the pooled features.
 template <typename T>
