@@ -51,6 +51,10 @@ class DeviceFieldObjective : public FieldObjective<float> {
   // Device bytes held by the step's buffers.
   size_t DeviceBytes() const;
 
+  // Inference stays on the CPU (FieldObjective<float>::Logits on host parameters).
+  std::vector<std::vector<float>> Logits(const float*, const Mat<float>&, const Mat<float>&,
+                                         const std::vector<RowVec<float>>&) = delete;
+
  protected:
   void GaussiansForward(const float* params, const Mat<float>& positions) override;
   void InteractionForward(const float* params) override;
