@@ -10,6 +10,8 @@
 #include <fmt/format.h>
 
 #include <chrono>
+#include <memory>
+#include <utility>
 #include <random>
 #include <string>
 
@@ -160,28 +162,30 @@ int Run(int argc, char** argv) {
       }
       return sum / tail;
     };
+    // compare_steps steps from seed 3's state: the mean loss of the tail and the steps/s.
+    auto agree = [&](auto& renderer, auto make_trainer) {
+      renderer.CaptureWeights(AllViews(p), size_t{1} << 40);
+      auto trainer = make_trainer(renderer);
+      TrainerState state = InitialTrainerState(layout, 3);
+      const auto t0 = Clock::now();
+      const double loss = mean_tail([&] { return trainer->Step(&state).losses.total; });
+      return std::pair{loss, compare_steps / std::chrono::duration<double>(Clock::now() - t0).count()};
+    };
     ViewRenderer cpu_renderer(p.gaussians, p.cameras);
-    cpu_renderer.CaptureWeights(AllViews(p), size_t{1} << 40);
-    Trainer cpu(layout, BenchOptions(), p.set, cpu_renderer);
-    TrainerState cs = InitialTrainerState(layout, 3);
-    const auto c0 = Clock::now();
-    const double cpu_loss = mean_tail([&] { return cpu.Step(&cs).losses.total; });
-    const double cpu_s = std::chrono::duration<double>(Clock::now() - c0).count();
     DeviceViewRenderer gpu_renderer(p.gaussians, p.cameras);
-    gpu_renderer.CaptureWeights(AllViews(p), size_t{1} << 40);
-    DeviceTrainer gpu(layout, BenchOptions(), p.set, gpu_renderer);
-    TrainerState gs = InitialTrainerState(layout, 3);
-    const auto g0 = Clock::now();
-    const double gpu_loss = mean_tail([&] { return gpu.Step(&gs).losses.total; });
-    const double gpu_s = std::chrono::duration<double>(Clock::now() - g0).count();
+    const auto [cpu_loss, cpu_rate] = agree(cpu_renderer, [&](ViewRenderer& r) {
+      return std::make_unique<Trainer>(layout, BenchOptions(), p.set, r);
+    });
+    const auto [gpu_loss, gpu_rate] = agree(gpu_renderer, [&](DeviceViewRenderer& r) {
+      return std::make_unique<DeviceTrainer>(layout, BenchOptions(), p.set, r);
+    });
     fmt::print("agreement, {} Gaussians at {}x{}, {} steps from the same state: mean loss of the last {} steps CPU "
                "{:.5f}, GPU {:.5f} (difference {:.2e}); CPU {:.2f} steps/s, GPU {:.1f} steps/s\n",
                compare_gaussians, compare_size, compare_size, compare_steps, tail, cpu_loss, gpu_loss,
-               gpu_loss - cpu_loss, compare_steps / cpu_s, compare_steps / gpu_s);
+               gpu_loss - cpu_loss, cpu_rate, gpu_rate);
     out["agreement"] = {{"gaussians", compare_gaussians}, {"size", compare_size}, {"steps", compare_steps},
                         {"tail", tail}, {"cpu_mean_loss", cpu_loss}, {"gpu_mean_loss", gpu_loss},
-                        {"cpu_steps_per_second", compare_steps / cpu_s},
-                        {"gpu_steps_per_second", compare_steps / gpu_s}};
+                        {"cpu_steps_per_second", cpu_rate}, {"gpu_steps_per_second", gpu_rate}};
   }
   if (!json.empty()) WriteFileAtomic(json, out.dump(2) + "\n");
   return 0;

@@ -49,7 +49,7 @@ struct DeviceFieldObjective::Buffers {
   DeviceBuffer<float> X;                  // N x 3
   std::vector<DeviceBuffer<float>> feature_outs, position_outs;
   DeviceBuffer<float> P, norms;
-  DeviceBuffer<float> E, A, inv_sum, AP, Kq, Kqp, c, V, B;  // A: W x N (softmax over Gaussians)
+  DeviceBuffer<float> E, A, AP, Kq, Kqp, c, V, B;  // A: W x N (softmax over Gaussians)
   std::vector<std::unique_ptr<PassBuffers>> passes;
   DeviceBuffer<float> H, dH, dG, dP, dS, dA, dAP, dots, dKq, dKqp, dc, dV, dE, back[2];
   DeviceBuffer<float> logits, mask, dimage, pooled, fg, grads_host;
@@ -88,7 +88,7 @@ DeviceFieldObjective::~DeviceFieldObjective() = default;
 size_t DeviceFieldObjective::DeviceBytes() const {
   const Buffers& b = *buf_;
   size_t total = 0;
-  for (const auto* v : {&b.X, &b.P, &b.norms, &b.E, &b.A, &b.inv_sum, &b.AP, &b.Kq, &b.Kqp, &b.c, &b.V, &b.B, &b.H,
+  for (const auto* v : {&b.X, &b.P, &b.norms, &b.E, &b.A, &b.AP, &b.Kq, &b.Kqp, &b.c, &b.V, &b.B, &b.H,
                         &b.dH, &b.dG, &b.dP, &b.dS, &b.dA, &b.dAP, &b.dots, &b.dKq, &b.dKqp, &b.dc, &b.dV, &b.dE,
                         &b.back[0], &b.back[1], &b.logits, &b.mask, &b.dimage, &b.pooled, &b.fg,
                         &b.grads_host}) {
@@ -201,7 +201,7 @@ void DeviceFieldObjective::InteractionForward(const float* params) {
   // The softmax over Gaussians of E G^T per word, and A P.
   float* A = b.A.Reserve(w * n);
   b.blas.Gemm(false, true, w, n, d, 1.0f, b.E.data(), d, G, d, 0.0f, A, n);
-  refer::cuda::SoftmaxOverGaussians(A, w, n, b.inv_sum.Reserve(w));
+  refer::cuda::SoftmaxOverGaussians(A, w, n);
   b.blas.Gemm(false, false, w, d, n, 1.0f, A, n, b.P.data(), d, 0.0f, b.AP.Reserve(w * d), d);
   stack_.AP = DownloadMat(b.AP, W, static_cast<Index>(d));
   KeysForward(l, params, &stack_);

@@ -37,7 +37,7 @@ __device__ float BlockAll(float v, bool max) {
   return out;
 }
 
-__global__ void SoftmaxGaussiansKernel(float* __restrict__ S, size_t n, float* __restrict__ inv_sum) {
+__global__ void SoftmaxGaussiansKernel(float* __restrict__ S, size_t n) {
   float* row = S + static_cast<size_t>(blockIdx.x) * n;
   float m = -INFINITY;
   for (size_t i = threadIdx.x; i < n; i += kThreads) m = fmaxf(m, row[i]);
@@ -50,7 +50,6 @@ __global__ void SoftmaxGaussiansKernel(float* __restrict__ S, size_t n, float* _
   }
   const float inv = 1.0f / BlockAll(sum, false);
   for (size_t i = threadIdx.x; i < n; i += kThreads) row[i] *= inv;
-  if (threadIdx.x == 0) inv_sum[blockIdx.x] = inv;
 }
 
 __global__ void SoftmaxGaussiansBackwardKernel(const float* __restrict__ A, float* __restrict__ dA,
@@ -186,9 +185,9 @@ __global__ void PooledRowsKernel(const uint32_t* __restrict__ top, size_t k, con
 
 }  // namespace
 
-void SoftmaxOverGaussians(float* S, size_t W, size_t n, float* inv_sum) {
+void SoftmaxOverGaussians(float* S, size_t W, size_t n) {
   if (W == 0 || n == 0) return;
-  CARF_LAUNCH(SoftmaxGaussiansKernel, static_cast<unsigned>(W), kThreads)(S, n, inv_sum);
+  CARF_LAUNCH(SoftmaxGaussiansKernel, static_cast<unsigned>(W), kThreads)(S, n);
   CARF_CUDA_CHECK_LAUNCH("SoftmaxGaussiansKernel");
 }
 

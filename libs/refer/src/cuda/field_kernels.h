@@ -24,9 +24,8 @@ void NormaliseRows(const float* raw, size_t n, int d, float* P, float* norms);
 void NormaliseRowsBackward(const float* dP, const float* P, const float* norms, size_t n, int d, float* draw);
 
 // --- Cross-attention (attention_kernels.cu) ---
-// Each row of S (W x n) becomes softmax over its n entries, in place; inv_sum
-// (W) receives 1 / the sum of its exponentials.
-void SoftmaxOverGaussians(float* S, size_t W, size_t n, float* inv_sum);
+// Each row of S (W x n) becomes the softmax over its n entries, in place.
+void SoftmaxOverGaussians(float* S, size_t W, size_t n);
 // dS = A (dA - dots_w) per element of row w (W x n), in place of dA.
 void SoftmaxOverGaussiansBackward(const float* A, float* dA, const float* dots, size_t W, size_t n);
 // Columns [word0, word0 + L) of B (n x W): (B + c) scale, then softmax per row.

@@ -24,7 +24,8 @@ class DeviceViewRenderer : public DeviceLogitRenderer {
 
   // The default budget of the captured weights (--cache-mb unset): 40 % of
   // the device memory free now, leaving the rest to the step's buffers
-  // (about 6 GB at 1M Gaussians with the paper's model) and the rasterizer.
+  // (by their sizes about 1,400 floats per Gaussian, ~6 GB at 1M, with the
+  // paper's model) and the rasterizer.
   static size_t DefaultBudgetBytes();
 
   // Captures the weights of `views` in order while the device bytes stay
