@@ -74,7 +74,7 @@ int RunTrain(int argc, char** argv) {
   app.add_option("--checkpoint-every", checkpoint_every, "Steps between checkpoints, 0 = only at the end")
       ->capture_default_str();
   app.add_option("--log-every", log_every, "Steps between rows of field/log.csv")->capture_default_str();
-  app.add_flag("--resume", resume, "Continue from WS/field/checkpoint/state.bin (same flags and thread count; --steps may grow)");
+  app.add_flag("--resume", resume, "Continue from WS/field/checkpoint/state.bin (same flags and inputs; --steps may grow; another thread count or device continues with its own rounding)");
   app.add_flag("--force", force, "Retrain even when up to date; with --test-views, re-split");
   app.add_flag("--check", check, "Print whether the stage is up to date (exit 0) or would run and why (exit 3); change nothing");
   app.add_option("--device", device, "cpu, cuda or auto")->capture_default_str();

@@ -212,8 +212,9 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   resumable["training"].erase("steps");
   const bool on_device = options.device == splat::RasterDevice::kCuda;
   const json match = {{"flags", resumable}, {"inputs", inputs}};
+  auto cpu_arithmetic = [](const json& threads) { return json(fmt::format("cpu, {} threads", threads.dump())); };
   json checkpoint_record = match;
-  checkpoint_record["arithmetic"] = on_device ? json("cuda") : json(fmt::format("cpu, {} threads", ThreadPool::Global().num_threads()));
+  checkpoint_record["arithmetic"] = on_device ? json("cuda") : cpu_arithmetic(ThreadPool::Global().num_threads());
   TrainerState state;
   std::string log_rows;
   double seconds_offset = 0;
@@ -222,7 +223,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
     state = ReadTrainerCheckpoint(result.checkpoint_path, match, layout.params.total(), &stored);
     // Checkpoints before the arithmetic record noted the CPU's thread count.
     const json before = stored.contains("arithmetic") ? stored["arithmetic"]
-                        : stored.contains("threads") ? json(fmt::format("cpu, {} threads", stored["threads"].dump()))
+                        : stored.contains("threads") ? cpu_arithmetic(stored["threads"])
                                                      : json("unknown");
     if (before != checkpoint_record["arithmetic"]) {
       log::Info("resuming a checkpoint written with {} arithmetic on {}: the run continues with this one's rounding",
