@@ -31,17 +31,24 @@ int RunTrain(int argc, char** argv) {
   CLI::App app{"Train the CaRF referring field (camera-aware, cross-view aligned) over WS/gaussians; writes "
                "WS/field/{field.safetensors,config.json,log.csv,checkpoint/}."};
   carf::CommonFlags common;
-  std::string workspace, preset = "paper", device = "auto", fusion = "mlp", selection = "cosine", test_views,
+  std::string workspace, method = "field", preset = "paper", device = "auto", fusion = "mlp", selection = "cosine", test_views,
                          text_model;
   bool no_cam = false, resume = false, force = false, check = false;
   double cache_mb = -1;
   int64_t checkpoint_every = 500, log_every = 10;
-  Override<int64_t> steps;
+  Override<int64_t> steps, lr_warmup, warm_start;
   Override<int> views, max_side, queries_per_step;
-  Override<double> pair_weight, lambda_2view, lambda_con, min_overlap, lr_field, lr_text, lr_camera, lr_final;
+  Override<double> pair_weight, lambda_2view, lambda_con, min_overlap, lr_field, lr_text, lr_camera, lr_final,
+      lr_features, lambda_vote, ema;
+  Override<bool> view_agreement;
   Override<uint64_t> seed;
   app.add_option("-w,--workspace", workspace, "Workspace folder")->required();
-  app.add_option("--preset", preset, "quick (400 steps of 8 queries at lr 1e-2, for CPUs and small scenes) or paper (30000 steps of one query)")
+  app.add_option("--method", method,
+                 "field (train the referring field) or lift (no training: each Gaussian's share of its rendered "
+                 "weight inside the pseudo masks, thresholded at 0.5; answers only the trained queries)")
+      ->check(CLI::IsMember({"field", "lift"}))
+      ->capture_default_str();
+  CLI::Option* preset_option = app.add_option("--preset", preset, "quick (400 steps of 8 queries at lr 1e-2, for CPUs and small scenes) or paper (30000 steps of one query)")
       ->check(CLI::IsMember({"quick", "paper"}))
       ->capture_default_str();
   steps.Add(app, "--steps", "Training steps (paper 30000, quick 400)");
@@ -57,13 +64,22 @@ int RunTrain(int argc, char** argv) {
   lr_text.Add(app, "--lr-text", "Learning rate of the text MLP (default 1e-4)");
   lr_camera.Add(app, "--lr-camera", "Learning rate of the camera MLP (default 1e-4)");
   lr_final.Add(app, "--lr-final", "Every rate follows a cosine down to this fraction at the last step (1 = constant, the paper)");
+  lr_features.Add(app, "--lr-features", "Learning rate of the per-Gaussian features (default: --lr's)");
+  lr_warmup.Add(app, "--lr-warmup", "Steps of a linear warm-up of every rate from 0 (default 0)");
+  warm_start.Add(app, "--warm-start",
+                 "Steps that first fit the field's logits to the lifted votes (BCE weighted by support, no renders; "
+                 "default 0)");
+  lambda_vote.Add(app, "--lambda-vote", "Weight of the lifted votes' per-Gaussian BCE beside the renders (default 0)");
+  view_agreement.Add(app, "--view-agreement",
+                     "Weigh each render view by the IoU of its pseudo mask with the votes' render (true/false, default false)");
+  ema.Add(app, "--ema", "Decay of the weights' moving average that the field is written with (0 = off, default)");
   max_side.Add(app, "--max-side", "Longest side of the training renders, 0 = the undistorted size (default 0)");
   seed.Add(app, "--seed", "Random seed (default 0)");
-  app.add_flag("--no-cam", no_cam, "No camera conditioning (CAM off)");
-  app.add_option("--cam-fusion", fusion, "How the camera enters: mlp (the paper), post (after the logit), lang (into the words)")
+  CLI::Option* no_cam_option = app.add_flag("--no-cam", no_cam, "No camera conditioning (CAM off)");
+  CLI::Option* fusion_option = app.add_option("--cam-fusion", fusion, "How the camera enters: mlp (the paper), post (after the logit), lang (into the words)")
       ->check(CLI::IsMember({"mlp", "post", "lang"}))
       ->capture_default_str();
-  app.add_option("--selection", selection, "Contrastive pooling's ranking: cosine (CaRF) or lerf (ReferSplat)")
+  CLI::Option* selection_option = app.add_option("--selection", selection, "Contrastive pooling's ranking: cosine (CaRF) or lerf (ReferSplat)")
       ->check(CLI::IsMember({"cosine", "lerf"}))
       ->capture_default_str();
   app.add_option("--test-views", test_views,
@@ -82,9 +98,27 @@ int RunTrain(int argc, char** argv) {
   int exit_code = 0;
   if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;
   common.Apply();
+  if (method == "lift") {
+    // The lift trains nothing: a training flag would be silently ignored, so it is refused.
+    const std::vector<std::pair<const char*, bool>> training_only = {
+        {"--preset", preset_option->count() > 0}, {"--steps", steps.given()}, {"--views", views.given()},
+        {"--queries-per-step", queries_per_step.given()}, {"--pair-weight", pair_weight.given()},
+        {"--lambda-2view", lambda_2view.given()}, {"--lambda-con", lambda_con.given()},
+        {"--min-overlap", min_overlap.given()}, {"--lr", lr_field.given()}, {"--lr-text", lr_text.given()},
+        {"--lr-camera", lr_camera.given()}, {"--lr-final", lr_final.given()}, {"--seed", seed.given()},
+        {"--lr-features", lr_features.given()}, {"--lr-warmup", lr_warmup.given()},
+        {"--warm-start", warm_start.given()}, {"--lambda-vote", lambda_vote.given()},
+        {"--view-agreement", view_agreement.given()}, {"--ema", ema.given()},
+        {"--no-cam", no_cam_option->count() > 0}, {"--cam-fusion", fusion_option->count() > 0},
+        {"--selection", selection_option->count() > 0}, {"--resume", resume}};
+    for (const auto& [flag, given] : training_only) {
+      if (given) carf::ThrowInput("--method lift trains nothing: {} applies to --method field only", flag);
+    }
+  }
 
   carf::refer::TrainStageOptions options;
   options.workspace = workspace;
+  options.method = method == "lift" ? carf::refer::TrainMethod::kLift : carf::refer::TrainMethod::kField;
   options.train = preset == "quick" ? carf::refer::TrainOptions::Quick() : carf::refer::TrainOptions::Paper();
   carf::refer::TrainOptions& t = options.train;
   steps.ApplyTo(&t.steps);
@@ -98,6 +132,12 @@ int RunTrain(int argc, char** argv) {
   lr_text.ApplyTo(&t.lr_text);
   lr_camera.ApplyTo(&t.lr_camera);
   lr_final.ApplyTo(&t.lr_final);
+  lr_features.ApplyTo(&t.lr_features);
+  lr_warmup.ApplyTo(&t.lr_warmup);
+  warm_start.ApplyTo(&t.warm_start_steps);
+  lambda_vote.ApplyTo(&t.lambda_vote);
+  view_agreement.ApplyTo(&t.view_agreement);
+  ema.ApplyTo(&t.ema_decay);
   max_side.ApplyTo(&t.max_side);
   seed.ApplyTo(&t.seed);
   t.Check();
@@ -115,7 +155,7 @@ int RunTrain(int argc, char** argv) {
   options.device = carf::ResolveDevice(device) == carf::Device::kCuda ? carf::splat::RasterDevice::kCuda
                                                                       : carf::splat::RasterDevice::kCpu;
 
-  carf::ProgressBar bar("train", t.steps);
+  carf::ProgressBar bar("train", options.method == carf::refer::TrainMethod::kLift ? 1 : t.steps);
   std::optional<int64_t> first;
   options.stop_requested = &g_stop;
   options.on_step = [&](const carf::refer::StepReport& r, double) {

@@ -34,6 +34,11 @@ TEST(ReferCliTest, BadInputIsOneLineAndExitTwo) {
   r = RunCommand(train + " -w " + Quote(dir / "ws") + " --cam-fusion sideways");
   EXPECT_EQ(r.exit_code, 2) << r.output;
 
+  r = RunCommand(train + " -w " + Quote(dir / "ws") + " --method lift --steps 10");  // a training flag
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(OneLine(r.output)) << r.output;
+  EXPECT_NE(r.output.find("--steps"), std::string::npos) << r.output;
+
   r = RunCommand(train + " -w " + Quote(dir / "nowhere"));
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_TRUE(OneLine(r.output)) << r.output;

@@ -35,7 +35,8 @@ double RefTermLoss(testing::TinyProblem& t, const QueryTerm<double>& term) {
     const Eigen::VectorXd M = t.renderer.weights[static_cast<size_t>(term.views[v].view)] * logits[v];
     double bce = 0;
     for (int p = 0; p < M.size(); ++p) {
-      bce += std::log1p(std::exp(M[p])) - term.views[v].mask[p] * M[p];
+      const double w = term.views[v].pixel_weight ? term.views[v].pixel_weight[p] : 1.0;
+      bce += w * (std::log1p(std::exp(M[p])) - term.views[v].mask[p] * M[p]);
     }
     two_view += term.views[v].weight * bce / static_cast<double>(M.size());
   }
@@ -243,6 +244,33 @@ TEST(ObjectiveTest, CameraTermIsOneOffsetPerView) {
   const double offset = m[1][0] - m[0][0];
   EXPECT_GT(std::abs(offset), 1e-6);
   for (size_t i = 0; i < m[0].size(); ++i) EXPECT_NEAR(m[1][i] - m[0][i], offset, 1e-12);
+}
+
+// The switches of the stable optimiser's model and the vote terms: ebar as
+// the words' mean, and per-pixel BCE weights, against the reference and
+// finite differences.
+TEST(ObjectiveTest, TextMeanAndPixelWeights) {
+  for (CamFusion fusion : {CamFusion::kMlp, CamFusion::kLang, CamFusion::kPost}) {
+    FieldConfig config = TinyConfig(fusion);
+    config.text_mean = true;
+    auto t = MakeTinyProblem(config, 2, 24, 7, 2);
+    std::vector<std::vector<double>> weights;
+    for (const auto& term : t->problem.terms) {
+      for (const auto& v : term.views) {
+        std::vector<double> w(t->renderer.Pixels(v.view));
+        for (size_t p = 0; p < w.size(); ++p) w[p] = 0.25 + static_cast<double>((p * 7 + v.view) % 5) * 0.4;
+        weights.push_back(w);
+      }
+    }
+    size_t k = 0;
+    for (auto& term : t->problem.terms) {
+      for (auto& v : term.views) v.pixel_weight = weights[k++].data();
+    }
+    FieldObjective<double> objective(*t->layout, 2);
+    const StepLosses losses = objective.Evaluate(t->params.data(), t->problem, t->renderer, nullptr);
+    EXPECT_NEAR(losses.total, RefLoss(*t), 1e-10 * std::max(1.0, std::abs(losses.total))) << CamFusionName(fusion);
+    ExpectGradientMatchesFiniteDifferences(*t, 2);
+  }
 }
 
 TEST(TopIndicesTest, LargestScoresWithTiesToTheLowerIndex) {

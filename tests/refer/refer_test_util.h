@@ -246,7 +246,8 @@ inline std::vector<Eigen::VectorXd> RefLogits(const FieldLayout& l, const double
       for (int i = 0; i < g.rows(); ++i) g.row(i) += fcam;  // g~ = g + f_cam
     }
     if (g_out && v == 0) *g_out = l.config.cam_fusion == CamFusion::kLang ? g : RefInteraction(l, p, G, P, E);
-    const Eigen::RowVectorXd esum = words_v.colwise().sum();
+    Eigen::RowVectorXd esum = words_v.colwise().sum();
+    if (l.config.text_mean) esum /= static_cast<double>(words_v.rows());
     Eigen::VectorXd m = g * esum.transpose();
     if (l.config.cam_fusion == CamFusion::kPost) {
       m.array() += fcam.dot(Eigen::Map<const Eigen::RowVectorXd>(p + l.post.w, l.config.dim)) + p[l.post.b];

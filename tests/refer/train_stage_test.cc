@@ -12,7 +12,9 @@
 #include "carf/core/stage_check.h"
 #include "carf/core/workspace.h"
 #include "carf/masks/mask_image.h"
+#include "carf/masks/mask_io.h"
 #include "carf/refer/field_io.h"
+#include "carf/refer/field_predictor.h"
 #include "carf/refer/query.h"
 #include "carf/refer/train_stage.h"
 #include "carf/refer/view_renderer.h"
@@ -391,6 +393,111 @@ TEST_F(TrainStageTest, QueryRendersNewCamerasFromAColmapTextModel) {
   q.camera_file = dir_ / "missing/cameras.txt";
   q.views.clear();
   EXPECT_THROW(RunQuery(q), InputError);
+}
+
+
+// --method lift: the exact object masks lifted onto the Gaussians render back
+// to themselves on training views and segment the test views; no training.
+TEST_F(TrainStageTest, TheLiftOfExactMasksRendersThemBack) {
+  // Exact masks under the lift's own rule: a pixel is the object where the
+  // object's Gaussians carry more of its weight than the others (the scene's
+  // own truth asks for half the pixel, which differs on the silhouettes).
+  auto majority = [&](int k, const splat::RasterCamera& cam) {
+    std::vector<float> sign(scene_.gaussians.size());
+    for (size_t i = 0; i < sign.size(); ++i) sign[i] = scene_.object_of[i] == k ? 1.0f : -1.0f;
+    splat::RasterContext<float> ctx;
+    splat::RasterOutput<float> out;
+    splat::RasterizeForward(splat::FeatureInputs(scene_.gaussians, sign.data(), 1), cam, splat::RasterOptions{}, &ctx,
+                            &out);
+    masks::MaskImage m(cam.width, cam.height);
+    for (size_t p = 0; p < m.pixels.size(); ++p) m.pixels[p] = out.alpha[p] > 0 && out.image[p] >= 0 ? 255 : 0;
+    return m;
+  };
+  nlohmann::json manifest = nlohmann::json::parse(ReadFile(scene_.ws / "masks/manifest.json"));
+  const std::map<std::string, int> object_of_query = {{"q000", 0}, {"q001", 0}, {"q002", 1}, {"q003", 1}, {"q004", 2}};
+  for (const auto& m : manifest["masks"]) {
+    const std::string image = m["image"];
+    const size_t v = static_cast<size_t>(std::find(scene_.view_names.begin(), scene_.view_names.end(), image) -
+                                         scene_.view_names.begin());
+    masks::WriteMaskPng(majority(object_of_query.at(m["query"]), scene_.cameras[v]),
+                        scene_.ws / "masks" / m["file"].get<std::string>());
+  }
+  for (int k = 0; k < 3; ++k) {
+    for (size_t v = 0; v < scene_.cameras.size(); ++v) scene_.truth[testing::kObjects[k]][v] = majority(k, scene_.cameras[v]);
+  }
+  TrainStageOptions o = SmallRun(scene_, 1);
+  o.method = TrainMethod::kLift;
+  const TrainStageResult r = RunTrainStage(o);
+  EXPECT_EQ(r.method, TrainMethod::kLift);
+  EXPECT_EQ(r.num_trained_queries, 5u);
+  EXPECT_TRUE(r.unsupported_queries.empty());
+  EXPECT_FALSE(fs::exists(scene_.ws / "field/checkpoint"));
+  const FieldFiles field = ReadField(scene_.ws / "field");
+  EXPECT_TRUE(field.lift);
+  EXPECT_EQ(field.lift_vote.size(), 5 * scene_.gaussians.size());
+
+  // A training view with a mask (view_01 for the chair: (1 + 0) % 5 != 3).
+  QueryOptions q;
+  q.workspace = scene_.ws;
+  q.texts = {"the red chair"};
+  q.text_model_dir = scene_.text_model;
+  q.views = {"view_01"};
+  q.write_images = false;
+  q.keep_masks = true;
+  const QueryResult train_view = RunQuery(q);
+  ASSERT_EQ(train_view.rows.size(), 1u);
+  EXPECT_GE(masks::MaskIoU(train_view.rows[0].mask, scene_.truth.at("chair")[1]), 0.95);
+  EXPECT_GT(TestViewIoU(scene_, "the red chair", "chair"), 0.9);
+  EXPECT_GT(TestViewIoU(scene_, "the wooden table", "table"), 0.9);
+
+  // Up to date on a rerun; --force recomputes.
+  EXPECT_TRUE(RunTrainStage(o).skipped_up_to_date);
+  o.force = true;
+  EXPECT_FALSE(RunTrainStage(o).skipped_up_to_date);
+}
+
+// Text the lift never saw is answered by the lifted query whose text is
+// closest, so its masks are exactly that query's.
+TEST_F(TrainStageTest, TheLiftAnswersUnseenTextWithTheClosestLiftedQuery) {
+  TrainStageOptions o = SmallRun(scene_, 1);
+  o.method = TrainMethod::kLift;
+  RunTrainStage(o);
+  QueryOptions q;
+  q.workspace = scene_.ws;
+  q.text_model_dir = scene_.text_model;
+  q.views = {"view_00", "view_05"};
+  q.write_images = false;
+  q.keep_masks = true;
+  q.texts = {"a chair painted red"};
+  const QueryResult unseen = RunQuery(q);
+  ASSERT_EQ(unseen.rows.size(), 2u);
+  EXPECT_EQ(unseen.rows[0].query_id, "t000");
+  const Workspace ws = Workspace::Open(scene_.ws, Workspace::Mode::kReadOnly);
+  auto predictor = FieldPredictor::Load(ws, scene_.text_model);
+  double cosine = 0;
+  const size_t answer = predictor->LiftQueryFor("a chair painted red", &cosine);
+  EXPECT_LT(cosine, 1.0);
+  EXPECT_EQ(predictor->LiftQueryFor("THE RED CHAIR", &cosine), 0u);  // a trained text, case-folded
+  EXPECT_EQ(cosine, 1.0);
+  q.texts = {predictor->field().info["queries"][answer]["text"].get<std::string>()};
+  const QueryResult trained = RunQuery(q);
+  for (size_t v = 0; v < 2; ++v) EXPECT_EQ(unseen.rows[v].mask.pixels, trained.rows[v].mask.pixels) << v;
+}
+
+// No Gaussian visible in any masked view: nothing to lift, exit 2, nothing written.
+TEST_F(TrainStageTest, ALiftWithoutSupportIsRefused) {
+  splat::GaussianSet far = scene_.gaussians;
+  for (size_t i = 0; i < far.size(); ++i) far.means[i * 3 + 1] += 1000.0f;  // far outside every view
+  splat::WriteGaussiansPly(far, scene_.ws / "gaussians/point_cloud.ply");
+  TrainStageOptions o = SmallRun(scene_, 1);
+  o.method = TrainMethod::kLift;
+  try {
+    RunTrainStage(o);
+    ADD_FAILURE() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("no query has lifted votes"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(scene_.ws / "field"));
 }
 
 }  // namespace

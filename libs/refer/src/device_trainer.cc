@@ -67,7 +67,8 @@ StepReport DeviceTrainer::Step(TrainerState* state) {
   b.sum.Download(&norm2, 1);
   report.grad_norm = std::sqrt(norm2);
   CheckStepFinite(report, *data_);  // before any update: a bad step changes nothing
-  if (options_.clip_norm > 0 && report.grad_norm > options_.clip_norm) {
+  report.clipped = options_.clip_norm > 0 && report.grad_norm > options_.clip_norm;
+  if (report.clipped) {
     refer::cuda::Scale(b.grads.data(), total, static_cast<float>(options_.clip_norm / report.grad_norm));
   }
   const recon::AdamOptions adam = FieldAdamOptions();

@@ -54,7 +54,8 @@ nlohmann::json FieldConfig::ToJson() const {
           {"cam_fusion", CamFusionName(cam_fusion)},
           {"selection", SelectionName(selection)},
           {"layer_norm_eps", layer_norm_eps},
-          {"contrastive_temperature", contrastive_temperature}};
+          {"contrastive_temperature", contrastive_temperature},
+          {"text_mean", text_mean}};
 }
 
 FieldConfig FieldConfig::FromJson(const nlohmann::json& j, const std::string& source) {
@@ -71,6 +72,7 @@ FieldConfig FieldConfig::FromJson(const nlohmann::json& j, const std::string& so
     c.selection = ParseSelection(j.at("selection").get<std::string>());
     c.layer_norm_eps = j.at("layer_norm_eps").get<double>();
     c.contrastive_temperature = j.at("contrastive_temperature").get<double>();
+    c.text_mean = j.value("text_mean", false);  // absent in fields written before the switch
     c.Check();
   } catch (const nlohmann::json::exception& e) {
     ThrowInput("{}: bad field config: {}", source, e.what());

@@ -16,7 +16,9 @@ namespace {
 using nlohmann::json;
 
 constexpr char kCheckpointMagic[8] = {'C', 'A', 'R', 'F', 'F', 'C', 'K', '1'};
-constexpr uint32_t kCheckpointVersion = 1;
+// 2: the features have their own learning-rate group (four Adam moments), and
+// the weights' moving average follows the parameters (empty when off).
+constexpr uint32_t kCheckpointVersion = 2;
 
 template <typename V>
 void Put(std::ostream& out, const V& v) {
@@ -100,11 +102,19 @@ void WriteSafetensors(const fs::path& path, const std::vector<NamedTensor>& tens
 }
 
 void WriteField(const fs::path& dir, const FieldFiles& field) {
-  const FieldLayout layout = FieldLayout::Build(field.config, field.num_gaussians);
-  CARF_ASSERT(field.params.size() == layout.params.total());
   fs::create_directories(dir);
   std::vector<NamedTensor> tensors;
-  for (const TensorSlot& s : layout.params.slots()) tensors.push_back({s.name, s.shape, field.params.data() + s.offset});
+  const int64_t nq = field.lift ? static_cast<int64_t>(field.info.value("queries", json::array()).size()) : 0;
+  if (field.lift) {
+    CARF_ASSERT(field.lift_vote.size() == static_cast<size_t>(nq) * field.num_gaussians &&
+                field.lift_support.size() == field.lift_vote.size());
+    tensors.push_back({"lift.vote", {nq, static_cast<int64_t>(field.num_gaussians)}, field.lift_vote.data()});
+    tensors.push_back({"lift.support", {nq, static_cast<int64_t>(field.num_gaussians)}, field.lift_support.data()});
+  } else {
+    const FieldLayout layout = FieldLayout::Build(field.config, field.num_gaussians);
+    CARF_ASSERT(field.params.size() == layout.params.total());
+    for (const TensorSlot& s : layout.params.slots()) tensors.push_back({s.name, s.shape, field.params.data() + s.offset});
+  }
   std::array<float, kCameraDescriptorSize> mean{}, scale{};
   for (int k = 0; k < kCameraDescriptorSize; ++k) {
     mean[static_cast<size_t>(k)] = static_cast<float>(field.camera_stats.mean[static_cast<size_t>(k)]);
@@ -118,7 +128,12 @@ void WriteField(const fs::path& dir, const FieldFiles& field) {
   json config = field.info;
   config["format"] = "carf-field";
   config["version"] = 1;
-  config["model"] = field.config.ToJson();
+  if (field.lift) {
+    config["method"] = "lift";
+    config.erase("model");
+  } else {
+    config["model"] = field.config.ToJson();
+  }
   config["num_gaussians"] = field.num_gaussians;
   WriteFileAtomic(dir / kFieldConfigFile, config.dump(2) + "\n");
 }
@@ -170,7 +185,11 @@ FieldFiles ReadField(const fs::path& dir) {
   const json config = ReadJsonFile(config_path);
   CheckFieldInfo(config, config_path);
   FieldFiles field;
-  field.config = FieldConfig::FromJson(config.value("model", json::object()), config_path.string());
+  if (config.contains("method") && config["method"] != "field" && config["method"] != "lift") {
+    ThrowInput("{}: unknown \"method\" {} (field or lift)", config_path.string(), config["method"].dump());
+  }
+  field.lift = config.value("method", json("field")) == "lift";
+  if (!field.lift) field.config = FieldConfig::FromJson(config.value("model", json::object()), config_path.string());
   try {
     field.num_gaussians = config.at("num_gaussians").get<size_t>();
   } catch (const json::exception&) {
@@ -183,11 +202,6 @@ FieldFiles ReadField(const fs::path& dir) {
   if (field.num_gaussians > file_bytes / 4) {
     ThrowInput("{}: {} Gaussians do not fit {} ({} bytes)", config_path.string(), field.num_gaussians,
                st->path().string(), file_bytes);
-  }
-  const FieldLayout layout = FieldLayout::Build(field.config, field.num_gaussians);
-  if (layout.params.total() > file_bytes / 4) {
-    ThrowInput("{}: the model needs {} weights, more than {} holds", config_path.string(), layout.params.total(),
-               st->path().string());
   }
   auto read = [&](const std::string& name, size_t numel) {
     const text::TensorInfo* info = st->Find(name);
@@ -202,10 +216,31 @@ FieldFiles ReadField(const fs::path& dir) {
     }
     return v;
   };
-  field.params.resize(layout.params.total());
-  for (const TensorSlot& s : layout.params.slots()) {
-    const std::vector<float> v = read(s.name, s.size);
-    std::copy(v.begin(), v.end(), field.params.begin() + static_cast<std::ptrdiff_t>(s.offset));
+  if (field.lift) {
+    const size_t nq = config.value("queries", json::array()).size();
+    if (nq == 0) ThrowInput("{}: a lift without queries", config_path.string());
+    if (nq * field.num_gaussians > file_bytes / 8) {
+      ThrowInput("{}: {} queries x {} Gaussians do not fit {}", config_path.string(), nq, field.num_gaussians,
+                 st->path().string());
+    }
+    field.lift_vote = read("lift.vote", nq * field.num_gaussians);
+    field.lift_support = read("lift.support", nq * field.num_gaussians);
+    for (size_t i = 0; i < field.lift_vote.size(); ++i) {
+      if (field.lift_vote[i] < 0 || field.lift_vote[i] > 1 || field.lift_support[i] < 0) {
+        ThrowInput("{}: lift.vote must lie in [0, 1] and lift.support be >= 0 (index {})", st->path().string(), i);
+      }
+    }
+  } else {
+    const FieldLayout layout = FieldLayout::Build(field.config, field.num_gaussians);
+    if (layout.params.total() > file_bytes / 4) {
+      ThrowInput("{}: the model needs {} weights, more than {} holds", config_path.string(), layout.params.total(),
+                 st->path().string());
+    }
+    field.params.resize(layout.params.total());
+    for (const TensorSlot& s : layout.params.slots()) {
+      const std::vector<float> v = read(s.name, s.size);
+      std::copy(v.begin(), v.end(), field.params.begin() + static_cast<std::ptrdiff_t>(s.offset));
+    }
   }
   const std::vector<float> mean = read("camera_stats.mean", kCameraDescriptorSize);
   const std::vector<float> scale = read("camera_stats.scale", kCameraDescriptorSize);
@@ -230,6 +265,7 @@ void WriteTrainerCheckpoint(const fs::path& path, const TrainerState& state, con
   Put(out, kCheckpointVersion);
   Put(out, static_cast<int64_t>(state.step));
   PutFloats(out, state.params);
+  PutFloats(out, state.average);
   for (const recon::AdamMoments& m : state.adam) {
     PutFloats(out, m.m);
     PutFloats(out, m.v);
@@ -248,12 +284,19 @@ TrainerState ReadTrainerCheckpoint(const fs::path& path, const json& match, size
   char magic[8];
   for (char& c : magic) c = r.Get<char>();
   if (std::memcmp(magic, kCheckpointMagic, 8) != 0) ThrowInput("{}: not a field checkpoint", path.string());
-  if (r.Get<uint32_t>() != kCheckpointVersion) ThrowInput("{}: unsupported checkpoint version", path.string());
+  const uint32_t version = r.Get<uint32_t>();
+  if (version != kCheckpointVersion) {
+    ThrowInput("{}: a checkpoint of version {} (this build reads {}: the optimiser's state changed); rerun without "
+               "--resume", path.string(), version, kCheckpointVersion);
+  }
   TrainerState s;
   s.step = r.Get<int64_t>();
   {
     const std::vector<float> p = r.Floats(num_params);
     s.params.assign(p.begin(), p.end());
+    const std::vector<float> a = r.Floats(std::nullopt);
+    if (!a.empty() && a.size() != num_params) ThrowInput("{}: the average holds {} values, not {}", path.string(), a.size(), num_params);
+    s.average.assign(a.begin(), a.end());
   }
   for (recon::AdamMoments& m : s.adam) {
     m.m = r.Floats(std::nullopt);  // sized by its group
@@ -279,6 +322,9 @@ TrainerState ReadTrainerCheckpoint(const fs::path& path, const json& match, size
   }
   for (const float p : s.params) {
     if (!std::isfinite(p)) ThrowInput("{}: non-finite parameter (checkpoint damaged)", path.string());
+  }
+  for (const float p : s.average) {
+    if (!std::isfinite(p)) ThrowInput("{}: non-finite average (checkpoint damaged)", path.string());
   }
   if (stored_out) *stored_out = std::move(stored);
   return s;

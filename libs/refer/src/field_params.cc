@@ -41,7 +41,7 @@ FieldLayout FieldLayout::Build(const FieldConfig& config, size_t num_gaussians) 
   l.num_gaussians = num_gaussians;
   const int d = config.dim;
   ParamLayout& p = l.params;
-  l.features = p.Add("features", {static_cast<int64_t>(num_gaussians), config.feature_dim}, LrGroup::kField);
+  l.features = p.Add("features", {static_cast<int64_t>(num_gaussians), config.feature_dim}, LrGroup::kFeatures);
   l.feature_mlp = AddMlp(&p, "feature_mlp", config.feature_dim, config.feature_mlp, d, LrGroup::kField);
   l.position_mlp = AddMlp(&p, "position_mlp", 3, config.position_mlp, d, LrGroup::kField);
   l.q = AddLinear(&p, "attn.q", d, d, LrGroup::kField);

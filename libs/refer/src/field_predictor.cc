@@ -1,6 +1,7 @@
 #include "carf/refer/field_predictor.h"
 
 #include "carf/core/error.h"
+#include "carf/core/log.h"
 #include "carf/masks/queries.h"
 #include "carf/refer/training_data.h"
 #include "carf/splat/ply_io.h"
@@ -25,11 +26,23 @@ std::unique_ptr<FieldPredictor> FieldPredictor::Load(const Workspace& ws, const 
                info.value("text_model", nlohmann::json::object()).value("dir", "?"), trained_with,
                p->encoder_->model_dir().string(), p->encoder_->Fingerprint());
   }
-  if (p->encoder_->hidden_size() != p->field_.config.text_hidden) ThrowInput("text model width differs from the field's");
+  if (!p->field_.lift && p->encoder_->hidden_size() != p->field_.config.text_hidden) {
+    ThrowInput("text model width differs from the field's");
+  }
   p->gaussians_ = splat::ReadGaussiansPly(ws.Path("gaussians/point_cloud.ply"));
   if (p->gaussians_.size() != p->field_.num_gaussians) {
     ThrowInput("gaussians/point_cloud.ply holds {} Gaussians but the field was trained on {}; run carf_train again",
                p->gaussians_.size(), p->field_.num_gaussians);
+  }
+  if (p->field_.lift) {
+    const size_t n = p->field_.num_gaussians;
+    p->lift_.resize(p->field_.lift_vote.size() / std::max<size_t>(n, 1));
+    for (size_t q = 0; q < p->lift_.size(); ++q) {
+      const auto from = static_cast<std::ptrdiff_t>(q * n), to = static_cast<std::ptrdiff_t>((q + 1) * n);
+      p->lift_[q].vote.assign(p->field_.lift_vote.begin() + from, p->field_.lift_vote.begin() + to);
+      p->lift_[q].support.assign(p->field_.lift_support.begin() + from, p->field_.lift_support.begin() + to);
+    }
+    return p;
   }
   p->layout_ = std::make_unique<FieldLayout>(FieldLayout::Build(p->field_.config, p->field_.num_gaussians));
   p->model_ = std::make_unique<FieldObjective<float>>(*p->layout_);
@@ -45,8 +58,54 @@ std::string FieldPredictor::TrainedId(const std::string& text) const {
   return "";
 }
 
+const std::vector<Eigen::RowVectorXd>& FieldPredictor::QueryTextDirections() {
+  if (query_directions_.empty()) {
+    for (const auto& q : field_.info.value("queries", nlohmann::json::array())) {
+      const Eigen::RowVectorXd mean = WordStates(*encoder_, {}, q.value("text", "")).colwise().mean().cast<double>();
+      query_directions_.push_back(mean / std::max(mean.norm(), 1e-12));
+    }
+  }
+  return query_directions_;
+}
+
+size_t FieldPredictor::LiftQueryFor(const std::string& text, double* cosine) {
+  CARF_ASSERT(field_.lift && !lift_.empty());
+  const std::string want = masks::FoldQueryText(text);
+  if (!last_lift_text_.empty() && want == last_lift_text_) {
+    if (cosine) *cosine = last_lift_cosine_;
+    return last_lift_query_;
+  }
+  const auto& queries = field_.info.value("queries", nlohmann::json::array());
+  for (size_t q = 0; q < queries.size(); ++q) {
+    if (masks::FoldQueryText(queries[q].value("text", "")) == want) {
+      if (cosine) *cosine = 1.0;
+      return q;
+    }
+  }
+  const Eigen::RowVectorXd mean = WordStates(*encoder_, {}, text).colwise().mean().cast<double>();
+  const Eigen::RowVectorXd unit = mean / std::max(mean.norm(), 1e-12);
+  const std::vector<Eigen::RowVectorXd>& dirs = QueryTextDirections();
+  size_t best = 0;
+  double best_cos = -2;
+  for (size_t q = 0; q < dirs.size(); ++q) {
+    const double c = unit.dot(dirs[q]);
+    if (c > best_cos) best_cos = c, best = q;
+  }
+  log::Info("lift: \"{}\" is not a lifted query; answering with the closest one, {} (\"{}\", cosine {:.3f})", text,
+            queries[best].value("id", ""), queries[best].value("text", ""), best_cos);
+  if (cosine) *cosine = best_cos;
+  last_lift_text_ = want;  // one log line per text, however many calls ask
+  last_lift_query_ = best;
+  last_lift_cosine_ = best_cos;
+  return best;
+}
+
 std::vector<std::vector<float>> FieldPredictor::LogitsFor(const std::string& text,
                                                           const std::vector<RowVec<float>>& cameras) {
+  if (field_.lift) {
+    const std::vector<float> logits = LiftLogits(lift_[LiftQueryFor(text)]);
+    return std::vector<std::vector<float>>(std::max<size_t>(cameras.size(), 1), logits);
+  }
   const Mat<float> words = WordStates(*encoder_, {}, text);
   return model_->Logits(field_.params.data(), positions_, words, cameras);
 }

@@ -69,6 +69,7 @@ void FieldModel<T>::InteractionForward(const T* params, const GaussianTape<T>& g
   for (InteractionTape<T>* t : passes) {
     st->E.middleRows(t->word0, t->words()) = t->E;
     t->ebar = t->E.colwise().sum();
+    if (l.config.text_mean) t->ebar /= static_cast<T>(t->words());
     t->rstd.resize(n);
     t->base.resize(n);
     t->proj.Resize(n, t->units.cols());

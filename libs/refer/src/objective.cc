@@ -114,6 +114,7 @@ typename FieldObjective<T>::TermPasses FieldObjective<T>::AddQueryPasses(const M
     t.E = E;
     if (lang) t.E.rowwise() += camera_tape_.output().row(row0 + p);
     t.ebar = t.E.colwise().sum();
+    if (layout_->config.text_mean) t.ebar /= static_cast<T>(t.E.rows());
     t.units.resize(layout_->config.dim, 0);
   }
   return tp;
@@ -287,9 +288,9 @@ double FieldObjective<T>::ViewBce(int pass, T offset, const ViewTerm<T>& vt, dou
   dimage_.resize(pixels);
   const T scale = static_cast<T>(weight / static_cast<double>(pixels));
   for (size_t p = 0; p < pixels; ++p) {
-    const T m = image_[p], y = vt.mask[p];
-    bce += static_cast<double>(SoftplusT(m) - y * m);
-    dimage_[p] = (Sigmoid(m) - y) * scale;
+    const T m = image_[p], y = vt.mask[p], w = vt.pixel_weight ? vt.pixel_weight[p] : T(1);
+    bce += static_cast<double>(w * (SoftplusT(m) - y * m));
+    dimage_[p] = w * (Sigmoid(m) - y) * scale;
   }
   if (!grads) return bce / static_cast<double>(pixels);
   renderer_->Backward(vt.view, dimage_.data(), &dlogits_);
@@ -468,7 +469,9 @@ StepLosses FieldObjective<T>::Run(const T* params, const StepProblem<T>& pb, T* 
     for (int p = 0; p < tp.count; ++p) {
       const size_t pass = static_cast<size_t>(tp.first + p);
       Mat<T>& dE = dE_pass_[pass];
-      dE.rowwise() += debar_cam[pass] + debar_pass_[pass];
+      // ebar = sum_l E_l (or their mean): every word's share of dL/debar.
+      const T share = l.config.text_mean ? T(1) / static_cast<T>(dE.rows()) : T(1);
+      dE.rowwise() += share * (debar_cam[pass] + debar_pass_[pass]);
       if (fusion == CamFusion::kLang) dfcam_.row(tp.row0 + p) += dE.colwise().sum();
       dEq += dE;
     }

@@ -9,6 +9,7 @@ namespace carf::refer {
 
 const char* LrGroupName(LrGroup group) {
   switch (group) {
+    case LrGroup::kFeatures: return "features";
     case LrGroup::kField: return "field";
     case LrGroup::kText: return "text";
     case LrGroup::kCamera: return "camera";

@@ -24,9 +24,12 @@ double TrainOptions::TauAt(int64_t step) const {
 }
 
 double TrainOptions::LrScaleAt(int64_t step) const {
-  if (lr_final == 1.0 || steps <= 1) return 1.0;
+  const double warm = lr_warmup > 0 && step < lr_warmup ? static_cast<double>(std::max<int64_t>(step, 1)) /
+                                                             static_cast<double>(lr_warmup)
+                                                       : 1.0;
+  if (lr_final == 1.0 || steps <= 1) return warm;
   const double t = static_cast<double>(std::clamp<int64_t>(step - 1, 0, steps - 1)) / static_cast<double>(steps - 1);
-  return lr_final + (1.0 - lr_final) * 0.5 * (1.0 + std::cos(3.14159265358979323846 * t));
+  return warm * (lr_final + (1.0 - lr_final) * 0.5 * (1.0 + std::cos(3.14159265358979323846 * t)));
 }
 
 void TrainOptions::Check() const {
@@ -39,7 +42,7 @@ void TrainOptions::Check() const {
   if (!(lambda_2view >= 0) || !(lambda_con >= 0) || lambda_2view + lambda_con <= 0) {
     ThrowInput("--lambda-2view and --lambda-con must be non-negative, not both zero");
   }
-  for (double lr : {lr_field, lr_text, lr_camera}) {
+  for (double lr : {lr_field, features_lr(), lr_text, lr_camera}) {
     if (!(lr >= 0) || !std::isfinite(lr)) ThrowInput("learning rates must be finite and non-negative");
   }
   if (!(lr_final > 0 && lr_final <= 1)) ThrowInput("--lr-final must be in (0, 1] (got {})", lr_final);
@@ -48,11 +51,19 @@ void TrainOptions::Check() const {
   }
   if (!(min_overlap >= 0 && min_overlap <= 1)) ThrowInput("--min-overlap must be in [0, 1]");
   if (max_side < 0) ThrowInput("--max-side must be >= 0");
+  if (lr_warmup < 0) ThrowInput("--lr-warmup must be >= 0");
+  if (warm_start_steps < 0 || warm_start_steps >= steps) {
+    ThrowInput("--warm-start must be in [0, --steps) (got {} of {} steps)", warm_start_steps, steps);
+  }
+  if (!(lambda_vote >= 0) || !std::isfinite(lambda_vote)) ThrowInput("--lambda-vote must be finite and >= 0");
+  if (!(ema_decay >= 0 && ema_decay < 1)) ThrowInput("--ema must be in [0, 1) (got {})", ema_decay);
 }
 
 nlohmann::json TrainOptions::ToJson() const {
   return {{"steps", steps},         {"views", views},  {"queries_per_step", queries_per_step},           {"pair_weight", pair_weight},
-          {"lambda_2view", lambda_2view}, {"lambda_con", lambda_con}, {"lr_field", lr_field},
+          {"lambda_2view", lambda_2view}, {"lambda_con", lambda_con}, {"lr_field", lr_field}, {"lr_features", features_lr()},
+          {"lr_warmup", lr_warmup}, {"warm_start_steps", warm_start_steps}, {"lambda_vote", lambda_vote},
+          {"view_agreement", view_agreement}, {"ema_decay", ema_decay},
           {"lr_text", lr_text},     {"lr_camera", lr_camera},   {"lr_final", lr_final}, {"clip_norm", clip_norm},
           {"tau", tau},             {"tau_decay", tau_decay},   {"tau_every", tau_every},
           {"tau_floor", tau_floor}, {"min_overlap", min_overlap}, {"max_side", max_side},

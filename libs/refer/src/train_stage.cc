@@ -24,6 +24,8 @@
 #include "carf/core/stage_check.h"
 #include "carf/core/workspace.h"
 #include "carf/refer/field_io.h"
+#include "carf/refer/lift.h"
+#include "train_inputs.h"
 #include "carf/refer/training_data.h"
 #include "carf/refer/view_renderer.h"
 #if defined(CARF_WITH_CUDA)
@@ -41,7 +43,9 @@ using nlohmann::json;
 
 constexpr const char* kCheckpointFile = "field/checkpoint/state.bin";
 constexpr const char* kCheckpointLog = "field/checkpoint/log.csv";
-constexpr const char* kLogHeader = "step,loss,l_2view,l_con,tau,grad_norm,steps_per_s,seconds\n";
+// l_vote: the vote terms' BCE; clipped: the share of the steps since the last
+// row whose gradient was clipped.
+constexpr const char* kLogHeader = "step,loss,l_2view,l_con,l_vote,tau,grad_norm,clipped,steps_per_s,seconds\n";
 
 std::string InputFingerprint(const Workspace& ws, const char* relative) {
   return fs::exists(ws.Path(relative)) ? FingerprintFile(ws.Path(relative)) : "absent";
@@ -67,15 +71,32 @@ struct StepRunner {
   std::shared_ptr<void> owner;  // what step and sync refer to
 };
 
-StepRunner MakeCpuRunner(const FieldLayout& layout, const TrainOptions& options, const TrainingData& data,
+// The lifted votes of every query into the training set (the vote terms'
+// targets, and with view_agreement each mask's agreement with them).
+void AddVotes(const TrainOptions& options, ViewRenderer& renderer, TrainingSet* set) {
+  const auto start = std::chrono::steady_clock::now();
+  const std::vector<QueryVotes> votes = ComputeLiftVotes(*set, renderer);
+  set->votes = MakeVoteTargets(votes);
+  for (size_t q = 0; q < set->queries.size(); ++q) {
+    if (!set->queries[q].mask_views.empty() && set->votes[q].ids.empty()) {
+      log::Warn("query {} (\"{}\"): no Gaussian is visible in its masked views; it has no vote term",
+                set->queries[q].id, set->queries[q].text);
+    }
+  }
+  if (options.view_agreement) MeasureMaskAgreement(votes, renderer, set);
+  log::Info("lifted votes of {} queries in {:.1f} s", set->queries.size(),
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+}
+
+StepRunner MakeCpuRunner(const FieldLayout& layout, const TrainOptions& options, TrainingData& data,
                          const std::vector<int>& used_views, size_t budget) {
   struct Owner {
     ViewRenderer renderer;
-    Trainer trainer;
-    Owner(const FieldLayout& l, const TrainOptions& o, const TrainingData& d)
-        : renderer(d.gaussians, d.cameras, splat::RasterDevice::kCpu), trainer(l, o, d.set, renderer) {}
+    std::unique_ptr<VoteViews> vote_views;
+    std::unique_ptr<Trainer> trainer;
+    Owner(const TrainingData& d) : renderer(d.gaussians, d.cameras, splat::RasterDevice::kCpu) {}
   };
-  auto owner = std::make_shared<Owner>(layout, options, data);
+  auto owner = std::make_shared<Owner>(data);
   StepRunner r;
   r.cached_views = owner->renderer.CaptureWeights(used_views, budget);
   r.cache_bytes = owner->renderer.cache_bytes();
@@ -95,7 +116,15 @@ StepRunner MakeCpuRunner(const FieldLayout& layout, const TrainOptions& options,
     log::Info("{} of {} Gaussians appear in a captured training render ({} with a weight >= 1/255)", any,
               best.size(), visible);
   }
-  r.step = [o = owner.get()](TrainerState* s) { return o->trainer.Step(s); };
+  LogitRenderer<float>* renderer = &owner->renderer;
+  if (options.uses_votes()) {
+    AddVotes(options, owner->renderer, &data.set);
+    owner->vote_views = std::make_unique<VoteViews>(owner->renderer, data.set.views.size(), data.set.votes,
+                                                    data.gaussians.size());
+    renderer = owner->vote_views.get();
+  }
+  owner->trainer = std::make_unique<Trainer>(layout, options, data.set, *renderer);
+  r.step = [o = owner.get()](TrainerState* s) { return o->trainer->Step(s); };
   r.owner = owner;
   return r;
 }
@@ -141,33 +170,67 @@ size_t CacheBudgetBytes(double cache_mb) {
   return static_cast<size_t>(physical / 4);
 }
 
-TrainStageResult RunTrainStage(const TrainStageOptions& options) {
-  const auto start = std::chrono::steady_clock::now();
-  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
-  options.train.Check();
-  if (options.checkpoint_every < 0 || options.log_every < 1) ThrowInput("bad --checkpoint-every or --log-every");
+TrainInputs LoadTrainInputs(const TrainStageOptions& options, bool need_pairs) {
   Workspace ws = Workspace::Open(options.workspace, options.check ? Workspace::Mode::kReadOnly : Workspace::Mode::kExisting);
-
   // Inputs: everything is checked before the first write (the split record).
   for (const auto& [rel, what, stage] : {std::tuple{"gaussians/point_cloud.ply", "pretrained Gaussians", "carf_pretrain"},
                                          std::tuple{"queries.json", "queries", "carf_import_masks"},
                                          std::tuple{"masks/manifest.json", "pseudo masks", "carf_import_masks"}}) {
     if (!fs::exists(ws.Path(rel))) ThrowInput("{}: no {} ({}); run {} first", ws.root().string(), what, rel, stage);
   }
-  const bool need_pairs = options.train.views > 1;
   if (need_pairs && !fs::exists(ws.Path("pairs/pairs.tsv"))) {
     ThrowInput("{}: no view pairs (pairs/pairs.tsv); run carf_mine_pairs first, or train with --views 1",
                ws.root().string());
   }
-  const auto encoder = text::TextEncoder::Load(text::ResolveTextModelDir(options.text_model_dir.string()));
+  auto encoder = text::TextEncoder::Load(text::ResolveTextModelDir(options.text_model_dir.string()));
   const std::vector<std::string> names = WorkspaceImageNames(ws);
-  const TestSplit split = ResolveTestSplit(ws, names, options.test_views_file, options.force);
+  TestSplit split = ResolveTestSplit(ws, names, options.test_views_file, options.force);
   TrainDataOptions dopt;
   dopt.max_side = options.train.max_side;
   dopt.min_overlap = options.train.min_overlap;
   dopt.need_pairs = need_pairs;
   dopt.test_views = split.test_views;
   TrainingData data = LoadTrainingData(ws, dopt, *encoder);
+  nlohmann::json inputs = {{"gaussians", InputFingerprint(ws, "gaussians/point_cloud.ply")},
+                           {"queries", InputFingerprint(ws, "queries.json")},
+                           {"masks", MasksFingerprint(ws)},
+                           {"pairs", need_pairs ? InputFingerprint(ws, "pairs/pairs.tsv") : "unused"},
+                           {"text_model", encoder->Fingerprint()},
+                           {"test_views", split.test_views}};
+  return TrainInputs{std::move(ws), std::move(encoder), std::move(split), std::move(data), std::move(inputs)};
+}
+
+nlohmann::json BaseFieldInfo(const TrainInputs& in, const std::vector<size_t>& queries) {
+  json list = json::array();
+  for (size_t k : queries) {
+    const TrainQuery& q = in.data.set.queries[k];
+    list.push_back({{"id", q.id},
+                    {"text", q.text},
+                    {"object", in.data.set.objects[static_cast<size_t>(q.object)]},
+                    {"num_masks", q.mask_views.size()},
+                    {"num_pairs", q.pairs.size()}});
+  }
+  return {{"text_model", {{"fingerprint", in.encoder->Fingerprint()},
+                          {"dir", in.encoder->model_dir().string()},
+                          {"hidden_size", in.encoder->hidden_size()}}},
+          {"queries", list},
+          {"split", {{"test_views", in.split.test_views}, {"source", in.split.source}}},
+          {"inputs", in.inputs}};
+}
+
+TrainStageResult RunTrainStage(const TrainStageOptions& options) {
+  if (options.method == TrainMethod::kLift) return RunLiftStage(options);
+  const auto start = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+  options.train.Check();
+  if (options.checkpoint_every < 0 || options.log_every < 1) ThrowInput("bad --checkpoint-every or --log-every");
+  const bool need_pairs = options.train.views > 1;
+  TrainInputs in = LoadTrainInputs(options, need_pairs);
+  Workspace& ws = in.ws;
+  const auto& encoder = in.encoder;
+  const TestSplit& split = in.split;
+  TrainingData& data = in.data;
+  const json& inputs = in.inputs;
 
   FieldConfig config = options.model;
   config.text_hidden = encoder->hidden_size();
@@ -187,12 +250,6 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   result.checkpoint_path = ws.Path(kCheckpointFile);
 
   const json flags = {{"model", config.ToJson()}, {"training", options.train.ToJson()}};
-  const json inputs = {{"gaussians", InputFingerprint(ws, "gaussians/point_cloud.ply")},
-                       {"queries", InputFingerprint(ws, "queries.json")},
-                       {"masks", MasksFingerprint(ws)},
-                       {"pairs", need_pairs ? InputFingerprint(ws, "pairs/pairs.tsv") : "unused"},
-                       {"text_model", encoder->Fingerprint()},
-                       {"test_views", split.test_views}};
   ReportStageCheck(options.check, kTrainStageName, options.force || options.resume,
                    OutOfDateOrMissing(ws, kTrainStageName, inputs, flags, ws.Path("field/config.json")));
   if (!options.force && !options.resume && ws.IsUpToDate(kTrainStageName, inputs, flags) &&
@@ -210,7 +267,11 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   // a run resumed with another continues as that one rounds.
   json resumable = flags;
   resumable["training"].erase("steps");
-  const bool on_device = options.device == splat::RasterDevice::kCuda;
+  bool on_device = options.device == splat::RasterDevice::kCuda;
+  if (on_device && (options.train.uses_votes() || options.train.ema_decay > 0)) {
+    log::Warn("the vote terms and the weights' average run on the CPU only for now; training on the CPU");
+    on_device = false;
+  }
   const json match = {{"flags", resumable}, {"inputs", inputs}};
   auto cpu_arithmetic = [](const json& threads) { return json(fmt::format("cpu, {} threads", threads.dump())); };
   json checkpoint_record = match;
@@ -261,6 +322,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
     WriteFileAtomic(ws.Path(kCheckpointLog), std::string(kLogHeader) + log_rows);
     KillPoint("checkpoint.written");
   };
+  int64_t steps_since_row = 0, clipped_since_row = 0;
   std::deque<double> recent;
   double recent_sum = 0;
   const int64_t first_step = state.step;
@@ -284,6 +346,9 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
       throw Error(message);
     }
     result.profile.Add(report.losses.profile);
+    ++steps_since_row;
+    clipped_since_row += report.clipped;
+    result.clipped_steps += report.clipped;
     recent.push_back(report.losses.total);
     recent_sum += report.losses.total;
     if (recent.size() > 100) {
@@ -293,9 +358,12 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
     const double run_seconds = elapsed();
     if (report.step % options.log_every == 0 || report.step == options.train.steps) {
       const double rate = static_cast<double>(report.step - first_step) / std::max(run_seconds - loop_start, 1e-9);
-      log_rows += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.5f},{:.5f},{:.3f},{:.3f}\n", report.step,
-                              report.losses.total, report.losses.two_view, report.losses.contrastive, report.tau,
-                              report.grad_norm, rate, seconds_offset + run_seconds);
+      log_rows += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.6f},{:.5f},{:.5f},{:.3f},{:.3f},{:.3f}\n", report.step,
+                              report.losses.total, report.losses.two_view, report.losses.contrastive, report.vote,
+                              report.tau, report.grad_norm,
+                              static_cast<double>(clipped_since_row) / static_cast<double>(steps_since_row), rate,
+                              seconds_offset + run_seconds);
+      clipped_since_row = steps_since_row = 0;
     }
     if (options.on_step) options.on_step(report, run_seconds);
     if (options.checkpoint_every > 0 && state.step % options.checkpoint_every == 0 && state.step < options.train.steps) {
@@ -315,27 +383,16 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   FieldFiles field;
   field.config = config;
   field.num_gaussians = data.gaussians.size();
-  field.params = state.params;
+  field.params = state.average.empty() ? state.params : state.average;
   field.camera_stats = data.camera_stats;
   field.positions = data.positions;
-  json queries = json::array();
-  for (const TrainQuery& q : data.set.queries) {
-    queries.push_back({{"id", q.id},
-                       {"text", q.text},
-                       {"object", data.set.objects[static_cast<size_t>(q.object)]},
-                       {"num_masks", q.mask_views.size()},
-                       {"num_pairs", q.pairs.size()}});
-  }
-  field.info = {{"text_model", {{"fingerprint", encoder->Fingerprint()},
-                                {"dir", encoder->model_dir().string()},
-                                {"hidden_size", encoder->hidden_size()}}},
-                {"queries", queries},
-                {"training", options.train.ToJson()},
-                {"steps", state.step},
-                {"split", {{"test_views", split.test_views}, {"source", split.source}}},
-                {"inputs", inputs},
-                {"renders", {{"cached_views", result.cached_views}, {"rasterised_views", result.rasterised_views},
-                             {"cache_bytes", result.cache_bytes}}}};
+  std::vector<size_t> all(data.set.queries.size());
+  std::iota(all.begin(), all.end(), size_t{0});
+  field.info = BaseFieldInfo(in, all);
+  field.info["training"] = options.train.ToJson();
+  field.info["steps"] = state.step;
+  field.info["renders"] = {{"cached_views", result.cached_views}, {"rasterised_views", result.rasterised_views},
+                           {"cache_bytes", result.cache_bytes}};
   WriteField(out, field);
   WriteTrainerCheckpoint(out / "checkpoint" / "state.bin", state, checkpoint_record);
   WriteFileAtomic(out / "checkpoint" / "log.csv", std::string(kLogHeader) + log_rows);
@@ -352,7 +409,8 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
                     {"num_gaussians", result.num_gaussians},
                     {"cached_views", result.cached_views},
                     {"rasterised_views", result.rasterised_views},
-                    {"resumed_from", result.start_step}};
+                    {"resumed_from", result.start_step},
+                    {"clipped_steps", result.clipped_steps}};
   const StepProfile& p = result.profile;
   record.results["seconds_per_module"] = {
       {"gaussians_forward", p.gaussians_forward}, {"gaussians_backward", p.gaussians_backward},
@@ -364,6 +422,14 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
 }
 
 std::string FormatTrainSummary(const TrainStageResult& r) {
+  if (r.method == TrainMethod::kLift) {
+    if (r.skipped_up_to_date) return "train: the lift is up to date; --force recomputes it\n";
+    return fmt::format(
+        "train: lift of {} of {} queries onto {} Gaussians over {} train views ({} test held out), {:.1f} s\n"
+        "  field: {}\n",
+        r.num_trained_queries, r.num_queries, r.num_gaussians, r.num_train_views, r.num_test_views, r.seconds,
+        r.field_dir.string());
+  }
   if (r.skipped_up_to_date) {
     return fmt::format("train: up to date ({} steps, final loss {:.4f}); --force retrains\n", r.final_step, r.final_loss);
   }
@@ -373,9 +439,10 @@ std::string FormatTrainSummary(const TrainStageResult& r) {
   }
   std::string s = fmt::format(
       "train: {} steps (from {}), {} Gaussians, {} of {} queries on {} train views ({} test held out), "
-      "{:.2f} steps/s, final loss {:.4f}, {:.1f} s\n",
+      "{:.2f} steps/s, final loss {:.4f}, {:.1f} s ({:.0f}% of the steps clipped)\n",
       r.final_step, r.start_step, r.num_gaussians, r.num_trained_queries, r.num_queries, r.num_train_views,
-      r.num_test_views, r.steps_per_second, r.final_loss, r.seconds);
+      r.num_test_views, r.steps_per_second, r.final_loss, r.seconds,
+      100.0 * static_cast<double>(r.clipped_steps) / static_cast<double>(std::max<int64_t>(1, r.final_step - r.start_step)));
   s += fmt::format("  renders: {} views from captured weights ({:.1f} MB), {} re-rasterised\n", r.cached_views,
                    static_cast<double>(r.cache_bytes) / 1048576.0, r.rasterised_views);
   const StepProfile& p = r.profile;

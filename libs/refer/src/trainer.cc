@@ -27,6 +27,13 @@ StepSampler::StepSampler(const TrainOptions& options, const TrainingSet& data) :
     objects_.push_back(data.queries[q].object);
   }
   if (trainable_.empty()) ThrowInput("no query has a pseudo mask on a training view");
+  if ((options_.lambda_vote > 0 || options_.warm_start_steps > 0) && data.votes.size() != data.queries.size()) {
+    ThrowInput("--lambda-vote and --warm-start need the lifted votes of every query");
+  }
+  for (int q : trainable_) {
+    if (!data.votes.empty() && !data.votes[static_cast<size_t>(q)].ids.empty()) voted_.push_back(q);
+  }
+  if (options_.warm_start_steps > 0 && voted_.empty()) ThrowInput("--warm-start: no query has lifted votes");
 }
 
 std::vector<int> StepSampler::SampleViews(const TrainQuery& q, recon::Rng& rng) const {
@@ -58,7 +65,8 @@ StepReport StepSampler::Sample(int64_t step, recon::Rng& rng, StepProblem<float>
   report.step = step + 1;
   report.tau = options_.TauAt(step);
   // Distinct queries, drawn one after the other from those not yet drawn.
-  std::vector<int> pool = trainable_;
+  report.warm = step < options_.warm_start_steps;
+  std::vector<int> pool = report.warm ? voted_ : trainable_;
   const size_t count = std::min<size_t>(static_cast<size_t>(options_.queries_per_step), pool.size());
   for (size_t k = 0; k < count; ++k) {
     const size_t pick = recon::UniformIndex(rng, pool.size());
@@ -76,6 +84,11 @@ StepReport StepSampler::Sample(int64_t step, recon::Rng& rng, StepProblem<float>
   pb.tau = report.tau;
   pb.lambda_2view = options_.lambda_2view;
   pb.lambda_con = options_.lambda_con;
+  // Warm start: the votes alone (no renders, no contrastive pooling).
+  if (report.warm) {
+    pb.lambda_2view = 1;
+    pb.lambda_con = 0;
+  }
   size_t total_views = 0;
   for (const auto& v : report.views) total_views += v.size();
   mask_buffers_.resize(total_views);
@@ -85,6 +98,21 @@ StepReport StepSampler::Sample(int64_t step, recon::Rng& rng, StepProblem<float>
     const std::vector<int>& views = report.views[t];
     QueryTerm<float> qt;
     qt.query = report.queries[t];
+    const VoteTarget* voted = data_->votes.empty() ? nullptr : &data_->votes[static_cast<size_t>(qt.query)];
+    if ((report.warm || options_.lambda_vote > 0) && voted && !voted->ids.empty()) {
+      const VoteTarget& target = *voted;
+      ViewTerm<float> term;
+      term.view = static_cast<int>(data_->views.size()) + qt.query;
+      term.weight = report.warm ? 1.0 : options_.lambda_vote;
+      term.mask = target.vote.data();
+      term.pixel_weight = target.weight.data();
+      term.camera = RowVec<float>::Zero(kCameraDescriptorSize);  // the mean training camera
+      qt.views.push_back(std::move(term));
+      if (report.warm) {
+        pb.terms.push_back(std::move(qt));
+        continue;
+      }
+    }
     for (size_t i = 0; i < views.size(); ++i) {
       const int v = views[i];
       const size_t slot = static_cast<size_t>(std::find(q.mask_views.begin(), q.mask_views.end(), v) - q.mask_views.begin());
@@ -97,6 +125,7 @@ StepReport StepSampler::Sample(int64_t step, recon::Rng& rng, StepProblem<float>
       term.weight = views.size() == 1 ? 1.0
                     : i == 0          ? options_.pair_weight
                                       : (1.0 - options_.pair_weight) / static_cast<double>(views.size() - 1);
+      if (options_.view_agreement && !q.agreement.empty()) term.weight *= q.agreement[slot];
       term.mask = target.data();
       term.camera = data_->views[static_cast<size_t>(v)].camera;
       qt.views.push_back(std::move(term));
@@ -116,6 +145,36 @@ void CheckStepFinite(const StepReport& report, const TrainingSet& data) {
   }
 }
 
+double MeanVoteBce(const StepProblem<float>& pb, const StepLosses& losses, size_t num_views) {
+  double sum = 0;
+  size_t terms = 0, index = 0;
+  for (const QueryTerm<float>& t : pb.terms) {
+    for (const ViewTerm<float>& v : t.views) {
+      if (static_cast<size_t>(v.view) >= num_views && index < losses.bce.size()) {
+        sum += losses.bce[index];
+        ++terms;
+      }
+      ++index;
+    }
+  }
+  return terms ? sum / static_cast<double>(terms) : 0.0;
+}
+
+void UpdateAverage(const TrainOptions& o, TrainerState* state) {
+  if (o.ema_decay <= 0) return;
+  if (state->average.size() != state->params.size()) {
+    state->average.assign(state->params.begin(), state->params.end());
+    return;
+  }
+  // Bias-free from the first step: the decay ramps as min(decay, (1 + t) / (10 + t)) (as TensorFlow's
+  // ExponentialMovingAverage with num_updates), so early averages are not dominated by the initialisation.
+  const double t = static_cast<double>(state->step);
+  const float decay = static_cast<float>(std::min(o.ema_decay, (1.0 + t) / (10.0 + t)));
+  for (size_t i = 0; i < state->params.size(); ++i) {
+    state->average[i] = decay * state->average[i] + (1.0f - decay) * state->params[i];
+  }
+}
+
 recon::AdamOptions FieldAdamOptions() {
   recon::AdamOptions adam;
   adam.epsilon = 1e-8;  // torch's default (the field's optimiser is torch.optim.Adam)
@@ -124,7 +183,7 @@ recon::AdamOptions FieldAdamOptions() {
 
 std::array<double, kNumLrGroups> LearningRates(const TrainOptions& o, int64_t step) {
   const double scale = o.LrScaleAt(step);
-  return {o.lr_field * scale, o.lr_text * scale, o.lr_camera * scale};
+  return {o.features_lr() * scale, o.lr_field * scale, o.lr_text * scale, o.lr_camera * scale};
 }
 
 Trainer::Trainer(const FieldLayout& layout, const TrainOptions& options, const TrainingSet& data,
@@ -152,7 +211,9 @@ StepReport Trainer::Step(TrainerState* state) {
   for (float g : grads_) norm2 += static_cast<double>(g) * g;
   report.grad_norm = std::sqrt(norm2);
   CheckStepFinite(report, *data_);
-  if (options_.clip_norm > 0 && report.grad_norm > options_.clip_norm) {
+  report.vote = MeanVoteBce(pb, report.losses, data_->views.size());
+  report.clipped = options_.clip_norm > 0 && report.grad_norm > options_.clip_norm;
+  if (report.clipped) {
     const float s = static_cast<float>(options_.clip_norm / report.grad_norm);
     for (float& g : grads_) g *= s;
   }
@@ -165,6 +226,7 @@ StepReport Trainer::Step(TrainerState* state) {
     recon::AdamUpdate(adam, lrs[static_cast<size_t>(g)], grads_.data() + begin, end - begin,
                       state->params.data() + begin, &state->adam[static_cast<size_t>(g)]);
   }
+  UpdateAverage(options_, state);
   report.losses.profile.optimiser += std::chrono::duration<double>(t1 - t0).count() +
                                      std::chrono::duration<double>(std::chrono::steady_clock::now() - t2).count();
   state->rng = rng;

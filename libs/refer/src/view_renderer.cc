@@ -68,4 +68,24 @@ void ViewRenderer::Backward(int view, const float* dimage, std::vector<float>* d
   dlogits->swap(grads_.features);
 }
 
+void ViewRenderer::Backproject(int view, const float* images, int channels, std::vector<float>* out) {
+  CARF_ASSERT(channels >= 1 && channels <= 32);
+  if (const auto& w = weights_[static_cast<size_t>(view)]) {
+    splat::RenderWithWeightsBackward(*w, images, channels, out, &scratch_);
+    return;
+  }
+  // The rasterizer's channel gradient of sum_p images(p) . render(p) is exactly the back-projection.
+  const std::vector<float> zeros(gaussians_->size() * static_cast<size_t>(channels), 0.0f);
+  const splat::RasterInputs<float> inputs = splat::FeatureInputs(*gaussians_, zeros.data(), channels);
+  const splat::RasterCamera& camera = cameras_[static_cast<size_t>(view)];
+  splat::RasterContext<float> context;
+  splat::RasterOutput<float> output;
+  splat::RasterGradients<float> grads;
+  splat::RasterizeForward(inputs, camera, options_, &context, &output);
+  splat::RasterOutputGrads<float> og;
+  og.image = images;
+  splat::RasterizeBackward(inputs, camera, options_, og, &context, &grads);
+  out->swap(grads.features);
+}
+
 }  // namespace carf::refer

@@ -35,6 +35,10 @@ struct FieldConfig {
   Selection selection = Selection::kCosine;
   double layer_norm_eps = 1e-5;
   double contrastive_temperature = 0.1;
+  // ebar, the text direction of the logit m_i = (g_i + f_cam) . ebar: the sum
+  // of the word embeddings (the paper; the logit's scale then grows with the
+  // query's length) or their mean (--text-mean).
+  bool text_mean = false;
 
   bool uses_camera() const { return cam_fusion != CamFusion::kNone; }
   // InputError for non-positive sizes.

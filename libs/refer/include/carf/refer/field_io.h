@@ -7,10 +7,14 @@
 //                            "num_gaussians", "text_model": {...}, "queries": [...],
 //                            "training": {...}, ...}
 //   field/checkpoint/state.bin  the TrainerState for --resume (below)
+// A lift (carf_train --method lift, lift.h) has "method": "lift" in
+// config.json, no "model", and in field.safetensors lift.vote and
+// lift.support (Q x N, the queries in config.json's order) beside the
+// statistics.
 // The safetensors file is standard, so the weights load in any framework.
 //
-// Checkpoint layout (little-endian): "CARFFCK1", u32 version (1), i64 step,
-// u64 P, f32 params[P]; per lr group: u64 n, f32 m[n], f32 v[n], i64 step;
+// Checkpoint layout (little-endian): "CARFFCK1", u32 version (2), i64 step,
+// u64 P, f32 params[P]; u64 A (0 or P), f32 average[A]; per lr group: u64 n, f32 m[n], f32 v[n], i64 step;
 // u64 length + the random engine's state as text; u64 length + a JSON string
 // that must match on resume (options, inputs).
 #pragma once
@@ -39,9 +43,11 @@ struct PositionNormalisation {
 };
 
 struct FieldFiles {
-  FieldConfig config;
+  bool lift = false;            // "method": "lift": votes instead of a model
+  FieldConfig config;           // the trained field's (unused for a lift)
   size_t num_gaussians = 0;
-  AlignedVector<float> params;  // layout order
+  AlignedVector<float> params;  // layout order (empty for a lift)
+  std::vector<float> lift_vote, lift_support;  // a lift: Q x N, per query of info["queries"]
   CameraStats camera_stats;
   PositionNormalisation positions;
   nlohmann::json info = nlohmann::json::object();  // text model, queries, training, inputs

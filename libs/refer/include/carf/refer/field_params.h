@@ -2,7 +2,8 @@
 // (tensor.h), and its initial values.
 //
 // Layout, in order (names as in field/field.safetensors; weights in x out):
-//   group field:  features N x 16; feature_mlp.{0,1,2}.{weight,bias};
+//   group features: features N x 16
+//   group field:  feature_mlp.{0,1,2}.{weight,bias};
 //                 position_mlp.*; attn.{q,qp,k,kp,v}.{weight,bias} (qp has no
 //                 bias: Q = G Wq + bq + P Wqp); attn.ln.{gamma,beta}
 //   group text:   text_mlp.*

@@ -2,6 +2,12 @@
 // model, loaded and checked against each other once (carf_query, carf_eval).
 // For a text and a set of cameras it gives the per-Gaussian logits under each
 // camera (they differ with CAM) and renders them as a logit image.
+//
+// A lift (carf_train --method lift, lift.h) answers the same calls from its
+// votes: the same logits (+1 object, -1 not) under every camera. It knows
+// only the queries it lifted: any other text is answered by the trained
+// query whose text is closest (cosine of the mean word states of the
+// field's text model), and a log line says which.
 #pragma once
 
 #include <filesystem>
@@ -12,6 +18,7 @@
 #include "carf/core/workspace.h"
 #include "carf/masks/mask_image.h"
 #include "carf/refer/field_io.h"
+#include "carf/refer/lift.h"
 #include "carf/refer/objective.h"
 #include "carf/splat/gaussians.h"
 #include "carf/splat/rasterizer.h"
@@ -42,6 +49,10 @@ class FieldPredictor {
   const text::TextEncoder& encoder() const { return *encoder_; }
   // The trained query whose text equals `text` (ASCII case-folded): its id, else "".
   std::string TrainedId(const std::string& text) const;
+  bool is_lift() const { return field_.lift; }
+  // A lift: the index (into the field's queries) that answers `text`, and
+  // the cosine of its match (1 for a trained query's own text).
+  size_t LiftQueryFor(const std::string& text, double* cosine = nullptr);
 
   // Per-Gaussian logits of `text` under each camera (a camera's standardised
   // descriptor comes from the field's training statistics).
@@ -65,6 +76,8 @@ class FieldPredictor {
  private:
   FieldPredictor() = default;
   std::vector<std::vector<float>> LogitsFor(const std::string& text, const std::vector<RowVec<float>>& cameras);
+  // The field's query texts' mean word states, unit length (computed on first use).
+  const std::vector<Eigen::RowVectorXd>& QueryTextDirections();
 
   FieldFiles field_;
   splat::GaussianSet gaussians_;
@@ -72,6 +85,11 @@ class FieldPredictor {
   std::unique_ptr<FieldLayout> layout_;
   std::unique_ptr<FieldObjective<float>> model_;
   Mat<float> positions_;
+  std::vector<QueryVotes> lift_;  // a lift's votes, per query of the field
+  std::vector<Eigen::RowVectorXd> query_directions_;
+  std::string last_lift_text_;
+  size_t last_lift_query_ = 0;
+  double last_lift_cosine_ = 0;
   splat::RasterContext<float> context_;
   splat::RasterOutput<float> output_;
   splat::RasterGradients<float> grads_;

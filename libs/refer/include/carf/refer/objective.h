@@ -31,6 +31,9 @@ struct ViewTerm {
   int view = 0;         // the renderer's view id
   double weight = 1.0;  // alpha for the anchor, the rest share 1 - alpha
   const T* mask = nullptr;  // Pixels(view) soft targets in [0, 1]
+  // Pixels(view) non-negative weights of the pixels' BCE, mean 1 (nullptr:
+  // all 1). The vote terms (lift.h) weight each Gaussian by its support.
+  const T* pixel_weight = nullptr;
   RowVec<T> camera;     // standardised descriptor (kCameraDescriptorSize), unused with --no-cam
 };
 

@@ -69,8 +69,10 @@ void AddColumnSums(const M& m, T* out) {
 }
 
 // Learning-rate groups, in layout order.
-enum class LrGroup : int { kField = 0, kText = 1, kCamera = 2 };
-inline constexpr int kNumLrGroups = 3;
+// kFeatures: the per-Gaussian features; kField: the shared weights of the
+// Gaussian branch and the interaction.
+enum class LrGroup : int { kFeatures = 0, kField = 1, kText = 2, kCamera = 3 };
+inline constexpr int kNumLrGroups = 4;
 const char* LrGroupName(LrGroup group);
 
 struct TensorSlot {

@@ -18,12 +18,26 @@ struct TrainOptions {
   double pair_weight = 0.5;    // alpha: the anchor view's share of L_2view
   double lambda_2view = 1.0;
   double lambda_con = 1.0;
-  double lr_field = 2.5e-3;    // features, feature/position MLPs, interaction
+  double lr_field = 2.5e-3;    // feature/position MLPs, interaction (and the features unless lr_features is set)
+  double lr_features = -1;     // the per-Gaussian features; < 0: lr_field (the paper: one group)
   double lr_text = 1e-4;       // text MLP
   double lr_camera = 1e-4;     // camera MLP
   // Every rate follows a cosine from 1x at the first step to lr_final x at the
-  // last (1 = constant, the paper's).
+  // last (1 = constant, the paper's), after a linear warm-up from 0 over the
+  // first lr_warmup steps (0 = none, the paper's).
   double lr_final = 1.0;
+  int64_t lr_warmup = 0;
+  // Vote terms (lift.h): the first warm_start_steps steps fit the logits under
+  // the mean camera to the lifted votes (BCE weighted by support, no renders);
+  // afterwards lambda_vote weighs the same term beside each query's views.
+  int64_t warm_start_steps = 0;
+  double lambda_vote = 0;
+  // Each render view's weight times the IoU of its pseudo mask with the
+  // votes' render there (views where the 2D segmenter failed count less).
+  bool view_agreement = false;
+  // Decay of the exponential moving average of the weights that the field is
+  // written with (0 = off: the last step's weights, the paper's).
+  double ema_decay = 0;
   double clip_norm = 1.0;      // global gradient norm; <= 0: off
   double tau = 0.1;            // contrastive top fraction: tau * decay^(step / tau_every), >= tau_floor
   double tau_decay = 0.6;
@@ -39,6 +53,8 @@ struct TrainOptions {
 
   double TauAt(int64_t step) const;  // step counts from 0
   double LrScaleAt(int64_t step) const;  // step counts from 1
+  double features_lr() const { return lr_features < 0 ? lr_field : lr_features; }
+  bool uses_votes() const { return warm_start_steps > 0 || lambda_vote > 0 || view_agreement; }
   // InputError naming the flag.
   void Check() const;
   nlohmann::json ToJson() const;

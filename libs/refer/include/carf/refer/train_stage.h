@@ -6,7 +6,9 @@
 //   field/checkpoint/state.bin                   for --resume
 // While training, the checkpoint (and the log so far) are replaced in
 // ws/field/checkpoint/ every checkpoint_every steps and on interruption.
-// Bad input is InputError before anything is written; a non-finite loss is an
+// With --method lift the same inputs give field/ holding the lifted votes
+// instead (lift.h): no training, no checkpoint; carf_query and carf_eval use
+// it like a field. Bad input is InputError before anything is written; a non-finite loss is an
 // Error naming the step and the loss, and the last good state is kept as the
 // checkpoint.
 #pragma once
@@ -28,8 +30,13 @@ namespace fs = std::filesystem;
 
 inline constexpr const char* kTrainStageName = "train";
 
+// What carf_train makes: the trained field, or the training-free lift of the
+// pseudo masks onto the Gaussians (lift.h; --method lift).
+enum class TrainMethod { kField, kLift };
+
 struct TrainStageOptions {
   fs::path workspace;
+  TrainMethod method = TrainMethod::kField;
   FieldConfig model;           // text_hidden is taken from the text model
   TrainOptions train;
   fs::path test_views_file;    // --test-views (empty: the recorded split, else every 8th)
@@ -46,6 +53,7 @@ struct TrainStageOptions {
 };
 
 struct TrainStageResult {
+  TrainMethod method = TrainMethod::kField;
   bool skipped_up_to_date = false;
   bool interrupted = false;
   int64_t start_step = 0, final_step = 0;
@@ -55,8 +63,10 @@ struct TrainStageResult {
   std::vector<std::string> skipped_queries, unpaired_queries;
   double seconds = 0, steps_per_second = 0;
   double final_loss = 0;  // mean total loss over the last 100 steps of this run
+  int64_t clipped_steps = 0;  // this run's steps whose gradient norm was clipped
   StepProfile profile;    // seconds per module, summed over this run's steps
   fs::path field_dir, checkpoint_path;
+  std::vector<std::string> unsupported_queries;  // --method lift: no Gaussian visible in their masked views
 };
 
 TrainStageResult RunTrainStage(const TrainStageOptions& options);

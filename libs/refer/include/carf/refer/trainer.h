@@ -42,6 +42,17 @@ struct TrainQuery {
   std::vector<int> mask_views;             // training views with a pseudo mask
   std::vector<std::vector<uint8_t>> masks; // parallel to mask_views, 0..255, at the view's size
   std::vector<std::pair<int, int>> pairs;  // valid GCLA pairs (view indices, both in mask_views)
+  // Parallel to mask_views: how far each pseudo mask agrees with the lifted
+  // votes of all views (IoU, lift.h); empty = not measured (weights 1).
+  std::vector<float> agreement;
+};
+
+// A query's lifted votes as the target of the vote terms (lift.h): its
+// supported Gaussians, their votes and their support weights (mean 1). The
+// trainer's renderer serves it as view views.size() + query (VoteViews).
+struct VoteTarget {
+  std::vector<uint32_t> ids;
+  std::vector<float> vote, weight;
 };
 
 struct TrainingSet {
@@ -51,11 +62,15 @@ struct TrainingSet {
   std::vector<std::string> objects;
   std::vector<Mat<float>> canonical;       // word states of the LERF canonical phrases
   std::vector<std::vector<int>> partners;  // per view: views paired with it (overlap >= threshold)
+  std::vector<VoteTarget> votes;           // per query, for --lambda-vote / --warm-start (else empty)
 };
 
 struct TrainerState {
   int64_t step = 0;
   AlignedVector<float> params;
+  // The exponential moving average of params (--ema; empty when off): what
+  // the field is written with.
+  AlignedVector<float> average;
   std::array<recon::AdamMoments, kNumLrGroups> adam;
   recon::Rng rng;
 };
@@ -65,7 +80,10 @@ struct StepReport {
   std::vector<int> queries;             // the step's queries
   std::vector<std::vector<int>> views;  // per query: its GCLA views (anchor first)
   StepLosses losses;
+  double vote = 0;         // the vote terms' mean BCE over the step's queries (0: none)
+  bool warm = false;       // a warm-start step: vote terms only
   double grad_norm = 0;    // before clipping
+  bool clipped = false;    // the gradient was scaled down to clip_norm
   double tau = 0;
 };
 
@@ -88,6 +106,7 @@ class StepSampler {
   TrainOptions options_;
   const TrainingSet* data_;
   std::vector<int> trainable_;  // queries with masks
+  std::vector<int> voted_;      // those with lifted votes (the warm start's)
   std::vector<std::vector<float>> mask_buffers_;
   std::vector<int> objects_;
 };
@@ -95,6 +114,11 @@ class StepSampler {
 // Error naming the step, the term and the query when the report's loss or
 // gradient norm is not finite.
 void CheckStepFinite(const StepReport& report, const TrainingSet& data);
+// The mean BCE of the step's vote terms (views >= num_views; 0 without any).
+double MeanVoteBce(const StepProblem<float>& pb, const StepLosses& losses, size_t num_views);
+// After a step (state->step already advanced): the moving average of the
+// parameters, started from the parameters the first time.
+void UpdateAverage(const TrainOptions& options, TrainerState* state);
 // Adam's options and the groups' learning rates for the step `step` (after it).
 recon::AdamOptions FieldAdamOptions();
 std::array<double, kNumLrGroups> LearningRates(const TrainOptions& options, int64_t step);

@@ -36,6 +36,12 @@ class ViewRenderer : public LogitRenderer<float> {
   void Render(int view, const float* logits, std::vector<float>* image) override;
   void Backward(int view, const float* dimage, std::vector<float>* dlogits) override;
 
+  // out (N x C, resized) = sum over pixels of w_i(p) images[c][p] for C
+  // images of the view (C x pixels, 1 <= C <= 32): the transpose of a render,
+  // for several images at once (the lift's votes, lift.h). Independent of
+  // Render/Backward's state.
+  void Backproject(int view, const float* images, int channels, std::vector<float>* out);
+
  private:
   const splat::GaussianSet* gaussians_;
   std::vector<splat::RasterCamera> cameras_;

@@ -1,0 +1,118 @@
+// carf_train --method lift: the train stage's inputs, lifted onto the
+// Gaussians in closed form (lift.h) and written as field/ (field_io.h).
+#include <chrono>
+
+#include <fmt/format.h>
+
+#include "carf/core/error.h"
+#include "carf/core/log.h"
+#include "carf/core/stage_check.h"
+#include "carf/refer/field_io.h"
+#include "carf/refer/lift.h"
+#include "carf/refer/view_renderer.h"
+#include "train_inputs.h"
+
+namespace carf::refer {
+
+namespace {
+
+using nlohmann::json;
+
+// Queries whose votes carry evidence: masks on training views and some
+// Gaussian visible in them. The others are named in `unsupported`.
+std::vector<size_t> SupportedQueries(const TrainingSet& set, const std::vector<QueryVotes>& votes,
+                                     std::vector<std::string>* unsupported) {
+  std::vector<size_t> kept;
+  for (size_t q = 0; q < set.queries.size(); ++q) {
+    if (set.queries[q].mask_views.empty()) continue;  // named by the loader (no mask on a training view)
+    if (votes[q].total_support() > 0) {
+      kept.push_back(q);
+      continue;
+    }
+    unsupported->push_back(set.queries[q].id);
+    log::Warn("lift: query {} (\"{}\") has no support: no Gaussian is visible in its {} masked views; skipped",
+              set.queries[q].id, set.queries[q].text, set.queries[q].mask_views.size());
+  }
+  return kept;
+}
+
+}  // namespace
+
+TrainStageResult RunLiftStage(const TrainStageOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+  if (options.resume) ThrowInput("--method lift: --resume continues a training; the lift has none");
+  if (options.train.max_side < 0) ThrowInput("--max-side must be >= 0");
+  TrainInputs in = LoadTrainInputs(options, /*need_pairs=*/false);
+  Workspace& ws = in.ws;
+  const TrainingData& data = in.data;
+
+  TrainStageResult result;
+  result.method = TrainMethod::kLift;
+  result.num_gaussians = data.gaussians.size();
+  result.num_train_views = data.set.views.size();
+  result.num_test_views = in.split.test_views.size();
+  result.num_queries = data.set.queries.size();
+  result.num_masks = data.num_masks;
+  result.skipped_queries = data.skipped_queries;
+  result.field_dir = ws.Path("field");
+
+  const json flags = {{"method", "lift"}, {"max_side", options.train.max_side}};
+  ReportStageCheck(options.check, kTrainStageName, options.force,
+                   OutOfDateOrMissing(ws, kTrainStageName, in.inputs, flags, ws.Path("field/config.json")));
+  if (!options.force && ws.IsUpToDate(kTrainStageName, in.inputs, flags) &&
+      fs::is_regular_file(ws.Path("field/config.json"))) {
+    result.skipped_up_to_date = true;
+    return result;
+  }
+
+  const double load_seconds = elapsed();
+  ViewRenderer renderer(data.gaussians, data.cameras, options.device);
+  const std::vector<QueryVotes> votes = ComputeLiftVotes(data.set, renderer);
+  const std::vector<size_t> kept = SupportedQueries(data.set, votes, &result.unsupported_queries);
+  if (kept.empty()) {
+    ThrowInput("{}: no query has lifted votes (no masked training view sees a Gaussian); nothing to write",
+               ws.root().string());
+  }
+  result.num_trained_queries = kept.size();
+  const double lift_seconds = elapsed() - load_seconds;
+
+  FieldFiles field;
+  field.lift = true;
+  field.num_gaussians = data.gaussians.size();
+  field.camera_stats = data.camera_stats;
+  field.positions = data.positions;
+  field.info = BaseFieldInfo(in, kept);
+  json selected = json::object();
+  for (size_t q : kept) {
+    field.lift_vote.insert(field.lift_vote.end(), votes[q].vote.begin(), votes[q].vote.end());
+    field.lift_support.insert(field.lift_support.end(), votes[q].support.begin(), votes[q].support.end());
+    size_t count = 0;
+    for (float l : LiftLogits(votes[q])) count += l > 0;
+    selected[data.set.queries[q].id] = count;
+  }
+  field.info["lift"] = {{"threshold", kLiftThreshold},
+                        {"seconds", lift_seconds},
+                        {"selected_gaussians", selected},
+                        {"unsupported_queries", result.unsupported_queries},
+                        {"max_side", options.train.max_side}};
+  Workspace::Staging staging = ws.MakeStaging(kTrainStageName);
+  WriteField(staging.Path("field"), field);
+
+  result.seconds = elapsed();
+  StageRecord record;
+  record.status = StageStatus::kDone;
+  record.flags = flags;
+  record.inputs = in.inputs;
+  record.seconds = result.seconds;
+  record.results = {{"method", "lift"},
+                    {"queries", kept.size()},
+                    {"lift_seconds", lift_seconds},
+                    {"num_gaussians", result.num_gaussians}};
+  ws.CommitStage(staging, {"field"}, kTrainStageName, record);
+  log::Info("lift: {} queries over {} training views in {:.1f} s (after {:.1f} s loading)", kept.size(),
+            data.set.views.size(), lift_seconds, load_seconds);
+  return result;
+}
+
+}  // namespace carf::refer
