@@ -31,16 +31,18 @@ int RunTrain(int argc, char** argv) {
   CLI::App app{"Train the CaRF referring field (camera-aware, cross-view aligned) over WS/gaussians; writes "
                "WS/field/{field.safetensors,config.json,log.csv,checkpoint/}."};
   carf::CommonFlags common;
+  std::string init_features = "zero";
   std::string workspace, method = "field", preset = "paper", device = "auto", fusion = "mlp", selection = "cosine", test_views,
                          text_model;
-  bool no_cam = false, resume = false, force = false, check = false;
+  bool no_cam = false, resume = false, force = false, check = false, text_mean = false, scaled_softmax = false,
+       logit_scale = false;
   double cache_mb = -1;
   int64_t checkpoint_every = 500, log_every = 10;
   Override<int64_t> steps, lr_warmup, warm_start;
   Override<int> views, max_side, queries_per_step;
   Override<double> pair_weight, lambda_2view, lambda_con, min_overlap, lr_field, lr_text, lr_camera, lr_final,
       lr_features, lambda_vote, ema;
-  Override<bool> view_agreement;
+  Override<bool> view_agreement, pool_votes, vote_balance;
   Override<uint64_t> seed;
   app.add_option("-w,--workspace", workspace, "Workspace folder")->required();
   app.add_option("--method", method,
@@ -72,10 +74,25 @@ int RunTrain(int argc, char** argv) {
   lambda_vote.Add(app, "--lambda-vote", "Weight of the lifted votes' per-Gaussian BCE beside the renders (default 0)");
   view_agreement.Add(app, "--view-agreement",
                      "Weigh each render view by the IoU of its pseudo mask with the votes' render (true/false, default false)");
+  vote_balance.Add(app, "--vote-balance",
+                   "The vote terms weigh the lift's selected Gaussians and the rest half each, else by support "
+                   "(true/false, default false)");
+  pool_votes.Add(app, "--pool-votes",
+                 "The contrastive loss pools as many Gaussians as the query's lift selects (true/false, default false)");
+  CLI::Option* init_option =
+      app.add_option("--init-features", init_features,
+                     "Initial per-Gaussian features: zero (the paper) or votes (the lifted votes' principal components)")
+          ->check(CLI::IsMember({"zero", "votes"}));
   ema.Add(app, "--ema", "Decay of the weights' moving average that the field is written with (0 = off, default)");
   max_side.Add(app, "--max-side", "Longest side of the training renders, 0 = the undistorted size (default 0)");
   seed.Add(app, "--seed", "Random seed (default 0)");
   CLI::Option* no_cam_option = app.add_flag("--no-cam", no_cam, "No camera conditioning (CAM off)");
+  CLI::Option* text_mean_option =
+      app.add_flag("--text-mean", text_mean, "The logit's text direction is the words' mean embedding (the paper: their sum)");
+  CLI::Option* scaled_option = app.add_flag(
+      "--scaled-softmax", scaled_softmax, "Scale the softmax over Gaussians by 1/sqrt(d) (the paper: unscaled)");
+  CLI::Option* logit_scale_option =
+      app.add_flag("--logit-scale", logit_scale, "Learn a scale of the logits (init 1; the paper: none)");
   CLI::Option* fusion_option = app.add_option("--cam-fusion", fusion, "How the camera enters: mlp (the paper), post (after the logit), lang (into the words)")
       ->check(CLI::IsMember({"mlp", "post", "lang"}))
       ->capture_default_str();
@@ -108,7 +125,11 @@ int RunTrain(int argc, char** argv) {
         {"--lr-camera", lr_camera.given()}, {"--lr-final", lr_final.given()}, {"--seed", seed.given()},
         {"--lr-features", lr_features.given()}, {"--lr-warmup", lr_warmup.given()},
         {"--warm-start", warm_start.given()}, {"--lambda-vote", lambda_vote.given()},
-        {"--view-agreement", view_agreement.given()}, {"--ema", ema.given()},
+        {"--view-agreement", view_agreement.given()}, {"--ema", ema.given()}, {"--pool-votes", pool_votes.given()},
+        {"--vote-balance", vote_balance.given()},
+        {"--init-features", init_option->count() > 0},
+        {"--text-mean", text_mean_option->count() > 0}, {"--scaled-softmax", scaled_option->count() > 0},
+        {"--logit-scale", logit_scale_option->count() > 0},
         {"--no-cam", no_cam_option->count() > 0}, {"--cam-fusion", fusion_option->count() > 0},
         {"--selection", selection_option->count() > 0}, {"--resume", resume}};
     for (const auto& [flag, given] : training_only) {
@@ -138,11 +159,17 @@ int RunTrain(int argc, char** argv) {
   lambda_vote.ApplyTo(&t.lambda_vote);
   view_agreement.ApplyTo(&t.view_agreement);
   ema.ApplyTo(&t.ema_decay);
+  pool_votes.ApplyTo(&t.pool_votes);
+  vote_balance.ApplyTo(&t.vote_balance);
+  if (init_option->count() > 0) t.features_from_votes = init_features == "votes";
   max_side.ApplyTo(&t.max_side);
   seed.ApplyTo(&t.seed);
   t.Check();
   options.model.cam_fusion = no_cam ? carf::refer::CamFusion::kNone : carf::refer::ParseCamFusion(fusion);
   options.model.selection = carf::refer::ParseSelection(selection);
+  options.model.text_mean = text_mean;
+  options.model.scaled_softmax = scaled_softmax;
+  options.model.logit_scale = logit_scale;
   options.test_views_file = test_views;
   options.text_model_dir = text_model;
   options.resume = resume;

@@ -247,13 +247,17 @@ TEST(ObjectiveTest, CameraTermIsOneOffsetPerView) {
 }
 
 // The switches of the stable optimiser's model and the vote terms: ebar as
-// the words' mean, and per-pixel BCE weights, against the reference and
+// the words' mean, the scaled softmax over Gaussians, the learned logit scale,
+// and per-pixel BCE weights, against the reference and
 // finite differences.
 TEST(ObjectiveTest, TextMeanAndPixelWeights) {
   for (CamFusion fusion : {CamFusion::kMlp, CamFusion::kLang, CamFusion::kPost}) {
     FieldConfig config = TinyConfig(fusion);
     config.text_mean = true;
+    config.scaled_softmax = fusion != CamFusion::kPost;  // both settings of the scale
+    config.logit_scale = fusion != CamFusion::kLang;
     auto t = MakeTinyProblem(config, 2, 24, 7, 2);
+    if (config.logit_scale) t->params[t->layout->logit_scale] = 0.3;  // away from the initial 0
     std::vector<std::vector<double>> weights;
     for (const auto& term : t->problem.terms) {
       for (const auto& v : term.views) {

@@ -208,7 +208,7 @@ inline MatD RefSoftmaxRows(const MatD& s) {
 // g for word embeddings E.
 inline MatD RefInteraction(const FieldLayout& l, const double* p, const MatD& G, const MatD& P, const MatD& E) {
   const int d = l.config.dim;
-  const MatD A = RefSoftmaxRows(E * G.transpose());  // L x N, softmax over Gaussians
+  const MatD A = RefSoftmaxRows(E * G.transpose() * l.config.gaussian_softmax_scale());  // L x N, over Gaussians
   const MatD K = RefLinear(l.k, p, E) + RefLinear(l.kp, p, A * P);
   const MatD V = RefLinear(l.v, p, E);
   const MatD Q = RefLinear(l.q, p, G) + RefLinear(l.qp, p, P);
@@ -248,6 +248,7 @@ inline std::vector<Eigen::VectorXd> RefLogits(const FieldLayout& l, const double
     if (g_out && v == 0) *g_out = l.config.cam_fusion == CamFusion::kLang ? g : RefInteraction(l, p, G, P, E);
     Eigen::RowVectorXd esum = words_v.colwise().sum();
     if (l.config.text_mean) esum /= static_cast<double>(words_v.rows());
+    if (l.config.logit_scale) esum *= std::exp(p[l.logit_scale]);
     Eigen::VectorXd m = g * esum.transpose();
     if (l.config.cam_fusion == CamFusion::kPost) {
       m.array() += fcam.dot(Eigen::Map<const Eigen::RowVectorXd>(p + l.post.w, l.config.dim)) + p[l.post.b];

@@ -200,7 +200,8 @@ void DeviceFieldObjective::InteractionForward(const float* params) {
 
   // The softmax over Gaussians of E G^T per word, and A P.
   float* A = b.A.Reserve(w * n);
-  b.blas.Gemm(false, true, w, n, d, 1.0f, b.E.data(), d, G, d, 0.0f, A, n);
+  const float softmax_scale = static_cast<float>(l.config.gaussian_softmax_scale());
+  b.blas.Gemm(false, true, w, n, d, softmax_scale, b.E.data(), d, G, d, 0.0f, A, n);
   refer::cuda::SoftmaxOverGaussians(A, w, n);
   b.blas.Gemm(false, false, w, d, n, 1.0f, A, n, b.P.data(), d, 0.0f, b.AP.Reserve(w * d), d);
   stack_.AP = DownloadMat(b.AP, W, static_cast<Index>(d));
@@ -366,8 +367,9 @@ void DeviceFieldObjective::InteractionBackward(const float* params, float* grads
   b.blas.Gemm(false, true, w, n, d, 1.0f, b.dAP.data(), d, b.P.data(), d, 0.0f, dA, n);
   b.blas.Gemm(true, false, n, d, w, 1.0f, b.A.data(), n, b.dAP.data(), d, 1.0f, b.dP.data(), d);
   refer::cuda::SoftmaxOverGaussiansBackward(b.A.data(), dA, b.dots.data(), w, n);
-  b.blas.Gemm(true, false, n, d, w, 1.0f, dA, n, b.E.data(), d, 1.0f, b.dG.data(), d);
-  b.blas.Gemm(false, false, w, d, n, 1.0f, dA, n, G, d, 0.0f, b.dE.Reserve(w * d), d);
+  const float softmax_scale = static_cast<float>(l.config.gaussian_softmax_scale());  // dL/d(s E G^T) -> dG, dE
+  b.blas.Gemm(true, false, n, d, w, softmax_scale, dA, n, b.E.data(), d, 1.0f, b.dG.data(), d);
+  b.blas.Gemm(false, false, w, d, n, softmax_scale, dA, n, G, d, 0.0f, b.dE.Reserve(w * d), d);
   const Mat<float> dE = kg.dE + DownloadMat(b.dE, W, dd);
   for (size_t p = 0; p < num_passes_; ++p) dE_pass_[p] += dE.middleRows(tapes_[p].word0, tapes_[p].words());
 }

@@ -55,7 +55,9 @@ nlohmann::json FieldConfig::ToJson() const {
           {"selection", SelectionName(selection)},
           {"layer_norm_eps", layer_norm_eps},
           {"contrastive_temperature", contrastive_temperature},
-          {"text_mean", text_mean}};
+          {"text_mean", text_mean},
+          {"scaled_softmax", scaled_softmax},
+          {"logit_scale", logit_scale}};
 }
 
 FieldConfig FieldConfig::FromJson(const nlohmann::json& j, const std::string& source) {
@@ -72,7 +74,9 @@ FieldConfig FieldConfig::FromJson(const nlohmann::json& j, const std::string& so
     c.selection = ParseSelection(j.at("selection").get<std::string>());
     c.layer_norm_eps = j.at("layer_norm_eps").get<double>();
     c.contrastive_temperature = j.at("contrastive_temperature").get<double>();
-    c.text_mean = j.value("text_mean", false);  // absent in fields written before the switch
+    c.text_mean = j.value("text_mean", false);  // absent in fields written before the switches
+    c.scaled_softmax = j.value("scaled_softmax", false);
+    c.logit_scale = j.value("logit_scale", false);
     c.Check();
   } catch (const nlohmann::json::exception& e) {
     ThrowInput("{}: bad field config: {}", source, e.what());

@@ -51,6 +51,7 @@ FieldLayout FieldLayout::Build(const FieldConfig& config, size_t num_gaussians) 
   l.v = AddLinear(&p, "attn.v", d, d, LrGroup::kField);
   l.ln_gamma = p.Add("attn.ln.gamma", {d}, LrGroup::kField);
   l.ln_beta = p.Add("attn.ln.beta", {d}, LrGroup::kField);
+  if (config.logit_scale) l.logit_scale = p.Add("logit_scale", {1}, LrGroup::kField);
   l.text_mlp = AddMlp(&p, "text_mlp", config.text_hidden, config.text_mlp, d, LrGroup::kText);
   if (config.uses_camera()) {
     l.camera_mlp = AddMlp(&p, "camera_mlp", kCameraDescriptorSize, config.camera_mlp, d, LrGroup::kCamera);

@@ -68,8 +68,6 @@ void FieldModel<T>::InteractionForward(const T* params, const GaussianTape<T>& g
   st->E.resize(W, d);
   for (InteractionTape<T>* t : passes) {
     st->E.middleRows(t->word0, t->words()) = t->E;
-    t->ebar = t->E.colwise().sum();
-    if (l.config.text_mean) t->ebar /= static_cast<T>(t->words());
     t->rstd.resize(n);
     t->base.resize(n);
     t->proj.Resize(n, t->units.cols());
@@ -79,14 +77,16 @@ void FieldModel<T>::InteractionForward(const T* params, const GaussianTape<T>& g
   st->B.Resize(n, W);
   MatMap<T> exp_scores = st->exp_scores.map();
 
-  // Softmax over Gaussians of E G^T, per word: block maxima, then
-  // exponentials, sums and the unnormalised A P per block.
+  // Softmax over Gaussians of E G^T (times the config's scale), per word:
+  // block maxima, then exponentials, sums and the unnormalised A P per block.
+  const T softmax_scale = static_cast<T>(l.config.gaussian_softmax_scale());
   ForEachBlock(part_, [&](int b) {
     Block& blk = blocks_[static_cast<size_t>(b)];
     blk.max.setConstant(W, -std::numeric_limits<T>::infinity());
     ForEachTile(part_, b, [&](Index r0, Index rows) {
       auto s = exp_scores.middleRows(r0, rows);
       s.noalias() = G.middleRows(r0, rows) * st->E.transpose();
+      if (softmax_scale != T(1)) s *= softmax_scale;
       blk.max = blk.max.cwiseMax(s.colwise().maxCoeff());
     });
   });
@@ -280,6 +280,7 @@ void FieldModel<T>::InteractionBackward(const T* params, const GaussianTape<T>& 
   const Mat<T>& dAP = kg.dAP;
   const RowVec<T>& dots = kg.dots;
 
+  const T softmax_scale = static_cast<T>(l.config.gaussian_softmax_scale());
   // The softmax over Gaussians behind A P, per tile over the stack:
   // dA = P dAP^T, dP += A dAP, dS = A (dA - dots) = dL/d(E G^T).
   const ConstMatMap<T> exp_scores = st.exp_scores.map();
@@ -293,6 +294,7 @@ void FieldModel<T>::InteractionBackward(const T* params, const GaussianTape<T>& 
       blk.A = exp_scores.middleRows(r0, rows) * st.inv_sum.asDiagonal();
       dP->middleRows(r0, rows).noalias() += blk.A * dAP;
       blk.dS = blk.A.cwiseProduct(blk.dA.rowwise() - dots);
+      if (softmax_scale != T(1)) blk.dS *= softmax_scale;  // dL/d(E G^T), through the scale
       dG->middleRows(r0, rows).noalias() += blk.dS * st.E;
       blk.dE.noalias() += blk.dS.transpose() * Gt;
     });

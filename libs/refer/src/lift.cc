@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <Eigen/Eigenvalues>
+
 #include "carf/core/error.h"
 #include "carf/splat/rasterizer.h"
 
@@ -95,23 +97,53 @@ double LiftMaskAgreement(const QueryVotes& votes, int view, const std::vector<ui
   return uni == 0 ? 1.0 : static_cast<double>(inter) / static_cast<double>(uni);
 }
 
-std::vector<VoteTarget> MakeVoteTargets(const std::vector<QueryVotes>& votes) {
+std::vector<VoteTarget> MakeVoteTargets(const std::vector<QueryVotes>& votes, bool balanced) {
   std::vector<VoteTarget> targets(votes.size());
   for (size_t q = 0; q < votes.size(); ++q) {
     const QueryVotes& v = votes[q];
     VoteTarget& t = targets[q];
-    double sum = 0;
+    double inside = 0, outside = 0;  // support of the Gaussians the lift selects, and of the rest
     for (size_t i = 0; i < v.support.size(); ++i) {
       if (v.support[i] <= 0) continue;
       t.ids.push_back(static_cast<uint32_t>(i));
       t.vote.push_back(v.vote[i]);
       t.weight.push_back(v.support[i]);
-      sum += v.support[i];
+      const bool selected = v.vote[i] > kLiftThreshold;
+      t.selected += selected;
+      (selected ? inside : outside) += v.support[i];
     }
-    const float scale = sum > 0 ? static_cast<float>(static_cast<double>(t.ids.size()) / sum) : 0.0f;
-    for (float& w : t.weight) w *= scale;
+    // Balanced, each side carries half of the weight: an object is a few per
+    // cent of the support, and weighted by support alone the fit that says
+    // "not the object" everywhere is within a few per cent of the best.
+    const double sides = (inside > 0 ? 1.0 : 0.0) + (outside > 0 ? 1.0 : 0.0);
+    const double n = static_cast<double>(t.ids.size());
+    for (size_t k = 0; k < t.ids.size(); ++k) {
+      const double side = !balanced ? inside + outside : t.vote[k] > kLiftThreshold ? inside : outside;
+      t.weight[k] = static_cast<float>(t.weight[k] / side * n / (balanced ? sides : 1.0));
+    }
   }
   return targets;
+}
+
+void FeaturesFromVotes(const std::vector<VoteTarget>& targets, size_t num_gaussians, int dim, float* features) {
+  const Eigen::Index n = static_cast<Eigen::Index>(num_gaussians), nq = static_cast<Eigen::Index>(targets.size());
+  Eigen::MatrixXd x = Eigen::MatrixXd::Zero(n, nq);
+  for (Eigen::Index q = 0; q < nq; ++q) {
+    const VoteTarget& t = targets[static_cast<size_t>(q)];
+    for (size_t k = 0; k < t.ids.size(); ++k) x(t.ids[k], q) = t.vote[k];
+  }
+  if (n > 0) x.rowwise() -= x.colwise().mean();
+  // Principal directions: eigenvectors of the Q x Q scatter, largest first
+  // (Eigen returns them in increasing order).
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(x.transpose() * x);
+  const Eigen::Index k = std::min<Eigen::Index>(dim, nq);
+  Eigen::Map<Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> f(features, n, dim);
+  f.setZero();
+  for (Eigen::Index c = 0; c < k; ++c) {
+    const Eigen::VectorXd proj = x * eig.eigenvectors().col(nq - 1 - c);
+    const double sd = n > 1 ? std::sqrt(proj.squaredNorm() / static_cast<double>(n)) : 0.0;
+    if (sd > 0) f.col(c) = (proj / sd).cast<float>();
+  }
 }
 
 void MeasureMaskAgreement(const std::vector<QueryVotes>& votes, ViewRenderer& renderer, TrainingSet* set) {

@@ -100,7 +100,15 @@ void FieldObjective<T>::CameraForward(const T* params, const std::vector<RowVec<
 }
 
 template <typename T>
-typename FieldObjective<T>::TermPasses FieldObjective<T>::AddQueryPasses(const Mat<T>& E, int row0, int views) {
+T FieldObjective<T>::TextDirectionShare(const T* params, Eigen::Index words) const {
+  const FieldConfig& c = layout_->config;
+  const T scale = c.logit_scale ? std::exp(params[layout_->logit_scale]) : T(1);
+  return c.text_mean ? scale / static_cast<T>(words) : scale;
+}
+
+template <typename T>
+typename FieldObjective<T>::TermPasses FieldObjective<T>::AddQueryPasses(const T* params, const Mat<T>& E, int row0,
+                                                                         int views) {
   const bool lang = layout_->config.cam_fusion == CamFusion::kLang;
   TermPasses tp;
   tp.first = static_cast<int>(num_passes_);
@@ -113,8 +121,7 @@ typename FieldObjective<T>::TermPasses FieldObjective<T>::AddQueryPasses(const M
     InteractionTape<T>& t = tapes_[static_cast<size_t>(tp.first + p)];
     t.E = E;
     if (lang) t.E.rowwise() += camera_tape_.output().row(row0 + p);
-    t.ebar = t.E.colwise().sum();
-    if (layout_->config.text_mean) t.ebar /= static_cast<T>(t.E.rows());
+    t.ebar = t.E.colwise().sum() * TextDirectionShare(params, t.E.rows());
     t.units.resize(layout_->config.dim, 0);
   }
   return tp;
@@ -158,7 +165,7 @@ std::vector<std::vector<T>> FieldObjective<T>::Logits(const T* params, const Mat
   CameraForward(params, cams);
   model_.GaussiansForward(params, positions, &gaussians_);
   num_passes_ = 0;
-  const TermPasses tp = AddQueryPasses(E_, 0, static_cast<int>(cams.size()));
+  const TermPasses tp = AddQueryPasses(params, E_, 0, static_cast<int>(cams.size()));
   std::vector<InteractionTape<T>*> passes;
   for (size_t p = 0; p < num_passes_; ++p) passes.push_back(&tapes_[p]);
   model_.InteractionForward(params, gaussians_, passes, &stack_);
@@ -393,7 +400,7 @@ StepLosses FieldObjective<T>::Run(const T* params, const StepProblem<T>& pb, T* 
   int row0 = 0;
   for (size_t k = 0; k < num_terms; ++k) {
     const QueryTerm<T>& term = pb.terms[k];
-    term_passes[k] = AddQueryPasses(text_tapes_[static_cast<size_t>(term.query)].output(), row0,
+    term_passes[k] = AddQueryPasses(params, text_tapes_[static_cast<size_t>(term.query)].output(), row0,
                                     static_cast<int>(term.views.size()));
     contrastive[k] = pb.lambda_con > 0 && has_negative(term.query);
     if (contrastive[k]) tapes_[static_cast<size_t>(term_passes[k].first)].units = PoolingUnits(term.query, nq);
@@ -442,10 +449,13 @@ StepLosses FieldObjective<T>::Run(const T* params, const StepProblem<T>& pb, T* 
   const double con_scale = pb.lambda_con * term_scale;
   shares_.assign(num_passes_, RowVec<T>());
   std::vector<std::vector<Eigen::RowVectorXd>> dets(num_terms);
-  const size_t k_top = std::min<size_t>(
-      static_cast<size_t>(n), std::max<size_t>(1, static_cast<size_t>(std::ceil(pb.tau * static_cast<double>(n)))));
   for (size_t k = 0; k < num_terms; ++k) {
     if (!contrastive[k]) continue;
+    const size_t k_top =
+        pb.terms[k].pool > 0
+            ? std::min<size_t>(static_cast<size_t>(n), pb.terms[k].pool)
+            : std::min<size_t>(static_cast<size_t>(n),
+                               std::max<size_t>(1, static_cast<size_t>(std::ceil(pb.tau * static_cast<double>(n)))));
     const size_t first = static_cast<size_t>(term_passes[k].first);
     const Eigen::RowVectorXd fg = Pool(params, first, lerf, k_top);
     Eigen::RowVectorXd dfg;
@@ -469,9 +479,11 @@ StepLosses FieldObjective<T>::Run(const T* params, const StepProblem<T>& pb, T* 
     for (int p = 0; p < tp.count; ++p) {
       const size_t pass = static_cast<size_t>(tp.first + p);
       Mat<T>& dE = dE_pass_[pass];
-      // ebar = sum_l E_l (or their mean): every word's share of dL/debar.
-      const T share = l.config.text_mean ? T(1) / static_cast<T>(dE.rows()) : T(1);
-      dE.rowwise() += share * (debar_cam[pass] + debar_pass_[pass]);
+      // ebar = scale * sum_l E_l (or their mean): every word's share of dL/debar,
+      // and the scale's gradient dL/debar . ebar (d ebar / d log scale = ebar).
+      const RowVec<T> debar = debar_cam[pass] + debar_pass_[pass];
+      dE.rowwise() += TextDirectionShare(params, dE.rows()) * debar;
+      if (l.config.logit_scale) grads[l.logit_scale] += debar.dot(tapes_[pass].ebar);
       if (fusion == CamFusion::kLang) dfcam_.row(tp.row0 + p) += dE.colwise().sum();
       dEq += dE;
     }

@@ -76,7 +76,7 @@ struct StepRunner {
 void AddVotes(const TrainOptions& options, ViewRenderer& renderer, TrainingSet* set) {
   const auto start = std::chrono::steady_clock::now();
   const std::vector<QueryVotes> votes = ComputeLiftVotes(*set, renderer);
-  set->votes = MakeVoteTargets(votes);
+  set->votes = MakeVoteTargets(votes, options.vote_balance);
   for (size_t q = 0; q < set->queries.size(); ++q) {
     if (!set->queries[q].mask_views.empty() && set->votes[q].ids.empty()) {
       log::Warn("query {} (\"{}\"): no Gaussian is visible in its masked views; it has no vote term",
@@ -309,6 +309,9 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   const size_t budget = on_device && options.cache_mb < 0 ? DeviceBudgetBytes() : CacheBudgetBytes(options.cache_mb);
   StepRunner runner = on_device ? MakeCudaRunner(layout, options.train, data, used_views, budget)
                                 : MakeCpuRunner(layout, options.train, data, used_views, budget);
+  if (options.train.features_from_votes && state.step == 0) {
+    FeaturesFromVotes(data.set.votes, layout.num_gaussians, layout.config.feature_dim, state.params.data() + layout.features);
+  }
   result.cached_views = runner.cached_views;
   result.rasterised_views = used_views.size() - result.cached_views;
   result.cache_bytes = runner.cache_bytes;

@@ -27,8 +27,8 @@ StepSampler::StepSampler(const TrainOptions& options, const TrainingSet& data) :
     objects_.push_back(data.queries[q].object);
   }
   if (trainable_.empty()) ThrowInput("no query has a pseudo mask on a training view");
-  if ((options_.lambda_vote > 0 || options_.warm_start_steps > 0) && data.votes.size() != data.queries.size()) {
-    ThrowInput("--lambda-vote and --warm-start need the lifted votes of every query");
+  if (options_.uses_votes() && data.votes.size() != data.queries.size()) {
+    ThrowInput("--lambda-vote, --warm-start, --view-agreement and --pool-votes need the lifted votes of every query");
   }
   for (int q : trainable_) {
     if (!data.votes.empty() && !data.votes[static_cast<size_t>(q)].ids.empty()) voted_.push_back(q);
@@ -99,6 +99,7 @@ StepReport StepSampler::Sample(int64_t step, recon::Rng& rng, StepProblem<float>
     QueryTerm<float> qt;
     qt.query = report.queries[t];
     const VoteTarget* voted = data_->votes.empty() ? nullptr : &data_->votes[static_cast<size_t>(qt.query)];
+    if (options_.pool_votes && voted) qt.pool = std::max<size_t>(1, voted->selected);
     if ((report.warm || options_.lambda_vote > 0) && voted && !voted->ids.empty()) {
       const VoteTarget& target = *voted;
       ViewTerm<float> term;

@@ -3,6 +3,7 @@
 // field/config.json so that inference rebuilds the same model.
 #pragma once
 
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -39,6 +40,15 @@ struct FieldConfig {
   // of the word embeddings (the paper; the logit's scale then grows with the
   // query's length) or their mean (--text-mean).
   bool text_mean = false;
+  // The softmax over Gaussians A = softmax_N(E G^T s): s = 1 (the paper; it
+  // turns near-argmax as the features grow) or 1/sqrt(d) (--scaled-softmax),
+  // as the softmax over words.
+  bool scaled_softmax = false;
+  // A learned scale of the logits, m = exp(logit_scale) (g + f_cam) . ebar
+  // (--logit-scale; init 1): g is LayerNorm'd and ebar comes from the slow text
+  // MLP, so without it the logits' range grows only as fast as ebar does.
+  bool logit_scale = false;
+  double gaussian_softmax_scale() const { return scaled_softmax ? 1.0 / std::sqrt(static_cast<double>(dim)) : 1.0; }
 
   bool uses_camera() const { return cam_fusion != CamFusion::kNone; }
   // InputError for non-positive sizes.

@@ -47,7 +47,7 @@ struct InteractionTape {
   Mat<T> units;  // d x U directions g is projected on (the contrastive ranking); U = 0: none
   // Filled by the forward.
   Eigen::Index word0 = 0;  // first row of the pass's words in the stack
-  RowVec<T> ebar;          // sum of E's rows: base = g ebar
+  RowVec<T> ebar;          // the text direction (set by the caller: FieldObjective::AddQueryPasses): base = g ebar
   ColVec<T> rstd;          // N: 1 / sqrt(var + eps) of H = B V + G
   ColVec<T> base;          // N: g ebar
   GrowMat<T> proj;         // N x U: g units

@@ -5,7 +5,8 @@
 //   group features: features N x 16
 //   group field:  feature_mlp.{0,1,2}.{weight,bias};
 //                 position_mlp.*; attn.{q,qp,k,kp,v}.{weight,bias} (qp has no
-//                 bias: Q = G Wq + bq + P Wqp); attn.ln.{gamma,beta}
+//                 bias: Q = G Wq + bq + P Wqp); attn.ln.{gamma,beta};
+//                 logit_scale (with --logit-scale)
 //   group text:   text_mlp.*
 //   group camera: camera_mlp.* and, for --cam-fusion post, camera_post.{weight,bias}
 // The camera group is empty with --no-cam.
@@ -35,6 +36,7 @@ struct FieldLayout {
   MlpSlots feature_mlp, position_mlp, text_mlp, camera_mlp;
   LinearSlot q, qp, k, kp, v, post;
   size_t ln_gamma = 0, ln_beta = 0;
+  size_t logit_scale = 0;  // with config.logit_scale: log of the logits' scale (1 value, init 0)
 
   static FieldLayout Build(const FieldConfig& config, size_t num_gaussians);
   // Values after the per-Gaussian features (what per-block gradient buffers cover).

@@ -53,8 +53,18 @@ double LiftMaskAgreement(const QueryVotes& votes, int view, const std::vector<ui
                          ViewRenderer& renderer);
 
 // The vote terms' targets (trainer.h): per query, its supported Gaussians
-// (c > 0), their votes, and their support as weights of mean 1.
-std::vector<VoteTarget> MakeVoteTargets(const std::vector<QueryVotes>& votes);
+// (c > 0), their votes, and weights of mean 1 in proportion to each
+// Gaussian's support; `balanced`: so that the selected Gaussians (t > 0.5)
+// and the others weigh half each.
+std::vector<VoteTarget> MakeVoteTargets(const std::vector<QueryVotes>& votes, bool balanced);
+
+// The per-Gaussian features' warm start (--init-features votes): each
+// Gaussian's row of the vote matrix (t over the queries, 0 where a query has
+// no support) projected on the matrix's `dim` leading principal directions,
+// each column scaled to unit standard deviation. Gaussians of one object then
+// start with one feature vector, whatever phrasing names it; columns past the
+// number of queries are 0. features: N x dim, row-major.
+void FeaturesFromVotes(const std::vector<VoteTarget>& targets, size_t num_gaussians, int dim, float* features);
 
 // Fills every query's `agreement` (trainer.h) with LiftMaskAgreement per masked view.
 void MeasureMaskAgreement(const std::vector<QueryVotes>& votes, ViewRenderer& renderer, TrainingSet* set);

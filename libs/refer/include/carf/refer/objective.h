@@ -41,6 +41,7 @@ struct ViewTerm {
 template <typename T>
 struct QueryTerm {
   int query = 0;
+  size_t pool = 0;  // Gaussians the contrastive loss pools (0: the problem's tau of all)
   std::vector<ViewTerm<T>> views;
 };
 
@@ -128,7 +129,9 @@ class FieldObjective {
   };
   void CameraForward(const T* params, const std::vector<RowVec<T>>& cameras);
   // Appends the passes of one query with words E to tapes_.
-  TermPasses AddQueryPasses(const Mat<T>& E, int row0, int views);
+  TermPasses AddQueryPasses(const T* params, const Mat<T>& E, int row0, int views);
+  // dL/dE_l of every word from dL/debar (ebar = scale * the words' sum or mean).
+  T TextDirectionShare(const T* params, Eigen::Index words) const;
   // offsets_ of the term's camera rows (mlp, post), after the forward.
   void ComputeOffsets(const T* params, const TermPasses& tp);
   void ViewLogits(const TermPasses& tp, int v, std::vector<T>* logits) const;

@@ -32,9 +32,16 @@ struct TrainOptions {
   // afterwards lambda_vote weighs the same term beside each query's views.
   int64_t warm_start_steps = 0;
   double lambda_vote = 0;
+  bool vote_balance = false;  // the vote terms weigh selected and other Gaussians half each (else by support)
   // Each render view's weight times the IoU of its pseudo mask with the
   // votes' render there (views where the 2D segmenter failed count less).
   bool view_agreement = false;
+  // The contrastive loss pools as many Gaussians as the query's lift selects
+  // (instead of the top tau of all: an object is a few per cent of them).
+  bool pool_votes = false;
+  // The per-Gaussian features start from the votes' principal components
+  // (lift.h FeaturesFromVotes) instead of 0 (the paper's).
+  bool features_from_votes = false;
   // Decay of the exponential moving average of the weights that the field is
   // written with (0 = off: the last step's weights, the paper's).
   double ema_decay = 0;
@@ -54,7 +61,8 @@ struct TrainOptions {
   double TauAt(int64_t step) const;  // step counts from 0
   double LrScaleAt(int64_t step) const;  // step counts from 1
   double features_lr() const { return lr_features < 0 ? lr_field : lr_features; }
-  bool uses_votes() const { return warm_start_steps > 0 || lambda_vote > 0 || view_agreement; }
+  bool uses_votes() const { return warm_start_steps > 0 || lambda_vote > 0 || view_agreement || pool_votes ||
+                                      features_from_votes; }
   // InputError naming the flag.
   void Check() const;
   nlohmann::json ToJson() const;

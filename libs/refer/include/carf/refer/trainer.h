@@ -53,6 +53,7 @@ struct TrainQuery {
 struct VoteTarget {
   std::vector<uint32_t> ids;
   std::vector<float> vote, weight;
+  size_t selected = 0;  // Gaussians the lift selects (vote > 0.5): the contrastive pool with --pool-votes
 };
 
 struct TrainingSet {
