@@ -50,17 +50,18 @@ int RunTrain(int argc, char** argv) {
                  "weight inside the pseudo masks, thresholded at 0.5; answers only the trained queries)")
       ->check(CLI::IsMember({"field", "lift"}))
       ->capture_default_str();
-  CLI::Option* preset_option = app.add_option("--preset", preset, "quick (400 steps of 8 queries at lr 1e-2, for CPUs and small scenes) or paper (30000 steps of one query)")
+  app.add_option("--preset", preset, "quick (150 steps of 8 queries at lr 1e-2, features from the lifted votes, contrastive pool sized by them, "
+                 "lambda_con 0.1, weights averaged: for CPUs and small scenes) or paper (30000 steps of one query)")
       ->check(CLI::IsMember({"quick", "paper"}))
       ->capture_default_str();
-  steps.Add(app, "--steps", "Training steps (paper 30000, quick 400)");
+  steps.Add(app, "--steps", "Training steps (paper 30000, quick 150)");
   views.Add(app, "--views", "GCLA views per step: 1 = single view (ReferSplat), 2 = the paper (default 2)");
   queries_per_step.Add(app, "--queries-per-step",
                        "Queries per step, each with its GCLA views (paper 1, quick 8): they share one pass of the "
                        "per-Gaussian MLPs");
   pair_weight.Add(app, "--pair-weight", "alpha: the anchor view's share of L_2view (default 0.5)");
   lambda_2view.Add(app, "--lambda-2view", "Weight of L_2view (default 1)");
-  lambda_con.Add(app, "--lambda-con", "Weight of the contrastive loss (default 1)");
+  lambda_con.Add(app, "--lambda-con", "Weight of the contrastive loss (paper 1, quick 0.1)");
   min_overlap.Add(app, "--min-overlap", "Least covisibility overlap of a GCLA pair (default 0.3)");
   lr_field.Add(app, "--lr", "Learning rate of the features and the interaction (paper 2.5e-3, quick 1e-2)");
   lr_text.Add(app, "--lr-text", "Learning rate of the text MLP (default 1e-4)");
@@ -78,12 +79,12 @@ int RunTrain(int argc, char** argv) {
                    "The vote terms weigh the lift's selected Gaussians and the rest half each, else by support "
                    "(true/false, default false)");
   pool_votes.Add(app, "--pool-votes",
-                 "The contrastive loss pools as many Gaussians as the query's lift selects (true/false, default false)");
+                 "The contrastive loss pools as many Gaussians as the query's lift selects (true/false; quick true)");
   CLI::Option* init_option =
       app.add_option("--init-features", init_features,
-                     "Initial per-Gaussian features: zero (the paper) or votes (the lifted votes' principal components)")
+                     "Initial per-Gaussian features: zero (the paper) or votes (the lifted votes' principal components; quick)")
           ->check(CLI::IsMember({"zero", "votes"}));
-  ema.Add(app, "--ema", "Decay of the weights' moving average that the field is written with (0 = off, default)");
+  ema.Add(app, "--ema", "Decay of the weights' moving average that the field is written with (0 = off: paper; quick 0.95)");
   max_side.Add(app, "--max-side", "Longest side of the training renders, 0 = the undistorted size (default 0)");
   seed.Add(app, "--seed", "Random seed (default 0)");
   CLI::Option* no_cam_option = app.add_flag("--no-cam", no_cam, "No camera conditioning (CAM off)");
@@ -116,9 +117,10 @@ int RunTrain(int argc, char** argv) {
   if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;
   common.Apply();
   if (method == "lift") {
-    // The lift trains nothing: a training flag would be silently ignored, so it is refused.
+    // The lift trains nothing: a training flag would be silently ignored, so it
+    // is refused (--preset is accepted: carf_pipeline always passes one).
     const std::vector<std::pair<const char*, bool>> training_only = {
-        {"--preset", preset_option->count() > 0}, {"--steps", steps.given()}, {"--views", views.given()},
+        {"--steps", steps.given()}, {"--views", views.given()},
         {"--queries-per-step", queries_per_step.given()}, {"--pair-weight", pair_weight.given()},
         {"--lambda-2view", lambda_2view.given()}, {"--lambda-con", lambda_con.given()},
         {"--min-overlap", min_overlap.given()}, {"--lr", lr_field.given()}, {"--lr-text", lr_text.given()},

@@ -108,6 +108,11 @@ TEST(TrainOptionsTest, LearningRateFollowsACosineToTheFinalFraction) {
 TEST_F(TrainStageTest, TrainingSegmentsTheQueriedObjectOnTestViews) {
   TrainStageOptions o = SmallRun(scene_, 300);
   o.train.lr_field = 1e-2;  // the quick preset's rate
+  // The quick preset's start from the lifted votes (the paper's cold start
+  // reached a table IoU from 0.48 to above 0.7 with the machine's rounding).
+  o.train.features_from_votes = true;
+  o.train.pool_votes = true;
+  o.train.lambda_con = 0.1;
   const TrainStageResult r = RunTrainStage(o);
   EXPECT_EQ(r.final_step, 300);
   EXPECT_EQ(r.num_trained_queries, 5u);
@@ -498,6 +503,72 @@ TEST_F(TrainStageTest, ALiftWithoutSupportIsRefused) {
     EXPECT_NE(std::string(e.what()).find("no query has lifted votes"), std::string::npos) << e.what();
   }
   EXPECT_FALSE(fs::exists(scene_.ws / "field"));
+}
+
+
+// The field's recipe that the lifted votes make possible: features from the
+// votes, the contrastive pool sized by them, a light contrastive weight and
+// the weights' moving average.
+TrainStageOptions VoteRecipe(TrainStageOptions o) {
+  o.train.lr_field = 1e-2;
+  o.train.features_from_votes = true;
+  o.train.pool_votes = true;
+  o.train.lambda_con = 0.1;
+  o.train.ema_decay = 0.95;
+  return o;
+}
+
+TEST_F(TrainStageTest, ResumeWithVotesAndTheAverageContinuesBitForBit) {
+  RunTrainStage(VoteRecipe(SmallRun(scene_, 24)));
+  const AlignedVector<float> want = ReadField(scene_.ws / "field").params;
+  std::atomic<bool> stop{false};
+  TrainStageOptions first = VoteRecipe(SmallRun(scene_, 24));
+  first.force = true;
+  first.stop_requested = &stop;
+  first.on_step = [&](const StepReport& r, double) {
+    if (r.step == 9) stop = true;
+  };
+  EXPECT_TRUE(RunTrainStage(first).interrupted);
+  TrainStageOptions second = VoteRecipe(SmallRun(scene_, 24));
+  second.resume = true;
+  EXPECT_EQ(RunTrainStage(second).start_step, 9);
+  EXPECT_EQ(ReadField(scene_.ws / "field").params, want);
+  // The field holds the average, not the last step's weights.
+  const TrainerState state = ReadTrainerCheckpoint(scene_.ws / "field/checkpoint/state.bin", nlohmann::json::object(),
+                                                   want.size());
+  EXPECT_EQ(state.average, want);
+  EXPECT_NE(state.params, want);
+}
+
+// Started from the votes (the features, or steps fitting the votes), the
+// first render steps' loss is lower than from the paper's cold start.
+TEST_F(TrainStageTest, StartingFromTheVotesLowersTheFirstRenderLosses) {
+  auto first_render_losses = [&](TrainStageOptions o) {
+    double sum = 0;
+    int count = 0;
+    o.force = true;
+    o.on_step = [&](const StepReport& r, double) {
+      if (!r.warm && count < 8) sum += r.losses.two_view, ++count;
+    };
+    RunTrainStage(o);
+    EXPECT_EQ(count, 8);
+    return sum / count;
+  };
+  TrainStageOptions cold = SmallRun(scene_, 8);
+  cold.train.lr_field = 1e-2;
+  const double from_cold = first_render_losses(cold);
+  TrainStageOptions features = cold;
+  features.train.features_from_votes = true;
+  const double from_features = first_render_losses(features);
+  TrainStageOptions fitted = cold;
+  fitted.train.warm_start_steps = 30;
+  fitted.train.steps = 38;
+  fitted.train.vote_balance = true;
+  const double from_fit = first_render_losses(fitted);
+  std::cout << "first render losses: cold " << from_cold << ", features from votes " << from_features
+            << ", after fitting the votes " << from_fit << "\n";
+  EXPECT_LT(from_features, from_cold);  // (measured: 1.058 against 1.142)
+  EXPECT_LT(from_fit, 0.9 * from_cold);  // (0.642)
 }
 
 }  // namespace

@@ -8,13 +8,16 @@
 namespace carf::refer {
 
 TrainOptions TrainOptions::Quick() {
-  // Measured on the sample (docs/refer.md): with one query per step a 300-step
-  // run reached a test-view mIoU of 0.10 (0.02 at lr 1e-2), with 8 queries per
-  // step sharing the Gaussian branch and lr 1e-2, 200 steps reached 0.66.
+  // Small scenes on a CPU; the measurements behind each choice are in
+  // docs/refer.md ("The quick preset").
   TrainOptions o;
-  o.steps = 400;
+  o.steps = 150;
   o.queries_per_step = 8;
   o.lr_field = 1e-2;
+  o.features_from_votes = true;
+  o.pool_votes = true;
+  o.lambda_con = 0.1;
+  o.ema_decay = 0.95;
   return o;
 }
 
