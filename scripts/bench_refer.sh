@@ -2,8 +2,10 @@
 # Benchmark of the referring field (carf_train / carf_query, docs/refer.md) on
 # the sample scene: prints a table and writes docs/bench/refer.json.
 #
+#   0. the lift (carf_train --method lift, the training-free baseline every
+#      table carries): wall time and test-view mIoU;
 #   1. the --preset quick field: wall time, peak RSS, steps/s, and its test-view
-#      mIoU beside the mIoU of the pseudo masks on the training views (both
+#      mIoU beside the lift's and the pseudo masks' on the training views (all
 #      against the scene's ground truth, carf_eval);
 #   2. steps/s and peak RSS of the same short run rendering from captured
 #      compositing weights and from re-rasterising (--cache-mb 0), side by side.
@@ -12,8 +14,8 @@
 #   WS=ws_sample STEPS=20 QUICK_ARGS="..." scripts/bench_refer.sh
 #
 # WS must hold a pretrained sample workspace (scripts/run_sample.sh makes one);
-# it is copied, never modified. Targets (issue 18, 2 cores): a quick field in
-# under 3 minutes with test-view mIoU >= 0.80 and above the pseudo masks' mIoU.
+# it is copied, never modified. Targets (2 cores): a quick field within 2x the
+# wall time of carf_pretrain --quick, test-view mIoU >= 0.90 and >= the lift's + 0.02.
 set -euo pipefail
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -40,6 +42,10 @@ run() {  # name args... -> "seconds rss_mb" of one carf_train run
 }
 rate() { tail -n 1 "$work/ws/field/log.csv" | cut -d, -f7; }
 
+miou() { python3 -c "import json; print(round(json.load(open('$1/summary.json'))['field']['miou_queries'], 4))"; }
+read -r l_secs l_rss <<< "$(run lift --method lift)"
+"$bin/carf_eval" -w "$work/ws" --ground-truth "$gt" --out "$work/eval_lift" -q > /dev/null
+lift_miou="$(miou "$work/eval_lift")"
 read -r q_secs q_rss <<< "$(run quick --preset quick ${QUICK_ARGS:-})"
 q_rate="$(rate)"
 q_steps="$(tail -n 1 "$work/ws/field/log.csv" | cut -d, -f1)"
@@ -54,23 +60,26 @@ r_rate="$(rate)"
 gaussians="$(python3 -c "import json; print(json.load(open('$work/ws/field/config.json'))['num_gaussians'])")"
 
 printf '%-34s %10s %10s %10s %10s\n' run steps seconds "steps/s" "RSS MB"
+printf '%-34s %10s %10s %10s %10s\n' "lift (--method lift)" "-" "$l_secs" "-" "$l_rss"
 printf '%-34s %10s %10s %10s %10s\n' "quick preset" "$q_steps" "$q_secs" "$q_rate" "$q_rss"
 printf '%-34s %10s %10s %10s %10s\n' "captured weights" "$steps" "$c_secs" "$c_rate" "$c_rss"
 printf '%-34s %10s %10s %10s %10s\n' "re-rasterising (--cache-mb 0)" "$steps" "$r_secs" "$r_rate" "$r_rss"
 profile="$(grep -h "time per step" "$work/quick.out" | sed 's/^ *time per step: //' || true)"
 echo "quick preset, time per step: $profile"
+echo "test-view mIoU: lift $lift_miou, quick field $field_miou, pseudo masks $pseudo_miou"
 echo
 cat "$work/scores.txt"
 python3 - "$out" <<PY
 import csv, json, sys
 doc = {
   "scene": "sample_data/tabletop", "gaussians": $gaussians, "machine_cores": $(nproc),
+  "lift": {"seconds": $l_secs, "peak_rss_mb": $l_rss, "test_miou": $lift_miou},
   "quick": {"steps": $q_steps, "seconds": $q_secs, "steps_per_s": $q_rate, "peak_rss_mb": $q_rss,
             "args": "${QUICK_ARGS:-}", "step_profile": "$profile", "field_test_miou": $field_miou, "pseudo_train_miou": $pseudo_miou},
   "renders": {"steps": $steps,
               "captured_weights": {"seconds": $c_secs, "steps_per_s": $c_rate, "peak_rss_mb": $c_rss},
               "rerasterising": {"seconds": $r_secs, "steps_per_s": $r_rate, "peak_rss_mb": $r_rss}},
-  "targets": {"quick_under_180_s": $q_secs < 180, "miou_at_least_0.80": $field_miou >= 0.80,
+  "targets": {"miou_at_least_0.90": $field_miou >= 0.90, "field_above_lift_plus_0.02": $field_miou >= $lift_miou + 0.02,
               "field_above_pseudo": $field_miou > $pseudo_miou},
   "per_query": {r["query"]: {"object": r["object"], "miou": float(r["miou"]), "views": int(r["views"])}
                 for r in csv.DictReader(open("$work/eval/per_query.csv")) if r["miou"]},

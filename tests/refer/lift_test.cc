@@ -11,32 +11,10 @@
 #include "carf/core/error.h"
 #include "carf/refer/lift.h"
 #include "carf/splat/weight_cache.h"
+#include "recon/synthetic_scene.h"
 
 namespace carf::refer {
 namespace {
-
-// A camera at `c` looking at the origin (+y down in the image, as COLMAP).
-splat::RasterCamera LookAt(const Eigen::Vector3d& c, int w, int h) {
-  const Eigen::Vector3d z = (-c).normalized();
-  const Eigen::Vector3d x = Eigen::Vector3d(0, 1, 0).cross(z).normalized();
-  const Eigen::Vector3d y = z.cross(x);
-  Eigen::Matrix3d r;
-  r.row(0) = x;
-  r.row(1) = y;
-  r.row(2) = z;
-  const Eigen::Vector3d t = -r * c;
-  splat::RasterCamera cam;
-  cam.width = w;
-  cam.height = h;
-  cam.fx = cam.fy = 40;
-  cam.cx = w / 2.0;
-  cam.cy = h / 2.0;
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) cam.cam_from_world_rotation[i * 3 + j] = r(i, j);
-    cam.cam_from_world_translation[i] = t[i];
-  }
-  return cam;
-}
 
 struct LiftScene {
   splat::GaussianSet gaussians;
@@ -65,9 +43,9 @@ LiftScene MakeLiftScene() {
   const int w = 24, h = 18;
   for (int v = 0; v < 4; ++v) {
     const double a = 2 * M_PI * v / 4;
-    s.cameras.push_back(LookAt(Eigen::Vector3d(3 * std::cos(a), -0.5, 3 * std::sin(a)), w, h));
+    s.cameras.push_back(recon::testing::LookAtCamera(Eigen::Vector3d(3 * std::cos(a), -0.5, 3 * std::sin(a)), w, h, 40));
   }
-  splat::RasterCamera away = LookAt(Eigen::Vector3d(3, 0, 0), w, h);
+  splat::RasterCamera away = recon::testing::LookAtCamera(Eigen::Vector3d(3, 0, 0), w, h, 40);
   away.cam_from_world_translation[2] -= 10;  // everything behind the camera
   s.cameras.push_back(away);
   s.set.positions = Mat<float>::Zero(static_cast<Eigen::Index>(n), 3);
