@@ -40,7 +40,9 @@ run() {  # name args... -> "seconds rss_mb" of one carf_train run
   read -r secs kb < "$work/$name.time"
   echo "$secs $((kb / 1024))"
 }
-rate() { tail -n 1 "$work/ws/field/log.csv" | cut -d, -f7; }
+rate() {  # the last row's steps_per_s, found by the header's name
+  awk -F, 'NR == 1 { for (i = 1; i <= NF; ++i) if ($i == "steps_per_s") c = i } END { print $c }' "$work/ws/field/log.csv"
+}
 
 miou() { python3 -c "import json; print(round(json.load(open('$1/summary.json'))['field']['miou_queries'], 4))"; }
 read -r l_secs l_rss <<< "$(run lift --method lift)"

@@ -117,8 +117,8 @@ class StepSampler {
 void CheckStepFinite(const StepReport& report, const TrainingSet& data);
 // The mean BCE of the step's vote terms (views >= num_views; 0 without any).
 double MeanVoteBce(const StepProblem<float>& pb, const StepLosses& losses, size_t num_views);
-// After a step (state->step already advanced): the moving average of the
-// parameters, started from the parameters the first time.
+// After a step's update, before state->step advances: the moving average of
+// the parameters, started from the parameters the first time.
 void UpdateAverage(const TrainOptions& options, TrainerState* state);
 // Adam's options and the groups' learning rates for the step `step` (after it).
 recon::AdamOptions FieldAdamOptions();
