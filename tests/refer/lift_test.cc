@@ -117,5 +117,35 @@ TEST(LiftTest, LogitsFollowTheMajorityOfTheWeight) {
   EXPECT_EQ(LiftLogits(v), (std::vector<float>{1, -1, 1, -1, -1}));
 }
 
+
+// A mask the votes of all views confirm agrees with their render; one the
+// segmenter got wrong (empty where the object is) does not.
+TEST(LiftTest, MaskAgreementIsHighForConsistentMasksAndLowForAWrongOne) {
+  LiftScene s = MakeLiftScene();
+  const size_t n = s.gaussians.size();
+  std::vector<float> sign(n);
+  for (size_t i = 0; i < n; ++i) sign[i] = s.gaussians.means[i * 3] > 0 ? 1.0f : -1.0f;
+  TrainQuery tq;
+  tq.id = "half";
+  for (int v = 0; v < 4; ++v) {
+    splat::RasterContext<float> ctx;
+    splat::RasterOutput<float> out;
+    splat::RasterizeForward(splat::FeatureInputs(s.gaussians, sign.data(), 1), s.cameras[static_cast<size_t>(v)],
+                            splat::RasterOptions{}, &ctx, &out);
+    std::vector<uint8_t> m(out.image.size());
+    for (size_t p = 0; p < m.size(); ++p) m[p] = out.image[p] > 0 ? 255 : 0;
+    tq.mask_views.push_back(v);
+    tq.masks.push_back(m);
+  }
+  s.set.queries = {tq};
+  ViewRenderer renderer(s.gaussians, s.cameras);
+  const std::vector<QueryVotes> votes = ComputeLiftVotes(s.set, renderer);
+  MeasureMaskAgreement(votes, renderer, &s.set);
+  ASSERT_EQ(s.set.queries[0].agreement.size(), 4u);
+  for (float a : s.set.queries[0].agreement) EXPECT_GT(a, 0.9f);
+  const std::vector<uint8_t> empty(tq.masks[0].size(), 0);
+  EXPECT_EQ(LiftMaskAgreement(votes[0], 0, empty, renderer), 0.0);
+}
+
 }  // namespace
 }  // namespace carf::refer

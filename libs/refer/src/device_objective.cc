@@ -247,7 +247,7 @@ void DeviceFieldObjective::BeginBackward() {
 
 double DeviceFieldObjective::ViewBce(int pass, float offset, const ViewTerm<float>& vt, double weight, bool grads,
                                      double* dlogit_sum) {
-  CARF_ASSERT(vt.pixel_weight == nullptr);  // the vote terms are CPU-only (the train stage refuses them here)
+  CARF_ASSERT(vt.pixel_weight == nullptr);  // the vote terms are CPU-only (the train stage trains on the CPU then)
   Buffers& b = *buf_;
   const size_t n = layout_->num_gaussians;
   PassBuffers& pb = b.pass(static_cast<size_t>(pass));

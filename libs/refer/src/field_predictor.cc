@@ -42,6 +42,9 @@ std::unique_ptr<FieldPredictor> FieldPredictor::Load(const Workspace& ws, const 
       p->lift_[q].vote.assign(p->field_.lift_vote.begin() + from, p->field_.lift_vote.begin() + to);
       p->lift_[q].support.assign(p->field_.lift_support.begin() + from, p->field_.lift_support.begin() + to);
     }
+    // Held once, per query (Q x N floats twice: 36 MB on the sample).
+    std::vector<float>().swap(p->field_.lift_vote);
+    std::vector<float>().swap(p->field_.lift_support);
     return p;
   }
   p->layout_ = std::make_unique<FieldLayout>(FieldLayout::Build(p->field_.config, p->field_.num_gaussians));
@@ -50,12 +53,18 @@ std::unique_ptr<FieldPredictor> FieldPredictor::Load(const Workspace& ws, const 
   return p;
 }
 
-std::string FieldPredictor::TrainedId(const std::string& text) const {
+std::optional<size_t> FieldPredictor::TrainedIndex(const std::string& text) const {
   const std::string want = masks::FoldQueryText(text);
-  for (const auto& q : field_.info.value("queries", nlohmann::json::array())) {
-    if (masks::FoldQueryText(q.value("text", "")) == want) return q.value("id", "");
+  const auto& queries = field_.info.value("queries", nlohmann::json::array());
+  for (size_t q = 0; q < queries.size(); ++q) {
+    if (masks::FoldQueryText(queries[q].value("text", "")) == want) return q;
   }
-  return "";
+  return std::nullopt;
+}
+
+std::string FieldPredictor::TrainedId(const std::string& text) const {
+  const std::optional<size_t> q = TrainedIndex(text);
+  return q ? field_.info["queries"][*q].value("id", "") : "";
 }
 
 const std::vector<Eigen::RowVectorXd>& FieldPredictor::QueryTextDirections() {
@@ -75,13 +84,11 @@ size_t FieldPredictor::LiftQueryFor(const std::string& text, double* cosine) {
     if (cosine) *cosine = last_lift_cosine_;
     return last_lift_query_;
   }
-  const auto& queries = field_.info.value("queries", nlohmann::json::array());
-  for (size_t q = 0; q < queries.size(); ++q) {
-    if (masks::FoldQueryText(queries[q].value("text", "")) == want) {
-      if (cosine) *cosine = 1.0;
-      return q;
-    }
+  if (const std::optional<size_t> q = TrainedIndex(text)) {
+    if (cosine) *cosine = 1.0;
+    return *q;
   }
+  const auto& queries = field_.info["queries"];
   const Eigen::RowVectorXd mean = WordStates(*encoder_, {}, text).colwise().mean().cast<double>();
   const Eigen::RowVectorXd unit = mean / std::max(mean.norm(), 1e-12);
   const std::vector<Eigen::RowVectorXd>& dirs = QueryTextDirections();

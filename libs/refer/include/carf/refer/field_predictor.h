@@ -12,6 +12,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -44,12 +45,14 @@ class FieldPredictor {
   // trained on other Gaussians or with another text model (naming both).
   static std::unique_ptr<FieldPredictor> Load(const Workspace& ws, const fs::path& text_model_dir);
 
+  // (For a lift, lift_vote and lift_support are moved into the predictor: empty here.)
   const FieldFiles& field() const { return field_; }
   const splat::GaussianSet& gaussians() const { return gaussians_; }
   const text::TextEncoder& encoder() const { return *encoder_; }
   // The trained query whose text equals `text` (ASCII case-folded): its id, else "".
   std::string TrainedId(const std::string& text) const;
-  bool is_lift() const { return field_.lift; }
+  // Its index in the field's queries.
+  std::optional<size_t> TrainedIndex(const std::string& text) const;
   // A lift: the index (into the field's queries) that answers `text`, and
   // the cosine of its match (1 for a trained query's own text).
   size_t LiftQueryFor(const std::string& text, double* cosine = nullptr);
