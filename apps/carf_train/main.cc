@@ -44,6 +44,8 @@ int RunTrain(int argc, char** argv) {
       lr_features, lambda_vote, ema;
   Override<bool> view_agreement, pool_votes, vote_balance;
   Override<uint64_t> seed;
+  carf::refer::LiftOptions lift;
+  std::string lift_pool = "object";
   app.add_option("-w,--workspace", workspace, "Workspace folder")->required();
   app.add_option("--method", method,
                  "field (train the referring field) or lift (no training: each Gaussian's share of its rendered "
@@ -80,6 +82,19 @@ int RunTrain(int argc, char** argv) {
                    "(true/false, default false)");
   pool_votes.Add(app, "--pool-votes",
                  "The contrastive loss pools as many Gaussians as the query's lift selects (true/false; quick true)");
+  app.add_option("--lift-revote", lift.revote,
+                 "The lift: rounds of voting again with each mask weighted by its IoU with the last votes' render "
+                 "(0 = one vote, FlashSplat's)")
+      ->capture_default_str();
+  app.add_option("--lift-pool", lift_pool,
+                 "The lift: object (the queries of one object share their masks' evidence) or query (one vote each)")
+      ->check(CLI::IsMember({"object", "query"}))
+      ->capture_default_str();
+  app.add_option("--lift-fit", lift.fit_steps,
+                 "The lift: Adam steps fitting each query's per-Gaussian logits to its masks' renders (0 = the "
+                 "+-1 rule; helps with clean masks, see docs/refer.md)")
+      ->capture_default_str();
+  app.add_option("--lift-fit-lr", lift.fit_lr, "The lift's fit: Adam's step in logit units")->capture_default_str();
   CLI::Option* init_option =
       app.add_option("--init-features", init_features,
                      "Initial per-Gaussian features: zero (the paper) or votes (the lifted votes' principal components; quick)")
@@ -166,6 +181,8 @@ int RunTrain(int argc, char** argv) {
   if (init_option->count() > 0) t.features_from_votes = init_features == "votes";
   max_side.ApplyTo(&t.max_side);
   seed.ApplyTo(&t.seed);
+  lift.pool_objects = lift_pool == "object";
+  t.lift = lift;
   t.Check();
   options.model.cam_fusion = no_cam ? carf::refer::CamFusion::kNone : carf::refer::ParseCamFusion(fusion);
   options.model.selection = carf::refer::ParseSelection(selection);

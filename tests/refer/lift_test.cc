@@ -118,10 +118,9 @@ TEST(LiftTest, LogitsFollowTheMajorityOfTheWeight) {
 }
 
 
-// A mask the votes of all views confirm agrees with their render; one the
-// segmenter got wrong (empty where the object is) does not.
-TEST(LiftTest, MaskAgreementIsHighForConsistentMasksAndLowForAWrongOne) {
-  LiftScene s = MakeLiftScene();
+// A query whose object is the Gaussians at x > 0, with exact masks on the 4
+// views that see the blobs (the lift's own majority rule).
+TrainQuery HalfQuery(const LiftScene& s) {
   const size_t n = s.gaussians.size();
   std::vector<float> sign(n);
   for (size_t i = 0; i < n; ++i) sign[i] = s.gaussians.means[i * 3] > 0 ? 1.0f : -1.0f;
@@ -137,6 +136,14 @@ TEST(LiftTest, MaskAgreementIsHighForConsistentMasksAndLowForAWrongOne) {
     tq.mask_views.push_back(v);
     tq.masks.push_back(m);
   }
+  return tq;
+}
+
+// A mask the votes of all views confirm agrees with their render; one the
+// segmenter got wrong (empty where the object is) does not.
+TEST(LiftTest, MaskAgreementIsHighForConsistentMasksAndLowForAWrongOne) {
+  LiftScene s = MakeLiftScene();
+  const TrainQuery tq = HalfQuery(s);
   s.set.queries = {tq};
   ViewRenderer renderer(s.gaussians, s.cameras);
   const std::vector<QueryVotes> votes = ComputeLiftVotes(s.set, renderer);
@@ -145,6 +152,163 @@ TEST(LiftTest, MaskAgreementIsHighForConsistentMasksAndLowForAWrongOne) {
   for (float a : s.set.queries[0].agreement) EXPECT_GT(a, 0.9f);
   const std::vector<uint8_t> empty(tq.masks[0].size(), 0);
   EXPECT_EQ(LiftMaskAgreement(votes[0], 0, empty, renderer), 0.0);
+}
+
+// The batched agreements (every query of a view rendered together, both
+// renderer paths) are the single renders' own.
+TEST(LiftTest, BatchedAgreementsMatchOneRenderPerMask) {
+  LiftScene s = MakeLiftScene();
+  ViewRenderer cached(s.gaussians, s.cameras);
+  cached.CaptureWeights({0, 1, 2, 3, 4}, size_t{1} << 30);
+  ViewRenderer raster(s.gaussians, s.cameras);
+  const std::vector<QueryVotes> votes = ComputeLiftVotes(s.set, cached);
+  const MaskWeights a = MaskAgreements(votes, s.set, cached), b = MaskAgreements(votes, s.set, raster);
+  for (size_t q = 0; q < votes.size(); ++q) {
+    const TrainQuery& tq = s.set.queries[q];
+    ASSERT_EQ(a[q].size(), tq.mask_views.size());
+    for (size_t k = 0; k < tq.mask_views.size(); ++k) {
+      const double single = LiftMaskAgreement(votes[q], tq.mask_views[k], tq.masks[k], raster);
+      EXPECT_NEAR(a[q][k], single, 1e-6) << q << " " << k;
+      EXPECT_NEAR(b[q][k], single, 1e-6) << q << " " << k;
+    }
+  }
+}
+
+// A mask's weight scales its terms: weight 0 is the mask left out, weight 2
+// on every mask doubles the support and keeps the votes.
+TEST(LiftTest, MaskWeightsScaleEachMasksTerms) {
+  LiftScene s = MakeLiftScene();
+  ViewRenderer renderer(s.gaussians, s.cameras);
+  renderer.CaptureWeights({0, 1, 2, 3, 4}, size_t{1} << 30);
+  MaskWeights w(s.set.queries.size()), twice(s.set.queries.size());
+  for (size_t q = 0; q < w.size(); ++q) {
+    w[q].assign(s.set.queries[q].mask_views.size(), 1.0f);
+    twice[q].assign(s.set.queries[q].mask_views.size(), 2.0f);
+  }
+  w[0][1] = 0;  // query 0 is masked on views 0..3: drop view 1's mask
+  TrainingSet without = s.set;
+  without.queries[0].mask_views.erase(without.queries[0].mask_views.begin() + 1);
+  without.queries[0].masks.erase(without.queries[0].masks.begin() + 1);
+  const std::vector<QueryVotes> a = ComputeLiftVotes(s.set, renderer, &w);
+  const std::vector<QueryVotes> b = ComputeLiftVotes(without, renderer);
+  const std::vector<QueryVotes> plain = ComputeLiftVotes(s.set, renderer);
+  const std::vector<QueryVotes> doubled = ComputeLiftVotes(s.set, renderer, &twice);
+  for (size_t i = 0; i < s.gaussians.size(); ++i) {
+    EXPECT_NEAR(a[0].support[i], b[0].support[i], 1e-5) << i;
+    EXPECT_NEAR(a[0].vote[i], b[0].vote[i], 1e-5) << i;
+    EXPECT_NEAR(doubled[3].support[i], 2 * plain[3].support[i], 1e-5) << i;
+    EXPECT_NEAR(doubled[3].vote[i], plain[3].vote[i], 1e-5) << i;
+  }
+}
+
+// A mask on the wrong object in one view pulls the single vote; the re-vote
+// weighs it by its agreement, and the votes move back towards the truth.
+TEST(LiftTest, TheRevoteDiscountsAMaskOnTheWrongObject) {
+  LiftScene s = MakeLiftScene();
+  const TrainQuery truth = HalfQuery(s);
+  // Each view's exact mask twice, and on view 1 the other half too (a distractor).
+  TrainQuery noisy = truth;
+  for (int v = 0; v < 4; ++v) {
+    noisy.mask_views.push_back(v);
+    noisy.masks.push_back(truth.masks[static_cast<size_t>(v)]);
+  }
+  noisy.mask_views.push_back(1);
+  noisy.masks.push_back(truth.masks[1]);
+  for (uint8_t& b : noisy.masks.back()) b = static_cast<uint8_t>(255 - b);
+  s.set.queries = {noisy};
+  ViewRenderer renderer(s.gaussians, s.cameras);
+  renderer.CaptureWeights({0, 1, 2, 3, 4}, size_t{1} << 30);
+  LiftOptions one;
+  one.revote = 0;
+  one.pool_objects = false;
+  LiftOptions re = one;
+  re.revote = 1;
+  const std::vector<QueryVotes> single = Lift(s.set, renderer, one), revoted = Lift(s.set, renderer, re);
+  const MaskWeights agreement = MaskAgreements(single, s.set, renderer);
+  ASSERT_EQ(agreement[0].size(), 9u);
+  for (size_t k = 0; k < 8; ++k) EXPECT_LT(agreement[0][8], agreement[0][k]) << k;
+  // The re-vote is the vote weighted by those agreements.
+  const std::vector<QueryVotes> weighted = ComputeLiftVotes(s.set, renderer, &agreement);
+  EXPECT_EQ(revoted[0].vote, weighted[0].vote);
+  // The distractor's pull on the votes: their distance from the truth (1 on the
+  // half at x > 0, 0 elsewhere) over the Gaussians the views see.
+  double err_single = 0, err_revoted = 0;
+  for (size_t i = 0; i < s.gaussians.size(); ++i) {
+    if (single[0].support[i] < 0.1) continue;
+    const double t = s.gaussians.means[i * 3] > 0 ? 1.0 : 0.0;
+    err_single += std::fabs(single[0].vote[i] - t);
+    err_revoted += std::fabs(revoted[0].vote[i] - t);
+  }
+  EXPECT_LT(err_revoted, 0.8 * err_single) << err_single << " " << err_revoted;
+}
+
+// The queries of one object take their evidence together; another object's
+// query keeps its own.
+TEST(LiftTest, PoolingByObjectSumsTheEvidenceOfItsQueries) {
+  LiftScene s = MakeLiftScene();
+  s.set.queries.resize(3);
+  s.set.objects = {"a", "b"};
+  s.set.queries[0].object = 0;
+  s.set.queries[1].object = 0;
+  s.set.queries[2].object = 1;
+  ViewRenderer renderer(s.gaussians, s.cameras);
+  const std::vector<QueryVotes> votes = ComputeLiftVotes(s.set, renderer);
+  std::vector<QueryVotes> pooled = votes;
+  PoolVotesByObject(s.set, &pooled);
+  for (size_t i = 0; i < s.gaussians.size(); ++i) {
+    const double c = votes[0].support[i] + votes[1].support[i];
+    const double t = c > 0 ? (votes[0].vote[i] * votes[0].support[i] + votes[1].vote[i] * votes[1].support[i]) / c : 0;
+    for (int q : {0, 1}) {
+      EXPECT_NEAR(pooled[static_cast<size_t>(q)].support[i], c, 1e-4 * (1 + c)) << i;
+      EXPECT_NEAR(pooled[static_cast<size_t>(q)].vote[i], t, 1e-5) << i;
+    }
+    EXPECT_EQ(pooled[2].vote[i], votes[2].vote[i]);
+    EXPECT_EQ(pooled[2].support[i], votes[2].support[i]);
+  }
+}
+
+// The fit's first Adam step moves each logit by lr against the sign of the
+// objective's gradient (checked by central differences of the objective the
+// fit reports), and its objective falls step by step.
+TEST(LiftTest, TheFitDescendsTheRenderedBceAlongItsGradient) {
+  LiftScene s = MakeLiftScene();
+  TrainQuery tq = HalfQuery(s);
+  for (auto& m : tq.masks) {
+    for (size_t p = 0; p < m.size(); ++p) m[p] = static_cast<uint8_t>(p % 7 == 0 ? 128 : m[p]);  // soft pixels
+  }
+  s.set.queries = {tq};
+  ViewRenderer renderer(s.gaussians, s.cameras);
+  renderer.CaptureWeights({0, 1, 2, 3, 4}, size_t{1} << 30);
+  const std::vector<QueryVotes> start = ComputeLiftVotes(s.set, renderer);
+  auto objective_at = [&](const std::vector<float>& logit) {
+    std::vector<QueryVotes> v = start;
+    v[0].logit = logit;
+    return FitLiftLogits(s.set, renderer, 1, 1e-3, &v)[0];
+  };
+  std::vector<QueryVotes> stepped = start;
+  const double lr = 1e-3;
+  FitLiftLogits(s.set, renderer, 1, lr, &stepped);
+  const std::vector<float> base = LiftLogits(start[0]);
+  size_t checked = 0;
+  for (size_t i = 0; i < s.gaussians.size() && checked < 12; ++i) {
+    if (start[0].support[i] < 0.5) continue;
+    const float h = 1e-2f;
+    std::vector<float> plus = base, minus = base;
+    plus[i] += h;
+    minus[i] -= h;
+    const double g = (objective_at(plus) - objective_at(minus)) / (2 * h);
+    if (std::fabs(g) < 1e-5) continue;
+    const double moved = stepped[0].logit[i] - base[i];
+    EXPECT_NEAR(std::fabs(moved), lr, 1e-6) << i;
+    EXPECT_LT(moved * g, 0) << i << " gradient " << g;
+    ++checked;
+  }
+  EXPECT_GE(checked, 6u);
+  std::vector<QueryVotes> fitted = start;
+  const std::vector<double> history = FitLiftLogits(s.set, renderer, 8, 0.1, &fitted);
+  ASSERT_EQ(history.size(), 8u);
+  for (size_t k = 1; k < history.size(); ++k) EXPECT_LT(history[k], history[k - 1]) << k;
+  EXPECT_EQ(fitted[0].logit.size(), s.gaussians.size());
 }
 
 }  // namespace

@@ -459,6 +459,15 @@ TEST_F(TrainStageTest, TheLiftOfExactMasksRendersThemBack) {
   EXPECT_TRUE(RunTrainStage(o).skipped_up_to_date);
   o.force = true;
   EXPECT_FALSE(RunTrainStage(o).skipped_up_to_date);
+
+  // The fitted lift writes its logits, records how it was made and is read back as a field.
+  o.train.lift.fit_steps = 4;
+  RunTrainStage(o);
+  const FieldFiles fitted = ReadField(scene_.ws / "field");
+  EXPECT_EQ(fitted.lift_logit.size(), 5 * scene_.gaussians.size());
+  EXPECT_EQ(fitted.info["lift"]["options"]["fit_steps"], 4);
+  EXPECT_EQ(fitted.info["lift"]["options"]["pool"], "object");
+  EXPECT_GT(TestViewIoU(scene_, "the red chair", "chair"), 0.9);
 }
 
 // Text the lift never saw is answered by the lifted query whose text is

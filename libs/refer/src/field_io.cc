@@ -110,6 +110,10 @@ void WriteField(const fs::path& dir, const FieldFiles& field) {
                 field.lift_support.size() == field.lift_vote.size());
     tensors.push_back({"lift.vote", {nq, static_cast<int64_t>(field.num_gaussians)}, field.lift_vote.data()});
     tensors.push_back({"lift.support", {nq, static_cast<int64_t>(field.num_gaussians)}, field.lift_support.data()});
+    if (!field.lift_logit.empty()) {
+      CARF_ASSERT(field.lift_logit.size() == field.lift_vote.size());
+      tensors.push_back({"lift.logit", {nq, static_cast<int64_t>(field.num_gaussians)}, field.lift_logit.data()});
+    }
   } else {
     const FieldLayout layout = FieldLayout::Build(field.config, field.num_gaussians);
     CARF_ASSERT(field.params.size() == layout.params.total());
@@ -225,6 +229,7 @@ FieldFiles ReadField(const fs::path& dir) {
     }
     field.lift_vote = read("lift.vote", nq * field.num_gaussians);
     field.lift_support = read("lift.support", nq * field.num_gaussians);
+    if (st->Find("lift.logit")) field.lift_logit = read("lift.logit", nq * field.num_gaussians);
     for (size_t i = 0; i < field.lift_vote.size(); ++i) {
       if (field.lift_vote[i] < 0 || field.lift_vote[i] > 1 || field.lift_support[i] < 0) {
         ThrowInput("{}: lift.vote must lie in [0, 1] and lift.support be >= 0 (index {})", st->path().string(), i);

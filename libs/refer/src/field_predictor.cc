@@ -41,10 +41,14 @@ std::unique_ptr<FieldPredictor> FieldPredictor::Load(const Workspace& ws, const 
       const auto from = static_cast<std::ptrdiff_t>(q * n), to = static_cast<std::ptrdiff_t>((q + 1) * n);
       p->lift_[q].vote.assign(p->field_.lift_vote.begin() + from, p->field_.lift_vote.begin() + to);
       p->lift_[q].support.assign(p->field_.lift_support.begin() + from, p->field_.lift_support.begin() + to);
+      if (!p->field_.lift_logit.empty()) {
+        p->lift_[q].logit.assign(p->field_.lift_logit.begin() + from, p->field_.lift_logit.begin() + to);
+      }
     }
     // Held once, per query (Q x N floats twice: 36 MB on the sample).
     std::vector<float>().swap(p->field_.lift_vote);
     std::vector<float>().swap(p->field_.lift_support);
+    std::vector<float>().swap(p->field_.lift_logit);
     return p;
   }
   p->layout_ = std::make_unique<FieldLayout>(FieldLayout::Build(p->field_.config, p->field_.num_gaussians));

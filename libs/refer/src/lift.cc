@@ -16,7 +16,8 @@ double QueryVotes::total_support() const {
   return s;
 }
 
-std::vector<QueryVotes> ComputeLiftVotes(const TrainingSet& set, ViewRenderer& renderer) {
+std::vector<QueryVotes> ComputeLiftVotes(const TrainingSet& set, ViewRenderer& renderer,
+                                         const std::vector<std::vector<float>>* weights) {
   const size_t n = static_cast<size_t>(set.positions.rows());
   const size_t nq = set.queries.size();
   std::vector<QueryVotes> votes(nq);
@@ -51,10 +52,12 @@ std::vector<QueryVotes> ComputeLiftVotes(const TrainingSet& set, ViewRenderer& r
       renderer.Backproject(static_cast<int>(v), images.data(), static_cast<int>(channels), &out);
       CARF_ASSERT(out.size() == n * channels);
       for (size_t c = 0; c < count; ++c) {
-        QueryVotes& qv = votes[masks_here[first + c].first];
+        const auto [q, k] = masks_here[first + c];
+        QueryVotes& qv = votes[q];
+        const float a = weights ? (*weights)[q][k] : 1.0f;
         for (size_t i = 0; i < n; ++i) {
-          qv.support[i] += out[i * channels];
-          qv.vote[i] += out[i * channels + 1 + c];
+          qv.support[i] += a * out[i * channels];
+          qv.vote[i] += a * out[i * channels + 1 + c];
         }
       }
     }
@@ -75,6 +78,7 @@ std::vector<QueryVotes> ComputeLiftVotes(const TrainingSet& set, ViewRenderer& r
 }
 
 std::vector<float> LiftLogits(const QueryVotes& votes) {
+  if (!votes.logit.empty()) return votes.logit;
   std::vector<float> logits(votes.vote.size());
   for (size_t i = 0; i < logits.size(); ++i) {
     logits[i] = votes.support[i] > 0 && votes.vote[i] > kLiftThreshold ? 1.0f : -1.0f;
@@ -146,15 +150,100 @@ void FeaturesFromVotes(const std::vector<VoteTarget>& targets, size_t num_gaussi
   }
 }
 
-void MeasureMaskAgreement(const std::vector<QueryVotes>& votes, ViewRenderer& renderer, TrainingSet* set) {
-  CARF_ASSERT(votes.size() == set->queries.size());
+MaskWeights MaskAgreements(const std::vector<QueryVotes>& votes, const TrainingSet& set, ViewRenderer& renderer) {
+  CARF_ASSERT(votes.size() == set.queries.size());
+  const size_t n = static_cast<size_t>(set.positions.rows());
+  MaskWeights agreement(votes.size());
+  std::vector<std::vector<std::pair<size_t, size_t>>> on_view(set.views.size());
   for (size_t q = 0; q < votes.size(); ++q) {
-    TrainQuery& tq = set->queries[q];
-    tq.agreement.clear();
-    for (size_t k = 0; k < tq.mask_views.size(); ++k) {
-      tq.agreement.push_back(static_cast<float>(LiftMaskAgreement(votes[q], tq.mask_views[k], tq.masks[k], renderer)));
+    agreement[q].assign(set.queries[q].mask_views.size(), 0.0f);
+    for (size_t k = 0; k < set.queries[q].mask_views.size(); ++k) {
+      on_view[static_cast<size_t>(set.queries[q].mask_views[k])].emplace_back(q, k);
     }
   }
+  std::vector<std::vector<float>> logits(votes.size());
+  for (size_t q = 0; q < votes.size(); ++q) {
+    if (!set.queries[q].mask_views.empty()) logits[q] = LiftLogits(votes[q]);
+  }
+  constexpr size_t kChunk = static_cast<size_t>(splat::kMaxChannels);
+  std::vector<float> values, image;
+  for (size_t v = 0; v < set.views.size(); ++v) {
+    const size_t pixels = set.views[v].pixels();
+    for (size_t first = 0; first < on_view[v].size(); first += kChunk) {
+      const size_t count = std::min(kChunk, on_view[v].size() - first);
+      values.resize(n * count);
+      for (size_t c = 0; c < count; ++c) {
+        const std::vector<float>& l = logits[on_view[v][first + c].first];
+        for (size_t i = 0; i < n; ++i) values[i * count + c] = l[i];
+      }
+      renderer.RenderChannels(static_cast<int>(v), values.data(), static_cast<int>(count), &image);
+      CARF_ASSERT(image.size() == pixels * count);
+      for (size_t c = 0; c < count; ++c) {
+        const auto [q, k] = on_view[v][first + c];
+        const std::vector<uint8_t>& mask = set.queries[q].masks[k];
+        const float* plane = image.data() + c * pixels;
+        size_t inter = 0, uni = 0;
+        for (size_t p = 0; p < pixels; ++p) {
+          const bool a = plane[p] > 0, b = mask[p] >= 128;
+          inter += a && b;
+          uni += a || b;
+        }
+        agreement[q][k] = uni == 0 ? 1.0f : static_cast<float>(static_cast<double>(inter) / static_cast<double>(uni));
+      }
+    }
+  }
+  return agreement;
+}
+
+void MeasureMaskAgreement(const std::vector<QueryVotes>& votes, ViewRenderer& renderer, TrainingSet* set) {
+  MaskWeights agreement = MaskAgreements(votes, *set, renderer);
+  for (size_t q = 0; q < votes.size(); ++q) set->queries[q].agreement = std::move(agreement[q]);
+}
+
+void PoolVotesByObject(const TrainingSet& set, std::vector<QueryVotes>* votes) {
+  CARF_ASSERT(votes->size() == set.queries.size());
+  const size_t n = static_cast<size_t>(set.positions.rows());
+  std::vector<std::vector<size_t>> members(set.objects.size());
+  for (size_t q = 0; q < set.queries.size(); ++q) {
+    if (!set.queries[q].mask_views.empty()) members[static_cast<size_t>(set.queries[q].object)].push_back(q);
+  }
+  std::vector<double> num(n), den(n);
+  for (const std::vector<size_t>& group : members) {
+    if (group.size() < 2) continue;
+    std::fill(num.begin(), num.end(), 0.0);
+    std::fill(den.begin(), den.end(), 0.0);
+    for (size_t q : group) {
+      const QueryVotes& v = (*votes)[q];
+      for (size_t i = 0; i < n; ++i) {
+        num[i] += static_cast<double>(v.vote[i]) * v.support[i];
+        den[i] += v.support[i];
+      }
+    }
+    for (size_t q : group) {
+      QueryVotes& v = (*votes)[q];
+      v.logit.clear();
+      for (size_t i = 0; i < n; ++i) {
+        v.support[i] = static_cast<float>(den[i]);
+        v.vote[i] = den[i] > 0 ? std::clamp(static_cast<float>(num[i] / den[i]), 0.0f, 1.0f) : 0.0f;
+      }
+    }
+  }
+}
+
+std::vector<QueryVotes> Lift(const TrainingSet& set, ViewRenderer& renderer, const LiftOptions& options) {
+  std::vector<QueryVotes> votes = ComputeLiftVotes(set, renderer);
+  for (int round = 0; round < options.revote; ++round) {
+    MaskWeights agreement = MaskAgreements(votes, set, renderer);
+    for (std::vector<float>& a : agreement) {
+      // Votes that agree with none of their masks (they select nothing) have
+      // nothing to say about which mask to trust: every mask keeps weight 1.
+      if (std::all_of(a.begin(), a.end(), [](float x) { return x <= 0; })) std::fill(a.begin(), a.end(), 1.0f);
+    }
+    votes = ComputeLiftVotes(set, renderer, &agreement);
+  }
+  if (options.pool_objects) PoolVotesByObject(set, &votes);
+  if (options.fit_steps > 0) FitLiftLogits(set, renderer, options.fit_steps, options.fit_lr, &votes);
+  return votes;
 }
 
 const VoteTarget* VoteViews::Target(int view) const {

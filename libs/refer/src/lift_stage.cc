@@ -57,7 +57,8 @@ TrainStageResult RunLiftStage(const TrainStageOptions& options) {
   result.skipped_queries = data.skipped_queries;
   result.field_dir = ws.Path("field");
 
-  const json flags = {{"method", "lift"}, {"max_side", options.train.max_side}};
+  options.train.lift.Check();
+  const json flags = {{"method", "lift"}, {"max_side", options.train.max_side}, {"lift", options.train.lift.ToJson()}};
   ReportStageCheck(options.check, kTrainStageName, options.force,
                    OutOfDateOrMissing(ws, kTrainStageName, in.inputs, flags, ws.Path("field/config.json")));
   if (!options.force && ws.IsUpToDate(kTrainStageName, in.inputs, flags) &&
@@ -68,7 +69,13 @@ TrainStageResult RunLiftStage(const TrainStageOptions& options) {
 
   const double load_seconds = elapsed();
   ViewRenderer renderer(data.gaussians, data.cameras, options.device);
-  const std::vector<QueryVotes> votes = ComputeLiftVotes(data.set, renderer);
+  // The fit and the re-votes render every masked view repeatedly: captured weights when they fit.
+  if (options.train.lift.revote > 0 || options.train.lift.fit_steps > 0) {
+    std::vector<int> views(data.set.views.size());
+    for (size_t v = 0; v < views.size(); ++v) views[v] = static_cast<int>(v);
+    renderer.CaptureWeights(views, CacheBudgetBytes(options.cache_mb));
+  }
+  const std::vector<QueryVotes> votes = Lift(data.set, renderer, options.train.lift);
   const std::vector<size_t> kept = SupportedQueries(data.set, votes, &result.unsupported_queries);
   if (kept.empty()) {
     ThrowInput("{}: no query has lifted votes (no masked training view sees a Gaussian); nothing to write",
@@ -87,6 +94,7 @@ TrainStageResult RunLiftStage(const TrainStageOptions& options) {
   for (size_t q : kept) {
     field.lift_vote.insert(field.lift_vote.end(), votes[q].vote.begin(), votes[q].vote.end());
     field.lift_support.insert(field.lift_support.end(), votes[q].support.begin(), votes[q].support.end());
+    if (!votes[q].logit.empty()) field.lift_logit.insert(field.lift_logit.end(), votes[q].logit.begin(), votes[q].logit.end());
     size_t count = 0;
     for (float l : LiftLogits(votes[q])) count += l > 0;
     selected[data.set.queries[q].id] = count;
@@ -95,6 +103,7 @@ TrainStageResult RunLiftStage(const TrainStageOptions& options) {
                         {"seconds", lift_seconds},
                         {"selected_gaussians", selected},
                         {"unsupported_queries", result.unsupported_queries},
+                        {"options", options.train.lift.ToJson()},
                         {"max_side", options.train.max_side}};
   Workspace::Staging staging = ws.MakeStaging(kTrainStageName);
   WriteField(staging.Path("field"), field);

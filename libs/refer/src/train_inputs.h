@@ -32,6 +32,9 @@ TrainInputs LoadTrainInputs(const TrainStageOptions& options, bool need_pairs);
 // split and inputs.
 nlohmann::json BaseFieldInfo(const TrainInputs& in, const std::vector<size_t>& queries);
 
+// The weight cache's budget: cache_mb MiB, or (< 0) a quarter of physical memory.
+size_t CacheBudgetBytes(double cache_mb);
+
 // carf_train --method lift (lift_stage.cc).
 TrainStageResult RunLiftStage(const TrainStageOptions& options);
 

@@ -60,10 +60,21 @@ void TrainOptions::Check() const {
   }
   if (!(lambda_vote >= 0) || !std::isfinite(lambda_vote)) ThrowInput("--lambda-vote must be finite and >= 0");
   if (!(ema_decay >= 0 && ema_decay < 1)) ThrowInput("--ema must be in [0, 1) (got {})", ema_decay);
+  lift.Check();
+}
+
+void LiftOptions::Check() const {
+  if (revote < 0) ThrowInput("--lift-revote must be >= 0");
+  if (fit_steps < 0) ThrowInput("--lift-fit must be >= 0");
+  if (!(fit_lr > 0) || !std::isfinite(fit_lr)) ThrowInput("--lift-fit-lr must be finite and > 0");
+}
+
+nlohmann::json LiftOptions::ToJson() const {
+  return {{"revote", revote}, {"pool", pool_objects ? "object" : "query"}, {"fit_steps", fit_steps}, {"fit_lr", fit_lr}};
 }
 
 nlohmann::json TrainOptions::ToJson() const {
-  return {{"steps", steps},         {"views", views},  {"queries_per_step", queries_per_step},           {"pair_weight", pair_weight},
+  nlohmann::json j = {{"steps", steps},         {"views", views},  {"queries_per_step", queries_per_step},           {"pair_weight", pair_weight},
           {"lambda_2view", lambda_2view}, {"lambda_con", lambda_con}, {"lr_field", lr_field}, {"lr_features", features_lr()},
           {"lr_warmup", lr_warmup}, {"warm_start_steps", warm_start_steps}, {"lambda_vote", lambda_vote}, {"vote_balance", vote_balance},
           {"view_agreement", view_agreement}, {"ema_decay", ema_decay}, {"pool_votes", pool_votes}, {"init_features", features_from_votes ? "votes" : "zero"},
@@ -71,6 +82,8 @@ nlohmann::json TrainOptions::ToJson() const {
           {"tau", tau},             {"tau_decay", tau_decay},   {"tau_every", tau_every},
           {"tau_floor", tau_floor}, {"min_overlap", min_overlap}, {"max_side", max_side},
           {"seed", seed}};
+  if (uses_votes()) j["lift"] = lift.ToJson();  // the votes the vote terms use
+  return j;
 }
 
 }  // namespace carf::refer

@@ -75,7 +75,7 @@ struct StepRunner {
 // targets, and with view_agreement each mask's agreement with them).
 void AddVotes(const TrainOptions& options, ViewRenderer& renderer, TrainingSet* set) {
   const auto start = std::chrono::steady_clock::now();
-  const std::vector<QueryVotes> votes = ComputeLiftVotes(*set, renderer);
+  const std::vector<QueryVotes> votes = Lift(*set, renderer, options.lift);
   set->votes = MakeVoteTargets(votes, options.vote_balance);
   for (size_t q = 0; q < set->queries.size(); ++q) {
     if (!set->queries[q].mask_views.empty() && set->votes[q].ids.empty()) {

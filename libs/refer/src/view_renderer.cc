@@ -88,4 +88,17 @@ void ViewRenderer::Backproject(int view, const float* images, int channels, std:
   out->swap(grads.features);
 }
 
+void ViewRenderer::RenderChannels(int view, const float* values, int channels, std::vector<float>* image) {
+  CARF_ASSERT(channels >= 1 && channels <= 32);
+  if (const auto& w = weights_[static_cast<size_t>(view)]) {
+    splat::RenderWithWeights(*w, values, channels, image);
+    return;
+  }
+  const splat::RasterInputs<float> inputs = splat::FeatureInputs(*gaussians_, values, channels);
+  splat::RasterContext<float> context;
+  splat::RasterOutput<float> output;
+  splat::RasterizeForward(inputs, cameras_[static_cast<size_t>(view)], options_, &context, &output);
+  image->swap(output.image);
+}
+
 }  // namespace carf::refer

@@ -10,7 +10,7 @@
 // A lift (carf_train --method lift, lift.h) has "method": "lift" in
 // config.json, no "model", and in field.safetensors lift.vote and
 // lift.support (Q x N, the queries in config.json's order) beside the
-// statistics.
+// statistics, and lift.logit (Q x N) when the lift was fitted (--lift-fit).
 // The safetensors file is standard, so the weights load in any framework.
 //
 // Checkpoint layout (little-endian): "CARFFCK1", u32 version (2), i64 step,
@@ -48,6 +48,7 @@ struct FieldFiles {
   size_t num_gaussians = 0;
   AlignedVector<float> params;  // layout order (empty for a lift)
   std::vector<float> lift_vote, lift_support;  // a lift: Q x N, per query of info["queries"]
+  std::vector<float> lift_logit;               // a fitted lift: Q x N (else empty)
   CameraStats camera_stats;
   PositionNormalisation positions;
   nlohmann::json info = nlohmann::json::object();  // text model, queries, training, inputs

@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "carf/refer/train_options.h"
 #include "carf/refer/trainer.h"
 #include "carf/refer/view_renderer.h"
 
@@ -32,6 +33,7 @@ inline constexpr float kLiftThreshold = 0.5f;
 struct QueryVotes {
   std::vector<float> vote;     // N, t_i in [0, 1]
   std::vector<float> support;  // N, c_i >= 0 (pixels' worth of weight)
+  std::vector<float> logit;    // N, fitted logits (FitLiftLogits); empty: the label rule's +-1
   double total_support() const;
 };
 
@@ -39,12 +41,47 @@ struct QueryVotes {
 // masks gets all zeros), from one back-projection per training view with all
 // the view's masks as channels. `renderer` serves set.views (captured weights
 // or the rasterizer). Error naming the query when a vote is not finite.
-std::vector<QueryVotes> ComputeLiftVotes(const TrainingSet& set, ViewRenderer& renderer);
+// With `weights`, each mask's terms are scaled by its weight.
+std::vector<QueryVotes> ComputeLiftVotes(const TrainingSet& set, ViewRenderer& renderer,
+                                         const std::vector<std::vector<float>>* weights = nullptr);
 
-// The lift's per-Gaussian logit: +1 for the object (t > threshold), -1 for
-// the rest; rendered, a pixel is the object where the object's Gaussians carry
-// more weight than the others.
+// The lift's per-Gaussian logit: the fitted logits when there are some, else
+// +1 for the object (t > threshold) and -1 for the rest; rendered, a pixel is
+// the object where the object's Gaussians carry more weight than the others.
 std::vector<float> LiftLogits(const QueryVotes& votes);
+
+// Per query, a weight per mask (parallel to its mask_views).
+using MaskWeights = std::vector<std::vector<float>>;
+
+// The lift as configured (LiftOptions, train_options.h): the votes; then
+// `revote` rounds of the votes again with each mask weighted by its agreement
+// with the last round's (MaskAgreements: a mask on a distractor, or one that
+// missed the object, agrees little and counts little); the queries of one
+// object pooled (PoolVotesByObject); the fit (FitLiftLogits).
+std::vector<QueryVotes> Lift(const TrainingSet& set, ViewRenderer& renderer, const LiftOptions& options);
+
+// Per query and mask, LiftMaskAgreement of the votes, every query masked on a
+// view rendered together.
+MaskWeights MaskAgreements(const std::vector<QueryVotes>& votes, const TrainingSet& set, ViewRenderer& renderer);
+
+// The queries of one object (TrainQuery::object) take the votes of all their
+// masks together: t = sum of their w M over the sum of their w, c the sum of
+// their supports. Phrasings of an object then answer alike, and a phrasing
+// whose segmenter failed borrows the evidence of the others.
+void PoolVotesByObject(const TrainingSet& set, std::vector<QueryVotes>* votes);
+
+// The fit of the lift (--lift-fit): starting from the label rule's +-1, each
+// query's per-Gaussian logits m are moved by Adam to lower the mean over its
+// masked views of the pixels' BCE between the rendered logit
+// sum_i w_i(p) m_i and the pseudo mask. For one query that objective is
+// convex in m (a BCE of a linear map): a Gaussian whose weight straddles the
+// mask's edge gets the share that reproduces the edge, which +-1 cannot. It
+// also follows the masks' errors: docs/refer.md has the measurements (it
+// helps with clean masks, not with the sample's pseudo masks). Gaussians no
+// masked view sees keep -1. Fills every supported query's `logit`; returns
+// the objective before each step.
+std::vector<double> FitLiftLogits(const TrainingSet& set, ViewRenderer& renderer, int steps, double lr,
+                                  std::vector<QueryVotes>* votes);
 
 // The intersection over union of the lift's render in `view` (logit >= 0 on
 // covered pixels) with the query's pseudo mask there (>= 128): how well the

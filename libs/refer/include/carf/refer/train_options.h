@@ -8,6 +8,22 @@
 
 namespace carf::refer {
 
+// How the pseudo masks are lifted onto the Gaussians (lift.h): the result of
+// --method lift, and the votes behind the field's vote terms.
+struct LiftOptions {
+  // Rounds of re-voting: each mask weighted by the IoU of its view's mask with
+  // the last votes' render there (0: FlashSplat's single vote).
+  int revote = 1;
+  // The queries of one object (queries.txt's third column) share their masks'
+  // evidence: one vote per object (false: per query, FlashSplat's).
+  bool pool_objects = true;
+  int fit_steps = 0;     // Adam steps fitting the logits to the renders (FitLiftLogits); 0: +-1
+  double fit_lr = 0.1;   // the fit's step, in logit units
+  // InputError naming the flag.
+  void Check() const;
+  nlohmann::json ToJson() const;
+};
+
 struct TrainOptions {
   int64_t steps = 30000;
   int views = 2;               // GCLA views per step (1 = single-view ReferSplat)
@@ -53,6 +69,7 @@ struct TrainOptions {
   double min_overlap = 0.3;    // pairs below this covisibility overlap are not GCLA partners
   int max_side = 0;            // longest side of the training renders (0 = the undistorted size)
   uint64_t seed = 0;
+  LiftOptions lift;            // the votes of the vote terms (used when uses_votes())
 
   static TrainOptions Paper() { return {}; }
   // Small scenes on a CPU: see docs/refer.md for the measurements behind it.

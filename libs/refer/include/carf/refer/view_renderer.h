@@ -41,6 +41,9 @@ class ViewRenderer : public LogitRenderer<float> {
   // for several images at once (the lift's votes, lift.h). Independent of
   // Render/Backward's state.
   void Backproject(int view, const float* images, int channels, std::vector<float>* out);
+  // image (C x pixels, resized) = the render of `values` (N x C, 1 <= C <= 32):
+  // several channels of one view at once. Independent of Render/Backward's state.
+  void RenderChannels(int view, const float* values, int channels, std::vector<float>* image);
 
  private:
   const splat::GaussianSet* gaussians_;
