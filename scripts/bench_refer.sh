@@ -2,8 +2,11 @@
 # Benchmark of the referring field (carf_train / carf_query, docs/refer.md) on
 # the sample scene: prints a table and writes docs/bench/refer.json.
 #
-#   0. the lift (carf_train --method lift, the training-free baseline every
-#      table carries): wall time and test-view mIoU;
+#   0. the vote (carf_train --method lift --lift-revote 0 --lift-pool query:
+#      FlashSplat's single vote per query) and the lift with its defaults (the
+#      re-vote weighted by each mask's agreement, phrasings of one object
+#      pooled): the training-free baselines every table carries; wall time and
+#      test-view mIoU;
 #   1. the --preset quick field: wall time, peak RSS, steps/s, and its test-view
 #      mIoU beside the lift's and the pseudo masks' on the training views (all
 #      against the scene's ground truth, carf_eval);
@@ -45,6 +48,9 @@ rate() {  # the last row's steps_per_s, found by the header's name
 }
 
 miou() { python3 -c "import json; print(round(json.load(open('$1/summary.json'))['field']['miou_queries'], 4))"; }
+read -r v_secs v_rss <<< "$(run vote --method lift --lift-revote 0 --lift-pool query)"
+"$bin/carf_eval" -w "$work/ws" --ground-truth "$gt" --out "$work/eval_vote" -q > /dev/null
+vote_miou="$(miou "$work/eval_vote")"
 read -r l_secs l_rss <<< "$(run lift --method lift)"
 "$bin/carf_eval" -w "$work/ws" --ground-truth "$gt" --out "$work/eval_lift" -q > /dev/null
 lift_miou="$(miou "$work/eval_lift")"
@@ -62,19 +68,21 @@ r_rate="$(rate)"
 gaussians="$(python3 -c "import json; print(json.load(open('$work/ws/field/config.json'))['num_gaussians'])")"
 
 printf '%-34s %10s %10s %10s %10s\n' run steps seconds "steps/s" "RSS MB"
+printf '%-34s %10s %10s %10s %10s\n' "vote (revote 0, per query)" "-" "$v_secs" "-" "$v_rss"
 printf '%-34s %10s %10s %10s %10s\n' "lift (--method lift)" "-" "$l_secs" "-" "$l_rss"
 printf '%-34s %10s %10s %10s %10s\n' "quick preset" "$q_steps" "$q_secs" "$q_rate" "$q_rss"
 printf '%-34s %10s %10s %10s %10s\n' "captured weights" "$steps" "$c_secs" "$c_rate" "$c_rss"
 printf '%-34s %10s %10s %10s %10s\n' "re-rasterising (--cache-mb 0)" "$steps" "$r_secs" "$r_rate" "$r_rss"
 profile="$(grep -h "time per step" "$work/quick.out" | sed 's/^ *time per step: //' || true)"
 echo "quick preset, time per step: $profile"
-echo "test-view mIoU: lift $lift_miou, quick field $field_miou, pseudo masks $pseudo_miou"
+echo "test-view mIoU: vote $vote_miou, lift $lift_miou, quick field $field_miou, pseudo masks $pseudo_miou"
 echo
 cat "$work/scores.txt"
 python3 - "$out" <<PY
 import csv, json, sys
 doc = {
   "scene": "sample_data/tabletop", "gaussians": $gaussians, "machine_cores": $(nproc),
+  "vote": {"seconds": $v_secs, "peak_rss_mb": $v_rss, "test_miou": $vote_miou, "args": "--method lift --lift-revote 0 --lift-pool query"},
   "lift": {"seconds": $l_secs, "peak_rss_mb": $l_rss, "test_miou": $lift_miou},
   "quick": {"steps": $q_steps, "seconds": $q_secs, "steps_per_s": $q_rate, "peak_rss_mb": $q_rss,
             "args": "${QUICK_ARGS:-}", "step_profile": "$profile", "field_test_miou": $field_miou, "pseudo_train_miou": $pseudo_miou},
@@ -82,6 +90,7 @@ doc = {
               "captured_weights": {"seconds": $c_secs, "steps_per_s": $c_rate, "peak_rss_mb": $c_rss},
               "rerasterising": {"seconds": $r_secs, "steps_per_s": $r_rate, "peak_rss_mb": $r_rss}},
   "targets": {"miou_at_least_0.90": $field_miou >= 0.90, "field_above_lift_plus_0.02": $field_miou >= $lift_miou + 0.02,
+              "field_above_vote_plus_0.02": $field_miou >= $vote_miou + 0.02,
               "field_above_pseudo": $field_miou > $pseudo_miou},
   "per_query": {r["query"]: {"object": r["object"], "miou": float(r["miou"]), "views": int(r["views"])}
                 for r in csv.DictReader(open("$work/eval/per_query.csv")) if r["miou"]},

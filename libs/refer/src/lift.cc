@@ -16,6 +16,15 @@ double QueryVotes::total_support() const {
   return s;
 }
 
+std::vector<std::vector<std::pair<size_t, size_t>>> MasksByView(const TrainingSet& set) {
+  std::vector<std::vector<std::pair<size_t, size_t>>> on_view(set.views.size());
+  for (size_t q = 0; q < set.queries.size(); ++q) {
+    const TrainQuery& tq = set.queries[q];
+    for (size_t k = 0; k < tq.mask_views.size(); ++k) on_view[static_cast<size_t>(tq.mask_views[k])].emplace_back(q, k);
+  }
+  return on_view;
+}
+
 std::vector<QueryVotes> ComputeLiftVotes(const TrainingSet& set, ViewRenderer& renderer,
                                          const std::vector<std::vector<float>>* weights) {
   const size_t n = static_cast<size_t>(set.positions.rows());
@@ -25,12 +34,7 @@ std::vector<QueryVotes> ComputeLiftVotes(const TrainingSet& set, ViewRenderer& r
     v.vote.assign(n, 0.0f);     // holds sum w M until the division below
     v.support.assign(n, 0.0f);
   }
-  // Per view, the masks that fall on it: (query, index into its masks).
-  std::vector<std::vector<std::pair<size_t, size_t>>> on_view(set.views.size());
-  for (size_t q = 0; q < nq; ++q) {
-    const TrainQuery& tq = set.queries[q];
-    for (size_t k = 0; k < tq.mask_views.size(); ++k) on_view[static_cast<size_t>(tq.mask_views[k])].emplace_back(q, k);
-  }
+  const auto on_view = MasksByView(set);
   // One back-projection per view and chunk of masks: channel 0 all ones (the
   // support, shared by every query masked here), then the masks.
   constexpr size_t kMasksPerChunk = static_cast<size_t>(splat::kMaxChannels) - 1;
@@ -154,13 +158,8 @@ MaskWeights MaskAgreements(const std::vector<QueryVotes>& votes, const TrainingS
   CARF_ASSERT(votes.size() == set.queries.size());
   const size_t n = static_cast<size_t>(set.positions.rows());
   MaskWeights agreement(votes.size());
-  std::vector<std::vector<std::pair<size_t, size_t>>> on_view(set.views.size());
-  for (size_t q = 0; q < votes.size(); ++q) {
-    agreement[q].assign(set.queries[q].mask_views.size(), 0.0f);
-    for (size_t k = 0; k < set.queries[q].mask_views.size(); ++k) {
-      on_view[static_cast<size_t>(set.queries[q].mask_views[k])].emplace_back(q, k);
-    }
-  }
+  const auto on_view = MasksByView(set);
+  for (size_t q = 0; q < votes.size(); ++q) agreement[q].assign(set.queries[q].mask_views.size(), 0.0f);
   std::vector<std::vector<float>> logits(votes.size());
   for (size_t q = 0; q < votes.size(); ++q) {
     if (!set.queries[q].mask_views.empty()) logits[q] = LiftLogits(votes[q]);

@@ -25,15 +25,15 @@ std::vector<double> FitLiftLogits(const TrainingSet& set, ViewRenderer& renderer
   CARF_ASSERT(votes->size() == nq);
   std::vector<double> history;
   if (steps <= 0) return history;
-  // The queries to fit and, per view, the masks on it (query, index into its masks).
-  std::vector<std::vector<std::pair<size_t, size_t>>> on_view(set.views.size());
+  // The queries to fit (masked, with support) start from the label rule.
+  std::vector<std::vector<std::pair<size_t, size_t>>> on_view = MasksByView(set);
   for (size_t q = 0; q < nq; ++q) {
     QueryVotes& v = (*votes)[q];
-    if (set.queries[q].mask_views.empty() || v.total_support() <= 0) continue;
-    v.logit = LiftLogits(v);
-    for (size_t k = 0; k < set.queries[q].mask_views.size(); ++k) {
-      on_view[static_cast<size_t>(set.queries[q].mask_views[k])].emplace_back(q, k);
-    }
+    if (!set.queries[q].mask_views.empty() && v.total_support() > 0) v.logit = LiftLogits(v);
+  }
+  for (auto& here : on_view) {
+    here.erase(std::remove_if(here.begin(), here.end(), [&](const auto& m) { return (*votes)[m.first].logit.empty(); }),
+               here.end());
   }
   std::vector<std::vector<float>> grad(nq), m1(nq), m2(nq);
   for (size_t q = 0; q < nq; ++q) {

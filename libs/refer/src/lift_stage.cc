@@ -69,8 +69,11 @@ TrainStageResult RunLiftStage(const TrainStageOptions& options) {
 
   const double load_seconds = elapsed();
   ViewRenderer renderer(data.gaussians, data.cameras, options.device);
-  // The fit and the re-votes render every masked view repeatedly: captured weights when they fit.
-  if (options.train.lift.revote > 0 || options.train.lift.fit_steps > 0) {
+  // The fit and the re-votes render every masked view repeatedly: captured
+  // weights when they fit (captured from CPU passes only; on the GPU the
+  // rasterizer serves every pass).
+  const bool renders_again = options.train.lift.revote > 0 || options.train.lift.fit_steps > 0;
+  if (renders_again && options.device == splat::RasterDevice::kCpu) {
     std::vector<int> views(data.set.views.size());
     for (size_t v = 0; v < views.size(); ++v) views[v] = static_cast<int>(v);
     renderer.CaptureWeights(views, CacheBudgetBytes(options.cache_mb));

@@ -53,6 +53,10 @@ std::vector<float> LiftLogits(const QueryVotes& votes);
 // Per query, a weight per mask (parallel to its mask_views).
 using MaskWeights = std::vector<std::vector<float>>;
 
+// Per training view, the masks on it as (query, index into its masks): what
+// one pass over the views renders or back-projects together.
+std::vector<std::vector<std::pair<size_t, size_t>>> MasksByView(const TrainingSet& set);
+
 // The lift as configured (LiftOptions, train_options.h): the votes; then
 // `revote` rounds of the votes again with each mask weighted by its agreement
 // with the last round's (MaskAgreements: a mask on a distractor, or one that
