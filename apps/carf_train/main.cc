@@ -42,7 +42,7 @@ int RunTrain(int argc, char** argv) {
   Override<int> views, max_side, queries_per_step;
   Override<double> pair_weight, lambda_2view, lambda_con, min_overlap, lr_field, lr_text, lr_camera, lr_final,
       lr_features, lambda_vote, ema;
-  Override<bool> view_agreement, pool_votes, vote_balance;
+  Override<bool> view_agreement, pool_votes, vote_balance, text_standardise;
   Override<uint64_t> seed;
   carf::refer::LiftOptions lift;
   std::string lift_pool = "object";
@@ -53,7 +53,7 @@ int RunTrain(int argc, char** argv) {
       ->check(CLI::IsMember({"field", "lift"}))
       ->capture_default_str();
   app.add_option("--preset", preset, "quick (150 steps of 8 queries at lr 1e-2, features from the lifted votes, contrastive pool sized by them, "
-                 "lambda_con 0.1, weights averaged: for CPUs and small scenes) or paper (30000 steps of one query)")
+                 "lambda_con 0.1, weights averaged, word states standardised: for CPUs and small scenes) or paper (30000 steps of one query)")
       ->check(CLI::IsMember({"quick", "paper"}))
       ->capture_default_str();
   steps.Add(app, "--steps", "Training steps (paper 30000, quick 150)");
@@ -103,6 +103,9 @@ int RunTrain(int argc, char** argv) {
   max_side.Add(app, "--max-side", "Longest side of the training renders, 0 = the undistorted size (default 0)");
   seed.Add(app, "--seed", "Random seed (default 0)");
   CLI::Option* no_cam_option = app.add_flag("--no-cam", no_cam, "No camera conditioning (CAM off)");
+  text_standardise.Add(app, "--text-standardise",
+                       "Standardise the word states per dimension by the training queries' words (true/false; "
+                       "quick true, paper false: as they are)");
   CLI::Option* text_mean_option =
       app.add_flag("--text-mean", text_mean, "The logit's text direction is the words' mean embedding (the paper: their sum)");
   CLI::Option* scaled_option = app.add_flag(
@@ -145,7 +148,7 @@ int RunTrain(int argc, char** argv) {
         {"--view-agreement", view_agreement.given()}, {"--ema", ema.given()}, {"--pool-votes", pool_votes.given()},
         {"--vote-balance", vote_balance.given()},
         {"--init-features", init_option->count() > 0},
-        {"--text-mean", text_mean_option->count() > 0}, {"--scaled-softmax", scaled_option->count() > 0},
+        {"--text-mean", text_mean_option->count() > 0}, {"--text-standardise", text_standardise.given()}, {"--scaled-softmax", scaled_option->count() > 0},
         {"--logit-scale", logit_scale_option->count() > 0},
         {"--no-cam", no_cam_option->count() > 0}, {"--cam-fusion", fusion_option->count() > 0},
         {"--selection", selection_option->count() > 0}, {"--resume", resume}};
@@ -187,6 +190,8 @@ int RunTrain(int argc, char** argv) {
   options.model.cam_fusion = no_cam ? carf::refer::CamFusion::kNone : carf::refer::ParseCamFusion(fusion);
   options.model.selection = carf::refer::ParseSelection(selection);
   options.model.text_mean = text_mean;
+  options.model.text_standardise = preset == "quick";  // a model switch, so the preset sets it here
+  text_standardise.ApplyTo(&options.model.text_standardise);
   options.model.scaled_softmax = scaled_softmax;
   options.model.logit_scale = logit_scale;
   options.test_views_file = test_views;

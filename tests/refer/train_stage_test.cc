@@ -17,6 +17,7 @@
 #include "carf/refer/field_predictor.h"
 #include "carf/refer/query.h"
 #include "carf/refer/train_stage.h"
+#include "carf/refer/training_data.h"
 #include "carf/refer/view_renderer.h"
 #include "carf/splat/ply_io.h"
 #include "testing/test_util.h"
@@ -496,6 +497,62 @@ TEST_F(TrainStageTest, TheLiftAnswersUnseenTextWithTheClosestLiftedQuery) {
   q.texts = {predictor->field().info["queries"][answer]["text"].get<std::string>()};
   const QueryResult trained = RunQuery(q);
   for (size_t v = 0; v < 2; ++v) EXPECT_EQ(unseen.rows[v].mask.pixels, trained.rows[v].mask.pixels) << v;
+}
+
+// --text-standardise: the field records the training words' statistics, and
+// a query's logits are the model's on the words standardised by them (the
+// predictor applies what the trainer did).
+TEST_F(TrainStageTest, StandardisedWordsAreRecordedAndAppliedToQueries) {
+  TrainStageOptions o = SmallRun(scene_, 3);
+  o.model.text_standardise = true;
+  RunTrainStage(o);
+  const Workspace ws = Workspace::Open(scene_.ws, Workspace::Mode::kReadOnly);
+  auto predictor = FieldPredictor::Load(ws, scene_.text_model);
+  const FieldFiles& field = predictor->field();
+  EXPECT_TRUE(field.config.text_standardise);
+  const size_t h = static_cast<size_t>(field.config.text_hidden);
+  ASSERT_EQ(field.text_stats.mean.size(), h);
+  ASSERT_EQ(field.text_stats.scale.size(), h);
+
+  // The statistics are the training queries' words' own: standardised by them,
+  // every dimension has mean 0 and (where it varies) unit variance.
+  TrainDataOptions d;
+  d.need_pairs = false;
+  d.test_views = field.info["split"]["test_views"].get<std::vector<std::string>>();
+  TrainingData data = LoadTrainingData(ws, d, predictor->encoder());
+  StandardiseWords(field.text_stats, &data.set);
+  Eigen::ArrayXd sum = Eigen::ArrayXd::Zero(static_cast<Eigen::Index>(h)), sq = sum;
+  double rows = 0;
+  for (const TrainQuery& q : data.set.queries) {
+    if (q.mask_views.empty()) continue;
+    for (Eigen::Index r = 0; r < q.words.rows(); ++r) {
+      const Eigen::ArrayXd x = q.words.row(r).transpose().cast<double>().array();
+      sum += x;
+      sq += x * x;
+      rows += 1;
+    }
+  }
+  EXPECT_LT((sum / rows).abs().maxCoeff(), 1e-4);
+  EXPECT_NEAR((sq / rows).maxCoeff(), 1.0, 1e-3);
+
+  // A query's logits: the model's on the standardised words, not on the raw ones.
+  const FieldLayout layout = FieldLayout::Build(field.config, field.num_gaussians);
+  FieldObjective<float> model(layout);
+  const Mat<float> positions = NormalisedPositions(predictor->gaussians(), field.positions);
+  Mat<float> words = WordStates(predictor->encoder(), {}, "the red chair");
+  const Mat<float> raw = words;
+  StandardiseWords(field.text_stats, &words);
+  const std::vector<RowVec<float>> mean_camera = {RowVec<float>::Zero(kCameraDescriptorSize)};
+  const std::vector<float> expected = model.Logits(field.params.data(), positions, words, mean_camera).front();
+  const std::vector<float> unstandardised = model.Logits(field.params.data(), positions, raw, mean_camera).front();
+  const std::vector<float> got = predictor->MeanCameraLogits("the red chair");
+  ASSERT_EQ(got.size(), expected.size());
+  double differs = 0;
+  for (size_t i = 0; i < got.size(); ++i) {
+    EXPECT_NEAR(got[i], expected[i], 1e-5 * (1 + std::fabs(expected[i]))) << i;
+    differs = std::max(differs, static_cast<double>(std::fabs(unstandardised[i] - expected[i])));
+  }
+  EXPECT_GT(differs, 1e-3);
 }
 
 // No Gaussian visible in any masked view: nothing to lift, exit 2, nothing written.

@@ -57,7 +57,8 @@ nlohmann::json FieldConfig::ToJson() const {
           {"contrastive_temperature", contrastive_temperature},
           {"text_mean", text_mean},
           {"scaled_softmax", scaled_softmax},
-          {"logit_scale", logit_scale}};
+          {"logit_scale", logit_scale},
+          {"text_standardise", text_standardise}};
 }
 
 FieldConfig FieldConfig::FromJson(const nlohmann::json& j, const std::string& source) {
@@ -77,6 +78,7 @@ FieldConfig FieldConfig::FromJson(const nlohmann::json& j, const std::string& so
     c.text_mean = j.value("text_mean", false);  // absent in fields written before the switches
     c.scaled_softmax = j.value("scaled_softmax", false);
     c.logit_scale = j.value("logit_scale", false);
+    c.text_standardise = j.value("text_standardise", false);
     c.Check();
   } catch (const nlohmann::json::exception& e) {
     ThrowInput("{}: bad field config: {}", source, e.what());

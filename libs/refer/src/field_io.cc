@@ -128,6 +128,12 @@ void WriteField(const fs::path& dir, const FieldFiles& field) {
   tensors.push_back({"camera_stats.scale", {kCameraDescriptorSize}, scale.data()});
   tensors.push_back({"positions.center", {3}, field.positions.center.data()});
   tensors.push_back({"positions.scale", {1}, &field.positions.scale});
+  if (!field.text_stats.empty()) {
+    CARF_ASSERT(field.text_stats.scale.size() == field.text_stats.mean.size());
+    const int64_t h = static_cast<int64_t>(field.text_stats.mean.size());
+    tensors.push_back({"text_stats.mean", {h}, field.text_stats.mean.data()});
+    tensors.push_back({"text_stats.scale", {h}, field.text_stats.scale.data()});
+  }
   WriteSafetensors(dir / kFieldWeightsFile, tensors);
   json config = field.info;
   config["format"] = "carf-field";
@@ -259,6 +265,14 @@ FieldFiles ReadField(const fs::path& dir) {
   field.positions.center = {center[0], center[1], center[2]};
   field.positions.scale = pscale[0];
   if (!(field.positions.scale > 0)) ThrowInput("{}: positions.scale must be positive", st->path().string());
+  if (!field.lift && field.config.text_standardise) {
+    const size_t h = static_cast<size_t>(field.config.text_hidden);
+    field.text_stats.mean = read("text_stats.mean", h);
+    field.text_stats.scale = read("text_stats.scale", h);
+    for (float x : field.text_stats.scale) {
+      if (!(x > 0)) ThrowInput("{}: text_stats.scale must be positive", st->path().string());
+    }
+  }
   return field;
 }
 

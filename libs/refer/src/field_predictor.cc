@@ -117,7 +117,8 @@ std::vector<std::vector<float>> FieldPredictor::LogitsFor(const std::string& tex
     const std::vector<float> logits = LiftLogits(lift_[LiftQueryFor(text)]);
     return std::vector<std::vector<float>>(std::max<size_t>(cameras.size(), 1), logits);
   }
-  const Mat<float> words = WordStates(*encoder_, {}, text);
+  Mat<float> words = WordStates(*encoder_, {}, text);
+  StandardiseWords(field_.text_stats, &words);
   return model_->Logits(field_.params.data(), positions_, words, cameras);
 }
 

@@ -235,6 +235,8 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   FieldConfig config = options.model;
   config.text_hidden = encoder->hidden_size();
   const FieldLayout layout = FieldLayout::Build(config, data.gaussians.size());
+  const TextStats text_stats = config.text_standardise ? TextStatsOf(data.set) : TextStats{};
+  StandardiseWords(text_stats, &data.set);
 
   TrainStageResult result;
   result.num_gaussians = data.gaussians.size();
@@ -389,6 +391,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   field.params = state.average.empty() ? state.params : state.average;
   field.camera_stats = data.camera_stats;
   field.positions = data.positions;
+  field.text_stats = text_stats;
   std::vector<size_t> all(data.set.queries.size());
   std::iota(all.begin(), all.end(), size_t{0});
   field.info = BaseFieldInfo(in, all);

@@ -251,4 +251,48 @@ TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& optio
   return data;
 }
 
+TextStats TextStatsOf(const TrainingSet& set) {
+  TextStats stats;
+  Eigen::Index h = 0;
+  for (const TrainQuery& q : set.queries) h = std::max(h, q.words.cols());
+  if (h == 0) return stats;
+  Eigen::ArrayXd sum = Eigen::ArrayXd::Zero(h), sq = Eigen::ArrayXd::Zero(h);
+  double rows = 0;
+  for (const TrainQuery& q : set.queries) {
+    if (q.mask_views.empty()) continue;  // skipped queries do not train
+    for (Eigen::Index r = 0; r < q.words.rows(); ++r) {
+      const Eigen::ArrayXd x = q.words.row(r).transpose().cast<double>().array();
+      sum += x;
+      sq += x * x;
+      rows += 1;
+    }
+  }
+  if (rows < 2) return stats;
+  const Eigen::ArrayXd mean = sum / rows;
+  const Eigen::ArrayXd var = (sq / rows - mean * mean).max(0.0);
+  stats.mean.resize(static_cast<size_t>(h));
+  stats.scale.resize(static_cast<size_t>(h));
+  for (Eigen::Index k = 0; k < h; ++k) {
+    stats.mean[static_cast<size_t>(k)] = static_cast<float>(mean[k]);
+    // A dimension that never varies is centred only.
+    stats.scale[static_cast<size_t>(k)] = var[k] > 1e-12 ? static_cast<float>(std::sqrt(var[k])) : 1.0f;
+  }
+  return stats;
+}
+
+void StandardiseWords(const TextStats& stats, Mat<float>* words) {
+  if (stats.empty()) return;
+  CARF_ASSERT(static_cast<size_t>(words->cols()) == stats.mean.size());
+  for (Eigen::Index r = 0; r < words->rows(); ++r) {
+    for (Eigen::Index k = 0; k < words->cols(); ++k) {
+      (*words)(r, k) = ((*words)(r, k) - stats.mean[static_cast<size_t>(k)]) / stats.scale[static_cast<size_t>(k)];
+    }
+  }
+}
+
+void StandardiseWords(const TextStats& stats, TrainingSet* set) {
+  for (TrainQuery& q : set->queries) StandardiseWords(stats, &q.words);
+  for (Mat<float>& c : set->canonical) StandardiseWords(stats, &c);
+}
+
 }  // namespace carf::refer

@@ -48,6 +48,13 @@ struct FieldConfig {
   // (--logit-scale; init 1): g is LayerNorm'd and ebar comes from the slow text
   // MLP, so without it the logits' range grows only as fast as ebar does.
   bool logit_scale = false;
+  // The word states enter standardised per dimension by the training
+  // queries' words (--text-standardise; field.safetensors' text_stats): the
+  // encoder's states of short phrases share much of their direction, and the
+  // slow text MLP barely turns them in a short run, so without it which of
+  // two look-alike queries wins a Gaussian was left to the seed
+  // (docs/refer.md, "The quick preset").
+  bool text_standardise = false;
   double gaussian_softmax_scale() const { return scaled_softmax ? 1.0 / std::sqrt(static_cast<double>(dim)) : 1.0; }
 
   bool uses_camera() const { return cam_fusion != CamFusion::kNone; }

@@ -11,6 +11,7 @@
 // config.json, no "model", and in field.safetensors lift.vote and
 // lift.support (Q x N, the queries in config.json's order) beside the
 // statistics, and lift.logit (Q x N) when the lift was fitted (--lift-fit).
+// A field with "text_standardise" holds text_stats.mean / text_stats.scale (H).
 // The safetensors file is standard, so the weights load in any framework.
 //
 // Checkpoint layout (little-endian): "CARFFCK1", u32 version (2), i64 step,
@@ -42,6 +43,12 @@ struct PositionNormalisation {
   float scale = 1;
 };
 
+// The word states' standardisation (FieldConfig::text_standardise).
+struct TextStats {
+  std::vector<float> mean, scale;  // H each; empty: the states enter as they are
+  bool empty() const { return mean.empty(); }
+};
+
 struct FieldFiles {
   bool lift = false;            // "method": "lift": votes instead of a model
   FieldConfig config;           // the trained field's (unused for a lift)
@@ -51,6 +58,7 @@ struct FieldFiles {
   std::vector<float> lift_logit;               // a fitted lift: Q x N (else empty)
   CameraStats camera_stats;
   PositionNormalisation positions;
+  TextStats text_stats;  // text_stats.mean / text_stats.scale (H) when the field standardises its words
   nlohmann::json info = nlohmann::json::object();  // text model, queries, training, inputs
 };
 

@@ -50,6 +50,15 @@ struct TrainingData {
   size_t num_masks = 0, num_test_masks_ignored = 0, num_pairs = 0;
 };
 
+// The word states' standardisation (FieldConfig::text_standardise; TextStats
+// in field_io.h): per dimension, the mean and standard deviation over every
+// word of the training queries.
+TextStats TextStatsOf(const TrainingSet& set);
+// words (L x H) = (words - mean) / scale, row by row.
+void StandardiseWords(const TextStats& stats, Mat<float>* words);
+// Every query's and canonical phrase's words of `set`.
+void StandardiseWords(const TextStats& stats, TrainingSet* set);
+
 // The model's image names (undistorted model), sorted.
 std::vector<std::string> WorkspaceImageNames(const Workspace& ws);
 
