@@ -45,7 +45,7 @@ std::unique_ptr<FieldPredictor> FieldPredictor::Load(const Workspace& ws, const 
         p->lift_[q].logit.assign(p->field_.lift_logit.begin() + from, p->field_.lift_logit.begin() + to);
       }
     }
-    // Held once, per query (Q x N floats twice: 36 MB on the sample).
+    // Held once, per query (Q x N floats two or three times: 36 MB on the sample without a fit).
     std::vector<float>().swap(p->field_.lift_vote);
     std::vector<float>().swap(p->field_.lift_support);
     std::vector<float>().swap(p->field_.lift_logit);

@@ -10,6 +10,22 @@
 
 namespace carf::refer {
 
+namespace {
+
+// IoU of a rendered logit plane (object where > 0) with a pseudo mask (>= 128)
+// of the same size; 1 when both are empty.
+double RenderMaskIoU(const float* plane, const std::vector<uint8_t>& mask) {
+  size_t inter = 0, uni = 0;
+  for (size_t p = 0; p < mask.size(); ++p) {
+    const bool a = plane[p] > 0, b = mask[p] >= 128;
+    inter += a && b;
+    uni += a || b;
+  }
+  return uni == 0 ? 1.0 : static_cast<double>(inter) / static_cast<double>(uni);
+}
+
+}  // namespace
+
 double QueryVotes::total_support() const {
   double s = 0;
   for (float c : support) s += c;
@@ -96,13 +112,7 @@ double LiftMaskAgreement(const QueryVotes& votes, int view, const std::vector<ui
   std::vector<float> image;
   renderer.Render(view, logits.data(), &image);
   CARF_ASSERT(image.size() == mask.size());
-  size_t inter = 0, uni = 0;
-  for (size_t p = 0; p < image.size(); ++p) {
-    const bool a = image[p] > 0, b = mask[p] >= 128;
-    inter += a && b;
-    uni += a || b;
-  }
-  return uni == 0 ? 1.0 : static_cast<double>(inter) / static_cast<double>(uni);
+  return RenderMaskIoU(image.data(), mask);
 }
 
 std::vector<VoteTarget> MakeVoteTargets(const std::vector<QueryVotes>& votes, bool balanced) {
@@ -180,14 +190,8 @@ MaskWeights MaskAgreements(const std::vector<QueryVotes>& votes, const TrainingS
       for (size_t c = 0; c < count; ++c) {
         const auto [q, k] = on_view[v][first + c];
         const std::vector<uint8_t>& mask = set.queries[q].masks[k];
-        const float* plane = image.data() + c * pixels;
-        size_t inter = 0, uni = 0;
-        for (size_t p = 0; p < pixels; ++p) {
-          const bool a = plane[p] > 0, b = mask[p] >= 128;
-          inter += a && b;
-          uni += a || b;
-        }
-        agreement[q][k] = uni == 0 ? 1.0f : static_cast<float>(static_cast<double>(inter) / static_cast<double>(uni));
+        CARF_ASSERT(mask.size() == pixels);
+        agreement[q][k] = static_cast<float>(RenderMaskIoU(image.data() + c * pixels, mask));
       }
     }
   }
