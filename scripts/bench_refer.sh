@@ -10,6 +10,8 @@
 #   1. the --preset quick field: wall time, peak RSS, steps/s, and its test-view
 #      mIoU beside the lift's and the pseudo masks' on the training views (all
 #      against the scene's ground truth, carf_eval);
+#      the 3D selection of each (--export-ply's Gaussians) scored against the
+#      scene's solids (carf_eval, selection_3d: precision, recall, IoU);
 #   2. steps/s and peak RSS of the same short run rendering from captured
 #      compositing weights and from re-rasterising (--cache-mb 0), side by side.
 #
@@ -48,17 +50,23 @@ rate() {  # the last row's steps_per_s, found by the header's name
 }
 
 miou() { python3 -c "import json; print(round(json.load(open('$1/summary.json'))['field']['miou_queries'], 4))"; }
+sel3d() {  # "precision recall iou" of the 3D selection (scene.json), means over queries
+  python3 -c "import json; g = json.load(open('$1/summary.json'))['selection_3d']; print(*(round(g[k], 4) for k in ('precision', 'recall', 'iou')))"
+}
 read -r v_secs v_rss <<< "$(run vote --method lift --lift-revote 0 --lift-pool query)"
 "$bin/carf_eval" -w "$work/ws" --ground-truth "$gt" --out "$work/eval_vote" -q > /dev/null
 vote_miou="$(miou "$work/eval_vote")"
+read -r v_p v_r v_iou <<< "$(sel3d "$work/eval_vote")"
 read -r l_secs l_rss <<< "$(run lift --method lift)"
 "$bin/carf_eval" -w "$work/ws" --ground-truth "$gt" --out "$work/eval_lift" -q > /dev/null
 lift_miou="$(miou "$work/eval_lift")"
+read -r l_p l_r l_iou <<< "$(sel3d "$work/eval_lift")"
 read -r q_secs q_rss <<< "$(run quick --preset quick ${QUICK_ARGS:-})"
 q_rate="$(rate)"
 q_steps="$(tail -n 1 "$work/ws/field/log.csv" | cut -d, -f1)"
 "$bin/carf_eval" -w "$work/ws" --ground-truth "$gt" --out "$work/eval" -q > "$work/scores.txt"
 field_miou="$(python3 -c "import json; print(round(json.load(open('$work/eval/summary.json'))['field']['miou_queries'], 4))")"
+read -r q_p q_r q_iou <<< "$(sel3d "$work/eval")"
 pseudo_miou="$(python3 -c "import json; print(round(json.load(open('$work/eval/summary.json'))['pseudo_masks']['miou_queries'], 4))")"
 
 read -r c_secs c_rss <<< "$(run cached --preset quick --steps "$steps")"
@@ -76,16 +84,20 @@ printf '%-34s %10s %10s %10s %10s\n' "re-rasterising (--cache-mb 0)" "$steps" "$
 profile="$(grep -h "time per step" "$work/quick.out" | sed 's/^ *time per step: //' || true)"
 echo "quick preset, time per step: $profile"
 echo "test-view mIoU: vote $vote_miou, lift $lift_miou, quick field $field_miou, pseudo masks $pseudo_miou"
+echo "3D selection precision / recall / IoU: vote $v_p / $v_r / $v_iou, lift $l_p / $l_r / $l_iou, quick field $q_p / $q_r / $q_iou"
 echo
 cat "$work/scores.txt"
 python3 - "$out" <<PY
 import csv, json, sys
 doc = {
   "scene": "sample_data/tabletop", "gaussians": $gaussians, "machine_cores": $(nproc),
-  "vote": {"seconds": $v_secs, "peak_rss_mb": $v_rss, "test_miou": $vote_miou, "args": "--method lift --lift-revote 0 --lift-pool query"},
-  "lift": {"seconds": $l_secs, "peak_rss_mb": $l_rss, "test_miou": $lift_miou},
+  "vote": {"seconds": $v_secs, "peak_rss_mb": $v_rss, "test_miou": $vote_miou,
+           "selection_3d": {"precision": $v_p, "recall": $v_r, "iou": $v_iou}, "args": "--method lift --lift-revote 0 --lift-pool query"},
+  "lift": {"seconds": $l_secs, "peak_rss_mb": $l_rss, "test_miou": $lift_miou,
+           "selection_3d": {"precision": $l_p, "recall": $l_r, "iou": $l_iou}},
   "quick": {"steps": $q_steps, "seconds": $q_secs, "steps_per_s": $q_rate, "peak_rss_mb": $q_rss,
-            "args": "${QUICK_ARGS:-}", "step_profile": "$profile", "field_test_miou": $field_miou, "pseudo_train_miou": $pseudo_miou},
+            "args": "${QUICK_ARGS:-}", "step_profile": "$profile", "field_test_miou": $field_miou, "pseudo_train_miou": $pseudo_miou,
+            "selection_3d": {"precision": $q_p, "recall": $q_r, "iou": $q_iou}},
   "renders": {"steps": $steps,
               "captured_weights": {"seconds": $c_secs, "steps_per_s": $c_rate, "peak_rss_mb": $c_rss},
               "rerasterising": {"seconds": $r_secs, "steps_per_s": $r_rate, "peak_rss_mb": $r_rss}},

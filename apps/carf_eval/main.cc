@@ -36,6 +36,12 @@ void PrintSummary(const nlohmann::json& s, const carf::eval::EvalResult& r) {
     std::cout << fmt::format("{:<44} {:>8}\n", "skipped: no / empty ground truth",
                              fmt::format("{}/{}", f.value("skipped_no_truth", 0), f.value("skipped_empty_truth", 0)));
   }
+  if (s.contains("selection_3d")) {
+    const auto& g = s["selection_3d"];
+    std::cout << fmt::format("{:<44} {:>8}\n", fmt::format("3D selection, precision / recall ({} queries)", g.value("queries", 0)),
+                             fmt::format("{:.3f} / {:.3f}", g.value("precision", 0.0), g.value("recall", 0.0)));
+    std::cout << fmt::format("{:<44} {:>8.4f}\n", "3D selection, IoU of the Gaussians", g.value("iou", 0.0));
+  }
   if (s.contains("poses")) {
     const auto& p = s["poses"];
     std::cout << fmt::format("poses: {} of {} registered, scale {:.4g}, median rotation error {:.3f} deg, median position "
@@ -67,6 +73,10 @@ int main(int argc, char** argv) {
         ->capture_default_str();
     app.add_option("--top-k", o.top_k, "Fraction of jointly visible Gaussians in the GV-IoU sets")->capture_default_str();
     app.add_option("--max-pairs", o.max_pairs, "View pairs of the cross-view analysis (largest overlap first)")->capture_default_str();
+    app.add_option("--margin-3d", o.margin_3d,
+                   "3D selection scores (ground truth with scene.json): a Gaussian belongs to an object within this "
+                   "distance of its solid, in the ground truth's units")
+        ->capture_default_str();
     app.add_option("--robust", robust, "Loss of the pose fit: huber or cauchy")
         ->check(CLI::IsMember({"huber", "cauchy"}))
         ->capture_default_str();

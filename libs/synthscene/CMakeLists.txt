@@ -4,6 +4,8 @@ carf_add_library(NAME synthscene
     src/random.cc
     src/polynomial.cc
     src/primitives.cc
+    src/signed_distance.cc
+    src/scene_geometry.cc
     src/scene.cc
     src/texture.cc
     src/scene_generator.cc

@@ -10,6 +10,9 @@
 #include <fstream>
 #include <regex>
 
+#include <Eigen/Geometry>
+
+#include "carf/colmap/reconstruction_io.h"
 #include "carf/core/error.h"
 #include "carf/core/files.h"
 #include "carf/core/stage_check.h"
@@ -232,6 +235,71 @@ TEST_F(EvalStageTest, RenderedResponsesAreTheWeightedMeansOfTheRenderedLogit) {
   const nlohmann::json cv = RunEval(Options()).summary["cross_view"];
   EXPECT_LT(cv["gv_iou"].get<double>(), 1.0);
   EXPECT_GT(cv["pearson"].get<double>(), 0.3);
+}
+
+// Ground truth with the scene's geometry in another frame (scale 2, a
+// rotation, a shift; the true cameras moved with it): every blob's Gaussians
+// fall in its sphere, the ground in none, and each query's 3D scores are the
+// direct count of the predictor's selection against those owners.
+TEST_F(EvalStageTest, ThreeDSelectionScoresCountTheSelectionAgainstTheTrueSolids) {
+  const fs::path truth = dir_->path() / "truth_3d";
+  fs::create_directories(truth);
+  fs::copy(truth_dir() / "instance_masks", truth / "instance_masks", fs::copy_options::recursive);
+  const double scale = 2.0;
+  const Eigen::Matrix3d rot = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  const Eigen::Vector3d shift(1, -2, 0.5);
+  colmap::Reconstruction cams = colmap::ReadReconstruction(scene_->ws / "colmap/sparse/0");
+  for (auto& [id, image] : cams.images) {
+    const Eigen::Matrix3d r = image.cam_from_world_rotation.toRotationMatrix();
+    const Eigen::Vector3d centre = -r.transpose() * image.cam_from_world_translation;
+    const Eigen::Matrix3d r_truth = r * rot.transpose();
+    image.cam_from_world_rotation = Eigen::Quaterniond(r_truth).normalized();
+    image.cam_from_world_translation = -r_truth * (scale * rot * centre + shift);
+  }
+  fs::create_directories(truth / "sparse");
+  colmap::WriteReconstruction(cams, truth / "sparse", colmap::ModelFormat::kText);
+  const Eigen::Vector3d centres[3] = {{-0.7, 0.0, 0.0}, {0.7, 0.0, 0.0}, {0.0, 0.0, 0.75}};  // workspace_scene.h
+  nlohmann::json objects = nlohmann::json::array();
+  for (int k = 0; k < 3; ++k) {
+    const double radius = scale * 0.25;
+    const Eigen::Vector3d c = scale * rot * centres[k] + shift, base = c - Eigen::Vector3d(0, 0, radius);
+    objects.push_back({{"id", refer::testing::kObjects[k]}, {"label", k + 1}, {"shape", "sphere"},
+                       {"base", {base.x(), base.y(), base.z()}}, {"yaw", 0.3}, {"dims", {{"radius", radius}}}});
+  }
+  WriteFileAtomic(truth / "scene.json", nlohmann::json{{"format", "carf-synth-scene"}, {"objects", objects}}.dump(2));
+
+  EvalOptions o = Options();
+  o.ground_truth = truth;
+  o.out_dir = dir_->path() / "eval_3d";
+  o.max_pairs = 0;
+  const EvalResult r = RunEval(o);
+  ASSERT_TRUE(r.summary.contains("selection_3d")) << r.summary.dump(2);
+  const nlohmann::json& g = r.summary["selection_3d"];
+  for (const std::string& object : refer::testing::kObjects) EXPECT_EQ(g["object_gaussians"][object].get<size_t>(), 120u);
+  EXPECT_EQ(g["background_gaussians"].get<size_t>(), 500u);
+  EXPECT_EQ(g["queries"].get<size_t>(), 5u);
+
+  const Workspace ws = Workspace::Open(scene_->ws, Workspace::Mode::kReadOnly);
+  std::unique_ptr<refer::FieldPredictor> p = refer::FieldPredictor::Load(ws, scene_->text_model);
+  const std::string csv = ReadFile(o.out_dir / "selection_3d.csv");
+  double mean_recall = 0;
+  for (const auto& [query, text, object] : {std::tuple{"q000", "the red chair", 0}, {"q002", "the wooden table", 1},
+                                            {"q004", "the small lamp", 2}}) {
+    const std::vector<uint32_t> selected = p->Selection(text);
+    size_t hits = 0;
+    for (uint32_t i : selected) hits += scene_->object_of[i] == object;
+    const std::string row = fmt::format("{},{},{},120,{},", query, refer::testing::kObjects[object], selected.size(), hits);
+    EXPECT_NE(csv.find(row), std::string::npos) << row << " not in\n" << csv;
+    mean_recall += hits / 120.0 / 3;
+  }
+  EXPECT_GT(mean_recall, 0.3);  // the short training selects something of each object
+
+  // Geometry without true cameras: a warning, no 3D scores.
+  fs::remove_all(truth / "sparse");
+  const EvalResult w = RunEval(o);
+  EXPECT_FALSE(w.summary.contains("selection_3d"));
+  ASSERT_FALSE(w.warnings.empty());
+  EXPECT_NE(w.warnings.back().find("no 3D selection scores"), std::string::npos) << w.warnings.back();
 }
 
 TEST_F(EvalStageTest, PoseCheckNeedsNoFieldAndFindsTheIdentity) {

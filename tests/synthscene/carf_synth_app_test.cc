@@ -1,5 +1,6 @@
 // End-to-end tests of the carf_synth executable on a small scene.
 #include <fstream>
+#include <functional>
 #include <map>
 #include <set>
 #include <sstream>
@@ -10,6 +11,8 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "carf/colmap/reconstruction_io.h"
+#include "carf/core/error.h"
+#include "carf/synthscene/scene_geometry.h"
 #include "synthscene/sdf_reference.h"
 #include "synthscene/text_resolver.h"
 #include "testing/test_util.h"
@@ -262,6 +265,54 @@ TEST_F(CarfSynthApp, PseudoMasksAreNoisyAndOnlyOnTrainingViews) {
   EXPECT_GT(mean, 0.6);
   EXPECT_LT(mean, 0.98) << "pseudo masks must not be ground truth";
   EXPECT_LT(exact, target_masks / 2);
+}
+
+// The solids read back from the scene.json carf_synth wrote are the objects it
+// placed (the independent parse above).
+TEST_F(CarfSynthApp, SceneShapesReadBackAsPlaced) {
+  const std::vector<SceneShape> read = ReadSceneShapes(Scene() / "ground_truth" / "scene.json");
+  const auto ref = Shapes();
+  ASSERT_EQ(read.size(), ref.size());
+  for (size_t k = 0; k < ref.size(); ++k) {
+    EXPECT_EQ(read[k].id, scene_json_["objects"][k]["id"].get<std::string>());
+    EXPECT_EQ(read[k].label, static_cast<int>(k) + 1);
+    EXPECT_EQ(static_cast<int>(read[k].shape.kind), ref[k].kind);
+    EXPECT_EQ(read[k].shape.base, ref[k].base);
+    EXPECT_EQ(read[k].shape.dims, ref[k].dims);
+    EXPECT_EQ(read[k].shape.yaw, ref[k].yaw);
+  }
+}
+
+TEST_F(CarfSynthApp, ABrokenSceneFileIsAnInputErrorNamingTheObject) {
+  carf::testing::TempDir dir;
+  auto with = [&](const std::function<void(json&)>& edit) {
+    json j = scene_json_;
+    edit(j);
+    const fs::path f = dir / "scene.json";
+    std::ofstream(f) << j.dump();
+    return f;
+  };
+  const std::vector<std::pair<std::function<void(json&)>, std::string>> cases = {
+      {[](json& j) { j["format"] = "other"; }, "not a carf-synth-scene"},
+      {[](json& j) { j["objects"][1]["shape"] = "pyramid"; }, "unknown shape 'pyramid'"},
+      {[](json& j) { j["objects"][1]["dims"] = json::object(); }, "dims"},
+      {[](json& j) { j["objects"][0]["base"] = {1, 2}; }, "'base'"},
+      {[](json& j) { j["objects"][0]["yaw"] = "north"; }, "'yaw'"},
+  };
+  for (const auto& [edit, words] : cases) {
+    try {
+      ReadSceneShapes(with(edit));
+      ADD_FAILURE() << "accepted: " << words;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+    }
+  }
+  json j = scene_json_;
+  j["objects"][2]["dims"][j["objects"][2]["dims"].begin().key()] = -0.1;
+  std::ofstream(dir / "neg.json") << j.dump();
+  EXPECT_THROW(ReadSceneShapes(dir / "neg.json"), InputError);
+  std::ofstream(dir / "cut.json") << scene_json_.dump().substr(0, 200);
+  EXPECT_THROW(ReadSceneShapes(dir / "cut.json"), InputError);
 }
 
 TEST(CarfSynthCli, HelpListsFlagsAndExitsZero) {

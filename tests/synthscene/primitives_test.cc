@@ -82,6 +82,33 @@ TEST_P(PrimitiveTest, AgreesWithSphereTracedSdf) {
   EXPECT_GE(normal_ok, hits * 98 / 100) << normal_ok << " of " << hits;
 }
 
+// The library's signed distance (carf_eval's object of a Gaussian) equals the
+// independent reference at points in, on and around each primitive; only
+// inside a cone the reference also counts the axis as surface.
+TEST_P(PrimitiveTest, SignedDistanceEqualsTheReference) {
+  const ShapeKind kind = static_cast<ShapeKind>(GetParam());
+  Rng rng(200 + GetParam());
+  int inside = 0, points = 0;
+  for (int shape_i = 0; shape_i < 20; ++shape_i) {
+    const Primitive prim = RandomPrimitive(kind, rng);
+    const testing::RefShape ref = Ref(prim);
+    for (int i = 0; i < 300; ++i, ++points) {
+      const double r = prim.BoundRadius();
+      const Vector3d p = prim.BoundCentre() + 1.5 * r * Vector3d(rng.Uniform(-1, 1), rng.Uniform(-1, 1), rng.Uniform(-1, 1));
+      const double mine = SignedDistance(prim, p), theirs = testing::Sdf(ref, p);
+      if (kind == ShapeKind::kCone && theirs < 0) {
+        const Vector3d l = prim.WorldToLocal(p);
+        EXPECT_NEAR(-std::min(-mine, std::hypot(l.x(), l.y())), theirs, 1e-12);
+      } else {
+        EXPECT_NEAR(mine, theirs, 1e-12) << static_cast<int>(kind) << " at " << p.transpose();
+      }
+      inside += mine < 0;
+    }
+  }
+  EXPECT_GT(inside, points / 100);  // both sides were tried (a cone fills ~2 % of the cube)
+  EXPECT_LT(inside, points * 19 / 20);
+}
+
 INSTANTIATE_TEST_SUITE_P(AllShapes, PrimitiveTest, ::testing::Range(0, 5));
 
 TEST(Primitives, TorusHoleIsEmpty) {

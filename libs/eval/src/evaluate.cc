@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <fstream>
 #include <map>
 #include <optional>
@@ -19,11 +20,13 @@
 #include "carf/eval/ground_truth.h"
 #include "carf/eval/report.h"
 #include "carf/eval/scores.h"
+#include "carf/eval/selection_3d.h"
 #include "carf/masks/mask_io.h"
 #include "carf/masks/workspace_images.h"
 #include "carf/pairs/pairs_io.h"
 #include "carf/refer/field_predictor.h"
 #include "carf/refer/query_images.h"
+#include "carf/synthscene/scene_geometry.h"
 
 namespace carf::eval {
 
@@ -233,6 +236,75 @@ void ScoreField(const FieldInputs& in, const EvalOptions& o, const fs::path& out
   bar.Finish();
 }
 
+// Where the ground truth has the scene's geometry and true cameras: every
+// query's 3D selection against the Gaussians of its object (selection_3d.h).
+struct Selection3d {
+  double margin = 0;
+  std::vector<size_t> object_gaussians;
+  std::vector<std::string> objects;
+  size_t background = 0;
+  std::vector<std::pair<const QueryInfo*, SelectionScore>> rows;
+};
+
+std::optional<Selection3d> ScoreSelections(Workspace& ws, const FieldInputs& in, const EvalOptions& o,
+                                           const std::optional<PoseAlignment>& poses, std::vector<std::string>* warnings) {
+  const fs::path scene = o.ground_truth / "scene.json";
+  if (!fs::is_regular_file(scene)) return std::nullopt;
+  std::optional<PoseAlignment> alignment = poses;
+  if (!alignment) {
+    const fs::path truth_cameras = o.ground_truth / "sparse";
+    if (!fs::is_directory(truth_cameras) || !fs::is_directory(ws.Path("colmap/sparse/0"))) {
+      warnings->push_back(fmt::format("{} has the scene's geometry but no true cameras ({}/ or --reference-poses): "
+                                      "no 3D selection scores", scene.string(), truth_cameras.string()));
+      return std::nullopt;
+    }
+    alignment = AlignPoses(ReadModelPoses(ws.Path("colmap/sparse/0")), ReadModelPoses(truth_cameras), o.pose);
+  }
+  const std::vector<synth::SceneShape> shapes = synth::ReadSceneShapes(scene);
+  refer::FieldPredictor& p = *in.predictor;
+  const GaussianOwners owners = LabelGaussians(p.gaussians(), shapes, *alignment, o.margin_3d);
+  Selection3d out;
+  out.margin = o.margin_3d;
+  out.objects = owners.objects;
+  out.object_gaussians = owners.counts;
+  out.background = static_cast<size_t>(std::count(owners.owner.begin(), owners.owner.end(), -1));
+  for (const QueryInfo& q : in.queries) {
+    const auto it = std::find(owners.objects.begin(), owners.objects.end(), q.object);
+    if (it == owners.objects.end()) continue;
+    out.rows.emplace_back(&q, ScoreSelection(p.Selection(q.text), owners, static_cast<int>(it - owners.objects.begin())));
+  }
+  return out;
+}
+
+json Selection3dJson(const Selection3d& sel) {
+  json objects = json::object();
+  for (size_t k = 0; k < sel.objects.size(); ++k) objects[sel.objects[k]] = sel.object_gaussians[k];
+  double precision = 0, recall = 0, iou = 0;
+  for (const auto& [q, score] : sel.rows) {
+    precision += score.precision();
+    recall += score.recall();
+    iou += score.iou();
+  }
+  const double n = sel.rows.empty() ? 1.0 : static_cast<double>(sel.rows.size());
+  return {{"margin", sel.margin},
+          {"rule", "centre within margin of the object's solid, cameras aligned by Sim(3)"},
+          {"object_gaussians", objects},
+          {"background_gaussians", sel.background},
+          {"queries", sel.rows.size()},
+          {"precision", precision / n},
+          {"recall", recall / n},
+          {"iou", iou / n}};
+}
+
+std::string Selection3dCsv(const Selection3d& sel) {
+  std::string csv = "query,object,selected,object_gaussians,hits,precision,recall,iou\n";
+  for (const auto& [q, s] : sel.rows) {
+    csv += fmt::format("{},{},{},{},{},{:.6f},{:.6f},{:.6f}\n", q->id, CsvField(q->object), s.selected, s.object, s.hits,
+                       s.precision(), s.recall(), s.iou());
+  }
+  return csv;
+}
+
 json LevelsJson(const std::map<LanguageLevel, double>& m) {
   json j = json::object();
   for (const auto& [level, v] : m) j[LanguageLevelName(level)] = v;
@@ -299,7 +371,7 @@ json EvalFlags(const EvalOptions& o) {
   auto path = [](const fs::path& p) { return p.empty() ? std::string() : fs::absolute(p).lexically_normal().string(); };
   return {{"ground_truth", path(o.ground_truth)}, {"reference_poses", path(o.reference_poses)},
           {"views", refer::ViewChoiceName(o.views)}, {"top_k", o.top_k}, {"max_pairs", o.max_pairs},
-          {"robust", o.pose.loss == RobustLoss::kHuber ? "huber" : "cauchy"}};
+          {"robust", o.pose.loss == RobustLoss::kHuber ? "huber" : "cauchy"}, {"margin_3d", o.margin_3d}};
 }
 
 json PosesJson(const PoseAlignment& a) {
@@ -329,6 +401,7 @@ EvalResult RunEval(const EvalOptions& o) {
   const auto start = std::chrono::steady_clock::now();
   if (o.ground_truth.empty() && o.reference_poses.empty()) ThrowInput("give --ground-truth DIR, --reference-poses DIR or both");
   if (!(o.top_k > 0 && o.top_k <= 1)) ThrowInput("--top-k must be in (0, 1], got {}", o.top_k);
+  if (!(o.margin_3d >= 0) || !std::isfinite(o.margin_3d)) ThrowInput("--margin-3d must be >= 0, got {}", o.margin_3d);
   const bool default_out = o.out_dir.empty();
   Workspace ws = Workspace::Open(o.workspace, default_out && !o.check ? Workspace::Mode::kExisting : Workspace::Mode::kReadOnly);
   EvalResult result;
@@ -411,6 +484,12 @@ EvalResult RunEval(const EvalOptions& o) {
     report.pairs = pair_agg;
     report.views = std::move(s.report_views);
     if (fs::is_regular_file(ws.Path("field/log.csv"))) report.curves = ReadTrainingCurves(ReadFile(ws.Path("field/log.csv")));
+    const size_t warned = result.warnings.size();
+    if (const std::optional<Selection3d> sel = ScoreSelections(ws, *field, o, poses, &result.warnings)) {
+      summary["selection_3d"] = Selection3dJson(*sel);
+      WriteFileAtomic(out / "selection_3d.csv", Selection3dCsv(*sel));
+    }
+    for (size_t w = warned; w < result.warnings.size(); ++w) log::Warn("{}", result.warnings[w]);
   }
   if (poses) {
     summary["poses"] = PosesJson(*poses);

@@ -133,6 +133,15 @@ std::vector<float> FieldPredictor::MeanCameraLogits(const std::string& text) {
   return LogitsFor(text, {RowVec<float>::Zero(kCameraDescriptorSize)}).front();
 }
 
+std::vector<uint32_t> FieldPredictor::Selection(const std::string& text) {
+  const std::vector<float> logits = MeanCameraLogits(text);
+  std::vector<uint32_t> keep;
+  for (size_t i = 0; i < logits.size(); ++i) {
+    if (logits[i] >= 0) keep.push_back(static_cast<uint32_t>(i));
+  }
+  return keep;
+}
+
 LogitImage FieldPredictor::Render(const std::vector<float>& logits, const splat::RasterCamera& camera) {
   splat::RasterOptions raster;
   raster.render_depth = false;

@@ -125,7 +125,7 @@ QueryResult RunQuery(const QueryOptions& o) {
       fs::path path = o.export_ply;
       if (o.texts.size() > 1) path = path.parent_path() / (path.stem().string() + "_" + id + path.extension().string());
       if (!path.parent_path().empty()) fs::create_directories(path.parent_path());
-      const splat::GaussianSet subset = SelectedGaussians(predictor->gaussians(), predictor->MeanCameraLogits(text));
+      const splat::GaussianSet subset = GaussianSubset(predictor->gaussians(), predictor->Selection(text));
       splat::WriteGaussiansPly(subset, path);
       result.exported.emplace_back(path, subset.size());
     }

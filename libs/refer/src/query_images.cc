@@ -66,11 +66,7 @@ void WritePngFile(const std::filesystem::path& path, const cv::Mat& image) {
   WriteFileAtomic(path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
 }
 
-splat::GaussianSet SelectedGaussians(const splat::GaussianSet& gaussians, const std::vector<float>& logits) {
-  std::vector<size_t> keep;
-  for (size_t i = 0; i < logits.size(); ++i) {
-    if (logits[i] >= 0) keep.push_back(i);
-  }
+splat::GaussianSet GaussianSubset(const splat::GaussianSet& gaussians, const std::vector<uint32_t>& keep) {
   splat::GaussianSet subset;
   subset.sh_degree = gaussians.sh_degree;
   subset.Resize(keep.size());

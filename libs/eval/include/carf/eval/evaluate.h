@@ -25,6 +25,7 @@ struct EvalOptions {
   refer::ViewChoice views = refer::ViewChoice::kTest;
   double top_k = 0.05;
   int max_pairs = 16;
+  double margin_3d = 0.01;  // a Gaussian is its object's within this distance of the solid (truth units)
   PoseAlignmentOptions pose;
   bool force = false;  // evaluate even when WS/eval is up to date
   bool check = false;  // --check: report up to date / would run (StageCheckOutcome), change nothing

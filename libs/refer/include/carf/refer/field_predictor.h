@@ -63,6 +63,9 @@ class FieldPredictor {
   // Under the training cameras' mean camera (standardised descriptor 0).
   std::vector<float> MeanCameraLogits(const std::string& text);
   LogitImage Render(const std::vector<float>& logits, const splat::RasterCamera& camera);
+  // The query's 3D selection (--export-ply, carf_eval's 3D scores): the
+  // indices, ascending, of the Gaussians whose MeanCameraLogits are >= 0.
+  std::vector<uint32_t> Selection(const std::string& text);
 
   // The rendered mask logit of `camera` taken back onto the Gaussians: for each
   // Gaussian i, weight[i] = sum over pixels of its compositing weight w_i(p),

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 #include <filesystem>
 #include <vector>
 
@@ -25,7 +26,7 @@ cv::Mat Overlay(const std::vector<float>& rgb, const masks::MaskImage& mask, std
 // Encodes and writes atomically (parent folders created).
 void WritePngFile(const std::filesystem::path& path, const cv::Mat& image);
 
-// The Gaussians whose logit is >= 0, every property copied (--export-ply).
-splat::GaussianSet SelectedGaussians(const splat::GaussianSet& gaussians, const std::vector<float>& logits);
+// The Gaussians at `indices`, every property copied (--export-ply).
+splat::GaussianSet GaussianSubset(const splat::GaussianSet& gaussians, const std::vector<uint32_t>& indices);
 
 }  // namespace carf::refer

@@ -65,6 +65,11 @@ struct PreparedPrimitive {
 bool Intersect(const PreparedPrimitive& prim, const Ray& ray, double t_min, double t_max, SurfaceHit* hit);
 bool Intersect(const Primitive& prim, const Ray& ray, double t_min, double t_max, SurfaceHit* hit);
 
+// The exact Euclidean signed distance of a world point to the solid: negative
+// inside, 0 on the surface, positive outside (metres). Used to give each
+// reconstructed Gaussian its object in 3D (carf_eval's 3D selection scores).
+double SignedDistance(const Primitive& prim, const Eigen::Vector3d& p_world);
+
 // The inside of an axis-aligned room [-half_x, half_x] x [-half_y, half_y] x
 // [0, height] seen from a ray starting inside: where the ray leaves it, and
 // which face (0 floor, 1 ceiling, 2 wall -x, 3 wall +x, 4 wall -y, 5 wall +y).
