@@ -42,7 +42,7 @@ int RunTrain(int argc, char** argv) {
   Override<int> views, max_side, queries_per_step;
   Override<double> pair_weight, lambda_2view, lambda_con, min_overlap, lr_field, lr_text, lr_camera, lr_final,
       lr_features, lambda_vote, ema;
-  Override<bool> view_agreement, pool_votes, vote_balance, text_standardise;
+  Override<bool> view_agreement, pool_votes, vote_balance, text_standardise, lift_guard;
   Override<uint64_t> seed;
   carf::refer::LiftOptions lift;
   std::string lift_pool = "object";
@@ -82,6 +82,9 @@ int RunTrain(int argc, char** argv) {
                    "(true/false, default false)");
   pool_votes.Add(app, "--pool-votes",
                  "The contrastive loss pools as many Gaussians as the query's lift selects (true/false; quick true)");
+  lift_guard.Add(app, "--lift-guard",
+                 "After training, answer the trained queries of an object with the lift where the lift's renders "
+                 "agree more with its pseudo masks (true/false; quick true)");
   app.add_option("--lift-revote", lift.revote,
                  "The lift: rounds of voting again with each mask weighted by its IoU with the last votes' render "
                  "(0 = one vote, FlashSplat's)")
@@ -146,7 +149,7 @@ int RunTrain(int argc, char** argv) {
         {"--lr-features", lr_features.given()}, {"--lr-warmup", lr_warmup.given()},
         {"--warm-start", warm_start.given()}, {"--lambda-vote", lambda_vote.given()},
         {"--view-agreement", view_agreement.given()}, {"--ema", ema.given()}, {"--pool-votes", pool_votes.given()},
-        {"--vote-balance", vote_balance.given()},
+        {"--vote-balance", vote_balance.given()}, {"--lift-guard", lift_guard.given()},
         {"--init-features", init_option->count() > 0},
         {"--text-mean", text_mean_option->count() > 0}, {"--text-standardise", text_standardise.given()}, {"--scaled-softmax", scaled_option->count() > 0},
         {"--logit-scale", logit_scale_option->count() > 0},
@@ -178,6 +181,7 @@ int RunTrain(int argc, char** argv) {
   warm_start.ApplyTo(&t.warm_start_steps);
   lambda_vote.ApplyTo(&t.lambda_vote);
   view_agreement.ApplyTo(&t.view_agreement);
+  lift_guard.ApplyTo(&t.lift_guard);
   ema.ApplyTo(&t.ema_decay);
   pool_votes.ApplyTo(&t.pool_votes);
   vote_balance.ApplyTo(&t.vote_balance);

@@ -10,6 +10,7 @@
 
 #include "carf/core/error.h"
 #include "carf/refer/lift.h"
+#include "carf/refer/lift_guard.h"
 #include "carf/splat/weight_cache.h"
 #include "recon/synthetic_scene.h"
 
@@ -265,6 +266,39 @@ TEST(LiftTest, PoolingByObjectSumsTheEvidenceOfItsQueries) {
     EXPECT_EQ(pooled[2].vote[i], votes[2].vote[i]);
     EXPECT_EQ(pooled[2].support[i], votes[2].support[i]);
   }
+}
+
+// The guard: two phrasings of one object whose field renders as the lift
+// does keep the field; an object the field lost (every logit negative) goes
+// to the lift; a field a little better than the lift keeps the field.
+TEST(LiftTest, TheGuardGivesALostObjectToTheLift) {
+  LiftScene s = MakeLiftScene();
+  const TrainQuery half = HalfQuery(s);
+  TrainQuery other = half;  // the complement: the Gaussians at x <= 0
+  for (std::vector<uint8_t>& m : other.masks) {
+    for (uint8_t& b : m) b = static_cast<uint8_t>(255 - b);
+  }
+  s.set.objects = {"right", "left"};
+  s.set.queries = {half, half, other};
+  s.set.queries[2].object = 1;
+  ViewRenderer renderer(s.gaussians, s.cameras);
+  const std::vector<QueryVotes> lift = ComputeLiftVotes(s.set, renderer);
+  std::vector<std::vector<float>> field = {LiftLogits(lift[0]), LiftLogits(lift[1]),
+                                           std::vector<float>(s.gaussians.size(), -1.0f)};
+  const GuardDecision d = GuardByObject(s.set, renderer, lift, field);
+  EXPECT_EQ(d.use_lift, (std::vector<char>{0, 0, 1}));
+  EXPECT_DOUBLE_EQ(d.field_agreement[0], d.lift_agreement[0]);
+  EXPECT_DOUBLE_EQ(d.field_agreement[0], d.field_agreement[1]);  // one object, one decision
+  EXPECT_EQ(d.field_agreement[2], 0.0);                          // nothing rendered as the object
+  EXPECT_GT(d.lift_agreement[2], 0.5);  // (the complement masks also hold the empty pixels)
+  EXPECT_GT(d.z[2], kGuardZ);
+  // The field beats the lift where the lift is made worse: it keeps the object.
+  std::vector<QueryVotes> worse = lift;
+  for (size_t i = 0; i < s.gaussians.size(); i += 7) worse[2].vote[i] = 1.0f - worse[2].vote[i];
+  field[2] = LiftLogits(lift[2]);
+  const GuardDecision e = GuardByObject(s.set, renderer, worse, field);
+  EXPECT_EQ(e.use_lift[2], 0);
+  EXPECT_LT(e.lift_agreement[2], e.field_agreement[2]);
 }
 
 // The fit's first Adam step moves each logit by lr against the sign of the

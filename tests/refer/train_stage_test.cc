@@ -15,6 +15,7 @@
 #include "carf/masks/mask_io.h"
 #include "carf/refer/field_io.h"
 #include "carf/refer/field_predictor.h"
+#include "carf/refer/lift_guard.h"
 #include "carf/refer/query.h"
 #include "carf/refer/train_stage.h"
 #include "carf/refer/training_data.h"
@@ -553,6 +554,42 @@ TEST_F(TrainStageTest, StandardisedWordsAreRecordedAndAppliedToQueries) {
     differs = std::max(differs, static_cast<double>(std::fabs(unstandardised[i] - expected[i])));
   }
   EXPECT_GT(differs, 1e-3);
+}
+
+// --lift-guard: every query's agreements recorded; a guarded query is answered
+// by its stored logits under every camera, other text by the model; a guard
+// index that is no query is refused.
+TEST_F(TrainStageTest, GuardedQueriesAreAnsweredByTheStoredLiftLogits) {
+  TrainStageOptions o = SmallRun(scene_, 3);
+  o.train.lift_guard = true;
+  RunTrainStage(o);
+  FieldFiles field = ReadField(scene_.ws / "field");
+  const nlohmann::json& g = field.info["guard"];
+  ASSERT_EQ(g["queries"].size(), field.info["queries"].size());
+  for (const nlohmann::json& row : g["queries"]) {
+    EXPECT_GE(row["lift_agreement"].get<double>(), 0.0);
+    EXPECT_LE(row["field_agreement"].get<double>(), 1.0);
+    EXPECT_EQ(row["answer"] == "lift", row["z"].get<double>() > kGuardZ) << row.dump();
+  }
+  EXPECT_TRUE(field.info["training"]["lift_guard"].get<bool>());
+
+  // Guard the first query with a known pattern and read it back through the predictor.
+  const std::string text = field.info["queries"][0]["text"];
+  field.guarded = {0};
+  field.guard_logit.resize(field.num_gaussians);
+  for (size_t i = 0; i < field.num_gaussians; ++i) field.guard_logit[i] = i % 3 == 0 ? 1.0f : -1.0f;
+  field.info["guard"]["lifted"] = {0};
+  WriteField(scene_.ws / "field", field);
+  const Workspace ws = Workspace::Open(scene_.ws, Workspace::Mode::kReadOnly);
+  auto predictor = FieldPredictor::Load(ws, scene_.text_model);
+  for (const std::vector<float>& l : predictor->Logits(text, {scene_.cameras[0], scene_.cameras[5]})) {
+    EXPECT_EQ(l, field.guard_logit);
+  }
+  EXPECT_NE(predictor->MeanCameraLogits("a phrase never trained on"), field.guard_logit);
+
+  field.info["guard"]["lifted"] = {field.info["queries"].size()};
+  WriteField(scene_.ws / "field", field);
+  EXPECT_THROW(ReadField(scene_.ws / "field"), InputError);
 }
 
 // No Gaussian visible in any masked view: nothing to lift, exit 2, nothing written.

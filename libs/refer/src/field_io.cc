@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstring>
 #include <optional>
+#include <set>
 #include <sstream>
 
 #include "carf/core/error.h"
@@ -118,6 +119,11 @@ void WriteField(const fs::path& dir, const FieldFiles& field) {
     const FieldLayout layout = FieldLayout::Build(field.config, field.num_gaussians);
     CARF_ASSERT(field.params.size() == layout.params.total());
     for (const TensorSlot& s : layout.params.slots()) tensors.push_back({s.name, s.shape, field.params.data() + s.offset});
+    CARF_ASSERT(field.guard_logit.size() == field.guarded.size() * field.num_gaussians);
+    if (!field.guarded.empty()) {
+      tensors.push_back({"guard.logit", {static_cast<int64_t>(field.guarded.size()), static_cast<int64_t>(field.num_gaussians)},
+                         field.guard_logit.data()});
+    }
   }
   std::array<float, kCameraDescriptorSize> mean{}, scale{};
   for (int k = 0; k < kCameraDescriptorSize; ++k) {
@@ -189,6 +195,28 @@ void CheckFieldInfo(const json& config, const fs::path& path) {
 
 }  // namespace
 
+namespace {
+
+// The guarded queries of a field (lift_guard.h): valid, distinct indices into
+// its queries, and their logits.
+template <typename Read>
+void ReadGuard(const json& config, const fs::path& config_path, Read& read, FieldFiles* field) {
+  const json lifted = config.contains("guard") && config["guard"].is_object() ? config["guard"].value("lifted", json::array())
+                                                                              : json::array();
+  if (!lifted.is_array()) ThrowInput("{}: guard.lifted is not a list", config_path.string());
+  const size_t nq = config.value("queries", json::array()).size();
+  std::set<size_t> seen;
+  for (const json& q : lifted) {
+    if (!q.is_number_unsigned() || q.get<size_t>() >= nq || !seen.insert(q.get<size_t>()).second) {
+      ThrowInput("{}: guard.lifted holds {}, not a distinct query index below {}", config_path.string(), q.dump(), nq);
+    }
+    field->guarded.push_back(q.get<size_t>());
+  }
+  if (!field->guarded.empty()) field->guard_logit = read("guard.logit", field->guarded.size() * field->num_gaussians);
+}
+
+}  // namespace
+
 FieldFiles ReadField(const fs::path& dir) {
   const fs::path config_path = dir / kFieldConfigFile;
   if (!fs::is_regular_file(config_path)) ThrowInput("{}: no trained field (run carf_train)", config_path.string());
@@ -252,6 +280,7 @@ FieldFiles ReadField(const fs::path& dir) {
       const std::vector<float> v = read(s.name, s.size);
       std::copy(v.begin(), v.end(), field.params.begin() + static_cast<std::ptrdiff_t>(s.offset));
     }
+    ReadGuard(config, config_path, read, &field);
   }
   const std::vector<float> mean = read("camera_stats.mean", kCameraDescriptorSize);
   const std::vector<float> scale = read("camera_stats.scale", kCameraDescriptorSize);

@@ -1,5 +1,7 @@
 #include "carf/refer/field_predictor.h"
 
+#include <algorithm>
+
 #include "carf/core/error.h"
 #include "carf/core/log.h"
 #include "carf/masks/queries.h"
@@ -116,6 +118,17 @@ std::vector<std::vector<float>> FieldPredictor::LogitsFor(const std::string& tex
   if (field_.lift) {
     const std::vector<float> logits = LiftLogits(lift_[LiftQueryFor(text)]);
     return std::vector<std::vector<float>>(std::max<size_t>(cameras.size(), 1), logits);
+  }
+  if (!field_.guarded.empty()) {
+    // A trained query of an object the guard gave to the lift (lift_guard.h).
+    if (const std::optional<size_t> q = TrainedIndex(text)) {
+      const auto it = std::find(field_.guarded.begin(), field_.guarded.end(), *q);
+      if (it != field_.guarded.end()) {
+        const float* row = field_.guard_logit.data() + static_cast<size_t>(it - field_.guarded.begin()) * field_.num_gaussians;
+        return std::vector<std::vector<float>>(std::max<size_t>(cameras.size(), 1),
+                                               std::vector<float>(row, row + field_.num_gaussians));
+      }
+    }
   }
   Mat<float> words = WordStates(*encoder_, {}, text);
   StandardiseWords(field_.text_stats, &words);

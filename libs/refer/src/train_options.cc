@@ -18,6 +18,7 @@ TrainOptions TrainOptions::Quick() {
   o.pool_votes = true;
   o.lambda_con = 0.1;
   o.ema_decay = 0.95;
+  o.lift_guard = true;
   return o;
 }
 
@@ -77,7 +78,7 @@ nlohmann::json TrainOptions::ToJson() const {
   nlohmann::json j = {{"steps", steps},         {"views", views},  {"queries_per_step", queries_per_step},           {"pair_weight", pair_weight},
           {"lambda_2view", lambda_2view}, {"lambda_con", lambda_con}, {"lr_field", lr_field}, {"lr_features", features_lr()},
           {"lr_warmup", lr_warmup}, {"warm_start_steps", warm_start_steps}, {"lambda_vote", lambda_vote}, {"vote_balance", vote_balance},
-          {"view_agreement", view_agreement}, {"ema_decay", ema_decay}, {"pool_votes", pool_votes}, {"init_features", features_from_votes ? "votes" : "zero"},
+          {"view_agreement", view_agreement}, {"ema_decay", ema_decay}, {"pool_votes", pool_votes}, {"init_features", features_from_votes ? "votes" : "zero"}, {"lift_guard", lift_guard},
           {"lr_text", lr_text},     {"lr_camera", lr_camera},   {"lr_final", lr_final}, {"clip_norm", clip_norm},
           {"tau", tau},             {"tau_decay", tau_decay},   {"tau_every", tau_every},
           {"tau_floor", tau_floor}, {"min_overlap", min_overlap}, {"max_side", max_side},

@@ -25,6 +25,7 @@
 #include "carf/core/workspace.h"
 #include "carf/refer/field_io.h"
 #include "carf/refer/lift.h"
+#include "carf/refer/lift_guard.h"
 #include "train_inputs.h"
 #include "carf/refer/training_data.h"
 #include "carf/refer/view_renderer.h"
@@ -68,12 +69,15 @@ struct StepRunner {
   std::function<StepReport(TrainerState*)> step;
   std::function<void(TrainerState*)> sync = [](TrainerState*) {};
   size_t cached_views = 0, cache_bytes = 0;
+  // With --lift-guard: compares the written field with the lift (lift_guard.h)
+  // and records the guarded queries in it.
+  std::function<void(FieldFiles*)> guard;
   std::shared_ptr<void> owner;  // what step and sync refer to
 };
 
 // The lifted votes of every query into the training set (the vote terms'
 // targets, and with view_agreement each mask's agreement with them).
-void AddVotes(const TrainOptions& options, ViewRenderer& renderer, TrainingSet* set) {
+std::vector<QueryVotes> AddVotes(const TrainOptions& options, ViewRenderer& renderer, TrainingSet* set) {
   const auto start = std::chrono::steady_clock::now();
   const std::vector<QueryVotes> votes = Lift(*set, renderer, options.lift);
   set->votes = MakeVoteTargets(votes, options.vote_balance);
@@ -86,6 +90,37 @@ void AddVotes(const TrainOptions& options, ViewRenderer& renderer, TrainingSet* 
   if (options.view_agreement) MeasureMaskAgreement(votes, renderer, set);
   log::Info("lifted votes of {} queries in {:.1f} s", set->queries.size(),
             std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+  return votes;
+}
+
+// The guard's step (lift_guard.h): the field's logits under the mean camera
+// against the lift on the training masks; the objects the lift wins answered by it.
+void GuardField(const FieldLayout& layout, const TrainingSet& set, const std::vector<QueryVotes>& lift,
+                ViewRenderer& renderer, FieldFiles* field) {
+  const auto start = std::chrono::steady_clock::now();
+  FieldObjective<float> model(layout);
+  std::vector<std::vector<float>> logits;
+  for (const TrainQuery& q : set.queries) {
+    logits.push_back(model.Logits(field->params.data(), set.positions, q.words, {RowVec<float>::Zero(kCameraDescriptorSize)}).front());
+  }
+  const GuardDecision d = GuardByObject(set, renderer, lift, logits);
+  json rows = json::array(), lifted = json::array();
+  for (size_t q = 0; q < set.queries.size(); ++q) {
+    rows.push_back({{"id", set.queries[q].id}, {"field_agreement", d.field_agreement[q]},
+                    {"lift_agreement", d.lift_agreement[q]}, {"z", d.z[q]}, {"answer", d.use_lift[q] ? "lift" : "field"}});
+    if (!d.use_lift[q]) continue;
+    lifted.push_back(q);
+    field->guarded.push_back(q);
+    const std::vector<float> l = LiftLogits(lift[q]);
+    field->guard_logit.insert(field->guard_logit.end(), l.begin(), l.end());
+  }
+  field->info["guard"] = {{"rule", fmt::format("per object, the lift answers where its renders agree more with the training masks "
+                                               "by over {} standard errors", kGuardZ)},
+                          {"lifted", lifted}, {"queries", rows}};
+  std::set<std::string> objects;
+  for (size_t q : field->guarded) objects.insert(set.objects.empty() ? set.queries[q].id : set.objects[static_cast<size_t>(set.queries[q].object)]);
+  log::Info("guard: {} of {} queries ({} objects) answered by the lift, {:.1f} s", field->guarded.size(), set.queries.size(),
+            objects.size(), std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
 }
 
 StepRunner MakeCpuRunner(const FieldLayout& layout, const TrainOptions& options, TrainingData& data,
@@ -94,6 +129,7 @@ StepRunner MakeCpuRunner(const FieldLayout& layout, const TrainOptions& options,
     ViewRenderer renderer;
     std::unique_ptr<VoteViews> vote_views;
     std::unique_ptr<Trainer> trainer;
+    std::vector<QueryVotes> lift;
     Owner(const TrainingData& d) : renderer(d.gaussians, d.cameras, splat::RasterDevice::kCpu) {}
   };
   auto owner = std::make_shared<Owner>(data);
@@ -118,13 +154,16 @@ StepRunner MakeCpuRunner(const FieldLayout& layout, const TrainOptions& options,
   }
   LogitRenderer<float>* renderer = &owner->renderer;
   if (options.uses_votes()) {
-    AddVotes(options, owner->renderer, &data.set);
+    owner->lift = AddVotes(options, owner->renderer, &data.set);
     owner->vote_views = std::make_unique<VoteViews>(owner->renderer, data.set.views.size(), data.set.votes,
                                                     data.gaussians.size());
     renderer = owner->vote_views.get();
   }
   owner->trainer = std::make_unique<Trainer>(layout, options, data.set, *renderer);
   r.step = [o = owner.get()](TrainerState* s) { return o->trainer->Step(s); };
+  if (options.lift_guard) {
+    r.guard = [o = owner.get(), &layout, &set = data.set](FieldFiles* field) { GuardField(layout, set, o->lift, o->renderer, field); };
+  }
   r.owner = owner;
   return r;
 }
@@ -399,6 +438,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   field.info["steps"] = state.step;
   field.info["renders"] = {{"cached_views", result.cached_views}, {"rasterised_views", result.rasterised_views},
                            {"cache_bytes", result.cache_bytes}};
+  if (runner.guard) runner.guard(&field);
   WriteField(out, field);
   WriteTrainerCheckpoint(out / "checkpoint" / "state.bin", state, checkpoint_record);
   WriteFileAtomic(out / "checkpoint" / "log.csv", std::string(kLogHeader) + log_rows);

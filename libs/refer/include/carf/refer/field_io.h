@@ -56,6 +56,10 @@ struct FieldFiles {
   AlignedVector<float> params;  // layout order (empty for a lift)
   std::vector<float> lift_vote, lift_support;  // a lift: Q x N, per query of info["queries"]
   std::vector<float> lift_logit;               // a fitted lift: Q x N (else empty)
+  // A field's guarded queries (lift_guard.h; config "guard"."lifted", indices
+  // into info["queries"]) and the lift's logits that answer them: G x N.
+  std::vector<size_t> guarded;
+  std::vector<float> guard_logit;
   CameraStats camera_stats;
   PositionNormalisation positions;
   TextStats text_stats;  // text_stats.mean / text_stats.scale (H) when the field standardises its words

@@ -3,6 +3,9 @@
 // For a text and a set of cameras it gives the per-Gaussian logits under each
 // camera (they differ with CAM) and renders them as a logit image.
 //
+// A field's trained query that the guard gave to the lift (lift_guard.h)
+// is answered by the stored lift logits under every camera.
+//
 // A lift (carf_train --method lift, lift.h) answers the same calls from its
 // votes: the same logits (+1 object, -1 not) under every camera. It knows
 // only the queries it lifted: any other text is answered by the trained

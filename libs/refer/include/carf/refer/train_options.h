@@ -58,6 +58,10 @@ struct TrainOptions {
   // The per-Gaussian features start from the votes' principal components
   // (lift.h FeaturesFromVotes) instead of 0 (the paper's).
   bool features_from_votes = false;
+  // After training, each object whose trained queries' renders agree less
+  // with their pseudo masks than the lift's do is answered by the lift
+  // (lift_guard.h; the field still answers text it was not trained on).
+  bool lift_guard = false;
   // Decay of the exponential moving average of the weights that the field is
   // written with (0 = off: the last step's weights, the paper's).
   double ema_decay = 0;
@@ -79,7 +83,7 @@ struct TrainOptions {
   double LrScaleAt(int64_t step) const;  // step counts from 1
   double features_lr() const { return lr_features < 0 ? lr_field : lr_features; }
   bool uses_votes() const { return warm_start_steps > 0 || lambda_vote > 0 || view_agreement || pool_votes ||
-                                      features_from_votes; }
+                                      features_from_votes || lift_guard; }
   // InputError naming the flag.
   void Check() const;
   nlohmann::json ToJson() const;
