@@ -30,6 +30,11 @@ void PrintSummary(std::vector<StageOutcome> outcomes, double wall, const Pipelin
   if (fs::is_regular_file(o.workspace / "field/config.json")) std::cout << "field:  " << (o.workspace / "field").string() << "\n";
   if (fs::is_regular_file(o.workspace / "renders/index.csv")) std::cout << "renders: " << (o.workspace / "renders").string() << "\n";
   if (fs::is_regular_file(o.workspace / "eval/report.html")) std::cout << "report: " << (o.workspace / "eval/report.html").string() << "\n";
+  if (fs::is_regular_file(o.workspace / "field/config.json")) {
+    // The page that asks this workspace anything (docs/serve.md).
+    std::cout << "ask it in a browser: " << (o.bin_dir / "carf_serve").string() << " --workspace '" << o.workspace.string()
+              << "'  (then open http://127.0.0.1:8080/)\n";
+  }
   if (blocked) {
     std::cout << "pipeline: stopped before the referring field: no pseudo masks; give --masks DIR (any layout "
                  "carf_import_masks takes) or put masks/<query_id>/<image>.png beside the images\n";

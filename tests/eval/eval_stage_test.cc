@@ -43,9 +43,7 @@ class EvalStageTest : public ::testing::Test {
   static void SetUpTestSuite() {
     dir_ = new TempDir();
     scene_ = new refer::testing::SceneWorkspace(refer::testing::MakeSceneWorkspace(dir_->path()));
-    // The original-frame model the mask warps read: the same cameras (identity warp).
-    fs::create_directories(scene_->ws / "colmap/sparse/0");
-    fs::copy(scene_->ws / "colmap/undistorted/sparse", scene_->ws / "colmap/sparse/0", fs::copy_options::recursive);
+    refer::testing::AddOriginalModelAndTruth(*scene_, truth_dir());
     refer::TrainStageOptions o;
     o.workspace = scene_->ws;
     o.text_model_dir = scene_->text_model;
@@ -54,14 +52,6 @@ class EvalStageTest : public ::testing::Test {
     o.train.lr_field = 1e-2;
     o.checkpoint_every = 0;
     refer::RunTrainStage(o);
-    // Ground truth as carf_synth writes it: instance_masks/<object>/<image>.png.
-    for (const auto& [object, per_view] : scene_->truth) {
-      for (size_t v = 0; v < per_view.size(); ++v) {
-        const fs::path f = truth_dir() / "instance_masks" / object / fs::path(scene_->view_names[v]).replace_extension(".png");
-        fs::create_directories(f.parent_path());
-        masks::WriteMaskPng(per_view[v], f);
-      }
-    }
   }
   static void TearDownTestSuite() {
     delete scene_;

@@ -160,4 +160,19 @@ inline SceneWorkspace MakeSceneWorkspace(const fs::path& root, int num_views = 1
   return s;
 }
 
+// The original-frame model that mask warps read (the same cameras: an
+// identity warp) and the scene's exact object masks as carf_synth writes
+// ground truth: DIR/instance_masks/<object>/<image>.png.
+inline void AddOriginalModelAndTruth(const SceneWorkspace& s, const fs::path& truth_dir) {
+  fs::create_directories(s.ws / "colmap/sparse/0");
+  fs::copy(s.ws / "colmap/undistorted/sparse", s.ws / "colmap/sparse/0", fs::copy_options::recursive);
+  for (const auto& [object, per_view] : s.truth) {
+    for (size_t v = 0; v < per_view.size(); ++v) {
+      const fs::path f = truth_dir / "instance_masks" / object / fs::path(s.view_names[v]).replace_extension(".png");
+      fs::create_directories(f.parent_path());
+      masks::WriteMaskPng(per_view[v], f);
+    }
+  }
+}
+
 }  // namespace carf::refer::testing

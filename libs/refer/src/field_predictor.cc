@@ -142,12 +142,23 @@ std::vector<std::vector<float>> FieldPredictor::Logits(const std::string& text,
   return LogitsFor(text, descriptors);
 }
 
+std::vector<std::vector<float>> FieldPredictor::LogitsAndMeanCamera(const std::string& text,
+                                                                   const std::vector<splat::RasterCamera>& cameras) {
+  std::vector<RowVec<float>> descriptors;
+  for (const splat::RasterCamera& c : cameras) descriptors.push_back(StandardisedCamera(field_.camera_stats, c));
+  descriptors.push_back(RowVec<float>::Zero(kCameraDescriptorSize));
+  std::vector<std::vector<float>> logits = LogitsFor(text, descriptors);
+  logits.resize(cameras.size() + 1, logits.empty() ? std::vector<float>() : logits.front());
+  return logits;
+}
+
 std::vector<float> FieldPredictor::MeanCameraLogits(const std::string& text) {
   return LogitsFor(text, {RowVec<float>::Zero(kCameraDescriptorSize)}).front();
 }
 
-std::vector<uint32_t> FieldPredictor::Selection(const std::string& text) {
-  const std::vector<float> logits = MeanCameraLogits(text);
+std::vector<uint32_t> FieldPredictor::Selection(const std::string& text) { return SelectionOf(MeanCameraLogits(text)); }
+
+std::vector<uint32_t> FieldPredictor::SelectionOf(const std::vector<float>& logits) {
   std::vector<uint32_t> keep;
   for (size_t i = 0; i < logits.size(); ++i) {
     if (logits[i] >= 0) keep.push_back(static_cast<uint32_t>(i));

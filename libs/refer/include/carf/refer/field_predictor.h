@@ -65,10 +65,14 @@ class FieldPredictor {
   std::vector<std::vector<float>> Logits(const std::string& text, const std::vector<splat::RasterCamera>& cameras);
   // Under the training cameras' mean camera (standardised descriptor 0).
   std::vector<float> MeanCameraLogits(const std::string& text);
+  // Logits(text, cameras) with MeanCameraLogits(text) appended, in one pass
+  // of the Gaussian branch (what a server needs for a new phrase).
+  std::vector<std::vector<float>> LogitsAndMeanCamera(const std::string& text, const std::vector<splat::RasterCamera>& cameras);
   LogitImage Render(const std::vector<float>& logits, const splat::RasterCamera& camera);
   // The query's 3D selection (--export-ply, carf_eval's 3D scores): the
   // indices, ascending, of the Gaussians whose MeanCameraLogits are >= 0.
   std::vector<uint32_t> Selection(const std::string& text);
+  static std::vector<uint32_t> SelectionOf(const std::vector<float>& mean_camera_logits);
 
   // The rendered mask logit of `camera` taken back onto the Gaussians: for each
   // Gaussian i, weight[i] = sum over pixels of its compositing weight w_i(p),
