@@ -121,15 +121,25 @@ TEST(BertModelTest, AcceptsBertPrefixAndGammaBetaNames) {
   EXPECT_EQ(TextEncoder::Load(tmp / "old")->Encode("the red chair").token_states, reference.token_states);
 }
 
-// The vocabulary must belong to the model: a model with rows padded to the
-// next multiple of 8..128 loads; one with far more rows than tokens (another
-// model's vocab.txt beside it) is refused.
+// The vocabulary must belong to the model: a model with rows padded to a
+// multiple P of 8..128, fewer than P rows past the tokens, loads; one with
+// more rows than that (another model's vocab.txt beside it, or a truncated
+// one) is refused.
 TEST(BertModelTest, VocabularyOfAnotherModelIsRefused) {
   carf::testing::TempDir tmp;
-  TinyBertSpec padded;
-  padded.vocab_size = 72;  // 71 tokens, rows padded to a multiple of 8
-  WriteTinyBert(tmp / "padded", padded);
-  EXPECT_EQ(LoadError(tmp / "padded"), "");
+  for (int rows : {72, 80, 96, 128}) {  // 71 tokens padded to a multiple of 8, 16, 32, 128
+    TinyBertSpec padded;
+    padded.vocab_size = rows;
+    WriteTinyBert(tmp / ("padded" + std::to_string(rows)), padded);
+    EXPECT_EQ(LoadError(tmp / ("padded" + std::to_string(rows))), "") << rows;
+  }
+  for (int rows : {100, 74, 136}) {  // no multiple of 8; 74 is 2 x 37; 136 = 17 x 8 with 65 rows short
+    TinyBertSpec truncated;
+    truncated.vocab_size = rows;
+    WriteTinyBert(tmp / ("short" + std::to_string(rows)), truncated);
+    EXPECT_NE(LoadError(tmp / ("short" + std::to_string(rows))).find("tokens but config.json has vocab_size"), std::string::npos)
+        << rows;
+  }
   TinyBertSpec other;
   other.vocab_size = 300;
   WriteTinyBert(tmp / "other", other);

@@ -134,7 +134,8 @@ def make_tiny(args):
     words = ["the", "red", "chair", "table", "lamp", "on", "left", "of", "a", "small", "##s", "##ing",
              "wooden", "near", "window", ",", ".", "blue", "cup", "book"]
     vocab = ["[PAD]", "[UNK]", "[CLS]", "[SEP]", "[MASK]"] + words
-    cfg = {"architectures": ["BertModel"], "model_type": "bert", "vocab_size": len(vocab) + 3,
+    # Rows past the vocabulary, padded to a multiple of 8 as real models pad: the random ids below reach them.
+    cfg = {"architectures": ["BertModel"], "model_type": "bert", "vocab_size": (len(vocab) + 3 + 7) // 8 * 8,
            "hidden_size": 32, "num_hidden_layers": 2, "num_attention_heads": 4, "intermediate_size": 48,
            "max_position_embeddings": 16, "type_vocab_size": 2, "layer_norm_eps": args.eps,
            "hidden_act": args.act, "pad_token_id": 0, "position_embedding_type": "absolute"}

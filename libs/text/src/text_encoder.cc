@@ -56,10 +56,14 @@ std::unique_ptr<TextEncoder> TextEncoder::Load(const fs::path& model_dir, const 
   BertTokenizer tokenizer = BertTokenizer::FromModelDir(model_dir);
   // Token ids index the embedding rows. More tokens than rows cannot work; far
   // fewer means a vocab.txt of another model (e.g. a cased one beside an
-  // uncased model) that would embed garbage. A few rows more than tokens are
-  // legitimate: some models pad the embedding to a multiple of 8 to 128 rows.
+  // uncased model) that would embed garbage, or a truncated one. A few rows
+  // more than tokens are legitimate only as padding: some models pad the
+  // embedding to a multiple of P (8 ... 128), so the rows are such a multiple
+  // and the shortfall is below P.
   const size_t tokens = tokenizer.vocab().size(), rows = static_cast<size_t>(config.vocab_size);
-  if (tokens > rows || rows > (tokens + 127) / 128 * 128) {
+  bool padded = rows == tokens;
+  for (size_t p = 8; p <= 128 && !padded && rows > tokens; p *= 2) padded = rows % p == 0 && rows - tokens < p;
+  if (!padded) {
     ThrowInput("{}: {} tokens but config.json has vocab_size {} (a vocab.txt of another model?)",
                (model_dir / "vocab.txt").string(), tokens, rows);
   }

@@ -18,11 +18,11 @@ namespace carf::splat::cpu {
 // Records are indexed by depth rank (RasterContext::sorted_ids).
 enum GradSlot { kGMeanX = 0, kGMeanY, kGConicA, kGConicB, kGConicC, kGOpacity, kGDepth, kGColor };
 
-// T values per rank in RasterContext::packed (layout in tile_kernels.h).
+// T values per rank in RasterContext::packed (layout in tile_common.h).
 inline constexpr int kPackStride = 16;
 
 // Whether the tile kernels may use the factored form of alpha (SegmentArg in
-// tile_kernels.h). Always on in the toolkit; the tests turn it off to compare
+// tile_common.h). Always on in the toolkit; the tests turn it off to compare
 // the two forms. Each forward records the setting in its context
 // (kernel_flags), and its backward and replays follow the record.
 inline std::atomic<bool> g_factored_alpha{true};

@@ -13,7 +13,7 @@
 // results equal the scalar formulas in compositing.h, the AVX2 build's agree
 // with them to float rounding; each is deterministic.
 //
-// Included by tile_kernels.h only: everything lives in the ISA namespace
+// Included by tile_common.h (the tile kernels) only: everything lives in the ISA namespace
 // CARF_TILE_NAMESPACE, so that the AVX2 and baseline units never share an
 // (inline) definition compiled for the other ISA.
 

@@ -12,7 +12,7 @@
 // across the warp with shuffles first and one lane adds the warp's sum to the
 // Gaussian's record with atomics (a warp with no contribution skips both).
 //
-// The full backward follows the CPU backend's formulation (cpu/tile_kernels.h):
+// The full backward follows the CPU backend's formulation (cpu/tile_backward.h):
 // one value per pixel, behind_i = T_final (bg . dL/dpix) + sum over the
 // Gaussians j behind i of (c_j . dL/dpix) w_j, gives
 // dL/dalpha_i = T_i (c_i . dL/dpix) - behind_i / (1 - alpha_i), with depth and
