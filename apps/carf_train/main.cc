@@ -191,6 +191,14 @@ int RunTrain(int argc, char** argv) {
   lift.pool_objects = lift_pool == "object";
   t.lift = lift;
   t.Check();
+  if (options.method == carf::refer::TrainMethod::kField && !t.uses_votes()) {
+    for (const char* flag : {"--lift-revote", "--lift-pool", "--lift-fit", "--lift-fit-lr"}) {
+      if (app.count(flag) > 0) {
+        carf::log::Warn("{} has no effect: this field uses no votes (give --init-features votes, --lift-guard true, "
+                        "--warm-start, ... or --preset quick)", flag);
+      }
+    }
+  }
   options.model.cam_fusion = no_cam ? carf::refer::CamFusion::kNone : carf::refer::ParseCamFusion(fusion);
   options.model.selection = carf::refer::ParseSelection(selection);
   options.model.text_mean = text_mean;

@@ -18,7 +18,7 @@ class Server;
 namespace carf::serve {
 
 struct ServeLimits {
-  int requests_per_second = 60;  // per client address, a token bucket of one second's worth
+  int requests_per_second = 120;  // per client address, a token bucket of one second's worth (the page asks ~50 at once)
   size_t max_body_bytes = 64 * 1024;
 };
 
