@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "carf/core/error.h"
 #include "carf/core/workspace.h"
 #include "carf/eval/evaluate.h"
 #include "carf/masks/mask_io.h"
@@ -21,6 +22,7 @@
 #include "carf/serve/http_server.h"
 #include "carf/serve/scene_service.h"
 #include "carf/splat/ply_io.h"
+#include "recon/synthetic_scene.h"
 #include "refer/workspace_scene.h"
 #include "testing/test_util.h"
 
@@ -349,6 +351,41 @@ TEST_F(ServeTest, ABrowserTypesAPhraseSeesItsMaskAndOrbits) {
   EXPECT_GT(fs::file_size(shot), 10000u);
 }
 
+
+// The orbit's centre is the point every camera looks at, its radius their
+// distance, azimuth 0 / elevation of the cameras puts the eye on the first
+// camera, and every pose looks at the centre with the image's up along up.
+TEST(OrbitRigTest, CamerasOnACircleGiveTheirCentreRadiusAndPoses) {
+  const Eigen::Vector3d target(0.5, -0.2, 1.0);
+  std::vector<splat::RasterCamera> cams;
+  for (int k = 0; k < 8; ++k) {
+    const double a = 2 * M_PI * k / 8;
+    // COLMAP convention, world up = -y (as the stage tests' scene): eyes on a circle 3 away, 1 above.
+    const Eigen::Vector3d eye = target + Eigen::Vector3d(3 * std::cos(a), -1.0, 3 * std::sin(a));
+    cams.push_back(recon::testing::LookAtCamera(eye - target, 64, 48, 50));
+    // LookAtCamera looks at the origin: shift the world so that it looks at `target`.
+    splat::RasterCamera& c = cams.back();
+    Eigen::Matrix3d r;
+    for (int i = 0; i < 9; ++i) r(i / 3, i % 3) = c.cam_from_world_rotation[static_cast<size_t>(i)];
+    const Eigen::Vector3d t = Eigen::Vector3d(c.cam_from_world_translation[0], c.cam_from_world_translation[1],
+                                              c.cam_from_world_translation[2]) - r * target;
+    for (int i = 0; i < 3; ++i) c.cam_from_world_translation[static_cast<size_t>(i)] = t(i);
+  }
+  const OrbitRig rig(cams);
+  EXPECT_LT((rig.centre() - target).norm(), 1e-6);
+  EXPECT_NEAR(rig.radius(), std::sqrt(10.0), 1e-6);
+  const double elevation = std::asin(1.0 / std::sqrt(10.0)) * 180 / M_PI * (rig.up().y() < 0 ? 1 : -1);
+  const splat::RasterCamera c = rig.Camera({0, elevation, 1}, 64, 48);
+  Eigen::Matrix3d r;
+  for (int i = 0; i < 9; ++i) r(i / 3, i % 3) = c.cam_from_world_rotation[static_cast<size_t>(i)];
+  const Eigen::Vector3d t(c.cam_from_world_translation[0], c.cam_from_world_translation[1], c.cam_from_world_translation[2]);
+  const Eigen::Vector3d eye = -r.transpose() * t;
+  EXPECT_LT((eye - (target + Eigen::Vector3d(3, -1, 0))).norm(), 1e-6);  // the first camera's place
+  EXPECT_LT(((r * target + t).normalized() - Eigen::Vector3d::UnitZ()).norm(), 1e-9);  // the centre straight ahead
+  EXPECT_LT(r.row(1).dot(rig.up()), 0.0);  // image down is against up
+  EXPECT_NEAR(r.determinant(), 1.0, 1e-12);
+  EXPECT_THROW(OrbitRig({}), InputError);
+}
 
 // The executable: bad flags and a workspace without a field are one line and exit 2.
 TEST(CarfServeCli, BadInputIsOneLineAndExitTwo) {
