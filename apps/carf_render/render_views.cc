@@ -8,21 +8,11 @@
 
 #include "carf/core/error.h"
 #include "carf/core/files.h"
+#include "carf/core/image_write.h"
 #include "carf/core/log.h"
 #include "carf/splat/rasterizer.h"
 
 namespace carf::render {
-
-namespace {
-
-void WritePng(const fs::path& path, const cv::Mat& image) {
-  std::vector<uchar> bytes;
-  if (!cv::imencode(".png", image, bytes)) ThrowError("{}: PNG encoding failed", path.string());
-  fs::create_directories(path.parent_path());
-  WriteFileAtomic(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
-}
-
-}  // namespace
 
 int RenderViews(const splat::GaussianSet& gaussians, const splat::NamedCameras& cameras, const RenderViewsOptions& options) {
   const splat::RasterInputs<float> inputs = splat::ShInputs(gaussians);
@@ -36,19 +26,12 @@ int RenderViews(const splat::GaussianSet& gaussians, const splat::NamedCameras& 
     splat::RasterizeForward(inputs, camera, raster, &ctx, &out);
     const int W = out.width, H = out.height;
     const size_t plane = static_cast<size_t>(W) * H;
-    cv::Mat bgr(H, W, CV_8UC3);
-    for (int y = 0; y < H; ++y)
-      for (int x = 0; x < W; ++x)
-        for (int c = 0; c < 3; ++c) {
-          const float v = out.image[c * plane + static_cast<size_t>(y) * W + x];
-          bgr.at<cv::Vec3b>(y, x)[2 - c] = static_cast<uchar>(std::lround(std::clamp(v, 0.0f, 1.0f) * 255.0f));
-        }
-    WritePng(options.out_dir / (name + ".png"), bgr);
+    WritePngAtomic(options.out_dir / (name + ".png"), PlanarRgbToBgr(out.image.data(), W, H));
     if (options.write_alpha) {
       cv::Mat a(H, W, CV_8UC1);
       for (size_t p = 0; p < plane; ++p)
         a.data[p] = static_cast<uchar>(std::lround(std::clamp(out.alpha[p], 0.0f, 1.0f) * 255.0f));
-      WritePng(options.out_dir / (name + ".alpha.png"), a);
+      WritePngAtomic(options.out_dir / (name + ".alpha.png"), a);
     }
     if (options.write_depth) {
       cv::Mat d(H, W, CV_16UC1);
@@ -57,7 +40,7 @@ int RenderViews(const splat::GaussianSet& gaussians, const splat::NamedCameras& 
         const double mm = a > 1e-3f ? 1000.0 * out.depth[p] / a : 0.0;
         reinterpret_cast<uint16_t*>(d.data)[p] = static_cast<uint16_t>(std::clamp(std::lround(mm), 0L, 65535L));
       }
-      WritePng(options.out_dir / (name + ".depth.png"), d);
+      WritePngAtomic(options.out_dir / (name + ".depth.png"), d);
     }
     ++written;
     log::Info("rendered {} ({}x{})", name, W, H);

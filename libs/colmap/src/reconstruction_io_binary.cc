@@ -28,11 +28,10 @@ static_assert(std::is_trivially_copyable_v<TrackElement> && sizeof(TrackElement)
                   offsetof(TrackElement, image_id) == 0 && offsetof(TrackElement, point2D_idx) == sizeof(image_t),
               "TrackElement must match COLMAP's (image_id, point2D_idx) record");
 
-// Reads a binary stream through one fixed buffer, refilled a chunk at a time.
-// A stream call per field spent more in call overhead than in parsing (2.4 s
-// against 1.0 s here for the 10,000-image benchmark model); here a field
-// costs a bounds check and a memcpy, and memory stays at one chunk whatever
-// the file's size.
+// Reads a binary stream through one fixed buffer, refilled a chunk at a time:
+// a stream call per field costs more in call overhead than the parsing
+// (measured in docs/colmap.md); here a field costs a bounds check and a
+// memcpy, and memory stays at one chunk whatever the file's size.
 class ByteReader {
  public:
   explicit ByteReader(std::istream& in) : in_(in), buf_(kChunk) {

@@ -1,6 +1,6 @@
 // Pretraining throughput on the GPU (scripts/gpu_check.sh runs it): steps/s
 // of TrainStep on CUDA for a seeded scene of N Gaussians at W x H (default
-// 1M at 1296 x 968, about 1.25 MP: issue 21's target of >= 40 steps/s),
+// 1M at 1296 x 968, about 1.25 MP, where the target is >= 40 steps/s),
 // against a few CPU steps of the same scene side by side. The target image
 // is a render of the scene itself with its colours perturbed, so the loss
 // and every gradient are non-trivial; densification is off (a throughput

@@ -1,4 +1,4 @@
-// One pretraining iteration with every per-step array on the GPU (issue 21):
+// One pretraining iteration with every per-step array on the GPU (docs/cuda.md):
 // parameters, Adam moments and densification statistics live in device
 // buffers between steps; a step renders with the device-resident rasterizer
 // (device_raster.h), evaluates the loss and its gradient (cuda/device_loss.cu),

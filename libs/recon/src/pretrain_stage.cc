@@ -14,6 +14,7 @@
 #include "carf/core/error.h"
 #include "carf/core/kill_point.h"
 #include "carf/core/files.h"
+#include "carf/core/image_write.h"
 #include "carf/core/fingerprint.h"
 #include "carf/core/log.h"
 #include "carf/core/test_split.h"
@@ -51,20 +52,7 @@ std::string TrainViewsKey(const ViewSet& views) {
 }
 
 void WriteRender(const fs::path& path, const std::vector<float>& rgb, int width, int height) {
-  cv::Mat bgr(height, width, CV_8UC3);
-  const size_t plane = static_cast<size_t>(width) * height;
-  for (int y = 0; y < height; ++y) {
-    cv::Vec3b* row = bgr.ptr<cv::Vec3b>(y);
-    for (int x = 0; x < width; ++x) {
-      const size_t p = static_cast<size_t>(y) * width + x;
-      for (int c = 0; c < 3; ++c) {
-        row[x][2 - c] = static_cast<uint8_t>(std::lround(std::clamp(rgb[c * plane + p], 0.0f, 1.0f) * 255.0f));
-      }
-    }
-  }
-  std::vector<uchar> png;
-  if (!cv::imencode(".png", bgr, png)) ThrowError("{}: PNG encoding failed", path.string());
-  WriteFileAtomic(path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
+  WritePngAtomic(path, PlanarRgbToBgr(rgb.data(), width, height));
 }
 
 struct Evaluation {

@@ -8,6 +8,7 @@
 
 #include "carf/core/error.h"
 #include "carf/core/files.h"
+#include "carf/core/image_write.h"
 
 namespace carf::refer {
 
@@ -31,17 +32,7 @@ cv::Mat HeatMap(const LogitImage& image) {
 }
 
 cv::Mat PhotoMat(const std::vector<float>& rgb, int width, int height) {
-  cv::Mat out(height, width, CV_8UC3, cv::Scalar(0, 0, 0));
-  if (rgb.empty()) return out;
-  const size_t plane = static_cast<size_t>(width) * height;
-  for (int y = 0; y < height; ++y) {
-    for (int x = 0; x < width; ++x) {
-      const size_t p = static_cast<size_t>(y) * width + x;
-      cv::Vec3b& px = out.at<cv::Vec3b>(y, x);
-      for (int c = 0; c < 3; ++c) px[2 - c] = static_cast<uint8_t>(std::lround(std::clamp(rgb[c * plane + p], 0.0f, 1.0f) * 255.0f));
-    }
-  }
-  return out;
+  return PlanarRgbToBgr(rgb.empty() ? nullptr : rgb.data(), width, height);
 }
 
 cv::Mat Overlay(const std::vector<float>& rgb, const masks::MaskImage& mask, std::array<float, 3> tint) {
@@ -59,12 +50,7 @@ cv::Mat Overlay(const std::vector<float>& rgb, const masks::MaskImage& mask, std
   return out;
 }
 
-void WritePngFile(const std::filesystem::path& path, const cv::Mat& image) {
-  std::vector<uchar> png;
-  if (!cv::imencode(".png", image, png)) ThrowError("{}: PNG encoding failed", path.string());
-  if (!path.parent_path().empty()) std::filesystem::create_directories(path.parent_path());
-  WriteFileAtomic(path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
-}
+void WritePngFile(const std::filesystem::path& path, const cv::Mat& image) { WritePngAtomic(path, image); }
 
 splat::GaussianSet GaussianSubset(const splat::GaussianSet& gaussians, const std::vector<uint32_t>& keep) {
   splat::GaussianSet subset;

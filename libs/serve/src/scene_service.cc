@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "carf/core/error.h"
+#include "carf/core/image_write.h"
 #include "carf/core/log.h"
 #include "carf/core/workspace.h"
 #include "carf/masks/mask_image.h"
@@ -23,12 +24,6 @@ using Clock = std::chrono::steady_clock;
 namespace {
 
 constexpr std::array<float, 3> kTint{1.0f, 0.1f, 0.1f};
-
-std::string EncodePng(const cv::Mat& image) {
-  std::vector<uchar> png;
-  if (!cv::imencode(".png", image, png)) ThrowError("PNG encoding failed");
-  return std::string(png.begin(), png.end());
-}
 
 // The camera with each side divided by `divisor` (intrinsics scaled alike).
 splat::RasterCamera Shrunk(const splat::RasterCamera& c, int divisor) {

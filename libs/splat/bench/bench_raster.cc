@@ -2,7 +2,7 @@
 // and forward+backward times on seeded scenes, and the naive per-pixel
 // reference of the tests on the smallest case, side by side in one run.
 //
-// Scene (issue 4): means uniform in a box in front of the camera, scales such
+// Scene (the benchmark scene of docs/splat.md): means uniform in a box in front of the camera, scales such
 // that the median Gaussian's 1-sigma ellipse covers about 30 px^2 at 512x512
 // (the same world scene is rendered at every size), opacities uniform in
 // 0.05..0.95, SH degree 3 for RGB, one feature channel for C = 1.
@@ -249,7 +249,7 @@ int main(int argc, char** argv) {
     fmt::print("threads: {}\n", carf::ThreadPool::Global().num_threads());
     fmt::print("{:>9} {:>6} {:>3} {:>9} {:>10} {:>12} {:>15}\n", "gaussians", "size", "C", "visible", "forward_ms",
                "fwd+bwd_ms", "tile_pairs");
-    // The issue's target case (100k Gaussians at 512x512), when measured.
+    // The targets' case (100k Gaussians at 512x512), when measured.
     double target_rgb_ms = 0, target_c1_ms = 0, target_c1_channel_only_ms = 0;
     for (int n : ns) {
       const GaussianSet g = BenchScene(n, 42);
@@ -285,7 +285,7 @@ int main(int argc, char** argv) {
     }
     if (!main_only) {
       // The referring stage's C = 1 renders with frozen geometry, on the
-      // issue's 100k scene at 512 (and the 1M scene unless skipped).
+      // targets' 100k scene at 512 (and the 1M scene unless skipped).
       j["frozen_geometry"] = nlohmann::json::array();
       fmt::print("frozen geometry, C = 1 (referring logits):\n{:>9} {:>6} {:>18} {:>10} {:>14} {:>16} {:>10} {:>9}\n",
                  "gaussians", "size", "chan-only fwd+bwd", "capture", "weights fwd", "weights fwd+bwd", "entries",
@@ -306,7 +306,7 @@ int main(int argc, char** argv) {
       }
     }
     if (target_rgb_ms > 0) {
-      // The issue's targets on its case, from the rows above (one run).
+      // The targets on their case, from the rows above (one run).
       nlohmann::json t = {{"rgb_forward_backward_ms", target_rgb_ms}, {"rgb_under_150_ms", target_rgb_ms < 150}};
       fmt::print("targets, 100k Gaussians at 512x512: RGB fwd+bwd {:.1f} ms (< 150 ms: {})", target_rgb_ms,
                  target_rgb_ms < 150 ? "met" : "not met");

@@ -35,7 +35,7 @@ inline RasterCamera BenchCamera(int size, int height = 0) {
 }
 
 // footprint_sigma: the 30 px^2 is the area of the k-sigma ellipse (1 = the
-// issue's reading used for the main table; 3 = the splat's drawn extent).
+// targets' reading used for the main table; 3 = the splat's drawn extent).
 // aspect: the box's x extent over its y extent (width / height of the image).
 inline GaussianSet BenchScene(int n, unsigned seed, double footprint_sigma = 1.0, float aspect = 1.0f) {
   std::mt19937 rng(seed);

@@ -10,13 +10,13 @@
 
 #include <atomic>
 
+#include "carf/splat/math/grad_record.h"
 #include "carf/splat/rasterizer.h"
 
 namespace carf::splat::cpu {
 
-// Per-Gaussian gradient record of the compositing stage (slot_grads layout).
-// Records are indexed by depth rank (RasterContext::sorted_ids).
-enum GradSlot { kGMeanX = 0, kGMeanY, kGConicA, kGConicB, kGConicC, kGOpacity, kGDepth, kGColor };
+// The compositing stage's gradient records (slot_grads) follow
+// math/grad_record.h, indexed by depth rank (RasterContext::sorted_ids).
 
 // T values per rank in RasterContext::packed (layout in tile_common.h).
 inline constexpr int kPackStride = 16;

@@ -50,14 +50,14 @@ struct BackwardArgs {
   const float* dimage;  // C x H x W
   const float* ddepth;  // H x W or null
   const float* dalpha;  // H x W or null
-  float* records;       // N x (kRecColor + C) (full) or N x C (channel-only)
+  float* records;       // N x (kGColor + C) (full) or N x C (channel-only)
 };
 
 template <int kC>
 __global__ void __launch_bounds__(kBlock) BackwardKernel(BackwardArgs a) {
   constexpr int kDp = kC > 0 ? kC : kMaxChannels;
   const int C = kC > 0 ? kC : a.runtime_c;
-  const int record = kRecColor + C;
+  const int record = kGColor + C;
   const TilePixel tp(a.l);
   const int rank = tp.rank, lane = tp.lane;
   const bool inside = tp.inside;
@@ -106,8 +106,8 @@ __global__ void __launch_bounds__(kBlock) BackwardKernel(BackwardArgs a) {
       const float* col = a.colors + static_cast<size_t>(id) * C;
       // This pixel's share of the Gaussian's record (zeros where it does not
       // contribute), summed over the warp, then added by lane 0.
-      float v[kRecColor + kDp];
-      for (int q = 0; q < kRecColor + C; ++q) v[q] = 0.0f;
+      float v[kGColor + kDp];
+      for (int q = 0; q < kGColor + C; ++q) v[q] = 0.0f;
       if (contributes) {
         const float inv_one_minus = 1.0f / (1.0f - alpha);
         const float trans_i = trans * inv_one_minus;
@@ -120,19 +120,19 @@ __global__ void __launch_bounds__(kBlock) BackwardKernel(BackwardArgs a) {
         // No gradient through the 0.99 clamp.
         const float t = alpha < float(kMaxAlpha) ? alpha * dl_da : 0.0f;  // dL/dpower
         const float4 co = s.conic[j];
-        v[kRecMeanX] = -t * (co.x * dx + co.y * dy);
-        v[kRecMeanY] = -t * (co.z * dy + co.y * dx);
-        v[kRecConicA] = -0.5f * t * dx * dx;
-        v[kRecConicB] = -t * dx * dy;
-        v[kRecConicC] = -0.5f * t * dy * dy;
-        v[kRecOpacity] = t / co.w;
-        v[kRecDepth] = w * dp_depth;
-        for (int c = 0; c < C; ++c) v[kRecColor + c] = w * dpix[c];
+        v[kGMeanX] = -t * (co.x * dx + co.y * dy);
+        v[kGMeanY] = -t * (co.z * dy + co.y * dx);
+        v[kGConicA] = -0.5f * t * dx * dx;
+        v[kGConicB] = -t * dx * dy;
+        v[kGConicC] = -0.5f * t * dy * dy;
+        v[kGOpacity] = t / co.w;
+        v[kGDepth] = w * dp_depth;
+        for (int c = 0; c < C; ++c) v[kGColor + c] = w * dpix[c];
       }
-      WarpSums(v, kRecColor + C);
+      WarpSums(v, kGColor + C);
       if (lane == 0) {
         float* rec = a.records + static_cast<size_t>(id) * record;
-        for (int q = 0; q < kRecColor + C; ++q) atomicAdd(rec + q, v[q]);
+        for (int q = 0; q < kGColor + C; ++q) atomicAdd(rec + q, v[q]);
       }
     }
   }
@@ -200,7 +200,7 @@ BackwardArgs MakeArgs(RasterState& s, float* records) {
 
 void RenderBackward(RasterState& s) {
   const int C = s.channels;
-  s.records.Zero(s.n * static_cast<size_t>(kRecColor + C));
+  s.records.Zero(s.n * static_cast<size_t>(kGColor + C));
   if (s.pixels() == 0 || s.n == 0) return;
   const BackwardArgs a = MakeArgs(s, s.records.data());
   const dim3 grid(s.tiles_x, s.tiles_y), block(kTileSize, kTileSize);

@@ -31,19 +31,19 @@ __global__ void PreprocessBackwardKernel(size_t n, PinholeView<float> view, int 
     for (int k = 0; k < per_gaussian; ++k) gc[k] = 0.0f;
     return;
   }
-  const float* r = records + i * (kRecColor + C);
+  const float* r = records + i * (kGColor + C);
   float dmean[3] = {0.0f, 0.0f, 0.0f};
   if (sh) {
     bool cl[3];
     for (int c = 0; c < 3; ++c) cl[c] = rgb_clamped[i * 3 + c] != 0;
-    GaussianColorBackward(view, sh_degree, means + i * 3, sh + i * per_gaussian, cl, r + kRecColor, gc, dmean);
+    GaussianColorBackward(view, sh_degree, means + i * 3, sh + i * per_gaussian, cl, r + kGColor, gc, dmean);
   } else {
-    for (int c = 0; c < C; ++c) gc[c] = r[kRecColor + c];
+    for (int c = 0; c < C; ++c) gc[c] = r[kGColor + c];
   }
-  const ProjectedGradient<float> pg = {{r[kRecMeanX], r[kRecMeanY]},
-                                       {r[kRecConicA], r[kRecConicB], r[kRecConicC]},
-                                       r[kRecOpacity],
-                                       r[kRecDepth]};
+  const ProjectedGradient<float> pg = {{r[kGMeanX], r[kGMeanY]},
+                                       {r[kGConicA], r[kGConicB], r[kGConicC]},
+                                       r[kGOpacity],
+                                       r[kGDepth]};
   g_means2d[i * 2] = pg.mean2d[0];
   g_means2d[i * 2 + 1] = pg.mean2d[1];
   ProjectGaussianBackward(view, means + i * 3, log_scales + i * 3, rotations + i * 4, conic_opacity[i * 4 + 3], pg,

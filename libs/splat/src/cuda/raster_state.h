@@ -8,15 +8,14 @@
 
 #include "carf/splat/math/projection.h"
 #include "carf/core/cuda_memory.h"
+#include "carf/splat/math/grad_record.h"
 
 namespace carf::splat::cuda {
 
 using carf::cuda::BlocksFor;
 using carf::cuda::DeviceBuffer;
 
-// Per-Gaussian gradient record of the compositing stage (N x (kRecColor + C),
-// by Gaussian index), in the order of the CPU backend's GradSlot.
-enum RecordSlot { kRecMeanX = 0, kRecMeanY, kRecConicA, kRecConicB, kRecConicC, kRecOpacity, kRecDepth, kRecColor };
+// The compositing stage's gradient records: math/grad_record.h, N x (kGColor + C) by Gaussian index.
 
 struct RasterState {
   // Shapes of the last forward.
@@ -67,7 +66,7 @@ struct RasterState {
   const float* ddepth = nullptr;
   const float* dalpha = nullptr;
   DeviceBuffer<float> up_dimage, up_ddepth, up_dalpha;
-  DeviceBuffer<float> records;  // N x (kRecColor + C), or N x C for the channel-only backward
+  DeviceBuffer<float> records;  // N x (kGColor + C), or N x C for the channel-only backward
   DeviceBuffer<float> g_means, g_means2d, g_log_scales, g_rotations, g_logit_opacities, g_channels;
 
   const float* channel_colors() const { return sh_mode ? colors.data() : in.channel_values; }
