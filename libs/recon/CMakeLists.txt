@@ -7,7 +7,7 @@ carf_add_library(NAME recon
   SOURCES src/adam.cc src/image_loss.cc src/training_views.cc src/init_gaussians.cc src/densify.cc
           src/pretrain_options.cc src/trainer.cc src/checkpoint_io.cc src/pretrain_stage.cc
   # Pretraining on the GPU (docs/recon.md), compiled whenever nvcc is found.
-  CUDA_SOURCES src/device_trainer.cc src/device_adam.cc src/cuda/device_loss.cu src/cuda/device_optim.cu
+  CUDA_SOURCES src/cuda/device_trainer.cc src/cuda/device_adam.cc src/cuda/device_loss.cu src/cuda/device_optim.cu
   DEPS carf::core carf::colmap carf::splat Eigen3::Eigen ${OpenCV_LIBS} ${CARF_LZ4_LIBRARY})
 target_include_directories(carf_recon SYSTEM PRIVATE ${CARF_FLANN_INCLUDE_DIR})
 

@@ -4,7 +4,7 @@ carf_add_library(NAME refer_model
   SOURCES src/tensor.cc src/field_config.cc src/field_params.cc src/layers.cc src/field_model.cc
           src/interaction.cc src/attention_keys.cc src/objective.cc src/camera_descriptor.cc src/train_options.cc
           src/trainer.cc src/view_renderer.cc src/lift.cc src/lift_fit.cc src/lift_guard.cc
-  CUDA_SOURCES src/device_objective.cc src/device_view_renderer.cc src/device_trainer.cc src/cuda/blas.cc
+  CUDA_SOURCES src/cuda/device_objective.cc src/cuda/device_view_renderer.cc src/cuda/device_trainer.cc src/cuda/blas.cc
                src/cuda/gaussian_kernels.cu src/cuda/attention_kernels.cu src/cuda/loss_kernels.cu
   DEPS carf::core carf::splat carf::recon Eigen3::Eigen nlohmann_json::nlohmann_json)
 if(CARF_CUDA_ENABLED)

@@ -12,7 +12,7 @@
 #include "carf/recon/image_loss.h"
 #include "carf/splat/device_raster.h"
 #if defined(CARF_WITH_CUDA)
-#include "device_trainer.h"
+#include "cuda/device_trainer.h"
 #endif
 
 namespace carf::recon {

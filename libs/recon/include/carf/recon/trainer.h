@@ -51,7 +51,7 @@ struct TrainScratch {
   splat::RasterGradients<float> grads;
   std::vector<float> image_grad;
   splat::RasterOptions raster;  // raster.device = kCuda: the steps run on the GPU (below)
-  // The GPU's copy of the state's arrays while training on CUDA (device_trainer.cc).
+  // The GPU's copy of the state's arrays while training on CUDA (cuda/device_trainer.cc).
   std::shared_ptr<void> device;
 };
 

@@ -20,7 +20,7 @@
 #include "carf/recon/image_loss.h"
 #include "carf/splat/device_raster.h"
 #include "cuda/device_kernels.h"
-#include "device_trainer.h"
+#include "cuda/device_trainer.h"
 
 namespace carf::recon::detail {
 namespace {
