@@ -12,6 +12,7 @@
 
 #include "carf/core/error.h"
 #include "carf/core/files.h"
+#include "carf/core/image_write.h"
 #include "carf/core/log.h"
 #include "carf/core/fingerprint.h"
 #include "carf/core/progress.h"
@@ -50,21 +51,6 @@ struct FieldInputs {
   std::vector<pairs::PairRow> pairs;  // the view pairs of the cross-view analysis
   std::vector<refer::QueryView> pair_views;  // their cameras (no photos)
 };
-
-const masks::WorkspaceImage& RequireImage(const masks::WorkspaceImages& images, const std::string& name) {
-  const masks::WorkspaceImage* wi = images.Find(name);
-  if (!wi) ThrowInput("{} is not an image of the workspace", name);
-  return *wi;
-}
-
-// The ground truth of (query, image) in the undistorted frame, or nullopt.
-std::optional<masks::MaskImage> WarpedTruth(const GroundTruth& gt, const masks::WorkspaceImages& images,
-                                            const std::string& query, const std::string& image) {
-  const masks::WorkspaceImage& wi = RequireImage(images, image);
-  std::optional<masks::MaskImage> m = gt.Mask(query, image, wi.original.width, wi.original.height);
-  if (!m) return std::nullopt;
-  return images.Warp(wi).Apply(*m);
-}
 
 std::vector<pairs::PairRow> ChoosePairs(const fs::path& pairs_file, const std::vector<refer::QueryView>& views,
                                         int max_pairs, std::string* source) {
@@ -150,6 +136,8 @@ struct FieldScores {
   size_t skipped_no_truth = 0, skipped_empty_truth = 0;
   double false_positive_area = 0;  // summed, / skipped_empty_truth
   size_t queries_without_truth = 0;
+  // Per scored query, its 3D selection (from the same logits pass, the mean camera's).
+  std::map<std::string, std::vector<uint32_t>> selections;
 };
 
 // The pseudo masks of the training views against the same ground truth.
@@ -188,7 +176,9 @@ void ScoreField(const FieldInputs& in, const EvalOptions& o, const fs::path& out
       bar.Advance();
       continue;
     }
-    const std::vector<std::vector<float>> logits = p.Logits(q.text, cameras);
+    // The evaluated and pair cameras, then the mean camera (the 3D selection), in one pass.
+    const std::vector<std::vector<float>> logits = p.LogitsAndMeanCamera(q.text, cameras);
+    s->selections[q.id] = refer::FieldPredictor::SelectionOf(logits.back());
     for (size_t v = 0; v < in.views.size(); ++v) {
       const refer::QueryView& view = in.views[v];
       const auto truth = in.truth_masks.find({q.id, view.name});
@@ -209,14 +199,14 @@ void ScoreField(const FieldInputs& in, const EvalOptions& o, const fs::path& out
       const std::string stem = masks::ImageStem(view.name);
       rv.photo = "report_files/photos/" + stem + ".png";
       if (photos_written.insert(view.name).second) {
-        refer::WritePngFile(out / rv.photo, refer::PhotoMat(view.rgb, mask.width, mask.height));
+        WritePngAtomic(out / rv.photo, refer::PhotoMat(view.rgb, mask.width, mask.height));
       }
       rv.truth = "report_files/" + q.id + "/" + stem + "_truth.png";
       rv.predicted = "report_files/" + q.id + "/" + stem + "_mask.png";
       rv.heat = "report_files/" + q.id + "/" + stem + "_heat.png";
-      refer::WritePngFile(out / rv.truth, refer::Overlay(view.rgb, truth->second, kTruthTint));
-      refer::WritePngFile(out / rv.predicted, refer::Overlay(view.rgb, mask, kPredictionTint));
-      refer::WritePngFile(out / rv.heat, refer::HeatMap(image));
+      WritePngAtomic(out / rv.truth, refer::Overlay(view.rgb, truth->second, kTruthTint));
+      WritePngAtomic(out / rv.predicted, refer::Overlay(view.rgb, mask, kPredictionTint));
+      WritePngAtomic(out / rv.heat, refer::HeatMap(image));
       s->report_views.push_back(rv);
     }
     if (!in.pairs.empty()) {
@@ -239,14 +229,11 @@ void ScoreField(const FieldInputs& in, const EvalOptions& o, const fs::path& out
 // Where the ground truth has the scene's geometry and true cameras: every
 // query's 3D selection against the Gaussians of its object (selection_3d.h).
 struct Selection3d {
-  double margin = 0;
-  std::vector<size_t> object_gaussians;
-  std::vector<std::string> objects;
-  size_t background = 0;
+  GaussianOwners owners;
   std::vector<std::pair<const QueryInfo*, SelectionScore>> rows;
 };
 
-std::optional<Selection3d> ScoreSelections(Workspace& ws, const FieldInputs& in, const EvalOptions& o,
+std::optional<Selection3d> ScoreSelections(Workspace& ws, const FieldInputs& in, const FieldScores& scores, const EvalOptions& o,
                                            const std::optional<PoseAlignment>& poses, std::vector<std::string>* warnings) {
   const fs::path scene = o.ground_truth / "scene.json";
   if (!fs::is_regular_file(scene)) return std::nullopt;
@@ -262,23 +249,23 @@ std::optional<Selection3d> ScoreSelections(Workspace& ws, const FieldInputs& in,
   }
   const std::vector<synth::SceneShape> shapes = synth::ReadSceneShapes(scene);
   refer::FieldPredictor& p = *in.predictor;
-  const GaussianOwners owners = LabelGaussians(p.gaussians(), shapes, *alignment, o.margin_3d);
   Selection3d out;
-  out.margin = o.margin_3d;
-  out.objects = owners.objects;
-  out.object_gaussians = owners.counts;
-  out.background = static_cast<size_t>(std::count(owners.owner.begin(), owners.owner.end(), -1));
+  out.owners = LabelGaussians(p.gaussians(), shapes, *alignment, o.margin_3d);
+  const std::vector<std::string>& objects = out.owners.objects;
   for (const QueryInfo& q : in.queries) {
-    const auto it = std::find(owners.objects.begin(), owners.objects.end(), q.object);
-    if (it == owners.objects.end()) continue;
-    out.rows.emplace_back(&q, ScoreSelection(p.Selection(q.text), owners, static_cast<int>(it - owners.objects.begin())));
+    const auto it = std::find(objects.begin(), objects.end(), q.object);
+    if (it == objects.end()) continue;
+    const auto known = scores.selections.find(q.id);  // absent for queries without mask truth
+    const std::vector<uint32_t> selection = known != scores.selections.end() ? known->second : p.Selection(q.text);
+    out.rows.emplace_back(&q, ScoreSelection(selection, out.owners, static_cast<int>(it - objects.begin())));
   }
   return out;
 }
 
 json Selection3dJson(const Selection3d& sel) {
+  const GaussianOwners& owners = sel.owners;
   json objects = json::object();
-  for (size_t k = 0; k < sel.objects.size(); ++k) objects[sel.objects[k]] = sel.object_gaussians[k];
+  for (size_t k = 0; k < owners.objects.size(); ++k) objects[owners.objects[k]] = owners.counts[k];
   double precision = 0, recall = 0, iou = 0;
   for (const auto& [q, score] : sel.rows) {
     precision += score.precision();
@@ -286,10 +273,10 @@ json Selection3dJson(const Selection3d& sel) {
     iou += score.iou();
   }
   const double n = sel.rows.empty() ? 1.0 : static_cast<double>(sel.rows.size());
-  return {{"margin", sel.margin},
+  return {{"margin", owners.margin},
           {"rule", "centre within margin of the object's solid, cameras aligned by Sim(3)"},
           {"object_gaussians", objects},
-          {"background_gaussians", sel.background},
+          {"background_gaussians", std::count(owners.owner.begin(), owners.owner.end(), -1)},
           {"queries", sel.rows.size()},
           {"precision", precision / n},
           {"recall", recall / n},
@@ -485,7 +472,7 @@ EvalResult RunEval(const EvalOptions& o) {
     report.views = std::move(s.report_views);
     if (fs::is_regular_file(ws.Path("field/log.csv"))) report.curves = ReadTrainingCurves(ReadFile(ws.Path("field/log.csv")));
     const size_t warned = result.warnings.size();
-    if (const std::optional<Selection3d> sel = ScoreSelections(ws, *field, o, poses, &result.warnings)) {
+    if (const std::optional<Selection3d> sel = ScoreSelections(ws, *field, s, o, poses, &result.warnings)) {
       summary["selection_3d"] = Selection3dJson(*sel);
       WriteFileAtomic(out / "selection_3d.csv", Selection3dCsv(*sel));
     }

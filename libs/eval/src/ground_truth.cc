@@ -267,4 +267,13 @@ std::optional<masks::MaskImage> GroundTruth::Mask(const std::string& query_id, c
   return m;
 }
 
+std::optional<masks::MaskImage> WarpedTruth(const GroundTruth& gt, const masks::WorkspaceImages& images,
+                                            const std::string& query_id, const std::string& image) {
+  const masks::WorkspaceImage* wi = images.Find(image);
+  if (!wi) ThrowInput("{} is not an image of the workspace", image);
+  std::optional<masks::MaskImage> m = gt.Mask(query_id, image, wi->original.width, wi->original.height);
+  if (!m) return std::nullopt;
+  return images.Warp(*wi).Apply(*m);
+}
+
 }  // namespace carf::eval

@@ -147,9 +147,7 @@ std::vector<std::vector<float>> FieldPredictor::LogitsAndMeanCamera(const std::s
   std::vector<RowVec<float>> descriptors;
   for (const splat::RasterCamera& c : cameras) descriptors.push_back(StandardisedCamera(field_.camera_stats, c));
   descriptors.push_back(RowVec<float>::Zero(kCameraDescriptorSize));
-  std::vector<std::vector<float>> logits = LogitsFor(text, descriptors);
-  logits.resize(cameras.size() + 1, logits.empty() ? std::vector<float>() : logits.front());
-  return logits;
+  return LogitsFor(text, descriptors);
 }
 
 std::vector<float> FieldPredictor::MeanCameraLogits(const std::string& text) {

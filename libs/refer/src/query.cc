@@ -18,6 +18,7 @@
 #include "carf/core/workspace.h"
 #include "carf/recon/training_views.h"
 #include "carf/refer/field_predictor.h"
+#include "carf/core/image_write.h"
 #include "carf/refer/query_images.h"
 #include "carf/refer/query_views.h"
 #include "carf/splat/ply_io.h"
@@ -114,9 +115,9 @@ QueryResult RunQuery(const QueryOptions& o) {
       row.max_logit = image.logit.empty() ? 0.0 : *std::max_element(image.logit.begin(), image.logit.end());
       if (o.write_images) {
         const fs::path stem = out / id / fs::path(view.name).replace_extension().string();
-        WritePngFile(fs::path(stem.string() + "_mask.png"), MaskToMat(mask));
-        WritePngFile(fs::path(stem.string() + "_heat.png"), HeatMap(image));
-        WritePngFile(fs::path(stem.string() + "_overlay.png"), Overlay(view.rgb, mask, {1.0f, 0.0f, 0.0f}));
+        WritePngAtomic(fs::path(stem.string() + "_mask.png"), MaskToMat(mask));
+        WritePngAtomic(fs::path(stem.string() + "_heat.png"), HeatMap(image));
+        WritePngAtomic(fs::path(stem.string() + "_overlay.png"), Overlay(view.rgb, mask, {1.0f, 0.0f, 0.0f}));
       }
       if (o.keep_masks) row.mask = mask;
       result.rows.push_back(std::move(row));

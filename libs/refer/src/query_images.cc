@@ -50,8 +50,6 @@ cv::Mat Overlay(const std::vector<float>& rgb, const masks::MaskImage& mask, std
   return out;
 }
 
-void WritePngFile(const std::filesystem::path& path, const cv::Mat& image) { WritePngAtomic(path, image); }
-
 splat::GaussianSet GaussianSubset(const splat::GaussianSet& gaussians, const std::vector<uint32_t>& keep) {
   splat::GaussianSet subset;
   subset.sh_degree = gaussians.sh_degree;

@@ -104,19 +104,18 @@ void GuardField(const FieldLayout& layout, const TrainingSet& set, const std::ve
     logits.push_back(model.Logits(field->params.data(), set.positions, q.words, {RowVec<float>::Zero(kCameraDescriptorSize)}).front());
   }
   const GuardDecision d = GuardByObject(set, renderer, lift, logits);
-  json rows = json::array(), lifted = json::array();
+  json rows = json::array();
   for (size_t q = 0; q < set.queries.size(); ++q) {
     rows.push_back({{"id", set.queries[q].id}, {"field_agreement", d.field_agreement[q]},
                     {"lift_agreement", d.lift_agreement[q]}, {"z", d.z[q]}, {"answer", d.use_lift[q] ? "lift" : "field"}});
     if (!d.use_lift[q]) continue;
-    lifted.push_back(q);
     field->guarded.push_back(q);
     const std::vector<float> l = LiftLogits(lift[q]);
     field->guard_logit.insert(field->guard_logit.end(), l.begin(), l.end());
   }
   field->info["guard"] = {{"rule", fmt::format("per object, the lift answers where its renders agree more with the training masks "
                                                "by over {} standard errors", kGuardZ)},
-                          {"lifted", lifted}, {"queries", rows}};
+                          {"lifted", field->guarded}, {"queries", rows}};
   std::set<std::string> objects;
   for (size_t q : field->guarded) objects.insert(set.objects.empty() ? set.queries[q].id : set.objects[static_cast<size_t>(set.queries[q].object)]);
   log::Info("guard: {} of {} queries ({} objects) answered by the lift, {:.1f} s", field->guarded.size(), set.queries.size(),

@@ -86,11 +86,11 @@ struct HttpServer::Limiter {
   bool Allow(const std::string& client, int rate) {
     std::lock_guard<std::mutex> lock(mu);
     const auto now = std::chrono::steady_clock::now();
+    if (buckets.size() >= 4096 && !buckets.count(client)) buckets.clear();  // bounded memory under many clients
     auto [it, fresh] = buckets.try_emplace(client, static_cast<double>(rate), now);
     auto& [tokens, last] = it->second;
     if (!fresh) tokens = std::min<double>(rate, tokens + rate * std::chrono::duration<double>(now - last).count());
     last = now;
-    if (buckets.size() > 4096) buckets.clear();  // bounded memory under many clients
     if (tokens < 1) return false;
     tokens -= 1;
     return true;
@@ -174,11 +174,6 @@ int HttpServer::Start(const std::string& host, int port) {
   if (bound <= 0) ThrowError("cannot listen on {}:{} (in use, or not an address of this machine)", host, port);
   thread_ = std::thread([this] { server_->listen_after_bind(); });
   return bound;
-}
-
-void HttpServer::Run(const std::string& host, int port) {
-  if (!server_->bind_to_port(host, port)) ThrowError("cannot listen on {}:{} (in use, or not an address of this machine)", host, port);
-  server_->listen_after_bind();
 }
 
 void HttpServer::Stop() {

@@ -125,11 +125,18 @@ void SceneService::CaptureStrip() {
     strip_weights_.emplace_back();
     splat::CaptureCompositingWeights(ctx, &strip_weights_.back());
     bytes += strip_weights_.back().bytes();
-    std::vector<uint8_t> covered(out.alpha.size());
-    for (size_t p = 0; p < covered.size(); ++p) covered[p] = out.alpha[p] > 0;
-    strip_covered_.push_back(std::move(covered));
+    strip_alpha_.push_back(out.alpha);
   }
   log::Info("the strip's weights: {} views at 1/{} size, {:.1f} MB", views_.size(), kStripDivisor, bytes / 1048576.0);
+}
+
+refer::LogitImage SceneService::StripImage(size_t view, const std::vector<float>& logits) const {
+  refer::LogitImage image;
+  image.width = strip_weights_[view].width;
+  image.height = strip_weights_[view].height;
+  splat::RenderWithWeights(strip_weights_[view], logits.data(), 1, &image.logit);
+  image.alpha = strip_alpha_[view];
+  return image;
 }
 
 std::optional<size_t> SceneService::FindView(const std::string& key) const {
@@ -179,16 +186,13 @@ QueryAnswer SceneService::Query(const std::string& text) {
   a.trained_id = predictor_->TrainedId(text);
   const Phrase& p = PhraseFor(text, &a.cached);
   a.selected = p.selection.size();
-  std::vector<float> image;
   for (size_t v = 0; v < views_.size(); ++v) {
-    splat::RenderWithWeights(strip_weights_[v], p.logits[v].data(), 1, &image);
+    const refer::LogitImage image = StripImage(v, p.logits[v]);
     ViewAnswer va;
     va.index = v;
     va.name = views_[v].name;
-    size_t inside = 0;
-    for (size_t px = 0; px < image.size(); ++px) inside += strip_covered_[v][px] && image[px] >= 0;
-    va.area = image.empty() ? 0.0 : static_cast<double>(inside) / static_cast<double>(image.size());
-    va.max_logit = image.empty() ? 0.0 : *std::max_element(image.begin(), image.end());
+    va.area = masks::MaskAreaFraction(image.Mask());
+    va.max_logit = image.logit.empty() ? 0.0 : *std::max_element(image.logit.begin(), image.logit.end());
     a.views.push_back(va);
   }
   a.ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
@@ -208,27 +212,16 @@ std::string SceneService::ViewPng(const std::string& text, size_t view, ViewKind
     const std::optional<size_t> q = predictor_->TrainedIndex(text);
     if (!truth_ || !infos_[view].truth || !q) ThrowInput("no ground truth for \"{}\" on {}", text, v.name);
     const std::string id = predictor_->field().info["queries"][*q].value("id", "");
-    const masks::WorkspaceImage* wi = images_->Find(v.name);
-    if (!wi) ThrowInput("no ground truth for \"{}\" on {}", text, v.name);
-    std::optional<masks::MaskImage> m = truth_->Mask(id, v.name, wi->original.width, wi->original.height);
+    const std::optional<masks::MaskImage> m = eval::WarpedTruth(*truth_, *images_, id, v.name);
     if (!m) ThrowInput("no ground truth for \"{}\" on {}", text, v.name);
-    masks::MaskImage warped = images_->Warp(*wi).Apply(*m);
-    cv::Mat overlay = refer::Overlay(v.rgb, warped, {0.0f, 1.0f, 0.0f});
+    cv::Mat overlay = refer::Overlay(v.rgb, *m, {0.0f, 1.0f, 0.0f});
     if (divisor > 1) cv::resize(overlay, overlay, cv::Size(cam.width, cam.height), 0, 0, cv::INTER_AREA);
     return EncodePng(overlay);
   }
   bool cached = false;
   const Phrase& p = PhraseFor(text, &cached);
-  refer::LogitImage image;
-  if (divisor == kStripDivisor) {
-    // A strip thumbnail: through the captured weights (a sparse product, no rasterisation).
-    image.width = strip_weights_[view].width;
-    image.height = strip_weights_[view].height;
-    splat::RenderWithWeights(strip_weights_[view], p.logits[view].data(), 1, &image.logit);
-    image.alpha.assign(strip_covered_[view].begin(), strip_covered_[view].end());
-  } else {
-    image = predictor_->Render(p.logits[view], cam);
-  }
+  // A strip thumbnail goes through the captured weights (a sparse product, no rasterisation).
+  const refer::LogitImage image = divisor == kStripDivisor ? StripImage(view, p.logits[view]) : predictor_->Render(p.logits[view], cam);
   const masks::MaskImage mask = image.Mask();
   switch (kind) {
     case ViewKind::kOverlay: return EncodePng(refer::Overlay(rgb, mask, kTint));

@@ -14,6 +14,7 @@
 
 #include "carf/masks/mask_image.h"
 #include "carf/masks/queries.h"
+#include "carf/masks/workspace_images.h"
 
 namespace carf::eval {
 
@@ -56,5 +57,12 @@ class GroundTruth {
 
   friend struct TruthReaders;
 };
+
+// The query's ground truth at a workspace image, warped into the undistorted
+// frame the field renders in (as the mask importer warps pseudo masks), or
+// nullopt when there is none. InputError when `image` is not one of the
+// workspace's images.
+std::optional<masks::MaskImage> WarpedTruth(const GroundTruth& gt, const masks::WorkspaceImages& images,
+                                            const std::string& query_id, const std::string& image);
 
 }  // namespace carf::eval

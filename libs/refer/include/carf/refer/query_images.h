@@ -1,6 +1,6 @@
 // The pictures of a query's render (carf_query's files, carf_eval's report):
 // the mask, the logit heat map and overlays on the photo, as 8-bit OpenCV
-// images (BGR), and an atomic PNG writer.
+// images (BGR); written with carf/core/image_write.h's WritePngAtomic.
 #pragma once
 
 #include <array>
@@ -23,8 +23,6 @@ cv::Mat HeatMap(const LogitImage& image);
 cv::Mat PhotoMat(const std::vector<float>& rgb, int width, int height);
 // The photo with the mask's pixels blended half-way towards `tint` (RGB in [0, 1]).
 cv::Mat Overlay(const std::vector<float>& rgb, const masks::MaskImage& mask, std::array<float, 3> tint);
-// Encodes and writes atomically (parent folders created).
-void WritePngFile(const std::filesystem::path& path, const cv::Mat& image);
 
 // The Gaussians at `indices`, every property copied (--export-ply).
 splat::GaussianSet GaussianSubset(const splat::GaussianSet& gaussians, const std::vector<uint32_t>& indices);

@@ -30,8 +30,6 @@ class HttpServer {
   // Binds host:port (port 0: any free port) and serves on a background
   // thread; returns the port. Error when the address cannot be bound.
   int Start(const std::string& host, int port);
-  // Serves on this thread until Stop (from a signal handler's thread).
-  void Run(const std::string& host, int port);
   void Stop();
 
  private:

@@ -81,7 +81,6 @@ class SceneService {
   std::string OrbitPng(const std::string& text, const OrbitPose& pose, int width, int height);
   // The text's 3D selection as an Inria PLY (carf_query --export-ply's).
   std::string SelectionPly(const std::string& text);
-  const OrbitRig& rig() const { return *rig_; }
   // The free camera's renders (the views' masks stay on the CPU).
   void set_device(splat::RasterDevice device) { device_ = device; }
 
@@ -96,6 +95,8 @@ class SceneService {
   const Phrase& PhraseFor(const std::string& text, bool* cached);
   static void CheckText(const std::string& text);
   void CaptureStrip();
+  // The view's render of `logits` at the strip's size, through its captured weights.
+  refer::LogitImage StripImage(size_t view, const std::vector<float>& logits) const;
 
   std::mutex mu_;
   std::unique_ptr<refer::FieldPredictor> predictor_;
@@ -107,9 +108,9 @@ class SceneService {
   std::optional<masks::WorkspaceImages> images_;
   // Per view, the compositing weights of its render at the strip's size
   // (captured once: the strip's renders are then sparse products, no
-  // projection or sorting) and that render's coverage (alpha > 0).
+  // projection or sorting) and that render's alpha (the coverage of its masks).
   std::vector<splat::CompositingWeights> strip_weights_;
-  std::vector<std::vector<uint8_t>> strip_covered_;
+  std::vector<std::vector<float>> strip_alpha_;
   splat::RasterDevice device_ = splat::RasterDevice::kCpu;
 };
 
