@@ -36,6 +36,13 @@ void PrintSummary(const nlohmann::json& s, const carf::eval::EvalResult& r) {
     std::cout << fmt::format("{:<44} {:>8}\n", "skipped: no / empty ground truth",
                              fmt::format("{}/{}", f.value("skipped_no_truth", 0), f.value("skipped_empty_truth", 0)));
   }
+  if (s.contains("unseen")) {
+    const auto& u = s["unseen"];
+    std::cout << fmt::format("{:<44} {:>8.4f}\n",
+                             fmt::format("mIoU over unseen phrasings ({} of {} scored)", u.value("queries_scored", 0),
+                                         u.value("queries", 0)),
+                             u.value("miou_queries", 0.0));
+  }
   if (s.contains("selection_3d")) {
     const auto& g = s["selection_3d"];
     std::cout << fmt::format("{:<44} {:>8}\n", fmt::format("3D selection, precision / recall ({} queries)", g.value("queries", 0)),
@@ -61,7 +68,7 @@ int main(int argc, char** argv) {
                  "reference poses; writes summary.json, per_query.csv, per_view.csv and report.html to WS/eval/."};
     carf::CommonFlags common;
     carf::eval::EvalOptions o;
-    std::string workspace, gt, poses, out, views = "test", text_model, robust = "cauchy";
+    std::string workspace, gt, poses, out, queries, views = "test", text_model, robust = "cauchy";
     bool open = false;
     app.add_option("-w,--workspace", workspace, "Workspace with a trained field (and/or a sparse model)")->required();
     app.add_option("--ground-truth", gt,
@@ -80,6 +87,9 @@ int main(int argc, char** argv) {
     app.add_option("--robust", robust, "Loss of the pose fit: huber or cauchy")
         ->check(CLI::IsMember({"huber", "cauchy"}))
         ->capture_default_str();
+    app.add_option("--queries", queries,
+                   "Further phrasings to score as unseen text (queries.txt format; the object column names the "
+                   "ground truth's object); the field's held-out queries are scored as such without it");
     app.add_option("--out", out, "Output folder (default WS/eval, recorded in workspace.json)");
     app.add_option("--text-model", text_model, "Text model folder (must be the one the field was trained with)");
     app.add_flag("--open", open, "Open the report in the desktop's browser when done");
@@ -95,6 +105,7 @@ int main(int argc, char** argv) {
     o.reference_poses = poses;
     o.out_dir = out;
     o.text_model_dir = text_model;
+    o.queries_file = queries;
     o.views = views == "train" ? carf::refer::ViewChoice::kTrain
               : views == "all" ? carf::refer::ViewChoice::kAll
                                : carf::refer::ViewChoice::kTest;

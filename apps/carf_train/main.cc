@@ -33,7 +33,7 @@ int RunTrain(int argc, char** argv) {
   carf::CommonFlags common;
   std::string init_features = "zero";
   std::string workspace, method = "field", preset = "paper", device = "auto", fusion = "mlp", selection = "cosine", test_views,
-                         text_model;
+                         text_model, hold_out;
   bool no_cam = false, resume = false, force = false, check = false, text_mean = false, scaled_softmax = false,
        logit_scale = false;
   double cache_mb = -1;
@@ -124,6 +124,9 @@ int RunTrain(int argc, char** argv) {
   app.add_option("--test-views", test_views,
                  "Held-out image names, one a line; recorded in workspace.json (default: the recorded split, "
                  "else every 8th image by name)");
+  app.add_option("--hold-out-queries", hold_out,
+                 "Query ids (first column of each line; a queries.txt excerpt works) not to train on: carf_eval "
+                 "scores their phrasings as unseen text");
   app.add_option("--text-model", text_model, "Text model folder (default: $CARF_TEXT_MODEL or the installed MiniLM)");
   app.add_option("--cache-mb", cache_mb, "Memory for captured compositing weights in MB (default: a quarter of RAM; on the GPU 40 % of its free memory)");
   app.add_option("--checkpoint-every", checkpoint_every, "Steps between checkpoints, 0 = only at the end")
@@ -207,6 +210,7 @@ int RunTrain(int argc, char** argv) {
   options.model.scaled_softmax = scaled_softmax;
   options.model.logit_scale = logit_scale;
   options.test_views_file = test_views;
+  options.hold_out_file = hold_out;
   options.text_model_dir = text_model;
   options.resume = resume;
   options.force = force;

@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <regex>
+#include <sstream>
 
 #include <Eigen/Geometry>
 
@@ -64,6 +65,23 @@ class EvalStageTest : public ::testing::Test {
     o.ground_truth = truth_dir();
     o.text_model_dir = scene_->text_model;
     return o;
+  }
+  // The mean IoU over the test views of carf_query's masks of `text` against `object`'s truth.
+  static double DirectIou(const fs::path& ws, const std::string& text, const std::string& object) {
+    refer::QueryOptions q;
+    q.workspace = ws;
+    q.text_model_dir = scene_->text_model;
+    q.write_images = false;
+    q.keep_masks = true;
+    q.texts = {text};
+    const refer::QueryResult r = refer::RunQuery(q);
+    double s = 0;
+    for (const auto& row : r.rows) {
+      const size_t v = static_cast<size_t>(std::find(scene_->view_names.begin(), scene_->view_names.end(), row.view) -
+                                           scene_->view_names.begin());
+      s += masks::MaskIoU(row.mask, scene_->truth.at(object)[v]);
+    }
+    return s / static_cast<double>(r.rows.size());
   }
   // Mean over queries of the IoU of carf_query's test-view masks against the truth.
   static double DirectMiou() {
@@ -290,6 +308,86 @@ TEST_F(EvalStageTest, ThreeDSelectionScoresCountTheSelectionAgainstTheTrueSolids
   EXPECT_FALSE(w.summary.contains("selection_3d"));
   ASSERT_FALSE(w.warnings.empty());
   EXPECT_NE(w.warnings.back().find("no 3D selection scores"), std::string::npos) << w.warnings.back();
+}
+
+// --queries: further phrasings scored as unseen text, apart from the trained
+// queries (whose numbers do not move). A trained text under a new id scores
+// as that query; another text as carf_query answers it; an object the truth
+// lacks is not scored; ids of trained queries and missing files are refused.
+TEST_F(EvalStageTest, UnseenPhrasingsAreScoredApartThroughTheFieldsTextModel) {
+  EvalOptions base = Options();
+  base.out_dir = dir_->path() / "eval_trained";
+  const EvalResult trained = RunEval(base);
+  const fs::path file = dir_->path() / "unseen.txt";
+  WriteFileAtomic(file, "u_same\tthe red chair\tchair\nu_lamp\ta little lamp\tlamp\nu_sofa\tthe red chair\tsofa\n");
+  EvalOptions o = base;
+  o.out_dir = dir_->path() / "eval_unseen";
+  o.queries_file = file;
+  const EvalResult r = RunEval(o);
+  EXPECT_EQ(r.summary["field"].dump(), trained.summary["field"].dump());
+  const nlohmann::json& u = r.summary["unseen"];
+  EXPECT_EQ(u["queries"].get<size_t>(), 3u);
+  EXPECT_EQ(u["queries_scored"].get<size_t>(), 2u);  // no truth for a sofa
+  std::map<std::string, double> miou;
+  for (const auto& q : u["per_query"]) miou[q["id"].get<std::string>()] = q["miou"].get<double>();
+  ASSERT_EQ(miou.size(), 2u);
+  std::map<std::string, double> per_query;  // the trained run's q000, from its csv
+  {
+    std::ifstream in(base.out_dir / "per_query.csv");
+    std::string line;
+    std::getline(in, line);
+    while (std::getline(in, line)) {
+      std::vector<std::string> cells;  // these texts hold no comma
+      std::stringstream ss(line);
+      for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
+      per_query[cells[0]] = std::stod(cells[5]);
+    }
+  }
+  EXPECT_NEAR(miou.at("u_same"), per_query.at("q000"), 1e-6);
+  EXPECT_NEAR(miou.at("u_lamp"), DirectIou(scene_->ws, "a little lamp", "lamp"), 1e-9);
+  EXPECT_NEAR(u["miou_queries"].get<double>(), (miou.at("u_same") + miou.at("u_lamp")) / 2, 1e-12);
+  EXPECT_EQ(u["miou_by_source"]["unseen.txt"].get<double>(), u["miou_queries"].get<double>());
+  EXPECT_EQ(Lines(o.out_dir / "unseen.csv"), 4u);
+  EXPECT_NE(ReadFile(o.out_dir / "report.html").find("unseen phrasings"), std::string::npos);
+
+  auto refused = [&](const std::string& content, const std::string& part) {
+    WriteFileAtomic(file, content);
+    try {
+      RunEval(o);
+      ADD_FAILURE() << "expected InputError containing '" << part << "'";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(part), std::string::npos) << e.what();
+    }
+  };
+  refused("q001\tthe chair\tchair\n", "'q001' is a trained query");
+  refused("u1\tthe chair\tchair\nu1\tthe lamp\tlamp\n", "duplicate");
+  o.queries_file = dir_->path() / "missing.txt";
+  EXPECT_THROW(RunEval(o), InputError);
+}
+
+// A field trained with --hold-out-queries: carf_eval scores the held-out
+// phrasings as unseen text without being told.
+TEST_F(EvalStageTest, HeldOutQueriesOfTheFieldAreScoredAsUnseen) {
+  const fs::path ws = dir_->path() / "held_ws";
+  fs::copy(scene_->ws, ws, fs::copy_options::recursive);
+  fs::remove_all(ws / "field");
+  fs::remove_all(ws / "eval");
+  WriteFileAtomic(dir_->path() / "held.txt", "q001\n");
+  refer::TrainStageOptions t;
+  t.workspace = ws;
+  t.text_model_dir = scene_->text_model;
+  t.method = refer::TrainMethod::kLift;
+  t.hold_out_file = dir_->path() / "held.txt";
+  refer::RunTrainStage(t);
+  EvalOptions o = Options();
+  o.workspace = ws;
+  const EvalResult r = RunEval(o);
+  EXPECT_EQ(r.summary["field"]["queries_scored"].get<size_t>(), 4u);
+  const nlohmann::json& u = r.summary["unseen"];
+  ASSERT_EQ(u["queries_scored"].get<size_t>(), 1u);
+  EXPECT_EQ(u["per_query"][0]["id"], "q001");
+  EXPECT_EQ(u["per_query"][0]["source"], "held out");
+  EXPECT_NEAR(u["miou_queries"].get<double>(), DirectIou(ws, "the chair left of the table", "chair"), 1e-9);
 }
 
 TEST_F(EvalStageTest, PoseCheckNeedsNoFieldAndFindsTheIdentity) {

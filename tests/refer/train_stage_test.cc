@@ -593,6 +593,91 @@ TEST_F(TrainStageTest, GuardedQueriesAreAnsweredByTheStoredLiftLogits) {
 }
 
 // No Gaussian visible in any masked view: nothing to lift, exit 2, nothing written.
+// --hold-out-queries: the listed queries are not trained (their masks unused,
+// so a held-out query's bad masks change nothing), and the field records
+// them with their text and object for carf_eval to score as unseen text.
+TEST_F(TrainStageTest, HeldOutQueriesAreNotTrainedAndAreRecorded) {
+  // q001's masks ruined (all object): pooled with q000's, they would move the chair's votes.
+  const nlohmann::json manifest = nlohmann::json::parse(ReadFile(scene_.ws / "masks/manifest.json"));
+  for (const auto& m : manifest["masks"]) {
+    if (m["query"] == "q001") {
+      const masks::MaskImage old = masks::ReadMaskFile(scene_.ws / "masks" / m["file"].get<std::string>()).mask;
+      masks::WriteMaskPng(masks::MaskImage(old.width, old.height, 255), scene_.ws / "masks" / m["file"].get<std::string>());
+    }
+  }
+  // The same workspace without q001 at all: the reference.
+  const fs::path without = dir_.path() / "without";
+  fs::copy(scene_.ws, without, fs::copy_options::recursive);
+  nlohmann::json queries = nlohmann::json::parse(ReadFile(without / "queries.json"));
+  nlohmann::json kept = nlohmann::json::array();
+  for (const auto& q : queries["queries"]) {
+    if (q["id"] != "q001") kept.push_back(q);
+  }
+  queries["queries"] = kept;
+  WriteFileAtomic(without / "queries.json", queries.dump());
+  nlohmann::json entries = nlohmann::json::array();
+  for (const auto& m : manifest["masks"]) {
+    if (m["query"] != "q001") entries.push_back(m);
+  }
+  nlohmann::json reduced = manifest;
+  reduced["masks"] = entries;
+  WriteFileAtomic(without / "masks/manifest.json", reduced.dump());
+
+  const fs::path held = dir_.path() / "held.txt";
+  WriteFileAtomic(held, "# held-out phrasings\nq001\tthe chair left of the table\tchair\n\n  q004\n");
+  TrainStageOptions o = SmallRun(scene_, 1);
+  o.method = TrainMethod::kLift;
+  o.hold_out_file = held;
+  const TrainStageResult r = RunTrainStage(o);
+  EXPECT_EQ(r.num_queries, 3u);
+  const nlohmann::json info = nlohmann::json::parse(ReadFile(scene_.ws / "field/config.json"));
+  std::vector<std::string> trained;
+  for (const auto& q : info["queries"]) trained.push_back(q["id"]);
+  EXPECT_EQ(trained, (std::vector<std::string>{"q000", "q002", "q003"}));
+  ASSERT_EQ(info["held_out_queries"].size(), 2u);
+  EXPECT_EQ(info["held_out_queries"][0]["id"], "q001");
+  EXPECT_EQ(info["held_out_queries"][0]["text"], "the chair left of the table");
+  EXPECT_EQ(info["held_out_queries"][0]["object"], "chair");
+  EXPECT_EQ(info["held_out_queries"][1]["id"], "q004");
+  EXPECT_EQ(info["inputs"]["held_out_queries"], (nlohmann::json{"q001", "q004"}));
+
+  TrainStageOptions ref = o;
+  ref.workspace = without;
+  ref.hold_out_file = dir_.path() / "held_lamp.txt";
+  WriteFileAtomic(ref.hold_out_file, "q004\n");
+  RunTrainStage(ref);
+  const FieldFiles a = ReadField(scene_.ws / "field"), b = ReadField(without / "field");
+  ASSERT_EQ(a.lift_vote.size(), b.lift_vote.size());
+  EXPECT_EQ(a.lift_vote, b.lift_vote);  // the ruined masks were not used
+  // Pooled with q001's ruined masks, the chair's votes differ: the test can fail.
+  o.hold_out_file = ref.hold_out_file;
+  o.force = true;
+  RunTrainStage(o);
+  const FieldFiles pooled = ReadField(scene_.ws / "field");
+  EXPECT_NE(std::vector<float>(pooled.lift_vote.begin(), pooled.lift_vote.begin() + static_cast<std::ptrdiff_t>(a.num_gaussians)),
+            std::vector<float>(a.lift_vote.begin(), a.lift_vote.begin() + static_cast<std::ptrdiff_t>(a.num_gaussians)));
+
+  // Bad lists: an unknown id, every query, an empty or missing file; nothing is written.
+  const std::string before = ReadFile(scene_.ws / "field/config.json");
+  auto refused = [&](const std::string& content, const std::string& part) {
+    WriteFileAtomic(held, content);
+    o.hold_out_file = held;
+    try {
+      RunTrainStage(o);
+      ADD_FAILURE() << "expected InputError containing '" << part << "'";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(part), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(ReadFile(scene_.ws / "field/config.json"), before);
+  };
+  refused("q001\nq999\n", "'q999' is no query");
+  refused("q000\nq001\nq002\nq003\nq004\n", "every query");
+  refused("# nothing\n\n", "no query id");
+  fs::remove(held);
+  o.hold_out_file = held;
+  EXPECT_THROW(RunTrainStage(o), InputError);
+}
+
 TEST_F(TrainStageTest, ALiftWithoutSupportIsRefused) {
   splat::GaussianSet far = scene_.gaussians;
   for (size_t i = 0; i < far.size(); ++i) far.means[i * 3 + 1] += 1000.0f;  // far outside every view

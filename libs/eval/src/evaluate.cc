@@ -22,6 +22,7 @@
 #include "carf/eval/report.h"
 #include "carf/eval/scores.h"
 #include "carf/eval/selection_3d.h"
+#include "carf/eval/unseen_queries.h"
 #include "carf/masks/mask_io.h"
 #include "carf/masks/workspace_images.h"
 #include "carf/pairs/pairs_io.h"
@@ -41,8 +42,10 @@ constexpr std::array<float, 3> kTruthTint{0.0f, 1.0f, 0.0f}, kPredictionTint{1.0
 // Everything the field part needs, loaded and checked before any render.
 struct FieldInputs {
   std::unique_ptr<refer::FieldPredictor> predictor;
-  masks::QuerySet query_set;
+  masks::QuerySet query_set;  // the trained queries, then the unseen ones
   std::vector<QueryInfo> queries;
+  std::vector<UnseenQuery> unseen;      // unseen_queries.h: scored apart
+  std::vector<QueryInfo> unseen_infos;  // theirs, in the same order
   std::optional<GroundTruth> truth;
   masks::WorkspaceImages images;
   std::vector<refer::QueryView> views;
@@ -79,13 +82,18 @@ FieldInputs LoadFieldInputs(Workspace& ws, const EvalOptions& o, json* summary, 
     if (q.contains("object") && q["object"].is_string()) query.object = q["object"].get<std::string>();
     qs.push_back(query);
   }
+  const size_t num_trained = qs.size();
+  in.unseen = CollectUnseenQueries(in.predictor->field().info, o.queries_file, masks::QuerySet(qs));
+  for (const UnseenQuery& u : in.unseen) qs.push_back(u.query);
   in.query_set = masks::QuerySet(qs);
   in.truth.emplace(GroundTruth::Open(o.ground_truth, in.query_set));
   for (const std::string& w : in.truth->warnings()) warnings->push_back(w);
   const std::map<std::string, LanguageLevel> levels = ReadLevels(o.ground_truth);
-  for (const masks::Query& q : in.query_set.queries()) {
+  for (size_t k = 0; k < qs.size(); ++k) {
+    const masks::Query& q = qs[k];
     const auto it = levels.find(q.id);
-    in.queries.push_back({q.id, q.text, q.object.value_or(q.id), it != levels.end() ? it->second : LevelFromText(q.text)});
+    (k < num_trained ? in.queries : in.unseen_infos)
+        .push_back({q.id, q.text, q.object.value_or(q.id), it != levels.end() ? it->second : LevelFromText(q.text)});
   }
   (*summary)["levels_from"] = levels.empty() ? "text rule" : "ground truth metadata";
   in.images = masks::WorkspaceImages::Load(ws.root());
@@ -107,9 +115,11 @@ FieldInputs LoadFieldInputs(Workspace& ws, const EvalOptions& o, json* summary, 
   }
   // Ground truth of the evaluated views, decoded and size-checked now.
   for (const refer::QueryView& v : in.views) {
-    for (const QueryInfo& q : in.queries) {
-      std::optional<masks::MaskImage> m = WarpedTruth(*in.truth, in.images, q.id, v.name);
-      if (m) in.truth_masks.emplace(std::make_pair(q.id, v.name), std::move(*m));
+    for (const std::vector<QueryInfo>* list : {&in.queries, &in.unseen_infos}) {
+      for (const QueryInfo& q : *list) {
+        std::optional<masks::MaskImage> m = WarpedTruth(*in.truth, in.images, q.id, v.name);
+        if (m) in.truth_masks.emplace(std::make_pair(q.id, v.name), std::move(*m));
+      }
     }
   }
   std::string pair_source;
@@ -131,6 +141,7 @@ FieldInputs LoadFieldInputs(Workspace& ws, const EvalOptions& o, json* summary, 
 
 struct FieldScores {
   std::vector<ViewScore> rows, pseudo_rows;
+  std::vector<ViewScore> unseen_rows;  // the unseen phrasings' (no pictures, pairs or pseudo masks)
   std::vector<PairScore> pairs;
   std::vector<ReportView> report_views;
   size_t skipped_no_truth = 0, skipped_empty_truth = 0;
@@ -144,13 +155,15 @@ struct FieldScores {
 void ScorePseudoMasks(Workspace& ws, const FieldInputs& in, FieldScores* s) {
   if (!fs::is_regular_file(ws.Path("masks/manifest.json"))) return;
   const json manifest = ReadJsonFile(ws.Path("masks/manifest.json"));
+  std::set<std::string> trained;  // a held-out query's masks were not the field's labels
+  for (const QueryInfo& q : in.queries) trained.insert(q.id);
   std::set<std::string> test;
   for (const json& v : in.predictor->field().info.value("split", json::object()).value("test_views", json::array())) {
     test.insert(v.get<std::string>());
   }
   for (const json& m : manifest.value("masks", json::array())) {
     const std::string q = m.value("query", ""), image = m.value("image", "");
-    if (test.count(image) || !in.query_set.Find(q) || m.value("file", "").empty()) continue;
+    if (test.count(image) || !trained.count(q) || m.value("file", "").empty()) continue;
     const std::optional<masks::MaskImage> truth = WarpedTruth(*in.truth, in.images, q, image);
     if (!truth || masks::MaskArea(*truth) == 0) continue;
     const masks::MaskImage pseudo = masks::ReadMaskFile(ws.Path("masks") / m.value("file", "")).mask;
@@ -219,6 +232,29 @@ void ScoreField(const FieldInputs& in, const EvalOptions& o, const fs::path& out
         const auto& rb = responses[pair_index.at(pr.view_b)];
         const std::vector<uint32_t> visible = JointlyVisible(ra.weight, rb.weight);
         s->pairs.push_back({q.id, pr.view_a, pr.view_b, ScoreCrossView(ra.response, rb.response, visible, o.top_k)});
+      }
+    }
+    bar.Advance();
+  }
+  bar.Finish();
+}
+
+// The unseen phrasings through the predictor as any text, on the evaluated views.
+void ScoreUnseen(const FieldInputs& in, FieldScores* s) {
+  if (in.unseen_infos.empty()) return;
+  refer::FieldPredictor& p = *in.predictor;
+  std::vector<splat::RasterCamera> cameras;
+  for (const refer::QueryView& v : in.views) cameras.push_back(v.camera);
+  ProgressBar bar("eval unseen", static_cast<int64_t>(in.unseen_infos.size()));
+  for (const QueryInfo& q : in.unseen_infos) {
+    bar.SetStatus(q.id);
+    if (in.truth->HasQuery(q.id)) {
+      const std::vector<std::vector<float>> logits = p.Logits(q.text, cameras);
+      for (size_t v = 0; v < in.views.size(); ++v) {
+        const auto truth = in.truth_masks.find({q.id, in.views[v].name});
+        if (truth == in.truth_masks.end() || masks::MaskArea(truth->second) == 0) continue;
+        const masks::MaskImage mask = p.Render(logits[v], in.views[v].camera).Mask();
+        s->unseen_rows.push_back({q.id, in.views[v].name, CountMasks(mask, truth->second)});
       }
     }
     bar.Advance();
@@ -347,6 +383,7 @@ json EvalInputs(const Workspace& ws, const EvalOptions& o) {
     inputs["gaussians"] = FingerprintFile(ws.Path("gaussians/point_cloud.ply"));
     inputs["ground_truth"] = TreeFingerprint(o.ground_truth);
   }
+  if (!o.queries_file.empty() && fs::is_regular_file(o.queries_file)) inputs["queries"] = FingerprintFile(o.queries_file);
   if (!o.reference_poses.empty()) {
     inputs["reference_poses"] = TreeFingerprint(o.reference_poses);
     inputs["model"] = TreeFingerprint(ws.Path("colmap/sparse/0"));
@@ -356,9 +393,11 @@ json EvalInputs(const Workspace& ws, const EvalOptions& o) {
 
 json EvalFlags(const EvalOptions& o) {
   auto path = [](const fs::path& p) { return p.empty() ? std::string() : fs::absolute(p).lexically_normal().string(); };
-  return {{"ground_truth", path(o.ground_truth)}, {"reference_poses", path(o.reference_poses)},
+  json flags = {{"ground_truth", path(o.ground_truth)}, {"reference_poses", path(o.reference_poses)},
           {"views", refer::ViewChoiceName(o.views)}, {"top_k", o.top_k}, {"max_pairs", o.max_pairs},
           {"robust", o.pose.loss == RobustLoss::kHuber ? "huber" : "cauchy"}, {"margin_3d", o.margin_3d}};
+  if (!o.queries_file.empty()) flags["queries"] = path(o.queries_file);  // absent: older records match
+  return flags;
 }
 
 json PosesJson(const PoseAlignment& a) {
@@ -439,6 +478,7 @@ EvalResult RunEval(const EvalOptions& o) {
     FieldScores s;
     ScorePseudoMasks(ws, *field, &s);
     ScoreField(*field, o, out, &s);
+    ScoreUnseen(*field, &s);
     const auto per_query = AggregateByQuery(s.rows), pseudo = AggregateByQuery(s.pseudo_rows);
     const auto pair_agg = AggregatePairs(s.pairs);
     double gv = 0, rho = 0;
@@ -463,6 +503,11 @@ EvalResult RunEval(const EvalOptions& o) {
                              {"gv_iou", s.pairs.empty() ? json() : json(gv / static_cast<double>(s.pairs.size()))},
                              {"pearson", s.pairs.empty() ? json() : json(rho / static_cast<double>(s.pairs.size()))}};
     summary["model"] = field->predictor->field().info.value("training", json::object());
+    if (!field->unseen.empty()) {
+      const auto unseen = AggregateByQuery(s.unseen_rows);
+      summary["unseen"] = UnseenJson(field->unseen, field->unseen_infos, unseen);
+      WriteFileAtomic(out / "unseen.csv", UnseenCsv(field->unseen, field->unseen_infos, unseen));
+    }
     WriteFileAtomic(out / "per_view.csv", PerViewCsv(s, *field));
     WriteFileAtomic(out / "per_query.csv", PerQueryCsv(field->queries, per_query, pseudo, pair_agg));
     report.queries = field->queries;

@@ -135,6 +135,9 @@ std::string SummaryTable(const nlohmann::json& s) {
   row("skipped: no ground truth", f.value("skipped_no_truth", nlohmann::json()));
   row("skipped: empty ground truth", f.value("skipped_empty_truth", nlohmann::json()));
   row("mean predicted area where the object is absent", f.value("false_positive_area", nlohmann::json()));
+  const nlohmann::json u = s.value("unseen", nlohmann::json::object());
+  row("mIoU over unseen phrasings (" + u.value("queries_scored", nlohmann::json(0)).dump() + " queries)",
+      u.value("miou_queries", nlohmann::json()));
   const nlohmann::json p = s.value("pseudo_masks", nlohmann::json::object());
   row("mIoU over queries (pseudo masks, training views)", p.value("miou_queries", nlohmann::json()));
   const nlohmann::json c = s.value("cross_view", nlohmann::json::object());

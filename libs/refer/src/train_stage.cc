@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <deque>
+#include <fstream>
 #include <functional>
 #include <memory>
 #include <numeric>
@@ -208,6 +209,24 @@ size_t CacheBudgetBytes(double cache_mb) {
   return static_cast<size_t>(physical / 4);
 }
 
+// The ids of --hold-out-queries: the first field of every line that is not
+// blank or a comment, so a plain id list and a queries.txt excerpt both work.
+std::vector<std::string> ReadHeldOutIds(const fs::path& file) {
+  std::ifstream in(file);
+  if (!in) ThrowInput("--hold-out-queries {}: cannot read the file", file.string());
+  std::vector<std::string> ids;
+  std::string line;
+  while (std::getline(in, line)) {
+    const size_t begin = line.find_first_not_of(" \t\r\xEF\xBB\xBF");
+    if (begin == std::string::npos || line[begin] == '#') continue;
+    const std::string id = line.substr(begin, line.find_first_of(" \t\r", begin) - begin);
+    if (std::find(ids.begin(), ids.end(), id) == ids.end()) ids.push_back(id);
+  }
+  if (ids.empty()) ThrowInput("--hold-out-queries {}: no query id in the file", file.string());
+  std::sort(ids.begin(), ids.end());
+  return ids;
+}
+
 TrainInputs LoadTrainInputs(const TrainStageOptions& options, bool need_pairs) {
   Workspace ws = Workspace::Open(options.workspace, options.check ? Workspace::Mode::kReadOnly : Workspace::Mode::kExisting);
   // Inputs: everything is checked before the first write (the split record).
@@ -228,6 +247,7 @@ TrainInputs LoadTrainInputs(const TrainStageOptions& options, bool need_pairs) {
   dopt.min_overlap = options.train.min_overlap;
   dopt.need_pairs = need_pairs;
   dopt.test_views = split.test_views;
+  if (!options.hold_out_file.empty()) dopt.held_out_queries = ReadHeldOutIds(options.hold_out_file);
   TrainingData data = LoadTrainingData(ws, dopt, *encoder);
   nlohmann::json inputs = {{"gaussians", InputFingerprint(ws, "gaussians/point_cloud.ply")},
                            {"queries", InputFingerprint(ws, "queries.json")},
@@ -235,6 +255,7 @@ TrainInputs LoadTrainInputs(const TrainStageOptions& options, bool need_pairs) {
                            {"pairs", need_pairs ? InputFingerprint(ws, "pairs/pairs.tsv") : "unused"},
                            {"text_model", encoder->Fingerprint()},
                            {"test_views", split.test_views}};
+  if (!dopt.held_out_queries.empty()) inputs["held_out_queries"] = dopt.held_out_queries;  // absent: older records match
   return TrainInputs{std::move(ws), std::move(encoder), std::move(split), std::move(data), std::move(inputs)};
 }
 
@@ -248,12 +269,21 @@ nlohmann::json BaseFieldInfo(const TrainInputs& in, const std::vector<size_t>& q
                     {"num_masks", q.mask_views.size()},
                     {"num_pairs", q.pairs.size()}});
   }
-  return {{"text_model", {{"fingerprint", in.encoder->Fingerprint()},
-                          {"dir", in.encoder->model_dir().string()},
-                          {"hidden_size", in.encoder->hidden_size()}}},
-          {"queries", list},
-          {"split", {{"test_views", in.split.test_views}, {"source", in.split.source}}},
-          {"inputs", in.inputs}};
+  json info = {{"text_model", {{"fingerprint", in.encoder->Fingerprint()},
+                               {"dir", in.encoder->model_dir().string()},
+                               {"hidden_size", in.encoder->hidden_size()}}},
+               {"queries", list},
+               {"split", {{"test_views", in.split.test_views}, {"source", in.split.source}}},
+               {"inputs", in.inputs}};
+  // Phrasings kept from training, for carf_eval to score as unseen text.
+  if (!in.data.held_out.empty()) {
+    json held = json::array();
+    for (const masks::Query& q : in.data.held_out) {
+      held.push_back({{"id", q.id}, {"text", q.text}, {"object", q.object ? json(*q.object) : json()}});
+    }
+    info["held_out_queries"] = held;
+  }
+  return info;
 }
 
 TrainStageResult RunTrainStage(const TrainStageOptions& options) {

@@ -161,7 +161,16 @@ TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& optio
   std::map<std::string, int> object_index;
   std::map<std::string, int> query_index;
   const fs::path cache = ws.writable() ? ws.Path(text::kWorkspaceTextCacheDir) : fs::path();
+  const std::set<std::string> held_out(options.held_out_queries.begin(), options.held_out_queries.end());
+  for (const std::string& id : held_out) {
+    if (!queries.Find(id)) ThrowInput("--hold-out-queries: '{}' is no query of {}", id, queries_path.string());
+  }
+  if (held_out.size() == queries.size()) ThrowInput("--hold-out-queries holds out every query: none is left to train");
   for (const masks::Query& q : queries.queries()) {
+    if (held_out.count(q.id)) {
+      data.held_out.push_back(q);
+      continue;
+    }
     TrainQuery tq;
     tq.id = q.id;
     tq.text = q.text;
@@ -188,6 +197,10 @@ TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& optio
     } catch (const json::exception&) {
       ThrowInput("{}: a mask entry lacks query, image or file", manifest_path.string());
     }
+    if (held_out.count(query)) {
+      ++data.num_held_out_masks;
+      continue;
+    }
     const auto qit = query_index.find(query);
     if (qit == query_index.end()) ThrowInput("{}: mask of unknown query '{}'", manifest_path.string(), query);
     if (test_names.count(image)) {
@@ -207,6 +220,9 @@ TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& optio
   }
   if (data.num_test_masks_ignored > 0) {
     log::Info("{} pseudo masks on test views are not used in training", data.num_test_masks_ignored);
+  }
+  if (!data.held_out.empty()) {
+    log::Info("queries held out: {} ({} of their pseudo masks unused)", data.held_out.size(), data.num_held_out_masks);
   }
 
   // GCLA pairs: both views training views, overlap at least the threshold.

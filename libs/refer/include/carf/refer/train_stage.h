@@ -41,6 +41,7 @@ struct TrainStageOptions {
   TrainOptions train;
   fs::path test_views_file;    // --test-views (empty: the recorded split, else every 8th)
   fs::path text_model_dir;     // empty: the default model (text/model_location.h)
+  fs::path hold_out_file;      // --hold-out-queries: query ids (first column) not to train on
   bool resume = false;
   bool force = false;
   bool check = false;  // --check: report up to date / would run (StageCheckOutcome), change nothing

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "carf/masks/queries.h"
 #include "carf/refer/camera_descriptor.h"
 #include "carf/refer/field_io.h"
 #include "carf/refer/trainer.h"
@@ -37,6 +38,9 @@ struct TrainDataOptions {
   double min_overlap = 0.3;    // GCLA partners
   bool need_pairs = true;      // --views > 1
   std::vector<std::string> test_views;  // the resolved split (core/test_split.h)
+  // Query ids not to train on (--hold-out-queries): their masks are unused,
+  // so carf_eval can score their phrasings as unseen text.
+  std::vector<std::string> held_out_queries;
 };
 
 struct TrainingData {
@@ -47,7 +51,8 @@ struct TrainingData {
   PositionNormalisation positions;
   std::vector<std::string> skipped_queries;   // no mask on a training view
   std::vector<std::string> unpaired_queries;  // masks but no valid pair (single view)
-  size_t num_masks = 0, num_test_masks_ignored = 0, num_pairs = 0;
+  std::vector<masks::Query> held_out;         // TrainDataOptions::held_out_queries, in file order
+  size_t num_masks = 0, num_test_masks_ignored = 0, num_held_out_masks = 0, num_pairs = 0;
 };
 
 // The word states' standardisation (FieldConfig::text_standardise; TextStats

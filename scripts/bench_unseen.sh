@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# Unseen phrasings on the sample scene (docs/eval.md "Unseen phrasings"):
+# every HOLD_EVERY-th query of queries.json (file order; default 4, one per
+# object on the sample) is held out of training (carf_train
+# --hold-out-queries) and scored as unseen text by carf_eval, beside the
+# trained queries, for the single vote, the lift and the quick field at each
+# of SEEDS. Prints a table and writes docs/bench/unseen.json.
+#
+#   scripts/bench_unseen.sh [BUILD_DIR]                 (default: build)
+#   WS=ws_sample SEEDS="0 1 2" QUICK_ARGS="..." scripts/bench_unseen.sh
+#
+# WS must hold a pretrained sample workspace (scripts/run_sample.sh makes
+# one); it is copied, never modified.
+set -euo pipefail
+
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+build="${1:-$root/build}"
+bin="$build/bin"
+src_ws="${WS:-$root/ws_sample}"
+gt="${GT:-$root/sample_data/tabletop/ground_truth}"
+every="${HOLD_EVERY:-4}"
+seeds="${SEEDS:-0}"
+out="${OUT:-$root/docs/bench/unseen.json}"
+for exe in carf_train carf_eval; do
+  [[ -x "$bin/$exe" ]] || { echo "bench_unseen.sh: $bin/$exe not found; build first" >&2; exit 2; }
+done
+[[ -f "$src_ws/gaussians/point_cloud.ply" ]] || { echo "bench_unseen.sh: $src_ws has no Gaussians; run scripts/run_sample.sh" >&2; exit 2; }
+work="$(mktemp -d /tmp/carf_bench_unseen.XXXXXX)"
+trap 'rm -rf "$work"' EXIT
+cp -r "$src_ws" "$work/ws"
+rm -rf "$work/ws/field" "$work/ws/eval"
+python3 -c "
+import json
+qs = json.load(open('$work/ws/queries.json'))['queries']
+print('\n'.join(q['id'] for k, q in enumerate(qs) if (k + 1) % $every == 0))" > "$work/held.txt"
+[[ -s "$work/held.txt" ]] || { echo "bench_unseen.sh: fewer than $every queries: none to hold out" >&2; exit 2; }
+
+rows=()
+run() {  # name args...: train with the held-out list, evaluate, keep "name seconds trained unseen"
+  local name="$1"; shift
+  /usr/bin/time -f "%e" -o "$work/$name.time" "$bin/carf_train" -w "$work/ws" --force -q --hold-out-queries "$work/held.txt" "$@" > "$work/$name.out"
+  "$bin/carf_eval" -w "$work/ws" --ground-truth "$gt" --out "$work/eval_$name" -q > /dev/null
+  cp "$work/eval_$name/summary.json" "$work/$name.json"
+  rows+=("$name $(cat "$work/$name.time") $(python3 -c "
+import json; s = json.load(open('$work/$name.json'))
+print(round(s['field']['miou_queries'], 4), round(s['unseen']['miou_queries'], 4))")")
+}
+run vote --method lift --lift-revote 0 --lift-pool query
+run lift --method lift
+for seed in $seeds; do run "quick_seed$seed" --preset quick --seed "$seed" ${QUICK_ARGS:-}; done
+
+printf '%-16s %9s %14s %14s\n' run seconds "trained mIoU" "unseen mIoU"
+for r in "${rows[@]}"; do read -r n s t u <<< "$r"; printf '%-16s %9s %14s %14s\n' "$n" "$s" "$t" "$u"; done
+python3 - "$out" "$work" "${rows[@]}" <<PY
+import json, sys
+out, work, rows = sys.argv[1], sys.argv[2], sys.argv[3:]
+doc = {"scene": "$src_ws", "hold_every": $every, "held_out": open(work + "/held.txt").read().split(),
+       "quick_args": "${QUICK_ARGS:-}", "runs": {}}
+for r in rows:
+    name, secs, trained, unseen = r.split()
+    s = json.load(open(f"{work}/{name}.json"))
+    doc["runs"][name] = {"seconds": float(secs), "trained_miou": float(trained), "unseen_miou": float(unseen),
+                         "unseen_per_query": {q["id"]: {"text": q["text"], "object": q["object"], "miou": round(q["miou"], 4)}
+                                              for q in s["unseen"]["per_query"]}}
+json.dump(doc, open(out, "w"), indent=2)
+print("wrote", out)
+PY
