@@ -4,7 +4,9 @@
 # object on the sample) is held out of training (carf_train
 # --hold-out-queries) and scored as unseen text by carf_eval, beside the
 # trained queries, for the single vote, the lift and the quick field at each
-# of SEEDS. Prints a table and writes docs/bench/unseen.json.
+# of SEEDS (its unseen text answered both ways: as the closest object's
+# phrasing, the default, and through its own text branch, "_own"). Prints a
+# table and writes docs/bench/unseen.json.
 #
 #   scripts/bench_unseen.sh [BUILD_DIR]                 (default: build)
 #   WS=ws_sample SEEDS="0 1 2" QUICK_ARGS="..." scripts/bench_unseen.sh
@@ -36,21 +38,29 @@ print('\n'.join(q['id'] for k, q in enumerate(qs) if (k + 1) % $every == 0))" > 
 [[ -s "$work/held.txt" ]] || { echo "bench_unseen.sh: fewer than $every queries: none to hold out" >&2; exit 2; }
 
 rows=()
-run() {  # name args...: train with the held-out list, evaluate, keep "name seconds trained unseen"
-  local name="$1"; shift
-  /usr/bin/time -f "%e" -o "$work/$name.time" "$bin/carf_train" -w "$work/ws" --force -q --hold-out-queries "$work/held.txt" "$@" > "$work/$name.out"
-  "$bin/carf_eval" -w "$work/ws" --ground-truth "$gt" --out "$work/eval_$name" -q > /dev/null
+score() {  # name seconds [carf_eval args]: evaluate the field now in WS, keep "name seconds trained unseen"
+  local name="$1" secs="$2"; shift 2
+  "$bin/carf_eval" -w "$work/ws" --ground-truth "$gt" --out "$work/eval_$name" -q "$@" > /dev/null
   cp "$work/eval_$name/summary.json" "$work/$name.json"
-  rows+=("$name $(cat "$work/$name.time") $(python3 -c "
+  rows+=("$name $secs $(python3 -c "
 import json; s = json.load(open('$work/$name.json'))
 print(round(s['field']['miou_queries'], 4), round(s['unseen']['miou_queries'], 4))")")
 }
-run vote --method lift --lift-revote 0 --lift-pool query
-run lift --method lift
-for seed in $seeds; do run "quick_seed$seed" --preset quick --seed "$seed" ${QUICK_ARGS:-}; done
+train() {  # name args...: train with the held-out list; prints the seconds
+  local name="$1"; shift
+  /usr/bin/time -f "%e" -o "$work/$name.time" "$bin/carf_train" -w "$work/ws" --force -q --hold-out-queries "$work/held.txt" "$@" > "$work/$name.out"
+  cat "$work/$name.time"
+}
+score vote "$(train vote --method lift --lift-revote 0 --lift-pool query)"
+score lift "$(train lift --method lift)"
+for seed in $seeds; do
+  secs="$(train "quick_seed$seed" --preset quick --seed "$seed" ${QUICK_ARGS:-})"
+  score "quick_seed$seed" "$secs"                               # unseen text as the closest object's phrasing
+  score "quick_seed${seed}_own" "$secs" --unseen-text field     # through the field's own text branch
+done
 
-printf '%-16s %9s %14s %14s\n' run seconds "trained mIoU" "unseen mIoU"
-for r in "${rows[@]}"; do read -r n s t u <<< "$r"; printf '%-16s %9s %14s %14s\n' "$n" "$s" "$t" "$u"; done
+printf '%-20s %9s %14s %14s\n' run seconds "trained mIoU" "unseen mIoU"
+for r in "${rows[@]}"; do read -r n s t u <<< "$r"; printf '%-20s %9s %14s %14s\n' "$n" "$s" "$t" "$u"; done
 python3 - "$out" "$work" "${rows[@]}" <<PY
 import json, sys
 out, work, rows = sys.argv[1], sys.argv[2], sys.argv[3:]

@@ -32,6 +32,7 @@ int main(int argc, char** argv) {
     std::string model_flag, workspace_dir;
     bool json = false;
     int max_length = 0, repeat = 0, print_values = 0;
+    bool print_states = false;
     carf::CommonFlags common;
     app.add_option("--text,-t", texts, "Query text (repeatable)")->required();
     app.add_option("--text-model", model_flag,
@@ -41,6 +42,7 @@ int main(int argc, char** argv) {
                    "Cache the embeddings in this existing workspace (text_cache/)");
     app.add_option("--max-length", max_length, "Longest tokenized query incl. [CLS]/[SEP] (0 = model limit)")
         ->check(CLI::NonNegativeNumber);
+    app.add_flag("--states", print_states, "With --json: every token's state (tokens x hidden, [CLS] and [SEP] included)");
     app.add_option("--values", print_values, "Also print the first N values of each sentence vector")
         ->check(CLI::NonNegativeNumber);
     app.add_option("--repeat", repeat, "Time N further encodes of each query (single thread) and report ms")
@@ -108,6 +110,13 @@ int main(int argc, char** argv) {
           q["cpu_ms"] = cpu_ms;
         }
         if (print_values > 0) q["values"] = values;
+        if (print_states) {
+          nlohmann::json rows = nlohmann::json::array();
+          for (Eigen::Index r = 0; r < e.token_states.rows(); ++r) {
+            rows.push_back(std::vector<float>(e.token_states.row(r).data(), e.token_states.row(r).data() + e.token_states.cols()));
+          }
+          q["states"] = std::move(rows);
+        }
         if (cache) q["cache_file"] = std::filesystem::relative(cache_file, workspace->root()).string();
         out["queries"].push_back(std::move(q));
         continue;

@@ -90,6 +90,11 @@ int main(int argc, char** argv) {
     app.add_option("--queries", queries,
                    "Further phrasings to score as unseen text (queries.txt format; the object column names the "
                    "ground truth's object); the field's held-out queries are scored as such without it");
+    app.add_option("--unseen-text", o.unseen_text,
+                   "How unseen phrasings are answered: object (as the closest trained phrasing of the closest "
+                   "object) or field (the field's own text branch)")
+        ->check(CLI::IsMember({"object", "field"}))
+        ->capture_default_str();
     app.add_option("--out", out, "Output folder (default WS/eval, recorded in workspace.json)");
     app.add_option("--text-model", text_model, "Text model folder (must be the one the field was trained with)");
     app.add_flag("--open", open, "Open the report in the desktop's browser when done");

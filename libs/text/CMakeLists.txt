@@ -11,4 +11,5 @@ carf_add_library(NAME text
     src/text_encoder.cc
     src/model_location.cc
     src/embedding_cache.cc
+    src/phrase_match.cc
   DEPS carf::core Eigen3::Eigen nlohmann_json::nlohmann_json)

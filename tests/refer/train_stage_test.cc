@@ -490,14 +490,40 @@ TEST_F(TrainStageTest, TheLiftAnswersUnseenTextWithTheClosestLiftedQuery) {
   EXPECT_EQ(unseen.rows[0].query_id, "t000");
   const Workspace ws = Workspace::Open(scene_.ws, Workspace::Mode::kReadOnly);
   auto predictor = FieldPredictor::Load(ws, scene_.text_model);
-  double cosine = 0;
-  const size_t answer = predictor->LiftQueryFor("a chair painted red", &cosine);
-  EXPECT_LT(cosine, 1.0);
-  EXPECT_EQ(predictor->LiftQueryFor("THE RED CHAIR", &cosine), 0u);  // a trained text, case-folded
-  EXPECT_EQ(cosine, 1.0);
+  double score = 0;
+  const size_t answer = predictor->AnsweringQuery("a chair painted red", &score);
+  EXPECT_LT(score, 1.0);
+  EXPECT_EQ(predictor->AnsweringQuery("THE RED CHAIR", &score), 0u);  // a trained text, case-folded
+  EXPECT_EQ(score, 1.0);
   q.texts = {predictor->field().info["queries"][answer]["text"].get<std::string>()};
   const QueryResult trained = RunQuery(q);
   for (size_t v = 0; v < 2; ++v) EXPECT_EQ(unseen.rows[v].mask.pixels, trained.rows[v].mask.pixels) << v;
+  // A lift has no text branch of its own.
+  EXPECT_THROW(predictor->SetUnseenText(UnseenText::kField), InputError);
+}
+
+// Unseen text through a field: by default as the trained phrasing the
+// matcher picks (the same logits as that text's), with UnseenText::kField
+// through the field's own text branch (other logits).
+TEST_F(TrainStageTest, AFieldAnswersUnseenTextAsTheClosestObjectsPhrasingOrByItself) {
+  RunTrainStage(SmallRun(scene_, 3));
+  const Workspace ws = Workspace::Open(scene_.ws, Workspace::Mode::kReadOnly);
+  auto predictor = FieldPredictor::Load(ws, scene_.text_model);
+  EXPECT_EQ(predictor->unseen_text(), UnseenText::kClosestObject);
+  const std::vector<splat::RasterCamera> cams = {scene_.cameras[0], scene_.cameras[5]};
+  const std::string unseen = "the little lamp";
+  const size_t answer = predictor->AnsweringQuery(unseen);
+  const std::string answer_text = predictor->field().info["queries"][answer]["text"];
+  EXPECT_NE(masks::FoldQueryText(answer_text), unseen);
+  const auto by_object = predictor->Logits(unseen, cams);
+  EXPECT_EQ(by_object, predictor->Logits(answer_text, cams));
+  predictor->SetUnseenText(UnseenText::kField);
+  const auto own = predictor->Logits(unseen, cams);
+  ASSERT_EQ(own.size(), 2u);
+  EXPECT_NE(own, by_object);
+  EXPECT_EQ(predictor->Logits(answer_text, cams), by_object);  // trained text: the same either way
+  EXPECT_THROW(ParseUnseenText("nearest"), InputError);
+  EXPECT_EQ(ParseUnseenText(UnseenTextName(UnseenText::kField)), UnseenText::kField);
 }
 
 // --text-standardise: the field records the training words' statistics, and

@@ -76,6 +76,7 @@ std::vector<pairs::PairRow> ChoosePairs(const fs::path& pairs_file, const std::v
 FieldInputs LoadFieldInputs(Workspace& ws, const EvalOptions& o, json* summary, std::vector<std::string>* warnings) {
   FieldInputs in;
   in.predictor = refer::FieldPredictor::Load(ws, o.text_model_dir);
+  in.predictor->SetUnseenText(refer::ParseUnseenText(o.unseen_text));
   std::vector<masks::Query> qs;
   for (const json& q : in.predictor->field().info.value("queries", json::array())) {
     masks::Query query{q.value("id", ""), q.value("text", ""), std::nullopt};
@@ -397,6 +398,7 @@ json EvalFlags(const EvalOptions& o) {
           {"views", refer::ViewChoiceName(o.views)}, {"top_k", o.top_k}, {"max_pairs", o.max_pairs},
           {"robust", o.pose.loss == RobustLoss::kHuber ? "huber" : "cauchy"}, {"margin_3d", o.margin_3d}};
   if (!o.queries_file.empty()) flags["queries"] = path(o.queries_file);  // absent: older records match
+  if (o.unseen_text != "object") flags["unseen_text"] = o.unseen_text;
   return flags;
 }
 
@@ -506,6 +508,7 @@ EvalResult RunEval(const EvalOptions& o) {
     if (!field->unseen.empty()) {
       const auto unseen = AggregateByQuery(s.unseen_rows);
       summary["unseen"] = UnseenJson(field->unseen, field->unseen_infos, unseen);
+      summary["unseen"]["answered_by"] = refer::UnseenTextName(field->predictor->unseen_text());
       WriteFileAtomic(out / "unseen.csv", UnseenCsv(field->unseen, field->unseen_infos, unseen));
     }
     WriteFileAtomic(out / "per_view.csv", PerViewCsv(s, *field));

@@ -73,50 +73,63 @@ std::string FieldPredictor::TrainedId(const std::string& text) const {
   return q ? field_.info["queries"][*q].value("id", "") : "";
 }
 
-const std::vector<Eigen::RowVectorXd>& FieldPredictor::QueryTextDirections() {
-  if (query_directions_.empty()) {
-    for (const auto& q : field_.info.value("queries", nlohmann::json::array())) {
-      const Eigen::RowVectorXd mean = WordStates(*encoder_, {}, q.value("text", "")).colwise().mean().cast<double>();
-      query_directions_.push_back(mean / std::max(mean.norm(), 1e-12));
-    }
-  }
-  return query_directions_;
+UnseenText ParseUnseenText(const std::string& name) {
+  if (name == "object") return UnseenText::kClosestObject;
+  if (name == "field") return UnseenText::kField;
+  ThrowInput("unseen text is answered by 'object' (the closest trained object's phrasing) or 'field', not '{}'", name);
 }
 
-size_t FieldPredictor::LiftQueryFor(const std::string& text, double* cosine) {
-  CARF_ASSERT(field_.lift && !lift_.empty());
-  const std::string want = masks::FoldQueryText(text);
-  if (!last_lift_text_.empty() && want == last_lift_text_) {
-    if (cosine) *cosine = last_lift_cosine_;
-    return last_lift_query_;
+const char* UnseenTextName(UnseenText rule) { return rule == UnseenText::kField ? "field" : "object"; }
+
+void FieldPredictor::SetUnseenText(UnseenText rule) {
+  if (rule == UnseenText::kField && field_.lift) {
+    ThrowInput("this field is a lift (carf_train --method lift): it has no text branch to answer unseen text with");
   }
+  unseen_ = rule;
+}
+
+const text::PhraseMatcher& FieldPredictor::Matcher() {
+  if (!matcher_) {
+    std::vector<text::Phrase> phrases;
+    std::vector<std::string> objects;
+    for (const auto& q : field_.info.value("queries", nlohmann::json::array())) {
+      phrases.push_back(text::PhraseOf(encoder_->Encode(q.value("text", ""))));
+      // A query without an object is its own (as in training).
+      objects.push_back(q.contains("object") && q["object"].is_string() ? q["object"].get<std::string>()
+                                                                         : "query:" + q.value("id", ""));
+    }
+    CARF_ASSERT(!phrases.empty());
+    matcher_.emplace(std::move(phrases), std::move(objects));
+  }
+  return *matcher_;
+}
+
+size_t FieldPredictor::AnsweringQuery(const std::string& text, double* score) {
   if (const std::optional<size_t> q = TrainedIndex(text)) {
-    if (cosine) *cosine = 1.0;
+    if (score) *score = 1.0;
     return *q;
   }
-  const auto& queries = field_.info["queries"];
-  const Eigen::RowVectorXd mean = WordStates(*encoder_, {}, text).colwise().mean().cast<double>();
-  const Eigen::RowVectorXd unit = mean / std::max(mean.norm(), 1e-12);
-  const std::vector<Eigen::RowVectorXd>& dirs = QueryTextDirections();
-  size_t best = 0;
-  double best_cos = -2;
-  for (size_t q = 0; q < dirs.size(); ++q) {
-    const double c = unit.dot(dirs[q]);
-    if (c > best_cos) best_cos = c, best = q;
+  const std::string want = masks::FoldQueryText(text);
+  if (last_unseen_text_.empty() || want != last_unseen_text_) {
+    const text::TextEmbedding e = encoder_->Encode(text);
+    if (e.num_tokens() <= 2) ThrowInput("query '{}' has no word the text model knows", text);
+    const text::PhraseMatcher::Match m = Matcher().Closest(text::PhraseOf(e));
+    const auto& queries = field_.info["queries"];
+    log::Info("\"{}\" is not a trained query; answering as the closest phrasing of the closest object: {} (\"{}\", "
+              "object {}, score {:.3f})",
+              text, queries[m.reference].value("id", ""), queries[m.reference].value("text", ""), m.group, m.score);
+    last_unseen_text_ = want;  // one log line per text, however many calls ask
+    last_unseen_query_ = m.reference;
+    last_unseen_score_ = m.score;
   }
-  log::Info("lift: \"{}\" is not a lifted query; answering with the closest one, {} (\"{}\", cosine {:.3f})", text,
-            queries[best].value("id", ""), queries[best].value("text", ""), best_cos);
-  if (cosine) *cosine = best_cos;
-  last_lift_text_ = want;  // one log line per text, however many calls ask
-  last_lift_query_ = best;
-  last_lift_cosine_ = best_cos;
-  return best;
+  if (score) *score = last_unseen_score_;
+  return last_unseen_query_;
 }
 
 std::vector<std::vector<float>> FieldPredictor::LogitsFor(const std::string& text,
                                                           const std::vector<RowVec<float>>& cameras) {
   if (field_.lift) {
-    const std::vector<float> logits = LiftLogits(lift_[LiftQueryFor(text)]);
+    const std::vector<float> logits = LiftLogits(lift_[AnsweringQuery(text)]);
     return std::vector<std::vector<float>>(std::max<size_t>(cameras.size(), 1), logits);
   }
   if (!field_.guarded.empty()) {
@@ -129,6 +142,10 @@ std::vector<std::vector<float>> FieldPredictor::LogitsFor(const std::string& tex
                                                std::vector<float>(row, row + field_.num_gaussians));
       }
     }
+  }
+  if (unseen_ == UnseenText::kClosestObject && !TrainedIndex(text)) {
+    const std::string answer = field_.info["queries"][AnsweringQuery(text)].value("text", "");
+    return LogitsFor(answer, cameras);  // a trained text: the guard applies to it as to any
   }
   Mat<float> words = WordStates(*encoder_, {}, text);
   StandardiseWords(field_.text_stats, &words);

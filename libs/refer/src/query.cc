@@ -90,6 +90,7 @@ QueryResult RunQuery(const QueryOptions& o) {
     }
   }
   const std::unique_ptr<FieldPredictor> predictor = FieldPredictor::Load(ws, o.text_model_dir);
+  predictor->SetUnseenText(ParseUnseenText(o.unseen_text));
   const std::vector<QueryView> views = o.camera_file.empty() ? LoadWorkspaceViews(ws, o.views, o.train_views ? ViewChoice::kTrain : ViewChoice::kTest) : LoadCameraFileViews(o.camera_file);
   std::vector<splat::RasterCamera> cameras;
   for (const QueryView& v : views) cameras.push_back(v.camera);

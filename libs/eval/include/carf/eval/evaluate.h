@@ -23,6 +23,7 @@ struct EvalOptions {
   std::filesystem::path out_dir;          // empty: WS/eval (recorded in workspace.json as stage "eval")
   std::filesystem::path text_model_dir;   // empty: the default
   std::filesystem::path queries_file;     // --queries: unseen phrasings to score (unseen_queries.h)
+  std::string unseen_text = "object";     // how they are answered: object or field (refer/field_predictor.h)
   refer::ViewChoice views = refer::ViewChoice::kTest;
   double top_k = 0.05;
   int max_pairs = 16;

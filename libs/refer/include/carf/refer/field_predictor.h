@@ -7,10 +7,14 @@
 // is answered by the stored lift logits under every camera.
 //
 // A lift (carf_train --method lift, lift.h) answers the same calls from its
-// votes: the same logits (+1 object, -1 not) under every camera. It knows
-// only the queries it lifted: any other text is answered by the trained
-// query whose text is closest (cosine of the mean word states of the
-// field's text model), and a log line says which.
+// votes: the same logits (+1 object, -1 not) under every camera.
+//
+// Unseen text (no trained query's): by default (UnseenText::kClosestObject)
+// it is answered as the trained phrasing it means - the closest phrasing of
+// the object whose phrasings it is closest to (text/phrase_match.h, on the
+// text model's word states) - and a log line says which. A field can
+// instead answer it through its own text branch (UnseenText::kField); a lift
+// has no other way.
 #pragma once
 
 #include <filesystem>
@@ -26,6 +30,7 @@
 #include "carf/refer/objective.h"
 #include "carf/splat/gaussians.h"
 #include "carf/splat/rasterizer.h"
+#include "carf/text/phrase_match.h"
 #include "carf/text/text_encoder.h"
 
 namespace carf::refer {
@@ -40,6 +45,10 @@ struct LogitImage {
   // 255 where logit >= 0 on a covered pixel (the mask at the fixed threshold).
   masks::MaskImage Mask() const;
 };
+
+enum class UnseenText { kClosestObject, kField };
+UnseenText ParseUnseenText(const std::string& name);  // "object" | "field"; InputError otherwise
+const char* UnseenTextName(UnseenText rule);
 
 class FieldPredictor {
  public:
@@ -56,9 +65,13 @@ class FieldPredictor {
   std::string TrainedId(const std::string& text) const;
   // Its index in the field's queries.
   std::optional<size_t> TrainedIndex(const std::string& text) const;
-  // A lift: the index (into the field's queries) that answers `text`, and
-  // the cosine of its match (1 for a trained query's own text).
-  size_t LiftQueryFor(const std::string& text, double* cosine = nullptr);
+  // The index (into the field's queries) of the trained phrasing that answers
+  // `text` under the closest-object rule, and its match's score (1 for a
+  // trained query's own text; phrase_match.h's F1 otherwise).
+  size_t AnsweringQuery(const std::string& text, double* score = nullptr);
+  // How unseen text is answered (default kClosestObject). InputError: kField for a lift.
+  void SetUnseenText(UnseenText rule);
+  UnseenText unseen_text() const { return unseen_; }
 
   // Per-Gaussian logits of `text` under each camera (a camera's standardised
   // descriptor comes from the field's training statistics).
@@ -89,8 +102,8 @@ class FieldPredictor {
  private:
   FieldPredictor() = default;
   std::vector<std::vector<float>> LogitsFor(const std::string& text, const std::vector<RowVec<float>>& cameras);
-  // The field's query texts' mean word states, unit length (computed on first use).
-  const std::vector<Eigen::RowVectorXd>& QueryTextDirections();
+  // The trained queries as phrases, grouped by object (encoded on first use).
+  const text::PhraseMatcher& Matcher();
 
   FieldFiles field_;
   splat::GaussianSet gaussians_;
@@ -99,10 +112,11 @@ class FieldPredictor {
   std::unique_ptr<FieldObjective<float>> model_;
   Mat<float> positions_;
   std::vector<QueryVotes> lift_;  // a lift's votes, per query of the field
-  std::vector<Eigen::RowVectorXd> query_directions_;
-  std::string last_lift_text_;
-  size_t last_lift_query_ = 0;
-  double last_lift_cosine_ = 0;
+  UnseenText unseen_ = UnseenText::kClosestObject;
+  std::optional<text::PhraseMatcher> matcher_;
+  std::string last_unseen_text_;  // the last match, so repeated calls log once
+  size_t last_unseen_query_ = 0;
+  double last_unseen_score_ = 0;
   splat::RasterContext<float> context_;
   splat::RasterOutput<float> output_;
   splat::RasterGradients<float> grads_;

@@ -38,6 +38,7 @@ struct QueryOptions {
   fs::path out_dir;                // default WS/query
   fs::path export_ply;             // with several texts: one file per text, <stem>_<id>.ply
   fs::path text_model_dir;         // empty: the default
+  std::string unseen_text = "object";  // how text no query was trained on is answered (field_predictor.h)
   bool write_images = true;
   bool keep_masks = false;         // return each mask in QueryViewResult::mask
   bool check = false, force = false;  // the render stage's --check and --force
