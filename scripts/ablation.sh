@@ -6,17 +6,24 @@
 # docs/bench/ablation.json (every run). A benchmark, not a test.
 #
 #   scripts/ablation.sh [BUILD_DIR]                      (default: build)
-#   SCENES="11 12 13" SEEDS="0 1 2" VARIANTS="refersplat gcla cam carf" STEPS=200 scripts/ablation.sh
+#   SCENES="11 12 13" SEEDS="0 1 2" VARIANTS="lift default no_ema" scripts/ablation.sh
 #   APPEND=1 VARIANTS="post lang" SEEDS=0 scripts/ablation.sh   # add runs to the last table (same WORK)
 #
-# Variants (carf_train flags on top of --preset quick --steps $STEPS):
-#   refersplat  --no-cam --views 1 --selection lerf    the ReferSplat setting (the paper's baseline row)
-#   gcla        --no-cam --views 2 --selection lerf    + GCLA
-#   cam         --views 1 --selection lerf             + CAM
-#   carf        --views 2                              both, cosine selection: CaRF
-#   post, lang  --views 2 --cam-fusion post|lang       the other fusions
-#   views1, views3, views4   --views N                 1-4 GCLA views
-#   carf_lerf   --views 2 --selection lerf             CaRF with the LERF selection
+# Variants: carf_train flags on top of --preset quick (and --steps $STEPS when given).
+#   vote        --method lift --lift-revote 0 --lift-pool query   FlashSplat's single vote (no training, no seed)
+#   lift        --method lift                      the default lift (no training, no seed)
+#   The paper's losses ($PAPER below: zero features, lambda_con 1, no average, raw words, no guard):
+#   refersplat  $PAPER --no-cam --views 1 --selection lerf    the ReferSplat setting (the paper's baseline row)
+#   gcla        $PAPER --no-cam --views 2 --selection lerf    + GCLA
+#   cam         $PAPER --views 1 --selection lerf             + CAM
+#   carf        $PAPER --views 2                              both, cosine selection: the paper's CaRF
+#   The quick preset and each of its levers taken away:
+#   default     (nothing)
+#   no_vote_init --init-features zero;  no_pool_votes --pool-votes false;  full_con --lambda-con 1;
+#   no_ema --ema 0;  raw_words --text-standardise false;  no_guard --lift-guard false
+#   post, lang  --cam-fusion post|lang             the other fusions
+#   views1, views3, views4   --views N             1-4 GCLA views
+#   lerf        --selection lerf                   the LERF selection
 # The scenes are small on purpose (24 views at 240x180, 5 objects, pretraining
 # capped at 30k Gaussians) so that a CPU finishes the table in hours, not days;
 # SYNTH_ARGS / PRETRAIN_ARGS / TRAIN_ARGS change that.
@@ -27,8 +34,8 @@ build="${1:-$root/build}"
 bin="$build/bin"
 scenes="${SCENES:-11 12 13}"
 seeds="${SEEDS:-0 1 2}"
-variants="${VARIANTS:-refersplat gcla cam carf post lang views1 views3 views4 carf_lerf}"
-steps="${STEPS:-200}"
+variants="${VARIANTS:-vote lift refersplat carf default no_vote_init no_pool_votes full_con no_ema raw_words no_guard}"
+steps="${STEPS:-}"
 work="${WORK:-/tmp/carf_ablation}"
 out_md="${OUT:-$root/docs/bench/ablation.md}"
 out_json="${out_md%.md}.json"
@@ -44,18 +51,28 @@ results="$work/results.jsonl"
 elapsed_before=0
 [[ "${APPEND:-0}" == 1 && -f "$work/elapsed" ]] && elapsed_before="$(cat "$work/elapsed")"
 
+PAPER="--init-features zero --pool-votes false --lambda-con 1 --ema 0 --text-standardise false --lift-guard false"
 flags_of() {
   case "$1" in
-    refersplat) echo "--no-cam --views 1 --selection lerf" ;;
-    gcla) echo "--no-cam --views 2 --selection lerf" ;;
-    cam) echo "--views 1 --selection lerf" ;;
-    carf) echo "--views 2" ;;
-    post) echo "--views 2 --cam-fusion post" ;;
-    lang) echo "--views 2 --cam-fusion lang" ;;
+    vote) echo "--method lift --lift-revote 0 --lift-pool query" ;;
+    lift) echo "--method lift" ;;
+    refersplat) echo "$PAPER --no-cam --views 1 --selection lerf" ;;
+    gcla) echo "$PAPER --no-cam --views 2 --selection lerf" ;;
+    cam) echo "$PAPER --views 1 --selection lerf" ;;
+    carf) echo "$PAPER --views 2" ;;
+    default) echo "" ;;
+    no_vote_init) echo "--init-features zero" ;;
+    no_pool_votes) echo "--pool-votes false" ;;
+    full_con) echo "--lambda-con 1" ;;
+    no_ema) echo "--ema 0" ;;
+    raw_words) echo "--text-standardise false" ;;
+    no_guard) echo "--lift-guard false" ;;
+    post) echo "--cam-fusion post" ;;
+    lang) echo "--cam-fusion lang" ;;
     views1) echo "--views 1" ;;
     views3) echo "--views 3" ;;
     views4) echo "--views 4" ;;
-    carf_lerf) echo "--views 2 --selection lerf" ;;
+    lerf) echo "--selection lerf" ;;
     *) echo "ablation.sh: unknown variant '$1'" >&2; exit 2 ;;
   esac
 }
@@ -76,10 +93,13 @@ for scene in $scenes; do
     "$bin/carf_pretrain" --workspace "$ws" --test-views "$data/ground_truth/test_views.txt" $pretrain_args -q
   fi
   for variant in $variants; do
-    for seed in $seeds; do
+    run_seeds="$seeds"
+    training="--seed"
+    case "$variant" in vote|lift) run_seeds="${seeds%% *}"; training="" ;; esac  # a lift has no seed
+    for seed in $run_seeds; do
       t0=$(date +%s)
       # shellcheck disable=SC2046,SC2086
-      "$bin/carf_train" --workspace "$ws" --preset quick --steps "$steps" --seed "$seed" --force -q \
+      "$bin/carf_train" --workspace "$ws" --preset quick ${training:+${steps:+--steps $steps}} ${training:+--seed $seed} --force -q \
         $(flags_of "$variant") $train_args > "$work/train_${scene}_${variant}_${seed}.log"
       t1=$(date +%s)
       eval_dir="$work/eval_${scene}_${variant}_${seed}"
@@ -114,7 +134,7 @@ for r in rows:
 scenes = sorted({r["scene"] for r in rows})
 lines = ["# Ablation on synthetic scenes (scripts/ablation.sh)", "",
          f"carf_synth seeds {', '.join(map(str, scenes))} ({synth}); carf_pretrain {pretrain}; "
-         f"carf_train --preset quick --steps {steps}; test-view mIoU over queries (carf_eval, logit >= 0), "
+         f"carf_train --preset quick{' --steps ' + steps if steps else ''} (variants: scripts/ablation.sh); test-view mIoU over queries (carf_eval, logit >= 0), "
          f"mean ± standard deviation over scenes x training seeds; {len(rows)} runs in {int(elapsed) / 3600:.2f} h on {cores} cores.", "",
          "| variant | runs | mIoU | mIoU noun | mIoU attribute | mIoU spatial | GV-IoU | Pearson | " +
          " | ".join(f"scene {s}" for s in scenes) + " |",
@@ -126,9 +146,14 @@ for v in order:
     lines.append(f"| {v} | {len(rs)} | {ms([r['miou'] for r in rs])} | {lvl('noun')} | {lvl('attribute')} | {lvl('spatial')} | "
                  f"{ms([r['gv_iou'] for r in rs])} | {ms([r['pearson'] for r in rs])} | " + " | ".join(per_scene) + " |")
 pseudo = ms([r["pseudo_miou"] for r in rows if r["variant"] == order[0]])
-lines += ["", f"Pseudo masks on the training views against the same ground truth: {pseudo}.", ""]
+lines += ["", f"Pseudo masks on the training views against the same ground truth: {pseudo}."]
+mean_of = lambda v: statistics.mean([r["miou"] for r in rows if r["variant"] == v])
+if "default" in seen and "lift" in seen:
+    lines.append(f"The default against the lift: {mean_of('default') - mean_of('lift'):+.3f} on the mean; against the pseudo "
+                 f"masks: {mean_of('default') - statistics.mean([r['pseudo_miou'] for r in rows]):+.3f}.")
+lines.append("")
 open(out_md, "w").write("\n".join(lines))
-json.dump({"runs": rows, "elapsed_s": int(elapsed), "steps": int(steps), "synth_args": synth,
+json.dump({"runs": rows, "elapsed_s": int(elapsed), "steps": int(steps) if steps else None, "synth_args": synth,
            "pretrain_args": pretrain}, open(out_json, "w"), indent=1)
 print("\n".join(lines))
 print("wrote", out_md, "and", out_json)

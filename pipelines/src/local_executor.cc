@@ -8,6 +8,7 @@
 
 #include "carf/core/error.h"
 #include "carf/core/progress.h"
+#include "carf/core/workspace_layout.h"
 #include "carf/pipelines/executor.h"
 #include "carf/pipelines/process.h"
 
@@ -79,8 +80,8 @@ std::unique_ptr<Executor> MakeExecutor(const std::string& name) {
 bool IsTrainingStage(const std::string& name) { return name == "pretrain" || name == "train"; }
 
 std::string CheckpointOf(const std::string& name) {
-  if (name == "train") return "field/checkpoint/state.bin";
-  if (name == "pretrain") return "gaussians/checkpoint/state.bin";
+  if (name == "train") return layout::kFieldCheckpoint;
+  if (name == "pretrain") return layout::kPretrainCheckpoint;
   return "";
 }
 

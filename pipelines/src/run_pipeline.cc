@@ -7,6 +7,7 @@
 
 #include "carf/core/error.h"
 #include "carf/core/progress.h"
+#include "carf/core/workspace_layout.h"
 #include "carf/pipelines/executor.h"
 #include "carf/pipelines/pipeline.h"
 #include "carf/pipelines/process.h"
@@ -27,10 +28,10 @@ void PrintSummary(std::vector<StageOutcome> outcomes, double wall, const Pipelin
     std::cout << fmt::format("{:<14} {:>9.1f}  {}{}\n", r.name, r.seconds, r.result, r.log.empty() ? "" : "  log: " + r.log);
   }
   std::cout << fmt::format("{:<14} {:>9.1f}\n", "total", wall);
-  if (fs::is_regular_file(o.workspace / "field/config.json")) std::cout << "field:  " << (o.workspace / "field").string() << "\n";
-  if (fs::is_regular_file(o.workspace / "renders/index.csv")) std::cout << "renders: " << (o.workspace / "renders").string() << "\n";
+  if (fs::is_regular_file(o.workspace / layout::kFieldConfig)) std::cout << "field:  " << (o.workspace / layout::kFieldDir).string() << "\n";
+  if (fs::is_regular_file(o.workspace / layout::kRendersIndex)) std::cout << "renders: " << (o.workspace / layout::kRendersDir).string() << "\n";
   if (fs::is_regular_file(o.workspace / "eval/report.html")) std::cout << "report: " << (o.workspace / "eval/report.html").string() << "\n";
-  if (fs::is_regular_file(o.workspace / "field/config.json")) {
+  if (fs::is_regular_file(o.workspace / layout::kFieldConfig)) {
     // The page that asks this workspace anything (docs/serve.md).
     std::cout << "ask it in a browser: " << (o.bin_dir / "carf_serve").string() << " --workspace '" << o.workspace.string()
               << "'  (then open http://127.0.0.1:8080/)\n";

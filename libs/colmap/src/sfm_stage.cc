@@ -14,6 +14,7 @@
 #include "carf/core/progress.h"
 #include "carf/core/stage_check.h"
 #include "carf/core/thread_pool.h"
+#include "carf/core/workspace_layout.h"
 #include "stage_common.h"
 
 namespace carf::colmap {
@@ -75,8 +76,7 @@ void WritePinholeCopy(const Reconstruction& rec, const fs::path& images_dir, con
 
 bool RecordedUpToDate(const Workspace& ws, const nlohmann::json& inputs, const nlohmann::json& flags, bool force,
                       bool check, SfmSummary* summary) {
-  ReportStageCheck(check, "sfm", force, OutOfDateOrMissing(ws, "sfm", inputs, flags, ws.Path("colmap/undistorted/sparse")));
-  if (force || !ws.IsUpToDate("sfm", inputs, flags)) return false;
+  if (!StageUpToDate(ws, "sfm", inputs, flags, ws.Path(layout::kUndistortedModel), force, check)) return false;
   log::Info("sfm: workspace is up to date (same inputs and flags); use --force to rerun");
   *summary = SfmSummary::FromJson(ws.Stage("sfm").results);
   summary->up_to_date = true;

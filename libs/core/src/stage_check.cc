@@ -23,4 +23,11 @@ std::string OutOfDateOrMissing(const Workspace& ws, const std::string& stage, co
   return why;
 }
 
+bool StageUpToDate(const Workspace& ws, const std::string& stage, const nlohmann::json& inputs,
+                   const nlohmann::json& flags, const std::filesystem::path& output, bool forced, bool check) {
+  const std::string why = OutOfDateOrMissing(ws, stage, inputs, flags, output);
+  ReportStageCheck(check, stage, forced, why);
+  return !forced && why.empty();
+}
+
 }  // namespace carf

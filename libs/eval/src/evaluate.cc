@@ -18,6 +18,7 @@
 #include "carf/core/progress.h"
 #include "carf/core/stage_check.h"
 #include "carf/core/workspace.h"
+#include "carf/core/workspace_layout.h"
 #include "carf/eval/ground_truth.h"
 #include "carf/eval/report.h"
 #include "carf/eval/scores.h"
@@ -124,7 +125,7 @@ FieldInputs LoadFieldInputs(Workspace& ws, const EvalOptions& o, json* summary, 
     }
   }
   std::string pair_source;
-  in.pairs = ChoosePairs(ws.Path("pairs/pairs.tsv"), in.views, o.max_pairs, &pair_source);
+  in.pairs = ChoosePairs(ws.Path(layout::kPairsTsv), in.views, o.max_pairs, &pair_source);
   (*summary)["pairs_from"] = pair_source;
   std::set<std::string> pair_names;
   for (const pairs::PairRow& p : in.pairs) {
@@ -154,8 +155,8 @@ struct FieldScores {
 
 // The pseudo masks of the training views against the same ground truth.
 void ScorePseudoMasks(Workspace& ws, const FieldInputs& in, FieldScores* s) {
-  if (!fs::is_regular_file(ws.Path("masks/manifest.json"))) return;
-  const json manifest = ReadJsonFile(ws.Path("masks/manifest.json"));
+  if (!fs::is_regular_file(ws.Path(layout::kMasksManifest))) return;
+  const json manifest = ReadJsonFile(ws.Path(layout::kMasksManifest));
   std::set<std::string> trained;  // a held-out query's masks were not the field's labels
   for (const QueryInfo& q : in.queries) trained.insert(q.id);
   std::set<std::string> test;
@@ -167,7 +168,7 @@ void ScorePseudoMasks(Workspace& ws, const FieldInputs& in, FieldScores* s) {
     if (test.count(image) || !trained.count(q) || m.value("file", "").empty()) continue;
     const std::optional<masks::MaskImage> truth = WarpedTruth(*in.truth, in.images, q, image);
     if (!truth || masks::MaskArea(*truth) == 0) continue;
-    const masks::MaskImage pseudo = masks::ReadMaskFile(ws.Path("masks") / m.value("file", "")).mask;
+    const masks::MaskImage pseudo = masks::ReadMaskFile(ws.Path(layout::kMasksDir) / m.value("file", "")).mask;
     s->pseudo_rows.push_back({q, image, CountMasks(pseudo, *truth)});
   }
 }
@@ -277,12 +278,12 @@ std::optional<Selection3d> ScoreSelections(Workspace& ws, const FieldInputs& in,
   std::optional<PoseAlignment> alignment = poses;
   if (!alignment) {
     const fs::path truth_cameras = o.ground_truth / "sparse";
-    if (!fs::is_directory(truth_cameras) || !fs::is_directory(ws.Path("colmap/sparse/0"))) {
+    if (!fs::is_directory(truth_cameras) || !fs::is_directory(ws.Path(layout::kSparseModel))) {
       warnings->push_back(fmt::format("{} has the scene's geometry but no true cameras ({}/ or --reference-poses): "
                                       "no 3D selection scores", scene.string(), truth_cameras.string()));
       return std::nullopt;
     }
-    alignment = AlignPoses(ReadModelPoses(ws.Path("colmap/sparse/0")), ReadModelPoses(truth_cameras), o.pose);
+    alignment = AlignPoses(ReadModelPoses(ws.Path(layout::kSparseModel)), ReadModelPoses(truth_cameras), o.pose);
   }
   const std::vector<synth::SceneShape> shapes = synth::ReadSceneShapes(scene);
   refer::FieldPredictor& p = *in.predictor;
@@ -380,14 +381,14 @@ std::string TreeFingerprint(const fs::path& dir) {
 json EvalInputs(const Workspace& ws, const EvalOptions& o) {
   json inputs = json::object();
   if (!o.ground_truth.empty()) {
-    inputs["field"] = FingerprintFile(ws.Path("field/field.safetensors"));
-    inputs["gaussians"] = FingerprintFile(ws.Path("gaussians/point_cloud.ply"));
+    inputs["field"] = FingerprintFile(ws.Path(layout::kFieldTensors));
+    inputs["gaussians"] = FingerprintFile(ws.Path(layout::kGaussiansPly));
     inputs["ground_truth"] = TreeFingerprint(o.ground_truth);
   }
   if (!o.queries_file.empty() && fs::is_regular_file(o.queries_file)) inputs["queries"] = FingerprintFile(o.queries_file);
   if (!o.reference_poses.empty()) {
     inputs["reference_poses"] = TreeFingerprint(o.reference_poses);
-    inputs["model"] = TreeFingerprint(ws.Path("colmap/sparse/0"));
+    inputs["model"] = TreeFingerprint(ws.Path(layout::kSparseModel));
   }
   return inputs;
 }
@@ -433,34 +434,32 @@ EvalResult RunEval(const EvalOptions& o) {
   const bool default_out = o.out_dir.empty();
   Workspace ws = Workspace::Open(o.workspace, default_out && !o.check ? Workspace::Mode::kExisting : Workspace::Mode::kReadOnly);
   EvalResult result;
-  result.out_dir = default_out ? ws.Path("eval") : o.out_dir;
+  result.out_dir = default_out ? ws.Path(layout::kEvalDir) : o.out_dir;
   json summary = {{"format", "carf-eval"}, {"version", 1}, {"workspace", fs::absolute(ws.root()).string()},
                   {"scene", fs::absolute(ws.root()).filename().string()}, {"views", refer::ViewChoiceName(o.views)},
                   {"threshold", "logit >= 0"}};
 
   // 1. Up to date? Decided from fingerprints alone (cheap: the pipeline's plan asks this).
-  if (!o.ground_truth.empty() && !fs::is_regular_file(ws.Path("field/config.json"))) {
+  if (!o.ground_truth.empty() && !fs::is_regular_file(ws.Path(layout::kFieldConfig))) {
     ThrowInput("{} has no trained field (field/config.json); run carf_train first", ws.root().string());
   }
   if (!o.ground_truth.empty() && !fs::is_directory(o.ground_truth)) ThrowInput("--ground-truth {}: not a folder", o.ground_truth.string());
-  if (!o.reference_poses.empty() && !fs::is_directory(ws.Path("colmap/sparse/0"))) {
+  if (!o.reference_poses.empty() && !fs::is_directory(ws.Path(layout::kSparseModel))) {
     ThrowInput("{} has no sparse model (colmap/sparse/0); run carf_sfm first", ws.root().string());
   }
   if (!o.reference_poses.empty() && !fs::is_directory(o.reference_poses)) ThrowInput("--reference-poses {}: not a folder", o.reference_poses.string());
   const json inputs = EvalInputs(ws, o), flags = EvalFlags(o);
-  ReportStageCheck(o.check, "eval", o.force,
-                   default_out ? OutOfDateOrMissing(ws, "eval", inputs, flags, ws.Path("eval/summary.json"))
-                               : std::string("--out is not recorded in the workspace"));
-  if (default_out && !o.force && ws.IsUpToDate("eval", inputs, flags) && fs::is_regular_file(ws.Path("eval/summary.json"))) {
+  if (!default_out) ReportStageCheck(o.check, "eval", o.force, "--out is not recorded in the workspace");
+  if (default_out && StageUpToDate(ws, "eval", inputs, flags, ws.Path(layout::kEvalSummary), o.force, o.check)) {
     log::Info("eval: up to date (same field, ground truth and flags); use --force to rerun");
-    result.summary = ReadJsonFile(ws.Path("eval/summary.json"));
+    result.summary = ReadJsonFile(ws.Path(layout::kEvalSummary));
     return result;
   }
 
   // 2. Inputs, all checked before anything is written.
   std::optional<PoseAlignment> poses;
   if (!o.reference_poses.empty()) {
-    poses = AlignPoses(ReadModelPoses(ws.Path("colmap/sparse/0")), ReadModelPoses(o.reference_poses), o.pose);
+    poses = AlignPoses(ReadModelPoses(ws.Path(layout::kSparseModel)), ReadModelPoses(o.reference_poses), o.pose);
   }
   std::optional<FieldInputs> field;
   if (!o.ground_truth.empty()) {
@@ -472,7 +471,7 @@ EvalResult RunEval(const EvalOptions& o) {
   // 3. Scores and pictures, into a staging folder.
   // The guard removes what is left of the staged folder (nothing once it is swapped in).
   const Workspace::Staging staging = default_out ? ws.MakeStaging("eval") : Workspace::Staging(TempSiblingPath(o.out_dir));
-  const fs::path out = default_out ? staging.Path("eval") : staging.dir();
+  const fs::path out = default_out ? staging.Path(layout::kEvalDir) : staging.dir();
   fs::create_directories(out);
   ReportInput report;
   report.title = "CaRF evaluation: " + summary["scene"].get<std::string>();
@@ -518,7 +517,7 @@ EvalResult RunEval(const EvalOptions& o) {
     report.pseudo = pseudo;
     report.pairs = pair_agg;
     report.views = std::move(s.report_views);
-    if (fs::is_regular_file(ws.Path("field/log.csv"))) report.curves = ReadTrainingCurves(ReadFile(ws.Path("field/log.csv")));
+    if (fs::is_regular_file(ws.Path(layout::kFieldLog))) report.curves = ReadTrainingCurves(ReadFile(ws.Path(layout::kFieldLog)));
     const size_t warned = result.warnings.size();
     if (const std::optional<Selection3d> sel = ScoreSelections(ws, *field, s, o, poses, &result.warnings)) {
       summary["selection_3d"] = Selection3dJson(*sel);
@@ -546,7 +545,7 @@ EvalResult RunEval(const EvalOptions& o) {
     record.inputs = inputs;
     if (summary.contains("field")) record.results["miou_queries"] = summary["field"]["miou_queries"];
     if (summary.contains("poses")) record.results["median_rotation_deg"] = summary["poses"]["median_rotation_deg"];
-    ws.CommitStage(staging, {"eval"}, "eval", record);
+    ws.CommitStage(staging, {layout::kEvalDir}, "eval", record);
   } else {
     ReplaceDirectory(out, o.out_dir);
   }

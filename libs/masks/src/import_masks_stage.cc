@@ -17,6 +17,7 @@
 #include "carf/core/thread_pool.h"
 #include "carf/core/stage_check.h"
 #include "carf/core/workspace.h"
+#include "carf/core/workspace_layout.h"
 #include "carf/masks/mask_io.h"
 #include "carf/masks/workspace_images.h"
 
@@ -217,11 +218,9 @@ ImportMasksResult RunImportMasksStage(const ImportMasksOptions& options) {
                 {"keep_empty", options.keep_empty}};
   json inputs = {{"masks", fs::absolute(options.masks).lexically_normal().string()},
                  {"masks_fingerprint", InputsFingerprint(options.masks)},
-                 {"undistorted_model", ModelFingerprint(ws.Path("colmap/undistorted/sparse"))}};
+                 {"undistorted_model", ModelFingerprint(ws.Path(layout::kUndistortedModel))}};
   if (!options.queries_file.empty()) inputs["queries_fingerprint"] = FingerprintFile(options.queries_file);
-  ReportStageCheck(options.check, kMasksStageName, options.force,
-                   OutOfDateOrMissing(ws, kMasksStageName, inputs, flags, ws.Path("masks/manifest.json")));
-  if (!options.force && ws.IsUpToDate(kMasksStageName, inputs, flags) && fs::is_regular_file(ws.Path("masks/manifest.json"))) {
+  if (StageUpToDate(ws, kMasksStageName, inputs, flags, ws.Path(layout::kMasksManifest), options.force, options.check)) {
     result.skipped_up_to_date = true;
     const StageRecord prev = ws.Stage(kMasksStageName);
     result.num_masks = prev.results.value("num_masks", size_t{0});
@@ -258,7 +257,7 @@ ImportMasksResult RunImportMasksStage(const ImportMasksOptions& options) {
     out_rel[i] = (fs::path(source.entries[i].query_id) / (targets[i]->stem + ".png")).generic_string();
     fs::create_directories(staging.Path(fs::path("masks") / out_rel[i]).parent_path());
   }
-  fs::create_directories(staging.Path("masks"));
+  fs::create_directories(staging.Path(layout::kMasksDir));
 
   // One entry per task; each writes only its own output file and result slot.
   std::vector<EntryResult> results(source.entries.size());
@@ -342,8 +341,8 @@ ImportMasksResult RunImportMasksStage(const ImportMasksOptions& options) {
                          {"masks", masks_json},
                          {"queries", per_query},
                          {"warnings", result.warnings}};
-  WriteFileAtomic(staging.Path("masks/manifest.json"), manifest.dump(2) + "\n");
-  WriteFileAtomic(staging.Path("queries.json"), queries.ToJson().dump(2) + "\n");
+  WriteFileAtomic(staging.Path(layout::kMasksManifest), manifest.dump(2) + "\n");
+  WriteFileAtomic(staging.Path(layout::kQueriesJson), queries.ToJson().dump(2) + "\n");
 
   try {
     result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -359,7 +358,7 @@ ImportMasksResult RunImportMasksStage(const ImportMasksOptions& options) {
                       {"num_warped", result.num_warped},      {"num_resized", result.num_resized},
                       {"num_thresholded", result.num_thresholded}, {"num_queries", queries.size()},
                       {"num_warnings", result.warnings.size()}};
-    ws.CommitStage(staging, {"masks", "queries.json"}, kMasksStageName, record);
+    ws.CommitStage(staging, {layout::kMasksDir, layout::kQueriesJson}, kMasksStageName, record);
   } catch (const InputError&) {
     throw;
   } catch (const Error& e) {

@@ -15,6 +15,7 @@
 #include "carf/core/log.h"
 #include "carf/core/stage_check.h"
 #include "carf/core/workspace.h"
+#include "carf/core/workspace_layout.h"
 #include "carf/pairs/database_covisibility.h"
 #include "carf/pairs/model_covisibility.h"
 #include "carf/pairs/pairs_io.h"
@@ -26,10 +27,7 @@ using nlohmann::json;
 
 namespace {
 
-constexpr const char* kUndistortedModel = "colmap/undistorted/sparse";
-constexpr const char* kSparseModel = "colmap/sparse/0";
 constexpr const char* kDatabase = "colmap/database.db";
-constexpr const char* kPairsFile = "pairs/pairs.tsv";
 constexpr const char* kUnpairedFile = "pairs/unpaired.tsv";
 constexpr size_t kMaxNamesInMessage = 5;
 
@@ -56,7 +54,7 @@ Source ResolveSource(const Workspace& ws, const fs::path& model_override) {
     src.model_dir = fs::absolute(model_override);
     return src;
   }
-  for (const char* candidate : {kUndistortedModel, kSparseModel}) {
+  for (const char* candidate : {layout::kUndistortedModel, layout::kSparseModel}) {
     if (colmap::IsModelDirectory(ws.Path(candidate))) {
       src.model_dir = ws.Path(candidate);
       return src;
@@ -64,7 +62,7 @@ Source ResolveSource(const Workspace& ws, const fs::path& model_override) {
   }
   if (!fs::is_regular_file(src.database)) {
     ThrowInput("{}: no sparse model ({} or {}) and no {} to mine view pairs from", ws.root().string(),
-               kUndistortedModel, kSparseModel, kDatabase);
+               layout::kUndistortedModel, layout::kSparseModel, kDatabase);
   }
   return src;
 }
@@ -94,7 +92,7 @@ void Warn(MinePairsStageResult* result, std::string message) {
 MinePairsStageResult RunInWorkspace(Workspace& ws, const MinePairsStageOptions& options) {
   const auto start = std::chrono::steady_clock::now();
   MinePairsStageResult result;
-  result.pairs_path = ws.Path(kPairsFile);
+  result.pairs_path = ws.Path(layout::kPairsTsv);
   result.unpaired_path = ws.Path(kUnpairedFile);
 
   const Source src = ResolveSource(ws, options.model_dir);
@@ -118,9 +116,7 @@ MinePairsStageResult RunInWorkspace(Workspace& ws, const MinePairsStageOptions& 
     inputs["database"] = DisplayPath(ws, src.database);
     inputs["database_fingerprint"] = FingerprintFile(src.database);
   }
-  ReportStageCheck(options.check, kPairsStageName, options.force,
-                   OutOfDateOrMissing(ws, kPairsStageName, inputs, flags, result.pairs_path));
-  if (!options.force && ws.IsUpToDate(kPairsStageName, inputs, flags) && fs::is_regular_file(result.pairs_path)) {
+  if (StageUpToDate(ws, kPairsStageName, inputs, flags, result.pairs_path, options.force, options.check)) {
     const StageRecord previous = ws.Stage(kPairsStageName);
     result.skipped_up_to_date = true;
     const json& r = previous.results;
@@ -192,9 +188,9 @@ MinePairsStageResult RunInWorkspace(Workspace& ws, const MinePairsStageOptions& 
 
   // Outputs: staged, then swapped in as one folder.
   Workspace::Staging staging = ws.MakeStaging(kPairsStageName);
-  fs::create_directories(staging.Path("pairs"));
+  fs::create_directories(staging.Path(layout::kPairsDir));
   {
-    AtomicOutputFile out(staging.Path(kPairsFile), /*binary=*/false);
+    AtomicOutputFile out(staging.Path(layout::kPairsTsv), /*binary=*/false);
     WritePairsTsv(graph, mined, out.stream());
     out.Commit();
   }
@@ -220,11 +216,11 @@ MinePairsStageResult RunInWorkspace(Workspace& ws, const MinePairsStageOptions& 
                     {"num_pairs", result.num_pairs},
                     {"num_views_without_partner", result.unpaired.size()},
                     {"views_without_partner", unpaired_counts},
-                    {"pairs", kPairsFile},
+                    {"pairs", layout::kPairsTsv},
                     {"unpaired", kUnpairedFile}};
   record.seconds = result.seconds;
   record.finished_at = UtcNowIso8601();
-  ws.CommitStage(staging, {"pairs"}, kPairsStageName, record);
+  ws.CommitStage(staging, {layout::kPairsDir}, kPairsStageName, record);
   return result;
 }
 

@@ -20,6 +20,7 @@
 #include "carf/core/test_split.h"
 #include "carf/core/stage_check.h"
 #include "carf/core/workspace.h"
+#include "carf/core/workspace_layout.h"
 #include "carf/recon/checkpoint_io.h"
 #include "carf/recon/init_gaussians.h"
 #include "carf/splat/ply_io.h"
@@ -30,10 +31,6 @@ namespace {
 
 using nlohmann::json;
 
-constexpr const char* kImagesDir = "colmap/undistorted/images";
-constexpr const char* kModelDir = "colmap/undistorted/sparse";
-constexpr const char* kCheckpointFile = "gaussians/checkpoint/state.bin";
-constexpr const char* kCheckpointLog = "gaussians/checkpoint/log.csv";
 constexpr const char* kLogHeader = "step,loss,l1,ssim,psnr,num_gaussians,seconds\n";
 
 std::string ModelFingerprint(const fs::path& dir) {
@@ -102,9 +99,9 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
   const PretrainOptions& po = options.pretrain;
   po.Check();
   Workspace ws = Workspace::Open(options.workspace, options.check ? Workspace::Mode::kReadOnly : Workspace::Mode::kExisting);
-  const fs::path model_dir = ws.Path(kModelDir);
+  const fs::path model_dir = ws.Path(layout::kUndistortedModel);
   if (!colmap::IsModelDirectory(model_dir)) {
-    ThrowInput("{}: no undistorted sparse model in {}; run carf_sfm first", ws.root().string(), kModelDir);
+    ThrowInput("{}: no undistorted sparse model in {}; run carf_sfm first", ws.root().string(), layout::kUndistortedModel);
   }
   ViewLoadOptions view_options = po.views;
   {
@@ -114,22 +111,20 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
     view_options.use_test_views = true;
     view_options.test_views = split.test_views;
   }
-  const ViewSet views = ViewSet::Load(ws.Path(kImagesDir), model_dir, view_options);
+  const ViewSet views = ViewSet::Load(ws.Path(layout::kUndistortedImages), model_dir, view_options);
   const std::vector<size_t> train = views.TrainIndices();
   if (train.empty()) ThrowInput("no training view: all {} images are held out (--test-every)", views.views().size());
 
   PretrainStageResult result;
   result.num_train_views = train.size();
   result.num_test_views = views.TestIndices().size();
-  result.checkpoint_path = ws.Path(kCheckpointFile);
+  result.checkpoint_path = ws.Path(layout::kPretrainCheckpoint);
 
   json flags = po.ToJson();
-  const json inputs = {{"model", kModelDir}, {"model_fingerprint", ModelFingerprint(model_dir)},
+  const json inputs = {{"model", layout::kUndistortedModel}, {"model_fingerprint", ModelFingerprint(model_dir)},
                        {"train_views", TrainViewsKey(views)}};
-  ReportStageCheck(options.check, kPretrainStageName, options.force || options.resume,
-                   OutOfDateOrMissing(ws, kPretrainStageName, inputs, flags, ws.Path("gaussians/point_cloud.ply")));
-  if (!options.force && !options.resume && ws.IsUpToDate(kPretrainStageName, inputs, flags) &&
-      fs::is_regular_file(ws.Path("gaussians/point_cloud.ply"))) {
+  if (StageUpToDate(ws, kPretrainStageName, inputs, flags, ws.Path(layout::kGaussiansPly),
+                    options.force || options.resume, options.check)) {
     result.skipped_up_to_date = true;
     const StageRecord rec = ws.Stage(kPretrainStageName);
     result.final_step = rec.results.value("steps", int64_t{0});
@@ -158,8 +153,8 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
                  result.checkpoint_path.string());
     }
     state = std::move(ckpt.state);
-    if (fs::is_regular_file(ws.Path(kCheckpointLog))) {
-      log_rows = ReadFile(ws.Path(kCheckpointLog));
+    if (fs::is_regular_file(ws.Path(layout::kPretrainCheckpointLog))) {
+      log_rows = ReadFile(ws.Path(layout::kPretrainCheckpointLog));
       if (log_rows.rfind(kLogHeader, 0) == 0) log_rows.erase(0, std::string(kLogHeader).size());
       // The seconds column counts training time over all runs: continue from its last value.
       log_seconds_offset = LastCsvNumber(log_rows);
@@ -190,7 +185,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
   auto save_checkpoint = [&] {
     SyncTrainerState(&scratch, &state);
     WriteCheckpoint(state, ckpt_options, result.checkpoint_path);
-    WriteFileAtomic(ws.Path(kCheckpointLog), std::string(kLogHeader) + log_rows);
+    WriteFileAtomic(ws.Path(layout::kPretrainCheckpointLog), std::string(kLogHeader) + log_rows);
     KillPoint("checkpoint.written");
   };
   std::vector<Evaluation> evaluations;
@@ -248,7 +243,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
 
   // Outputs, staged and swapped in as one folder.
   Workspace::Staging staging = ws.MakeStaging(kPretrainStageName);
-  const fs::path out_dir = staging.Path("gaussians");
+  const fs::path out_dir = staging.Path(layout::kGaussiansDir);
   fs::create_directories(out_dir / "checkpoint");
   const fs::path render_dir = out_dir / "renders";
   const Evaluation final_eval = Evaluate(views, state, eval_raster, po.save_test_renders ? &render_dir : nullptr);
@@ -283,7 +278,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
                     {"mean_ssim", final_eval.mean_ssim},
                     {"random_init", result.random_init},
                     {"resumed_from", result.start_step}};
-  ws.CommitStage(staging, {"gaussians"}, kPretrainStageName, record);
+  ws.CommitStage(staging, {layout::kGaussiansDir}, kPretrainStageName, record);
   return result;
 }
 

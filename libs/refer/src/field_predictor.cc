@@ -4,6 +4,7 @@
 
 #include "carf/core/error.h"
 #include "carf/core/log.h"
+#include "carf/core/workspace_layout.h"
 #include "carf/masks/queries.h"
 #include "carf/refer/training_data.h"
 #include "carf/splat/ply_io.h"
@@ -19,7 +20,7 @@ masks::MaskImage LogitImage::Mask() const {
 
 std::unique_ptr<FieldPredictor> FieldPredictor::Load(const Workspace& ws, const fs::path& text_model_dir) {
   std::unique_ptr<FieldPredictor> p(new FieldPredictor());
-  p->field_ = ReadField(ws.Path("field"));
+  p->field_ = ReadField(ws.Path(layout::kFieldDir));
   p->encoder_ = text::TextEncoder::Load(text::ResolveTextModelDir(text_model_dir.string()));
   const auto& info = p->field_.info;
   const std::string trained_with = info.value("text_model", nlohmann::json::object()).value("fingerprint", "");
@@ -31,7 +32,7 @@ std::unique_ptr<FieldPredictor> FieldPredictor::Load(const Workspace& ws, const 
   if (!p->field_.lift && p->encoder_->hidden_size() != p->field_.config.text_hidden) {
     ThrowInput("text model width differs from the field's");
   }
-  p->gaussians_ = splat::ReadGaussiansPly(ws.Path("gaussians/point_cloud.ply"));
+  p->gaussians_ = splat::ReadGaussiansPly(ws.Path(layout::kGaussiansPly));
   if (p->gaussians_.size() != p->field_.num_gaussians) {
     ThrowInput("gaussians/point_cloud.ply holds {} Gaussians but the field was trained on {}; run carf_train again",
                p->gaussians_.size(), p->field_.num_gaussians);

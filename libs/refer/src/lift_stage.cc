@@ -7,6 +7,7 @@
 #include "carf/core/error.h"
 #include "carf/core/log.h"
 #include "carf/core/stage_check.h"
+#include "carf/core/workspace_layout.h"
 #include "carf/refer/field_io.h"
 #include "carf/refer/lift.h"
 #include "carf/refer/view_renderer.h"
@@ -55,14 +56,11 @@ TrainStageResult RunLiftStage(const TrainStageOptions& options) {
   result.num_queries = data.set.queries.size();
   result.num_masks = data.num_masks;
   result.skipped_queries = data.skipped_queries;
-  result.field_dir = ws.Path("field");
+  result.field_dir = ws.Path(layout::kFieldDir);
 
   options.train.lift.Check();
   const json flags = {{"method", "lift"}, {"max_side", options.train.max_side}, {"lift", options.train.lift.ToJson()}};
-  ReportStageCheck(options.check, kTrainStageName, options.force,
-                   OutOfDateOrMissing(ws, kTrainStageName, in.inputs, flags, ws.Path("field/config.json")));
-  if (!options.force && ws.IsUpToDate(kTrainStageName, in.inputs, flags) &&
-      fs::is_regular_file(ws.Path("field/config.json"))) {
+  if (StageUpToDate(ws, kTrainStageName, in.inputs, flags, ws.Path(layout::kFieldConfig), options.force, options.check)) {
     result.skipped_up_to_date = true;
     return result;
   }
@@ -109,7 +107,7 @@ TrainStageResult RunLiftStage(const TrainStageOptions& options) {
                         {"options", options.train.lift.ToJson()},
                         {"max_side", options.train.max_side}};
   Workspace::Staging staging = ws.MakeStaging(kTrainStageName);
-  WriteField(staging.Path("field"), field);
+  WriteField(staging.Path(layout::kFieldDir), field);
 
   result.seconds = elapsed();
   StageRecord record;
@@ -121,7 +119,7 @@ TrainStageResult RunLiftStage(const TrainStageOptions& options) {
                     {"queries", kept.size()},
                     {"lift_seconds", lift_seconds},
                     {"num_gaussians", result.num_gaussians}};
-  ws.CommitStage(staging, {"field"}, kTrainStageName, record);
+  ws.CommitStage(staging, {layout::kFieldDir}, kTrainStageName, record);
   log::Info("lift: {} queries over {} training views in {:.1f} s (after {:.1f} s loading)", kept.size(),
             data.set.views.size(), lift_seconds, load_seconds);
   return result;

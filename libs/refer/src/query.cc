@@ -19,6 +19,7 @@
 #include "carf/recon/training_views.h"
 #include "carf/refer/field_predictor.h"
 #include "carf/core/image_write.h"
+#include "carf/core/workspace_layout.h"
 #include "carf/refer/query_images.h"
 #include "carf/refer/query_views.h"
 #include "carf/splat/ply_io.h"
@@ -55,8 +56,8 @@ std::vector<Text> QueryTexts(const QueryOptions& o, const FieldPredictor& predic
 
 // What the render stage's output depends on, and its flags.
 json RenderInputs(const Workspace& ws) {
-  return {{"field", FingerprintFile(ws.Path("field/field.safetensors"))},
-          {"gaussians", FingerprintFile(ws.Path("gaussians/point_cloud.ply"))}};
+  return {{"field", FingerprintFile(ws.Path(layout::kFieldTensors))},
+          {"gaussians", FingerprintFile(ws.Path(layout::kGaussiansPly))}};
 }
 
 json RenderFlags(const QueryOptions& o) {
@@ -76,15 +77,14 @@ QueryResult RunQuery(const QueryOptions& o) {
   QueryResult result;
   json inputs, flags;
   if (stage) {
-    if (!fs::is_regular_file(ws.Path("field/field.safetensors"))) {
+    if (!fs::is_regular_file(ws.Path(layout::kFieldTensors))) {
       ThrowInput("{} has no trained field (field/field.safetensors); run carf_train first", ws.root().string());
     }
     inputs = RenderInputs(ws);
     flags = RenderFlags(o);
-    ReportStageCheck(o.check, "render", o.force, OutOfDateOrMissing(ws, "render", inputs, flags, ws.Path("renders/index.csv")));
-    if (!o.force && ws.IsUpToDate("render", inputs, flags) && fs::is_regular_file(ws.Path("renders/index.csv"))) {
+    if (StageUpToDate(ws, "render", inputs, flags, ws.Path(layout::kRendersIndex), o.force, o.check)) {
       log::Info("render: up to date (same field and flags); use --force to rerun");
-      result.out_dir = ws.Path("renders");
+      result.out_dir = ws.Path(layout::kRendersDir);
       result.up_to_date = true;
       return result;
     }
@@ -97,8 +97,8 @@ QueryResult RunQuery(const QueryOptions& o) {
   // The render stage writes into a staging folder swapped in at the end.
   std::optional<Workspace::Staging> staging;
   if (stage) staging.emplace(ws.MakeStaging("render"));
-  const fs::path out = stage ? staging->Path("renders") : (o.out_dir.empty() ? ws.Path("query") : o.out_dir);
-  result.out_dir = stage ? ws.Path("renders") : out;
+  const fs::path out = stage ? staging->Path(layout::kRendersDir) : (o.out_dir.empty() ? ws.Path("query") : o.out_dir);
+  result.out_dir = stage ? ws.Path(layout::kRendersDir) : out;
   const std::vector<Text> texts = QueryTexts(o, *predictor);
   result.views = views.size();
   ProgressBar bar("render", static_cast<int64_t>(texts.size()));
@@ -150,7 +150,7 @@ QueryResult RunQuery(const QueryOptions& o) {
     record.flags = flags;
     record.inputs = inputs;
     record.results["renders"] = result.rows.size();
-    ws.CommitStage(*staging, {"renders"}, "render", record);
+    ws.CommitStage(*staging, {layout::kRendersDir}, "render", record);
   }
   return result;
 }

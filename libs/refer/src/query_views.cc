@@ -6,6 +6,7 @@
 #include "carf/colmap/reconstruction_io.h"
 #include "carf/core/error.h"
 #include "carf/core/test_split.h"
+#include "carf/core/workspace_layout.h"
 #include "carf/recon/training_views.h"
 #include "carf/refer/training_data.h"
 
@@ -27,8 +28,8 @@ std::vector<QueryView> LoadWorkspaceViews(Workspace& ws, const std::vector<std::
   vo.max_side = 0;
   vo.use_test_views = true;
   vo.test_views = ResolveTestSplit(ws, WorkspaceImageNames(ws), {}, false).test_views;
-  const recon::ViewSet set = recon::ViewSet::Load(ws.Path("colmap/undistorted/images"),
-                                                  ws.Path("colmap/undistorted/sparse"), vo);
+  const recon::ViewSet set = recon::ViewSet::Load(ws.Path(layout::kUndistortedImages),
+                                                  ws.Path(layout::kUndistortedModel), vo);
   std::vector<size_t> chosen;
   if (!names.empty()) {
     for (const std::string& want : names) {

@@ -24,6 +24,7 @@
 #include "carf/core/thread_pool.h"
 #include "carf/core/stage_check.h"
 #include "carf/core/workspace.h"
+#include "carf/core/workspace_layout.h"
 #include "carf/refer/field_io.h"
 #include "carf/refer/lift.h"
 #include "carf/refer/lift_guard.h"
@@ -43,8 +44,6 @@ namespace {
 
 using nlohmann::json;
 
-constexpr const char* kCheckpointFile = "field/checkpoint/state.bin";
-constexpr const char* kCheckpointLog = "field/checkpoint/log.csv";
 // l_vote: the vote terms' BCE; clipped: the share of the steps since the last
 // row whose gradient was clipped.
 constexpr const char* kLogHeader = "step,loss,l_2view,l_con,l_vote,tau,grad_norm,clipped,steps_per_s,seconds\n";
@@ -56,13 +55,13 @@ std::string InputFingerprint(const Workspace& ws, const char* relative) {
 // The masks' fingerprint: the manifest plus every mask file it lists.
 std::string MasksFingerprint(const Workspace& ws) {
   std::vector<fs::path> files = {"manifest.json"};
-  for (const auto& entry : fs::recursive_directory_iterator(ws.Path("masks"))) {
+  for (const auto& entry : fs::recursive_directory_iterator(ws.Path(layout::kMasksDir))) {
     if (entry.is_regular_file() && entry.path().filename() != "manifest.json") {
-      files.push_back(fs::relative(entry.path(), ws.Path("masks")));
+      files.push_back(fs::relative(entry.path(), ws.Path(layout::kMasksDir)));
     }
   }
   std::sort(files.begin() + 1, files.end());
-  return FingerprintFiles(ws.Path("masks"), files);
+  return FingerprintFiles(ws.Path(layout::kMasksDir), files);
 }
 
 // The renders and the step of the chosen device, behind one interface.
@@ -230,12 +229,12 @@ std::vector<std::string> ReadHeldOutIds(const fs::path& file) {
 TrainInputs LoadTrainInputs(const TrainStageOptions& options, bool need_pairs) {
   Workspace ws = Workspace::Open(options.workspace, options.check ? Workspace::Mode::kReadOnly : Workspace::Mode::kExisting);
   // Inputs: everything is checked before the first write (the split record).
-  for (const auto& [rel, what, stage] : {std::tuple{"gaussians/point_cloud.ply", "pretrained Gaussians", "carf_pretrain"},
-                                         std::tuple{"queries.json", "queries", "carf_import_masks"},
-                                         std::tuple{"masks/manifest.json", "pseudo masks", "carf_import_masks"}}) {
+  for (const auto& [rel, what, stage] : {std::tuple{layout::kGaussiansPly, "pretrained Gaussians", "carf_pretrain"},
+                                         std::tuple{layout::kQueriesJson, "queries", "carf_import_masks"},
+                                         std::tuple{layout::kMasksManifest, "pseudo masks", "carf_import_masks"}}) {
     if (!fs::exists(ws.Path(rel))) ThrowInput("{}: no {} ({}); run {} first", ws.root().string(), what, rel, stage);
   }
-  if (need_pairs && !fs::exists(ws.Path("pairs/pairs.tsv"))) {
+  if (need_pairs && !fs::exists(ws.Path(layout::kPairsTsv))) {
     ThrowInput("{}: no view pairs (pairs/pairs.tsv); run carf_mine_pairs first, or train with --views 1",
                ws.root().string());
   }
@@ -249,10 +248,10 @@ TrainInputs LoadTrainInputs(const TrainStageOptions& options, bool need_pairs) {
   dopt.test_views = split.test_views;
   if (!options.hold_out_file.empty()) dopt.held_out_queries = ReadHeldOutIds(options.hold_out_file);
   TrainingData data = LoadTrainingData(ws, dopt, *encoder);
-  nlohmann::json inputs = {{"gaussians", InputFingerprint(ws, "gaussians/point_cloud.ply")},
-                           {"queries", InputFingerprint(ws, "queries.json")},
+  nlohmann::json inputs = {{"gaussians", InputFingerprint(ws, layout::kGaussiansPly)},
+                           {"queries", InputFingerprint(ws, layout::kQueriesJson)},
                            {"masks", MasksFingerprint(ws)},
-                           {"pairs", need_pairs ? InputFingerprint(ws, "pairs/pairs.tsv") : "unused"},
+                           {"pairs", need_pairs ? InputFingerprint(ws, layout::kPairsTsv) : "unused"},
                            {"text_model", encoder->Fingerprint()},
                            {"test_views", split.test_views}};
   if (!dopt.held_out_queries.empty()) inputs["held_out_queries"] = dopt.held_out_queries;  // absent: older records match
@@ -316,14 +315,12 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   result.num_pairs = data.num_pairs;
   result.skipped_queries = data.skipped_queries;
   result.unpaired_queries = data.unpaired_queries;
-  result.field_dir = ws.Path("field");
-  result.checkpoint_path = ws.Path(kCheckpointFile);
+  result.field_dir = ws.Path(layout::kFieldDir);
+  result.checkpoint_path = ws.Path(layout::kFieldCheckpoint);
 
   const json flags = {{"model", config.ToJson()}, {"training", options.train.ToJson()}};
-  ReportStageCheck(options.check, kTrainStageName, options.force || options.resume,
-                   OutOfDateOrMissing(ws, kTrainStageName, inputs, flags, ws.Path("field/config.json")));
-  if (!options.force && !options.resume && ws.IsUpToDate(kTrainStageName, inputs, flags) &&
-      fs::is_regular_file(ws.Path("field/config.json"))) {
+  if (StageUpToDate(ws, kTrainStageName, inputs, flags, ws.Path(layout::kFieldConfig), options.force || options.resume,
+                    options.check)) {
     result.skipped_up_to_date = true;
     const StageRecord rec = ws.Stage(kTrainStageName);
     result.final_step = rec.results.value("steps", int64_t{0});
@@ -361,8 +358,8 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
                 before.is_string() ? before.get<std::string>() : before.dump(),
                 checkpoint_record["arithmetic"].get<std::string>());
     }
-    if (fs::is_regular_file(ws.Path(kCheckpointLog))) {
-      log_rows = ReadFile(ws.Path(kCheckpointLog));
+    if (fs::is_regular_file(ws.Path(layout::kFieldCheckpointLog))) {
+      log_rows = ReadFile(ws.Path(layout::kFieldCheckpointLog));
       if (log_rows.rfind(kLogHeader, 0) == 0) log_rows.erase(0, std::string(kLogHeader).size());
       seconds_offset = LastCsvNumber(log_rows);
     }
@@ -392,7 +389,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   auto save_checkpoint = [&] {
     runner.sync(&state);
     WriteTrainerCheckpoint(result.checkpoint_path, state, checkpoint_record);
-    WriteFileAtomic(ws.Path(kCheckpointLog), std::string(kLogHeader) + log_rows);
+    WriteFileAtomic(ws.Path(layout::kFieldCheckpointLog), std::string(kLogHeader) + log_rows);
     KillPoint("checkpoint.written");
   };
   int64_t steps_since_row = 0, clipped_since_row = 0;
@@ -452,7 +449,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
 
   // Outputs, staged and swapped in as one folder.
   Workspace::Staging staging = ws.MakeStaging(kTrainStageName);
-  const fs::path out = staging.Path("field");
+  const fs::path out = staging.Path(layout::kFieldDir);
   FieldFiles field;
   field.config = config;
   field.num_gaussians = data.gaussians.size();
@@ -492,7 +489,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
       {"interaction_forward", p.interaction_forward}, {"interaction_backward", p.interaction_backward},
       {"render", p.render}, {"contrastive", p.contrastive}, {"text", p.text}, {"camera", p.camera},
       {"optimiser", p.optimiser}};
-  ws.CommitStage(staging, {"field"}, kTrainStageName, record);
+  ws.CommitStage(staging, {layout::kFieldDir}, kTrainStageName, record);
   return result;
 }
 

@@ -15,6 +15,7 @@
 #include "carf/core/files.h"
 #include "carf/core/log.h"
 #include "carf/core/workspace.h"
+#include "carf/core/workspace_layout.h"
 #include "carf/masks/queries.h"
 #include "carf/pairs/pairs_io.h"
 #include "carf/recon/training_views.h"
@@ -28,8 +29,6 @@ namespace {
 
 using nlohmann::json;
 
-constexpr const char* kModelDir = "colmap/undistorted/sparse";
-constexpr const char* kImagesDir = "colmap/undistorted/images";
 
 void Require(const Workspace& ws, const char* relative, const char* what, const char* stage) {
   if (!fs::exists(ws.Path(relative))) {
@@ -58,9 +57,9 @@ std::vector<uint8_t> LoadMask(const fs::path& path, int source_w, int source_h, 
 }  // namespace
 
 std::vector<std::string> WorkspaceImageNames(const Workspace& ws) {
-  const fs::path model = ws.Path(kModelDir);
+  const fs::path model = ws.Path(layout::kUndistortedModel);
   if (!colmap::IsModelDirectory(model)) {
-    ThrowInput("{}: no undistorted sparse model ({}); run carf_sfm first", ws.root().string(), kModelDir);
+    ThrowInput("{}: no undistorted sparse model ({}); run carf_sfm first", ws.root().string(), layout::kUndistortedModel);
   }
   const colmap::Reconstruction rec = colmap::ReadReconstruction(model);
   std::vector<std::string> names;
@@ -115,20 +114,20 @@ Mat<float> WordStates(const text::TextEncoder& encoder, const fs::path& cache_di
 }
 
 TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& options, const text::TextEncoder& encoder) {
-  Require(ws, "gaussians/point_cloud.ply", "pretrained Gaussians", "carf_pretrain");
-  Require(ws, "queries.json", "queries", "carf_import_masks");
-  Require(ws, "masks/manifest.json", "pseudo masks", "carf_import_masks");
-  if (options.need_pairs) Require(ws, "pairs/pairs.tsv", "view pairs", "carf_mine_pairs (or train with --views 1)");
+  Require(ws, layout::kGaussiansPly, "pretrained Gaussians", "carf_pretrain");
+  Require(ws, layout::kQueriesJson, "queries", "carf_import_masks");
+  Require(ws, layout::kMasksManifest, "pseudo masks", "carf_import_masks");
+  if (options.need_pairs) Require(ws, layout::kPairsTsv, "view pairs", "carf_mine_pairs (or train with --views 1)");
   TrainingData data;
-  data.gaussians = splat::ReadGaussiansPly(ws.Path("gaussians/point_cloud.ply"));
-  if (data.gaussians.size() == 0) ThrowInput("{}: no Gaussians", ws.Path("gaussians/point_cloud.ply").string());
+  data.gaussians = splat::ReadGaussiansPly(ws.Path(layout::kGaussiansPly));
+  if (data.gaussians.size() == 0) ThrowInput("{}: no Gaussians", ws.Path(layout::kGaussiansPly).string());
 
   // Training views at the training resolution.
   recon::ViewLoadOptions vo;
   vo.use_test_views = true;
   vo.test_views = options.test_views;
   vo.max_side = options.max_side;
-  const recon::ViewSet views = recon::ViewSet::Load(ws.Path(kImagesDir), ws.Path(kModelDir), vo);
+  const recon::ViewSet views = recon::ViewSet::Load(ws.Path(layout::kUndistortedImages), ws.Path(layout::kUndistortedModel), vo);
   std::map<std::string, int> view_index;  // name -> TrainingSet view
   std::map<std::string, const recon::TrainingView*> source_of;  // name -> its view at the source size
   std::vector<CameraDescriptor> descriptors;
@@ -155,7 +154,7 @@ TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& optio
   }
 
   // Queries and their word states.
-  const fs::path queries_path = ws.Path("queries.json");
+  const fs::path queries_path = ws.Path(layout::kQueriesJson);
   const masks::QuerySet queries = masks::ParseQueriesJson(ReadJsonFile(queries_path), queries_path.string());
   if (queries.empty()) ThrowInput("{}: no queries", queries_path.string());
   std::map<std::string, int> object_index;
@@ -183,7 +182,7 @@ TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& optio
   }
 
   // Pseudo masks of the training views (the manifest lists every stored mask).
-  const fs::path manifest_path = ws.Path("masks/manifest.json");
+  const fs::path manifest_path = ws.Path(layout::kMasksManifest);
   const json manifest = ReadJsonFile(manifest_path);
   if (!manifest.contains("masks") || !manifest["masks"].is_array()) {
     ThrowInput("{}: no \"masks\" list", manifest_path.string());
@@ -213,7 +212,7 @@ TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& optio
     const recon::TrainingView* source = source_of.at(image);
     TrainQuery& tq = data.set.queries[static_cast<size_t>(qit->second)];
     const TrainView& view = data.set.views[static_cast<size_t>(v)];
-    tq.masks.push_back(LoadMask(ws.Path("masks") / file, source->source_width, source->source_height, view.width,
+    tq.masks.push_back(LoadMask(ws.Path(layout::kMasksDir) / file, source->source_width, source->source_height, view.width,
                                 view.height));
     tq.mask_views.push_back(v);
     ++data.num_masks;
@@ -229,8 +228,8 @@ TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& optio
   data.set.partners.assign(data.set.views.size(), {});
   std::vector<std::pair<int, int>> pairs;
   if (options.need_pairs) {
-    std::ifstream in(ws.Path("pairs/pairs.tsv"));
-    for (const pairs::PairRow& row : pairs::ReadPairsTsv(in, ws.Path("pairs/pairs.tsv").string())) {
+    std::ifstream in(ws.Path(layout::kPairsTsv));
+    for (const pairs::PairRow& row : pairs::ReadPairsTsv(in, ws.Path(layout::kPairsTsv).string())) {
       const auto a = view_index.find(row.view_a), b = view_index.find(row.view_b);
       if (a == view_index.end() || b == view_index.end() || row.overlap < options.min_overlap) continue;
       pairs.emplace_back(a->second, b->second);

@@ -40,4 +40,11 @@ void ReportStageCheck(bool check, const std::string& stage, bool forced, const s
 std::string OutOfDateOrMissing(const Workspace& ws, const std::string& stage, const nlohmann::json& inputs,
                                const nlohmann::json& flags, const std::filesystem::path& output);
 
+// The decision every stage makes before it works, in one place: the reason
+// it would run (OutOfDateOrMissing) is reported under `check` (nothing after
+// this call runs), else true when the stage may skip: not `forced` (--force,
+// --resume), its record current and its main `output` present.
+bool StageUpToDate(const Workspace& ws, const std::string& stage, const nlohmann::json& inputs,
+                   const nlohmann::json& flags, const std::filesystem::path& output, bool forced, bool check);
+
 }  // namespace carf
