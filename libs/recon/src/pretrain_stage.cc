@@ -20,6 +20,7 @@
 #include "carf/core/test_split.h"
 #include "carf/core/stage_check.h"
 #include "carf/core/workspace.h"
+#include "carf/core/training_loop.h"
 #include "carf/core/workspace_layout.h"
 #include "carf/recon/checkpoint_io.h"
 #include "carf/recon/init_gaussians.h"
@@ -140,8 +141,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
   ckpt_options.erase("steps");
   ckpt_options["train_views"] = inputs["train_views"];
   TrainerState state;
-  std::string log_rows;
-  double log_seconds_offset = 0;  // seconds of the runs before a --resume (log.csv column)
+  TrainingLog history;  // log.csv's rows; with --resume, those of the runs before
   const double extent = views.SceneExtent();
   if (options.resume) {
     if (!fs::is_regular_file(result.checkpoint_path)) {
@@ -153,12 +153,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
                  result.checkpoint_path.string());
     }
     state = std::move(ckpt.state);
-    if (fs::is_regular_file(ws.Path(layout::kPretrainCheckpointLog))) {
-      log_rows = ReadFile(ws.Path(layout::kPretrainCheckpointLog));
-      if (log_rows.rfind(kLogHeader, 0) == 0) log_rows.erase(0, std::string(kLogHeader).size());
-      // The seconds column counts training time over all runs: continue from its last value.
-      log_seconds_offset = LastCsvNumber(log_rows);
-    }
+    history = ResumeTrainingLog(ws.Path(layout::kPretrainCheckpointLog), kLogHeader);
     log::Info("resuming from step {} ({} Gaussians)", state.step, state.gaussians.size());
   } else {
     Eigen::Vector3d center = Eigen::Vector3d::Zero();
@@ -185,18 +180,13 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
   auto save_checkpoint = [&] {
     SyncTrainerState(&scratch, &state);
     WriteCheckpoint(state, ckpt_options, result.checkpoint_path);
-    WriteFileAtomic(ws.Path(layout::kPretrainCheckpointLog), std::string(kLogHeader) + log_rows);
+    WriteFileAtomic(ws.Path(layout::kPretrainCheckpointLog), std::string(kLogHeader) + history.rows);
     KillPoint("checkpoint.written");
   };
   std::vector<Evaluation> evaluations;
   splat::RasterCamera coarse_camera;  // coarse-to-fine: the step's view at its downscale
   ViewImage coarse_image;
-  while (state.step < po.train.steps) {
-    if (options.stop_requested && options.stop_requested->load()) {
-      save_checkpoint();
-      result.interrupted = true;
-      break;
-    }
+  auto train_step = [&] {
     const size_t view = train[NextTrainView(train.size(), &state)];
     const TrainingView& tv = views.views()[view];
     StepReport report;
@@ -218,8 +208,8 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
       throw Error(message);
     }
     if (report.step % po.log_every == 0 || report.step == po.train.steps) {
-      log_rows += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.4f},{},{:.3f}\n", report.step, report.loss, report.l1,
-                              report.ssim, report.psnr, report.num_gaussians, log_seconds_offset + elapsed());
+      history.rows += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.4f},{},{:.3f}\n", report.step, report.loss, report.l1,
+                                  report.ssim, report.psnr, report.num_gaussians, history.seconds_offset + elapsed());
     }
     if (options.on_step) options.on_step(report, elapsed());
     if (std::find(po.eval_steps.begin(), po.eval_steps.end(), state.step) != po.eval_steps.end() &&
@@ -229,10 +219,9 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
       log::Info("step {}: held-out PSNR {:.2f} dB, SSIM {:.4f}", state.step, evaluations.back().mean_psnr,
                 evaluations.back().mean_ssim);
     }
-    if (po.checkpoint_every > 0 && state.step % po.checkpoint_every == 0 && state.step < po.train.steps) {
-      save_checkpoint();
-    }
-  }
+  };
+  result.interrupted = !RunTrainingLoop({po.train.steps, po.checkpoint_every, options.stop_requested},
+                                        [&] { return state.step; }, train_step, save_checkpoint);
   SyncTrainerState(&scratch, &state);
   result.final_step = state.step;
   result.num_gaussians = state.gaussians.size();
@@ -250,8 +239,8 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
   evaluations.push_back(final_eval);
   splat::WriteGaussiansPly(state.gaussians, out_dir / "point_cloud.ply");
   WriteCheckpoint(state, ckpt_options, out_dir / "checkpoint" / "state.bin");
-  WriteFileAtomic(out_dir / "checkpoint" / "log.csv", std::string(kLogHeader) + log_rows);
-  WriteFileAtomic(out_dir / "log.csv", std::string(kLogHeader) + log_rows);
+  WriteFileAtomic(out_dir / "checkpoint" / "log.csv", std::string(kLogHeader) + history.rows);
+  WriteFileAtomic(out_dir / "log.csv", std::string(kLogHeader) + history.rows);
   json evals = json::array();
   for (const Evaluation& ev : evaluations) evals.push_back(EvaluationJson(ev));
   const json metrics = {{"step", state.step},

@@ -24,6 +24,7 @@
 #include "carf/core/thread_pool.h"
 #include "carf/core/stage_check.h"
 #include "carf/core/workspace.h"
+#include "carf/core/training_loop.h"
 #include "carf/core/workspace_layout.h"
 #include "carf/refer/field_io.h"
 #include "carf/refer/lift.h"
@@ -344,8 +345,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   json checkpoint_record = match;
   checkpoint_record["arithmetic"] = on_device ? json("cuda") : cpu_arithmetic(ThreadPool::Global().num_threads());
   TrainerState state;
-  std::string log_rows;
-  double seconds_offset = 0;
+  TrainingLog history;  // log.csv's rows; with --resume, those of the runs before
   if (options.resume) {
     json stored;
     state = ReadTrainerCheckpoint(result.checkpoint_path, match, layout.params.total(), &stored);
@@ -358,11 +358,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
                 before.is_string() ? before.get<std::string>() : before.dump(),
                 checkpoint_record["arithmetic"].get<std::string>());
     }
-    if (fs::is_regular_file(ws.Path(layout::kFieldCheckpointLog))) {
-      log_rows = ReadFile(ws.Path(layout::kFieldCheckpointLog));
-      if (log_rows.rfind(kLogHeader, 0) == 0) log_rows.erase(0, std::string(kLogHeader).size());
-      seconds_offset = LastCsvNumber(log_rows);
-    }
+    history = ResumeTrainingLog(ws.Path(layout::kFieldCheckpointLog), kLogHeader);
     log::Info("resuming from step {}", state.step);
   } else {
     state = InitialTrainerState(layout, options.train.seed);
@@ -389,7 +385,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   auto save_checkpoint = [&] {
     runner.sync(&state);
     WriteTrainerCheckpoint(result.checkpoint_path, state, checkpoint_record);
-    WriteFileAtomic(ws.Path(layout::kFieldCheckpointLog), std::string(kLogHeader) + log_rows);
+    WriteFileAtomic(ws.Path(layout::kFieldCheckpointLog), std::string(kLogHeader) + history.rows);
     KillPoint("checkpoint.written");
   };
   int64_t steps_since_row = 0, clipped_since_row = 0;
@@ -397,12 +393,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   double recent_sum = 0;
   const int64_t first_step = state.step;
   const double loop_start = elapsed();  // steps/s counts training steps only, not loading and capture
-  while (state.step < options.train.steps) {
-    if (options.stop_requested && options.stop_requested->load()) {
-      save_checkpoint();
-      result.interrupted = true;
-      break;
-    }
+  auto train_step = [&] {
     StepReport report;
     try {
       report = runner.step(&state);
@@ -428,18 +419,17 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
     const double run_seconds = elapsed();
     if (report.step % options.log_every == 0 || report.step == options.train.steps) {
       const double rate = static_cast<double>(report.step - first_step) / std::max(run_seconds - loop_start, 1e-9);
-      log_rows += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.6f},{:.5f},{:.5f},{:.3f},{:.3f},{:.3f}\n", report.step,
-                              report.losses.total, report.losses.two_view, report.losses.contrastive, report.vote,
-                              report.tau, report.grad_norm,
-                              static_cast<double>(clipped_since_row) / static_cast<double>(steps_since_row), rate,
-                              seconds_offset + run_seconds);
+      history.rows += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.6f},{:.5f},{:.5f},{:.3f},{:.3f},{:.3f}\n", report.step,
+                                  report.losses.total, report.losses.two_view, report.losses.contrastive, report.vote,
+                                  report.tau, report.grad_norm,
+                                  static_cast<double>(clipped_since_row) / static_cast<double>(steps_since_row), rate,
+                                  history.seconds_offset + run_seconds);
       clipped_since_row = steps_since_row = 0;
     }
     if (options.on_step) options.on_step(report, run_seconds);
-    if (options.checkpoint_every > 0 && state.step % options.checkpoint_every == 0 && state.step < options.train.steps) {
-      save_checkpoint();
-    }
-  }
+  };
+  result.interrupted = !RunTrainingLoop({options.train.steps, options.checkpoint_every, options.stop_requested},
+                                        [&] { return state.step; }, train_step, save_checkpoint);
   runner.sync(&state);
   result.final_step = state.step;
   result.seconds = elapsed();
@@ -467,8 +457,8 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   if (runner.guard) runner.guard(&field);
   WriteField(out, field);
   WriteTrainerCheckpoint(out / "checkpoint" / "state.bin", state, checkpoint_record);
-  WriteFileAtomic(out / "checkpoint" / "log.csv", std::string(kLogHeader) + log_rows);
-  WriteFileAtomic(out / "log.csv", std::string(kLogHeader) + log_rows);
+  WriteFileAtomic(out / "checkpoint" / "log.csv", std::string(kLogHeader) + history.rows);
+  WriteFileAtomic(out / "log.csv", std::string(kLogHeader) + history.rows);
 
   StageRecord record;
   record.status = StageStatus::kDone;
