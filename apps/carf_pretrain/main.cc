@@ -11,37 +11,18 @@
 #include <fmt/format.h>
 
 #include "carf/core/app.h"
-#include "carf/core/device.h"
 #include "carf/core/error.h"
 #include "carf/core/flag_override.h"
 #include "carf/core/log.h"
 #include "carf/core/progress.h"
 #include "carf/recon/pretrain_stage.h"
+#include "carf/splat/device_raster.h"
 
 namespace {
 
 std::atomic<bool> g_stop{false};
 
 extern "C" void OnSigint(int) { g_stop.store(true); }
-
-// True when the rasterizer accepts RasterDevice::kCuda (a one-pixel probe).
-bool RasterizerHasCuda() {
-  carf::splat::GaussianSet g;
-  g.Resize(1);
-  carf::splat::RasterCamera camera;
-  camera.width = camera.height = 1;
-  camera.fx = camera.fy = 1;
-  carf::splat::RasterOptions raster;
-  raster.device = carf::splat::RasterDevice::kCuda;
-  carf::splat::RasterContext<float> context;
-  carf::splat::RasterOutput<float> output;
-  try {
-    carf::splat::RasterizeForward(carf::splat::ShInputs(g), camera, raster, &context, &output);
-  } catch (const carf::InputError&) {
-    return false;
-  }
-  return true;
-}
 
 template <typename T>
 using Override = carf::FlagOverride<T>;
@@ -120,12 +101,7 @@ int RunPretrain(int argc, char** argv) {
   options.force = force;
   options.check = check;
   options.test_views_file = test_views;
-  options.device = carf::ResolveDevice(device) == carf::Device::kCuda ? carf::splat::RasterDevice::kCuda
-                                                                     : carf::splat::RasterDevice::kCpu;
-  if (device == "auto" && options.device == carf::splat::RasterDevice::kCuda && !RasterizerHasCuda()) {
-    carf::log::Info("a CUDA device exists but the rasterizer has no CUDA backend in this build; using the CPU");
-    options.device = carf::splat::RasterDevice::kCpu;
-  }
+  options.device = carf::splat::ResolveRasterDevice(device);
   carf::recon::PretrainOptions& p = options.pretrain;
   p = quick ? carf::recon::PretrainOptions::Quick() : carf::recon::PretrainOptions::Default();
   carf::recon::TrainOptions& t = p.train;

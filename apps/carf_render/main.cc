@@ -10,7 +10,6 @@
 #include <Eigen/Geometry>
 
 #include "carf/core/app.h"
-#include "carf/core/device.h"
 #include "carf/splat/device_raster.h"
 #include "carf/core/error.h"
 #include "carf/splat/ply_io.h"
@@ -66,10 +65,7 @@ int main(int argc, char** argv) {
     int exit_code = 0;
     if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;
     common.Apply();
-    // auto: CUDA when the build has the rasterizer's backend and a device exists.
-    options.device = carf::ResolveDevice(device) == carf::Device::kCuda && carf::splat::DeviceRasterAvailable()
-                         ? carf::splat::RasterDevice::kCuda
-                         : carf::splat::RasterDevice::kCpu;
+    options.device = carf::splat::ResolveRasterDevice(device);
     options.background = ParseNumbers(background, 3, "--background");
     if (camera_flag.empty() && workspace.empty()) throw carf::InputError("give --workspace DIR or --camera W,H,fx,fy,cx,cy");
     if (!pose_flag.empty() && camera_flag.empty()) throw carf::InputError("--pose needs --camera");

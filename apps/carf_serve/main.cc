@@ -12,11 +12,11 @@
 #include <fmt/format.h>
 
 #include "carf/core/app.h"
-#include "carf/core/device.h"
 #include "carf/core/error.h"
 #include "carf/core/log.h"
 #include "carf/serve/http_server.h"
 #include "carf/serve/scene_service.h"
+#include "carf/splat/device_raster.h"
 
 namespace {
 
@@ -42,13 +42,13 @@ int main(int argc, char** argv) {
     int exit_code = 0;
     if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;
     common.Apply();
-    const carf::Device resolved = carf::ResolveDevice(device);
+    const carf::splat::RasterDevice resolved = carf::splat::ResolveRasterDevice(device);
     if (!IsLoopback(host)) {
       carf::log::Warn("listening on {}: the page has no authentication; anyone who reaches this address can query the scene",
                       host);
     }
     std::unique_ptr<carf::serve::SceneService> service = carf::serve::SceneService::Load(workspace, text_model);
-    service->set_device(resolved == carf::Device::kCuda ? carf::splat::RasterDevice::kCuda : carf::splat::RasterDevice::kCpu);
+    service->set_device(resolved);
     // SIGINT / SIGTERM end the server from a thread of their own (sigwait): no work in a signal handler.
     sigset_t stop_signals;
     sigemptyset(&stop_signals);

@@ -10,12 +10,12 @@
 #include <fmt/format.h>
 
 #include "carf/core/app.h"
-#include "carf/core/device.h"
 #include "carf/core/error.h"
 #include "carf/core/flag_override.h"
 #include "carf/core/log.h"
 #include "carf/core/progress.h"
 #include "carf/refer/train_stage.h"
+#include "carf/splat/device_raster.h"
 
 namespace {
 
@@ -218,9 +218,7 @@ int RunTrain(int argc, char** argv) {
   options.cache_mb = cache_mb;
   options.checkpoint_every = checkpoint_every;
   options.log_every = log_every;
-  // auto: the GPU when this build has the CUDA backend and a device exists.
-  options.device = carf::ResolveDevice(device) == carf::Device::kCuda ? carf::splat::RasterDevice::kCuda
-                                                                      : carf::splat::RasterDevice::kCpu;
+  options.device = carf::splat::ResolveRasterDevice(device);
 
   carf::ProgressBar bar("train", options.method == carf::refer::TrainMethod::kLift ? 1 : t.steps);
   std::optional<int64_t> first;

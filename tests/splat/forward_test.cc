@@ -271,5 +271,18 @@ TEST(RasterForward, RejectsBadInputs) {
   }
 }
 
+// --device, one rule for every executable: cpu always; auto the GPU only
+// where the rasterizer can use one; cuda or a bad name refused otherwise.
+TEST(RasterizerTest, TheDeviceFlagResolvesByOneRule) {
+  EXPECT_EQ(ResolveRasterDevice("cpu"), RasterDevice::kCpu);
+  EXPECT_EQ(ResolveRasterDevice("auto"), DeviceRasterAvailable() ? RasterDevice::kCuda : RasterDevice::kCpu);
+  if (DeviceRasterAvailable()) {
+    EXPECT_EQ(ResolveRasterDevice("cuda"), RasterDevice::kCuda);
+  } else {
+    EXPECT_THROW(ResolveRasterDevice("cuda"), InputError);
+  }
+  EXPECT_THROW(ResolveRasterDevice("gpu"), InputError);
+}
+
 }  // namespace
 }  // namespace carf::splat

@@ -4,7 +4,9 @@
 
 #include <type_traits>
 
+#include "carf/core/device.h"
 #include "carf/core/error.h"
+#include "carf/core/log.h"
 #include "carf/splat/device_raster.h"
 #include "carf/splat/math/compositing.h"
 #include "carf/splat/math/sh.h"
@@ -176,6 +178,18 @@ bool DeviceRasterAvailable() {
 #else
   return false;
 #endif
+}
+
+RasterDevice ResolveRasterDevice(const std::string& flag) {
+  const Device device = ResolveDevice(flag);  // InputError: a bad flag, or cuda where there is none
+  if (device == Device::kCuda && DeviceRasterAvailable()) return RasterDevice::kCuda;
+  if (device == Device::kCuda) {
+    if (flag == "cuda") ThrowInput("--device cuda: the rasterizer cannot use this machine's CUDA device");
+    log::Info("--device auto: the rasterizer cannot use the CUDA device; using the CPU");
+  } else if (flag == "auto" && CudaCompiled()) {
+    log::Info("--device auto: no usable CUDA device; using the CPU");
+  }
+  return RasterDevice::kCpu;
 }
 
 void RasterizeForwardOnDevice(const RasterInputs<float>& inputs, const RasterCamera& camera,

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <cstddef>
+#include <string>
 
 #include "carf/splat/rasterizer.h"
 
@@ -17,6 +18,11 @@ namespace carf::splat {
 
 // Whether this build has the CUDA backend and a device is usable.
 bool DeviceRasterAvailable();
+
+// The one --device rule of every executable: "cpu"; "cuda" (InputError when
+// this build or machine cannot); "auto" the GPU when the rasterizer can use
+// one, else the CPU, with one log line where a CUDA build falls back.
+RasterDevice ResolveRasterDevice(const std::string& flag);
 
 struct DeviceRasterOutput {
   int width = 0, height = 0, channels = 0;
