@@ -187,7 +187,8 @@ RasterDevice ResolveRasterDevice(const std::string& flag) {
     if (flag == "cuda") ThrowInput("--device cuda: the rasterizer cannot use this machine's CUDA device");
     log::Info("--device auto: the rasterizer cannot use the CUDA device; using the CPU");
   } else if (flag == "auto" && CudaCompiled()) {
-    log::Info("--device auto: no usable CUDA device; using the CPU");
+    // The usual laptop case: said under -v only, so a run's stderr stays its own (one line per error).
+    log::Debug("--device auto: no usable CUDA device; using the CPU");
   }
   return RasterDevice::kCpu;
 }

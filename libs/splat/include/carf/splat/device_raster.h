@@ -21,7 +21,8 @@ bool DeviceRasterAvailable();
 
 // The one --device rule of every executable: "cpu"; "cuda" (InputError when
 // this build or machine cannot); "auto" the GPU when the rasterizer can use
-// one, else the CPU, with one log line where a CUDA build falls back.
+// one, else the CPU (one log line where a GPU exists that it cannot use;
+// under -v, also where a CUDA build finds no GPU).
 RasterDevice ResolveRasterDevice(const std::string& flag);
 
 struct DeviceRasterOutput {
