@@ -280,6 +280,8 @@ TEST_F(EvalStageTest, ThreeDSelectionScoresCountTheSelectionAgainstTheTrueSolids
   o.ground_truth = truth;
   o.out_dir = dir_->path() / "eval_3d";
   o.max_pairs = 0;
+  o.queries_file = dir_->path() / "unseen_3d.txt";  // a trained text under a new id selects as that query
+  WriteFileAtomic(o.queries_file, "u_table\tthe wooden table\ttable\n");
   const EvalResult r = RunEval(o);
   ASSERT_TRUE(r.summary.contains("selection_3d")) << r.summary.dump(2);
   const nlohmann::json& g = r.summary["selection_3d"];
@@ -301,9 +303,17 @@ TEST_F(EvalStageTest, ThreeDSelectionScoresCountTheSelectionAgainstTheTrueSolids
     mean_recall += hits / 120.0 / 3;
   }
   EXPECT_GT(mean_recall, 0.3);  // the short training selects something of each object
+  const nlohmann::json& u = r.summary["unseen"]["selection_3d"];
+  EXPECT_EQ(u["queries"].get<size_t>(), 1u);
+  const size_t at = csv.find("q002,");
+  ASSERT_NE(at, std::string::npos);
+  const std::string q002 = csv.substr(at + 4, csv.find('\n', at) - at - 4);
+  EXPECT_NE(csv.find("u_table" + q002), std::string::npos) << csv;  // the same counts, listed after the trained
+  EXPECT_NEAR(u["recall"].get<double>(), std::stod(q002.substr(q002.rfind(',', q002.rfind(',') - 1) + 1)), 1e-6);
 
   // Geometry without true cameras: a warning, no 3D scores.
   fs::remove_all(truth / "sparse");
+  o.queries_file.clear();
   const EvalResult w = RunEval(o);
   EXPECT_FALSE(w.summary.contains("selection_3d"));
   ASSERT_FALSE(w.warnings.empty());

@@ -268,7 +268,7 @@ void ScoreUnseen(const FieldInputs& in, FieldScores* s) {
 // query's 3D selection against the Gaussians of its object (selection_3d.h).
 struct Selection3d {
   GaussianOwners owners;
-  std::vector<std::pair<const QueryInfo*, SelectionScore>> rows;
+  std::vector<std::pair<const QueryInfo*, SelectionScore>> rows, unseen_rows;  // trained queries; unseen phrasings
 };
 
 std::optional<Selection3d> ScoreSelections(Workspace& ws, const FieldInputs& in, const FieldScores& scores, const EvalOptions& o,
@@ -297,35 +297,46 @@ std::optional<Selection3d> ScoreSelections(Workspace& ws, const FieldInputs& in,
     const std::vector<uint32_t> selection = known != scores.selections.end() ? known->second : p.Selection(q.text);
     out.rows.emplace_back(&q, ScoreSelection(selection, out.owners, static_cast<int>(it - objects.begin())));
   }
+  for (const QueryInfo& q : in.unseen_infos) {  // answered as any text (--unseen-text)
+    const auto it = std::find(objects.begin(), objects.end(), q.object);
+    if (it != objects.end()) {
+      out.unseen_rows.emplace_back(&q, ScoreSelection(p.Selection(q.text), out.owners, static_cast<int>(it - objects.begin())));
+    }
+  }
   return out;
+}
+
+// Means of precision, recall and IoU over a list of scored selections.
+json SelectionMeans(const std::vector<std::pair<const QueryInfo*, SelectionScore>>& rows) {
+  double precision = 0, recall = 0, iou = 0;
+  for (const auto& [q, score] : rows) {
+    precision += score.precision();
+    recall += score.recall();
+    iou += score.iou();
+  }
+  const double n = rows.empty() ? 1.0 : static_cast<double>(rows.size());
+  return {{"queries", rows.size()}, {"precision", precision / n}, {"recall", recall / n}, {"iou", iou / n}};
 }
 
 json Selection3dJson(const Selection3d& sel) {
   const GaussianOwners& owners = sel.owners;
   json objects = json::object();
   for (size_t k = 0; k < owners.objects.size(); ++k) objects[owners.objects[k]] = owners.counts[k];
-  double precision = 0, recall = 0, iou = 0;
-  for (const auto& [q, score] : sel.rows) {
-    precision += score.precision();
-    recall += score.recall();
-    iou += score.iou();
-  }
-  const double n = sel.rows.empty() ? 1.0 : static_cast<double>(sel.rows.size());
-  return {{"margin", owners.margin},
-          {"rule", "centre within margin of the object's solid, cameras aligned by Sim(3)"},
-          {"object_gaussians", objects},
-          {"background_gaussians", std::count(owners.owner.begin(), owners.owner.end(), -1)},
-          {"queries", sel.rows.size()},
-          {"precision", precision / n},
-          {"recall", recall / n},
-          {"iou", iou / n}};
+  json j = {{"margin", owners.margin},
+            {"rule", "centre within margin of the object's solid, cameras aligned by Sim(3)"},
+            {"object_gaussians", objects},
+            {"background_gaussians", std::count(owners.owner.begin(), owners.owner.end(), -1)}};
+  j.update(SelectionMeans(sel.rows));
+  return j;
 }
 
 std::string Selection3dCsv(const Selection3d& sel) {
   std::string csv = "query,object,selected,object_gaussians,hits,precision,recall,iou\n";
-  for (const auto& [q, s] : sel.rows) {
-    csv += fmt::format("{},{},{},{},{},{:.6f},{:.6f},{:.6f}\n", q->id, CsvField(q->object), s.selected, s.object, s.hits,
-                       s.precision(), s.recall(), s.iou());
+  for (const auto* rows : {&sel.rows, &sel.unseen_rows}) {  // the trained queries, then the unseen phrasings
+    for (const auto& [q, s] : *rows) {
+      csv += fmt::format("{},{},{},{},{},{:.6f},{:.6f},{:.6f}\n", q->id, CsvField(q->object), s.selected, s.object,
+                         s.hits, s.precision(), s.recall(), s.iou());
+    }
   }
   return csv;
 }
@@ -521,6 +532,7 @@ EvalResult RunEval(const EvalOptions& o) {
     const size_t warned = result.warnings.size();
     if (const std::optional<Selection3d> sel = ScoreSelections(ws, *field, s, o, poses, &result.warnings)) {
       summary["selection_3d"] = Selection3dJson(*sel);
+      if (summary.contains("unseen")) summary["unseen"]["selection_3d"] = SelectionMeans(sel->unseen_rows);
       WriteFileAtomic(out / "selection_3d.csv", Selection3dCsv(*sel));
     }
     for (size_t w = warned; w < result.warnings.size(); ++w) log::Warn("{}", result.warnings[w]);
