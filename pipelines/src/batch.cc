@@ -18,6 +18,7 @@
 #include "carf/core/error.h"
 #include "carf/core/files.h"
 #include "carf/core/workspace.h"
+#include "carf/core/workspace_layout.h"
 #include "carf/pipelines/process.h"
 #include "slurm_client.h"
 
@@ -161,9 +162,9 @@ SceneResult DescribeScene(const SceneRow& row) {
   r.row = row;
   const std::map<std::string, std::string> active = ActiveJobs(row.workspace);
   nlohmann::json stages = nlohmann::json::object();
-  if (fs::is_regular_file(row.workspace / "workspace.json")) {
+  if (fs::is_regular_file(row.workspace / layout::kManifest)) {
     try {
-      const nlohmann::json manifest = ReadJsonFile(row.workspace / "workspace.json");
+      const nlohmann::json manifest = ReadJsonFile(row.workspace / layout::kManifest);
       if (manifest.is_object() && manifest.contains("stages") && manifest["stages"].is_object()) stages = manifest["stages"];
     } catch (const Error&) {
       // A damaged manifest: the scene's stages show as unknown; its pipeline's log says why.

@@ -19,6 +19,7 @@
 #include "carf/core/files.h"
 #include "carf/core/progress.h"
 #include "carf/core/workspace.h"
+#include "carf/core/workspace_layout.h"
 #include "carf/pipelines/executor.h"
 #include "carf/pipelines/process.h"
 #include "slurm_client.h"
@@ -234,7 +235,7 @@ class SlurmExecutor final : public Executor {
     for (const PlanEntry& e : plan) total += e.action == PlanAction::kRun;
     if (total == 0) return {};
     // The chain's scripts and logs live in the workspace, which must exist first.
-    if (!fs::is_regular_file(o.workspace / "workspace.json")) Workspace::Open(o.workspace, Workspace::Mode::kCreate);
+    if (!fs::is_regular_file(o.workspace / layout::kManifest)) Workspace::Open(o.workspace, Workspace::Mode::kCreate);
     fs::create_directories(SlurmDir(o));
     if (!o.skip_probe) Probe(client_, o, plan);
     const char* start_env = std::getenv(kPipelineStartEnv);

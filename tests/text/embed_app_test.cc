@@ -47,6 +47,20 @@ TEST_F(EmbedAppTest, JsonOutputAndEnvironmentOverride) {
   EXPECT_GT(j["queries"][1]["sentence_norm"].get<double>(), 0.0);
 }
 
+// --states: every token's row; the sentence vector (--values) is their mean.
+TEST_F(EmbedAppTest, StatesAreEveryTokensRowAndAverageToTheSentence) {
+  const auto r = RunCommand(Embed() + " --text-model " + Quote(tmp_ / "model") + " --json -q --states --values 16 --text 'small lamp'");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto q = nlohmann::json::parse(r.output)["queries"][0];
+  ASSERT_EQ(q["states"].size(), 4u);  // [CLS] small lamp [SEP]
+  for (size_t d = 0; d < 16; ++d) {
+    ASSERT_EQ(q["states"][0].size(), 16u);
+    double mean = 0;
+    for (const auto& row : q["states"]) mean += row[d].get<double>() / 4;
+    EXPECT_NEAR(mean, q["values"][d].get<double>(), 1e-5) << d;
+  }
+}
+
 TEST_F(EmbedAppTest, CachesIntoWorkspaceAndWarnsOnTruncation) {
   { carf::Workspace::Open(tmp_ / "ws", carf::Workspace::Mode::kCreate); }
   const auto r = RunCommand(Embed() + " --text-model " + Quote(tmp_ / "model") + " -w " + Quote(tmp_ / "ws") +

@@ -10,6 +10,7 @@
 #include "carf/core/image_io.h"
 #include "carf/core/log.h"
 #include "carf/core/thread_pool.h"
+#include "carf/core/workspace_layout.h"
 #include "stage_common.h"
 
 namespace carf::colmap {
@@ -101,7 +102,7 @@ SfmSummary ImportColmapProject(const ImportOptions& options, const fs::path& wor
     for (const auto& name : names) LinkOrCopyFile(images_dir / name, staging.Path("images") / name);
     const fs::path colmap_dir = staging.Path("colmap");
     WriteReconstruction(rec, colmap_dir / "sparse" / "0", ModelFormat::kBinary);
-    if (has_database) LinkOrCopyFile(database, colmap_dir / "database.db");
+    if (has_database) LinkOrCopyFile(database, staging.Path(layout::kColmapDatabase));
     if (run_undistorter) {
       internal::UndistortWithColmap(cli, staging.Path("images"), colmap_dir / "sparse" / "0",
                                     colmap_dir / "undistorted", options.max_image_size,

@@ -85,7 +85,7 @@ bool RecordedUpToDate(const Workspace& ws, const nlohmann::json& inputs, const n
 
 Workspace OpenSfmWorkspace(const fs::path& dir, bool check, bool force) {
   if (!check) return Workspace::Open(dir, Workspace::Mode::kCreate);
-  if (!fs::is_regular_file(dir / "workspace.json")) ReportStageCheck(true, "sfm", force, "never run (no workspace yet)");
+  if (!fs::is_regular_file(dir / layout::kManifest)) ReportStageCheck(true, "sfm", force, "never run (no workspace yet)");
   return Workspace::Open(dir, Workspace::Mode::kReadOnly);
 }
 
@@ -213,7 +213,7 @@ SfmSummary RunSfm(const SfmOptions& options, const fs::path& workspace_dir) {
     for (const auto& name : names) LinkOrCopyFile(options.images_dir / name, images_dir / name);
     const fs::path colmap_dir = staging.Path("colmap");
     fs::create_directories(colmap_dir);
-    const fs::path database = colmap_dir / "database.db";
+    const fs::path database = staging.Path(layout::kColmapDatabase);
     // -1: the threads every stage uses (CARF_NUM_THREADS, else the CPUs this
     // process may use, within a batch job's allocation), not COLMAP's "all
     // cores of the machine".

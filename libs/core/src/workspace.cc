@@ -13,11 +13,11 @@
 #include "carf/core/files.h"
 #include "carf/core/kill_point.h"
 #include "carf/core/log.h"
+#include "carf/core/workspace_layout.h"
 
 namespace carf {
 namespace {
 
-constexpr const char* kManifestName = "workspace.json";
 constexpr const char* kLockName = ".carf.lock";
 constexpr const char* kStagingName = ".staging";
 constexpr const char* kJournalName = ".commit.json";
@@ -139,13 +139,13 @@ Workspace Workspace::Open(const fs::path& root_in, Mode mode) {
   std::error_code ec;
   ws.root_ = fs::absolute(root_in, ec).lexically_normal();
   if (ws.root_.has_filename() == false) ws.root_ = ws.root_.parent_path();
-  const fs::path manifest_path = ws.root_ / kManifestName;
+  const fs::path manifest_path = ws.root_ / layout::kManifest;
   const bool exists = fs::exists(ws.root_);
   if (exists && !fs::is_directory(ws.root_)) ThrowInput("workspace {} is not a folder", ws.root_.string());
   if (fs::exists(manifest_path)) {
     ws.manifest_ = LoadManifest(manifest_path);
   } else {
-    if (mode != Mode::kCreate) ThrowInput("{} is not a CaRF workspace (no {})", ws.root_.string(), kManifestName);
+    if (mode != Mode::kCreate) ThrowInput("{} is not a CaRF workspace (no {})", ws.root_.string(), layout::kManifest);
     if (exists && !fs::is_empty(ws.root_)) {
       ThrowInput("{} is not empty and not a CaRF workspace; refusing to write into it",
                  ws.root_.string());
@@ -368,7 +368,7 @@ void Workspace::RecordFailure(const std::string& stage, const std::string& messa
 void Workspace::SaveManifest() {
   RequireWritable();
   manifest_["updated_at"] = UtcNowIso8601();
-  WriteFileAtomic(root_ / kManifestName, manifest_.dump(2) + "\n");
+  WriteFileAtomic(root_ / layout::kManifest, manifest_.dump(2) + "\n");
 }
 
 nlohmann::json Workspace::Entry(const std::string& key) const {

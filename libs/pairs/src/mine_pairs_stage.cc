@@ -27,8 +27,6 @@ using nlohmann::json;
 
 namespace {
 
-constexpr const char* kDatabase = "colmap/database.db";
-constexpr const char* kUnpairedFile = "pairs/unpaired.tsv";
 constexpr size_t kMaxNamesInMessage = 5;
 
 // A path as stored in workspace.json: relative to the workspace when inside it.
@@ -45,7 +43,7 @@ struct Source {
 
 Source ResolveSource(const Workspace& ws, const fs::path& model_override) {
   Source src;
-  src.database = ws.Path(kDatabase);
+  src.database = ws.Path(layout::kColmapDatabase);
   if (!model_override.empty()) {
     if (!colmap::IsModelDirectory(model_override)) {
       ThrowInput("--model {}: not a COLMAP sparse model folder (needs cameras, images and points3D, .bin or .txt)",
@@ -62,7 +60,7 @@ Source ResolveSource(const Workspace& ws, const fs::path& model_override) {
   }
   if (!fs::is_regular_file(src.database)) {
     ThrowInput("{}: no sparse model ({} or {}) and no {} to mine view pairs from", ws.root().string(),
-               layout::kUndistortedModel, layout::kSparseModel, kDatabase);
+               layout::kUndistortedModel, layout::kSparseModel, layout::kColmapDatabase);
   }
   return src;
 }
@@ -93,7 +91,7 @@ MinePairsStageResult RunInWorkspace(Workspace& ws, const MinePairsStageOptions& 
   const auto start = std::chrono::steady_clock::now();
   MinePairsStageResult result;
   result.pairs_path = ws.Path(layout::kPairsTsv);
-  result.unpaired_path = ws.Path(kUnpairedFile);
+  result.unpaired_path = ws.Path(layout::kUnpairedTsv);
 
   const Source src = ResolveSource(ws, options.model_dir);
   const PairMiningOptions& mining = options.mining;
@@ -135,10 +133,10 @@ MinePairsStageResult RunInWorkspace(Workspace& ws, const MinePairsStageOptions& 
     if (rec.points3D.empty()) {
       if (!fs::is_regular_file(src.database)) {
         ThrowInput("sparse model {} has no 3D points (points3D is empty) and there is no {} to fall back to",
-                   src.model_dir->string(), kDatabase);
+                   src.model_dir->string(), layout::kColmapDatabase);
       }
       Warn(&result, fmt::format("sparse model {} has no 3D points; using two-view inlier counts from {}",
-                                src.model_dir->string(), kDatabase));
+                                src.model_dir->string(), layout::kColmapDatabase));
       use_database = true;
       inputs["database_fingerprint"] = FingerprintFile(src.database);
     } else {
@@ -195,7 +193,7 @@ MinePairsStageResult RunInWorkspace(Workspace& ws, const MinePairsStageOptions& 
     out.Commit();
   }
   {
-    AtomicOutputFile out(staging.Path(kUnpairedFile), /*binary=*/false);
+    AtomicOutputFile out(staging.Path(layout::kUnpairedTsv), /*binary=*/false);
     WriteUnpairedTsv(graph, mined, out.stream());
     out.Commit();
   }
@@ -217,7 +215,7 @@ MinePairsStageResult RunInWorkspace(Workspace& ws, const MinePairsStageOptions& 
                     {"num_views_without_partner", result.unpaired.size()},
                     {"views_without_partner", unpaired_counts},
                     {"pairs", layout::kPairsTsv},
-                    {"unpaired", kUnpairedFile}};
+                    {"unpaired", layout::kUnpairedTsv}};
   record.seconds = result.seconds;
   record.finished_at = UtcNowIso8601();
   ws.CommitStage(staging, {layout::kPairsDir}, kPairsStageName, record);

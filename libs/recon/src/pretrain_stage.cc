@@ -49,10 +49,6 @@ std::string TrainViewsKey(const ViewSet& views) {
   return FingerprintString(key);
 }
 
-void WriteRender(const fs::path& path, const std::vector<float>& rgb, int width, int height) {
-  WritePngAtomic(path, PlanarRgbToBgr(rgb.data(), width, height));
-}
-
 struct Evaluation {
   int64_t step = 0;
   std::vector<ViewMetric> views;
@@ -76,7 +72,7 @@ Evaluation Evaluate(const ViewSet& views, const TrainerState& state, const splat
       name.replace_extension(".png");
       const fs::path out = *render_dir / name;
       fs::create_directories(out.parent_path());
-      WriteRender(out, e.image, v.camera.width, v.camera.height);
+      WritePngAtomic(out, PlanarRgbToBgr(e.image.data(), v.camera.width, v.camera.height));
     }
   }
   if (!test.empty()) {

@@ -220,13 +220,9 @@ StepReport Trainer::Step(TrainerState* state) {
   }
   const recon::AdamOptions adam = FieldAdamOptions();
   const std::array<double, kNumLrGroups> lrs = LearningRates(options_, report.step);
-  for (int g = 0; g < kNumLrGroups; ++g) {
-    const size_t begin = layout_->params.GroupBegin(static_cast<LrGroup>(g));
-    const size_t end = layout_->params.GroupEnd(static_cast<LrGroup>(g));
-    if (end == begin) continue;
-    recon::AdamUpdate(adam, lrs[static_cast<size_t>(g)], grads_.data() + begin, end - begin,
-                      state->params.data() + begin, &state->adam[static_cast<size_t>(g)]);
-  }
+  layout_->params.ForEachGroup([&](size_t g, size_t begin, size_t end) {
+    recon::AdamUpdate(adam, lrs[g], grads_.data() + begin, end - begin, state->params.data() + begin, &state->adam[g]);
+  });
   UpdateAverage(options_, state);
   report.losses.profile.optimiser += std::chrono::duration<double>(t1 - t0).count() +
                                      std::chrono::duration<double>(std::chrono::steady_clock::now() - t2).count();

@@ -29,7 +29,6 @@ namespace {
 
 using nlohmann::json;
 
-
 void Require(const Workspace& ws, const char* relative, const char* what, const char* stage) {
   if (!fs::exists(ws.Path(relative))) {
     ThrowInput("{}: no {} ({}); run {} first", ws.root().string(), what, relative, stage);

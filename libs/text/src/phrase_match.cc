@@ -52,11 +52,12 @@ std::vector<double> PhraseMatcher::Weights(const Phrase& p) const {
   return w;
 }
 
-double PhraseMatcher::Similarity(const Phrase& a, size_t k) const {
+double PhraseMatcher::Similarity(const Phrase& a, size_t k) const { return Similarity(a, Weights(a), k); }
+
+double PhraseMatcher::Similarity(const Phrase& a, const std::vector<double>& wa, size_t k) const {
   const Phrase& b = references_[k];
   if (a.pieces.empty() || b.pieces.empty()) return 0;
   const Eigen::MatrixXf cos = a.states * b.states.transpose();
-  const std::vector<double> wa = Weights(a);
   const std::vector<double>& wb = reference_weights_[k];
   // Recall: a's pieces found in b; precision: b's pieces found in a.
   double recall = 0, precision = 0, sa = 0, sb = 0;
@@ -76,8 +77,9 @@ double PhraseMatcher::Similarity(const Phrase& a, size_t k) const {
 PhraseMatcher::Match PhraseMatcher::Closest(const Phrase& a) const {
   std::vector<double> sim(references_.size());
   std::map<std::string, std::pair<double, size_t>> by_group;
+  const std::vector<double> wa = Weights(a);
   for (size_t k = 0; k < references_.size(); ++k) {
-    sim[k] = Similarity(a, k);
+    sim[k] = Similarity(a, wa, k);
     auto& [sum, count] = by_group[groups_[k]];
     sum += sim[k];
     ++count;

@@ -73,14 +73,10 @@ StepReport DeviceTrainer::Step(TrainerState* state) {
   }
   const recon::AdamOptions adam = FieldAdamOptions();
   const std::array<double, kNumLrGroups> lrs = LearningRates(options_, report.step);
-  for (int g = 0; g < kNumLrGroups; ++g) {
-    const size_t begin = layout_->params.GroupBegin(static_cast<LrGroup>(g));
-    const size_t end = layout_->params.GroupEnd(static_cast<LrGroup>(g));
-    if (end == begin) continue;
-    const size_t gi = static_cast<size_t>(g);
-    recon::DeviceAdamStep(adam, lrs[gi], lrs[gi], 0, b.grads.data() + begin, end - begin, b.params.data() + begin,
-                          b.m[gi].data(), b.v[gi].data(), &state->adam[gi]);
-  }
+  layout_->params.ForEachGroup([&](size_t g, size_t begin, size_t end) {
+    recon::DeviceAdamStep(adam, lrs[g], lrs[g], 0, b.grads.data() + begin, end - begin, b.params.data() + begin,
+                          b.m[g].data(), b.v[g].data(), &state->adam[g]);
+  });
   CARF_CUDA_CHECK(cudaDeviceSynchronize());  // the step's time includes its kernels
   report.losses.profile.optimiser +=
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

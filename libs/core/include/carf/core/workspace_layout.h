@@ -5,7 +5,10 @@
 
 namespace carf::layout {
 
+// The manifest: stage records, the split (workspace.h).
+inline constexpr const char* kManifest = "workspace.json";
 // carf_sfm (or an imported COLMAP workspace).
+inline constexpr const char* kColmapDatabase = "colmap/database.db";
 inline constexpr const char* kSparseModel = "colmap/sparse/0";
 inline constexpr const char* kUndistortedImages = "colmap/undistorted/images";
 inline constexpr const char* kUndistortedModel = "colmap/undistorted/sparse";
@@ -21,6 +24,7 @@ inline constexpr const char* kMasksManifest = "masks/manifest.json";
 // carf_mine_pairs.
 inline constexpr const char* kPairsDir = "pairs";
 inline constexpr const char* kPairsTsv = "pairs/pairs.tsv";
+inline constexpr const char* kUnpairedTsv = "pairs/unpaired.tsv";
 // carf_train.
 inline constexpr const char* kFieldDir = "field";
 inline constexpr const char* kFieldConfig = "field/config.json";

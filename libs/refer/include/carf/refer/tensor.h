@@ -93,6 +93,15 @@ class ParamLayout {
   // [begin, end) of a group's values.
   size_t GroupBegin(LrGroup group) const { return group_begin_[static_cast<int>(group)]; }
   size_t GroupEnd(LrGroup group) const;
+  // fn(group index, begin, end) for every non-empty group, in order: the
+  // optimiser's walk over its learning-rate groups (CPU and CUDA trainers).
+  template <typename Fn>
+  void ForEachGroup(Fn&& fn) const {
+    for (int g = 0; g < kNumLrGroups; ++g) {
+      const size_t begin = GroupBegin(static_cast<LrGroup>(g)), end = GroupEnd(static_cast<LrGroup>(g));
+      if (end > begin) fn(static_cast<size_t>(g), begin, end);
+    }
+  }
 
  private:
   std::vector<TensorSlot> slots_;

@@ -55,6 +55,8 @@ class PhraseMatcher {
  private:
   // Piece weights: idf x head, uniform when they sum to nothing.
   std::vector<double> Weights(const Phrase& p) const;
+  // Similarity with `a`'s weights given (Closest computes them once).
+  double Similarity(const Phrase& a, const std::vector<double>& wa, size_t k) const;
 
   std::vector<Phrase> references_;
   std::vector<std::string> groups_;
