@@ -1,11 +1,13 @@
-# The field itself: model, objective, training step and renders, on the CPU
+# The field itself (src/model/): model, objective, training step and renders, on the CPU
 # and (compiled whenever nvcc is found) on the GPU (docs/refer.md, docs/cuda.md).
 carf_add_library(NAME refer_model
-  SOURCES src/tensor.cc src/field_config.cc src/field_params.cc src/layers.cc src/field_model.cc
-          src/interaction.cc src/attention_keys.cc src/objective.cc src/camera_descriptor.cc src/train_options.cc
-          src/trainer.cc src/view_renderer.cc src/lift.cc src/lift_fit.cc src/lift_guard.cc
-  CUDA_SOURCES src/cuda/device_objective.cc src/cuda/device_view_renderer.cc src/cuda/device_trainer.cc src/cuda/blas.cc
-               src/cuda/gaussian_kernels.cu src/cuda/attention_kernels.cu src/cuda/loss_kernels.cu
+  SOURCES src/model/tensor.cc src/model/field_config.cc src/model/field_params.cc src/model/layers.cc
+          src/model/field_model.cc src/model/interaction.cc src/model/attention_keys.cc src/model/objective.cc
+          src/model/camera_descriptor.cc src/model/train_options.cc src/model/trainer.cc src/model/view_renderer.cc
+          src/model/lift.cc src/model/lift_fit.cc src/model/lift_guard.cc
+  CUDA_SOURCES src/model/cuda/device_objective.cc src/model/cuda/device_view_renderer.cc src/model/cuda/device_trainer.cc
+               src/model/cuda/blas.cc src/model/cuda/gaussian_kernels.cu src/model/cuda/attention_kernels.cu
+               src/model/cuda/loss_kernels.cu
   DEPS carf::core carf::splat carf::recon Eigen3::Eigen nlohmann_json::nlohmann_json)
 if(CARF_CUDA_ENABLED)
   target_link_libraries(carf_refer_model PUBLIC ${CARF_CUDART})
@@ -14,10 +16,10 @@ if(CARF_CUDA_ENABLED)
   endif()
 endif()
 
-# The stages around it: workspace inputs, the field's files, training and queries.
+# The stages around it (src/stage/): workspace inputs, the field's files, training and queries.
 carf_add_library(NAME refer
-  SOURCES src/field_io.cc src/training_data.cc src/train_stage.cc src/field_predictor.cc src/query_images.cc
-          src/query_views.cc src/query.cc src/lift_stage.cc
+  SOURCES src/stage/field_io.cc src/stage/training_data.cc src/stage/train_stage.cc src/stage/field_predictor.cc
+          src/stage/query_images.cc src/stage/query_views.cc src/stage/query.cc src/stage/lift_stage.cc
   DEPS carf::refer_model carf::core carf::colmap carf::splat carf::recon carf::masks carf::pairs carf::text
        Eigen3::Eigen nlohmann_json::nlohmann_json ${OpenCV_LIBS})
 

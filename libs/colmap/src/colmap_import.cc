@@ -1,5 +1,4 @@
 // Import of an existing COLMAP project into a workspace (carf_sfm --colmap-workspace).
-#include <chrono>
 
 #include "carf/colmap/database.h"
 #include "carf/colmap/reconstruction_io.h"
@@ -51,7 +50,6 @@ fs::path FindModelDirectory(const fs::path& dir) {
 }
 
 SfmSummary ImportColmapProject(const ImportOptions& options, const fs::path& workspace_dir) {
-  const auto start = std::chrono::steady_clock::now();
   options.Check();
   // 1. Validate everything before the workspace is touched.
   const fs::path model_dir = FindModelDirectory(options.colmap_dir);
@@ -85,6 +83,7 @@ SfmSummary ImportColmapProject(const ImportOptions& options, const fs::path& wor
   if (run_undistorter) log::Info("using {}", cli.Version());
 
   Workspace ws = internal::OpenSfmWorkspace(workspace_dir, options.check, options.force);
+  StageRun run(ws, "sfm");
   std::vector<fs::path> names;
   for (const Image* im : images) names.emplace_back(im->name);
   nlohmann::json inputs = {{"images", FingerprintFiles(images_dir, names)}};
@@ -94,11 +93,11 @@ SfmSummary ImportColmapProject(const ImportOptions& options, const fs::path& wor
   }
 
   SfmSummary summary;
-  if (internal::RecordedUpToDate(ws, inputs, options.ToJson(), options.force, options.check, &summary)) return summary;
+  if (internal::RecordedUpToDate(ws, run, inputs, options.ToJson(), options.force, options.check, &summary)) return summary;
   summary.mode = "import";
   summary.num_input_images = static_cast<int>(images.size());
-  try {
-    auto staging = ws.MakeStaging("sfm");
+  return RecordingFailure(ws, "sfm", [&] {
+    const Workspace::Staging& staging = run.Staging();
     for (const auto& name : names) LinkOrCopyFile(images_dir / name, staging.Path("images") / name);
     const fs::path colmap_dir = staging.Path("colmap");
     WriteReconstruction(rec, colmap_dir / "sparse" / "0", ModelFormat::kBinary);
@@ -112,15 +111,9 @@ SfmSummary ImportColmapProject(const ImportOptions& options, const fs::path& wor
       internal::WritePinholeCopy(rec, staging.Path("images"), colmap_dir / "undistorted");
     }
     internal::Summarise(rec, &summary);
-    summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    internal::CommitSfm(ws, staging, options.ToJson(), inputs, summary);
-  } catch (const InputError&) {
-    throw;
-  } catch (const Error& e) {
-    ws.RecordFailure("sfm", e.what());
-    throw;
-  }
-  return summary;
+    internal::CommitSfm(run, options.ToJson(), inputs, &summary);
+    return summary;
+  });
 }
 
 }  // namespace carf::colmap

@@ -1,7 +1,6 @@
 #include "carf/colmap/sfm_stage.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <sstream>
 
@@ -12,7 +11,7 @@
 #include "carf/core/image_io.h"
 #include "carf/core/log.h"
 #include "carf/core/progress.h"
-#include "carf/core/stage_check.h"
+#include "carf/core/stage.h"
 #include "carf/core/thread_pool.h"
 #include "carf/core/workspace_layout.h"
 #include "stage_common.h"
@@ -74,9 +73,9 @@ void WritePinholeCopy(const Reconstruction& rec, const fs::path& images_dir, con
   }
 }
 
-bool RecordedUpToDate(const Workspace& ws, const nlohmann::json& inputs, const nlohmann::json& flags, bool force,
-                      bool check, SfmSummary* summary) {
-  if (!StageUpToDate(ws, "sfm", inputs, flags, ws.Path(layout::kUndistortedModel), force, check)) return false;
+bool RecordedUpToDate(const Workspace& ws, const StageRun& run, const nlohmann::json& inputs,
+                      const nlohmann::json& flags, bool force, bool check, SfmSummary* summary) {
+  if (!run.UpToDate(inputs, flags, ws.Path(layout::kUndistortedModel), force, check)) return false;
   log::Info("sfm: workspace is up to date (same inputs and flags); use --force to rerun");
   *summary = SfmSummary::FromJson(ws.Stage("sfm").results);
   summary->up_to_date = true;
@@ -89,14 +88,9 @@ Workspace OpenSfmWorkspace(const fs::path& dir, bool check, bool force) {
   return Workspace::Open(dir, Workspace::Mode::kReadOnly);
 }
 
-void CommitSfm(Workspace& ws, const Workspace::Staging& staging, const nlohmann::json& flags,
-               const nlohmann::json& inputs, const SfmSummary& summary) {
-  StageRecord record;
-  record.flags = flags;
-  record.inputs = inputs;
-  record.results = summary.ToJson();
-  record.seconds = summary.seconds;
-  ws.CommitStage(staging, {"images", "colmap"}, "sfm", record);
+void CommitSfm(StageRun& run, const nlohmann::json& flags, const nlohmann::json& inputs, SfmSummary* summary) {
+  summary->seconds = run.Seconds();
+  run.Commit({"images", "colmap"}, flags, inputs, summary->ToJson());
 }
 
 void Summarise(const Reconstruction& rec, SfmSummary* s) {
@@ -189,7 +183,6 @@ nlohmann::json SfmSummary::ToJson() const {
 }
 
 SfmSummary RunSfm(const SfmOptions& options, const fs::path& workspace_dir) {
-  const auto start = std::chrono::steady_clock::now();
   options.Check();
   // 1. Validate inputs before the workspace is touched.
   const auto images = ValidateImageFolder(options.images_dir, 2);
@@ -202,13 +195,14 @@ SfmSummary RunSfm(const SfmOptions& options, const fs::path& workspace_dir) {
   Workspace ws = internal::OpenSfmWorkspace(workspace_dir, options.check, options.force);
   const nlohmann::json inputs = {{"images", FingerprintFiles(options.images_dir, names)}};
   const nlohmann::json flags = options.ToJson();
+  StageRun run(ws, "sfm");
   SfmSummary summary;
-  if (internal::RecordedUpToDate(ws, inputs, flags, options.force, options.check, &summary)) return summary;
+  if (internal::RecordedUpToDate(ws, run, inputs, flags, options.force, options.check, &summary)) return summary;
   summary.mode = "sfm";
   summary.num_input_images = static_cast<int>(images.size());
-  try {
+  return RecordingFailure(ws, "sfm", [&] {
     // 2. Everything is built in staging and swapped in at the end.
-    auto staging = ws.MakeStaging("sfm");
+    const Workspace::Staging& staging = run.Staging();
     const fs::path images_dir = staging.Path("images");
     for (const auto& name : names) LinkOrCopyFile(options.images_dir / name, images_dir / name);
     const fs::path colmap_dir = staging.Path("colmap");
@@ -294,15 +288,9 @@ SfmSummary RunSfm(const SfmOptions& options, const fs::path& workspace_dir) {
                                   options.max_image_size, summary.num_registered_images);
     summary.undistorted_by_colmap = true;
 
-    summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    internal::CommitSfm(ws, staging, flags, inputs, summary);
-  } catch (const InputError&) {
-    throw;
-  } catch (const Error& e) {
-    ws.RecordFailure("sfm", e.what());
-    throw;
-  }
-  return summary;
+    internal::CommitSfm(run, flags, inputs, &summary);
+    return summary;
+  });
 }
 
 }  // namespace carf::colmap

@@ -8,6 +8,7 @@
 #include "carf/colmap/colmap_cli.h"
 #include "carf/colmap/reconstruction.h"
 #include "carf/colmap/sfm_stage.h"
+#include "carf/core/stage.h"
 
 namespace carf::colmap::internal {
 
@@ -29,16 +30,16 @@ void WritePinholeCopy(const Reconstruction& rec, const fs::path& images_dir, con
 // True when the workspace's sfm record has these inputs and flags (and not
 // `force`); *summary is then the recorded one, marked up_to_date. With
 // `check` (--check) it reports that decision instead (StageCheckOutcome).
-bool RecordedUpToDate(const Workspace& ws, const nlohmann::json& inputs, const nlohmann::json& flags, bool force,
-                      bool check, SfmSummary* summary);
+bool RecordedUpToDate(const Workspace& ws, const StageRun& run, const nlohmann::json& inputs,
+                      const nlohmann::json& flags, bool force, bool check, SfmSummary* summary);
 
 // The workspace a stage of this library writes: created when missing; with
 // `check`, opened read-only, and a missing one is reported as never run.
 Workspace OpenSfmWorkspace(const fs::path& dir, bool check, bool force);
 
-// Swaps images/ and colmap/ in and records sfm as done, as one commit (Workspace::CommitStage).
-void CommitSfm(Workspace& ws, const Workspace::Staging& staging, const nlohmann::json& flags,
-               const nlohmann::json& inputs, const SfmSummary& summary);
+// Swaps the run's staged images/ and colmap/ in and records sfm as done, as
+// one commit (StageRun::Commit); summary->seconds becomes the run's.
+void CommitSfm(StageRun& run, const nlohmann::json& flags, const nlohmann::json& inputs, SfmSummary* summary);
 
 // Fills the statistics of `summary` from a model.
 void Summarise(const Reconstruction& rec, SfmSummary* summary);

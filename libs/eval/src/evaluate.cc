@@ -16,7 +16,7 @@
 #include "carf/core/log.h"
 #include "carf/core/fingerprint.h"
 #include "carf/core/progress.h"
-#include "carf/core/stage_check.h"
+#include "carf/core/stage.h"
 #include "carf/core/workspace.h"
 #include "carf/core/workspace_layout.h"
 #include "carf/eval/ground_truth.h"
@@ -435,15 +435,10 @@ std::string PosesCsv(const PoseAlignment& a) {
   return csv;
 }
 
-}  // namespace
-
-EvalResult RunEval(const EvalOptions& o) {
-  const auto start = std::chrono::steady_clock::now();
-  if (o.ground_truth.empty() && o.reference_poses.empty()) ThrowInput("give --ground-truth DIR, --reference-poses DIR or both");
-  if (!(o.top_k > 0 && o.top_k <= 1)) ThrowInput("--top-k must be in (0, 1], got {}", o.top_k);
-  if (!(o.margin_3d >= 0) || !std::isfinite(o.margin_3d)) ThrowInput("--margin-3d must be >= 0, got {}", o.margin_3d);
+// The evaluation in an opened workspace: decide (the eval stage, when it
+// writes into the workspace), score, write the report, commit or replace --out.
+EvalResult EvalInWorkspace(Workspace& ws, const EvalOptions& o, StageRun& run) {
   const bool default_out = o.out_dir.empty();
-  Workspace ws = Workspace::Open(o.workspace, default_out && !o.check ? Workspace::Mode::kExisting : Workspace::Mode::kReadOnly);
   EvalResult result;
   result.out_dir = default_out ? ws.Path(layout::kEvalDir) : o.out_dir;
   json summary = {{"format", "carf-eval"}, {"version", 1}, {"workspace", fs::absolute(ws.root()).string()},
@@ -461,7 +456,7 @@ EvalResult RunEval(const EvalOptions& o) {
   if (!o.reference_poses.empty() && !fs::is_directory(o.reference_poses)) ThrowInput("--reference-poses {}: not a folder", o.reference_poses.string());
   const json inputs = EvalInputs(ws, o), flags = EvalFlags(o);
   if (!default_out) ReportStageCheck(o.check, "eval", o.force, "--out is not recorded in the workspace");
-  if (default_out && StageUpToDate(ws, "eval", inputs, flags, ws.Path(layout::kEvalSummary), o.force, o.check)) {
+  if (default_out && run.UpToDate(inputs, flags, ws.Path(layout::kEvalSummary), o.force, o.check)) {
     log::Info("eval: up to date (same field, ground truth and flags); use --force to rerun");
     result.summary = ReadJsonFile(ws.Path(layout::kEvalSummary));
     return result;
@@ -481,7 +476,8 @@ EvalResult RunEval(const EvalOptions& o) {
 
   // 3. Scores and pictures, into a staging folder.
   // The guard removes what is left of the staged folder (nothing once it is swapped in).
-  const Workspace::Staging staging = default_out ? ws.MakeStaging("eval") : Workspace::Staging(TempSiblingPath(o.out_dir));
+  std::optional<Workspace::Staging> beside_out;
+  const Workspace::Staging& staging = default_out ? run.Staging() : beside_out.emplace(TempSiblingPath(o.out_dir));
   const fs::path out = default_out ? staging.Path(layout::kEvalDir) : staging.dir();
   fs::create_directories(out);
   ReportInput report;
@@ -543,26 +539,36 @@ EvalResult RunEval(const EvalOptions& o) {
     report.poses = &*poses;
   }
   summary["warnings"] = result.warnings;
-  summary["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  summary["seconds"] = run.Seconds();
   report.summary = summary;
   WriteFileAtomic(out / "summary.json", summary.dump(2) + "\n");
   WriteFileAtomic(out / "report.html", RenderReportHtml(report));
 
   // 4. Swap the whole folder in.
   if (default_out) {
-    StageRecord record;
-    record.status = StageStatus::kDone;
-    record.seconds = summary["seconds"].get<double>();
-    record.flags = flags;
-    record.inputs = inputs;
-    if (summary.contains("field")) record.results["miou_queries"] = summary["field"]["miou_queries"];
-    if (summary.contains("poses")) record.results["median_rotation_deg"] = summary["poses"]["median_rotation_deg"];
-    ws.CommitStage(staging, {layout::kEvalDir}, "eval", record);
+    json results = json::object();
+    if (summary.contains("field")) results["miou_queries"] = summary["field"]["miou_queries"];
+    if (summary.contains("poses")) results["median_rotation_deg"] = summary["poses"]["median_rotation_deg"];
+    run.Commit({layout::kEvalDir}, flags, inputs, results);
   } else {
     ReplaceDirectory(out, o.out_dir);
   }
   result.summary = summary;
   return result;
+}
+
+}  // namespace
+
+EvalResult RunEval(const EvalOptions& o) {
+  const auto start = std::chrono::steady_clock::now();
+  if (o.ground_truth.empty() && o.reference_poses.empty()) ThrowInput("give --ground-truth DIR, --reference-poses DIR or both");
+  if (!(o.top_k > 0 && o.top_k <= 1)) ThrowInput("--top-k must be in (0, 1], got {}", o.top_k);
+  if (!(o.margin_3d >= 0) || !std::isfinite(o.margin_3d)) ThrowInput("--margin-3d must be >= 0, got {}", o.margin_3d);
+  const bool default_out = o.out_dir.empty();
+  Workspace ws = Workspace::Open(o.workspace, default_out && !o.check ? Workspace::Mode::kExisting : Workspace::Mode::kReadOnly);
+  StageRun run(ws, "eval", start);
+  if (!default_out) return EvalInWorkspace(ws, o, run);  // --out: nothing recorded in the workspace
+  return RecordingFailure(ws, "eval", [&] { return EvalInWorkspace(ws, o, run); });
 }
 
 }  // namespace carf::eval

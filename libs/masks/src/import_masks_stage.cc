@@ -1,6 +1,5 @@
 #include "carf/masks/import_masks_stage.h"
 
-#include <chrono>
 #include <map>
 #include <optional>
 #include <algorithm>
@@ -15,7 +14,7 @@
 #include "carf/core/fingerprint.h"
 #include "carf/core/log.h"
 #include "carf/core/thread_pool.h"
-#include "carf/core/stage_check.h"
+#include "carf/core/stage.h"
 #include "carf/core/workspace.h"
 #include "carf/core/workspace_layout.h"
 #include "carf/masks/mask_io.h"
@@ -194,21 +193,12 @@ void ImportMasksOptions::Check() const {
   if (masks.empty()) ThrowInput("--masks is required");
 }
 
-ImportMasksResult RunImportMasksStage(const ImportMasksOptions& options) {
-  const auto start = std::chrono::steady_clock::now();
-  options.Check();
-  ImportMasksResult result;
+namespace {
 
-  // Inputs first: queries and the structure of the mask source.
-  std::optional<QuerySet> given_queries;
-  if (!options.queries_file.empty()) given_queries = ReadQueriesFile(options.queries_file);
-  const MaskFormat format =
-      options.format == MaskFormat::kAuto ? DetectMaskFormat(options.masks) : options.format;
-  MaskSource source = ReadMaskSource(options.masks, format, given_queries ? &*given_queries : nullptr);
-  const QuerySet queries = source.queries ? *source.queries : *given_queries;
-  result.format = format;
-
-  Workspace ws = Workspace::Open(options.workspace, options.check ? Workspace::Mode::kReadOnly : Workspace::Mode::kExisting);
+// The stage's work once its inputs are read: decide, import into staging, commit.
+ImportMasksResult ImportIntoWorkspace(Workspace& ws, const ImportMasksOptions& options, MaskFormat format,
+                                      MaskSource& source, const QuerySet& queries, ImportMasksResult result) {
+  StageRun run(ws, kMasksStageName);
   const WorkspaceImages images = WorkspaceImages::Load(ws.root());
   result.num_images = images.images().size();
 
@@ -220,7 +210,7 @@ ImportMasksResult RunImportMasksStage(const ImportMasksOptions& options) {
                  {"masks_fingerprint", InputsFingerprint(options.masks)},
                  {"undistorted_model", ModelFingerprint(ws.Path(layout::kUndistortedModel))}};
   if (!options.queries_file.empty()) inputs["queries_fingerprint"] = FingerprintFile(options.queries_file);
-  if (StageUpToDate(ws, kMasksStageName, inputs, flags, ws.Path(layout::kMasksManifest), options.force, options.check)) {
+  if (run.UpToDate(inputs, flags, ws.Path(layout::kMasksManifest), options.force, options.check)) {
     result.skipped_up_to_date = true;
     const StageRecord prev = ws.Stage(kMasksStageName);
     result.num_masks = prev.results.value("num_masks", size_t{0});
@@ -251,7 +241,7 @@ ImportMasksResult RunImportMasksStage(const ImportMasksOptions& options) {
   result.num_entries = source.entries.size();
   for (const WorkspaceImage* im : targets) images.Warp(*im);  // build the warp maps once, serially
 
-  Workspace::Staging staging = ws.MakeStaging(kMasksStageName);
+  const Workspace::Staging& staging = run.Staging();
   std::vector<std::string> out_rel(source.entries.size());
   for (size_t i = 0; i < source.entries.size(); ++i) {
     out_rel[i] = (fs::path(source.entries[i].query_id) / (targets[i]->stem + ".png")).generic_string();
@@ -344,28 +334,35 @@ ImportMasksResult RunImportMasksStage(const ImportMasksOptions& options) {
   WriteFileAtomic(staging.Path(layout::kMasksManifest), manifest.dump(2) + "\n");
   WriteFileAtomic(staging.Path(layout::kQueriesJson), queries.ToJson().dump(2) + "\n");
 
-  try {
-    result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    StageRecord record;
-    record.status = StageStatus::kDone;
-    record.flags = flags;
-    record.inputs = inputs;
-    record.seconds = result.seconds;
-    record.results = {{"format", MaskFormatName(format)},   {"num_entries", result.num_entries},
-                      {"num_masks", result.num_masks},        {"num_empty_kept", result.num_empty_kept},
-                      {"num_empty_skipped", result.num_empty_skipped}, {"num_no_candidate", result.num_no_candidate},
-                      {"num_unregistered", result.num_unregistered},
-                      {"num_warped", result.num_warped},      {"num_resized", result.num_resized},
-                      {"num_thresholded", result.num_thresholded}, {"num_queries", queries.size()},
-                      {"num_warnings", result.warnings.size()}};
-    ws.CommitStage(staging, {layout::kMasksDir, layout::kQueriesJson}, kMasksStageName, record);
-  } catch (const InputError&) {
-    throw;
-  } catch (const Error& e) {
-    ws.RecordFailure(kMasksStageName, e.what());
-    throw;
-  }
+  const json record = {{"format", MaskFormatName(format)},   {"num_entries", result.num_entries},
+                        {"num_masks", result.num_masks},        {"num_empty_kept", result.num_empty_kept},
+                        {"num_empty_skipped", result.num_empty_skipped}, {"num_no_candidate", result.num_no_candidate},
+                        {"num_unregistered", result.num_unregistered},
+                        {"num_warped", result.num_warped},      {"num_resized", result.num_resized},
+                        {"num_thresholded", result.num_thresholded}, {"num_queries", queries.size()},
+                        {"num_warnings", result.warnings.size()}};
+  result.seconds = run.Commit({layout::kMasksDir, layout::kQueriesJson}, flags, inputs, record);
   return result;
+}
+
+}  // namespace
+
+ImportMasksResult RunImportMasksStage(const ImportMasksOptions& options) {
+  options.Check();
+  ImportMasksResult result;
+
+  // Inputs first: queries and the structure of the mask source.
+  std::optional<QuerySet> given_queries;
+  if (!options.queries_file.empty()) given_queries = ReadQueriesFile(options.queries_file);
+  const MaskFormat format =
+      options.format == MaskFormat::kAuto ? DetectMaskFormat(options.masks) : options.format;
+  MaskSource source = ReadMaskSource(options.masks, format, given_queries ? &*given_queries : nullptr);
+  const QuerySet queries = source.queries ? *source.queries : *given_queries;
+  result.format = format;
+
+  Workspace ws = Workspace::Open(options.workspace, options.check ? Workspace::Mode::kReadOnly : Workspace::Mode::kExisting);
+  return RecordingFailure(ws, kMasksStageName,
+                          [&] { return ImportIntoWorkspace(ws, options, format, source, queries, std::move(result)); });
 }
 
 std::string FormatImportMasksSummary(const ImportMasksResult& r) {

@@ -1,6 +1,5 @@
 #include "carf/pairs/mine_pairs_stage.h"
 
-#include <chrono>
 #include <map>
 #include <optional>
 #include <utility>
@@ -13,7 +12,7 @@
 #include "carf/core/files.h"
 #include "carf/core/fingerprint.h"
 #include "carf/core/log.h"
-#include "carf/core/stage_check.h"
+#include "carf/core/stage.h"
 #include "carf/core/workspace.h"
 #include "carf/core/workspace_layout.h"
 #include "carf/pairs/database_covisibility.h"
@@ -88,7 +87,7 @@ void Warn(MinePairsStageResult* result, std::string message) {
 }
 
 MinePairsStageResult RunInWorkspace(Workspace& ws, const MinePairsStageOptions& options) {
-  const auto start = std::chrono::steady_clock::now();
+  StageRun run(ws, kPairsStageName);
   MinePairsStageResult result;
   result.pairs_path = ws.Path(layout::kPairsTsv);
   result.unpaired_path = ws.Path(layout::kUnpairedTsv);
@@ -114,7 +113,7 @@ MinePairsStageResult RunInWorkspace(Workspace& ws, const MinePairsStageOptions& 
     inputs["database"] = DisplayPath(ws, src.database);
     inputs["database_fingerprint"] = FingerprintFile(src.database);
   }
-  if (StageUpToDate(ws, kPairsStageName, inputs, flags, result.pairs_path, options.force, options.check)) {
+  if (run.UpToDate(inputs, flags, result.pairs_path, options.force, options.check)) {
     const StageRecord previous = ws.Stage(kPairsStageName);
     result.skipped_up_to_date = true;
     const json& r = previous.results;
@@ -185,40 +184,32 @@ MinePairsStageResult RunInWorkspace(Workspace& ws, const MinePairsStageOptions& 
   }
 
   // Outputs: staged, then swapped in as one folder.
-  Workspace::Staging staging = ws.MakeStaging(kPairsStageName);
-  fs::create_directories(staging.Path(layout::kPairsDir));
+  fs::create_directories(run.Staged(layout::kPairsDir));
   {
-    AtomicOutputFile out(staging.Path(layout::kPairsTsv), /*binary=*/false);
+    AtomicOutputFile out(run.Staged(layout::kPairsTsv), /*binary=*/false);
     WritePairsTsv(graph, mined, out.stream());
     out.Commit();
   }
   {
-    AtomicOutputFile out(staging.Path(layout::kUnpairedTsv), /*binary=*/false);
+    AtomicOutputFile out(run.Staged(layout::kUnpairedTsv), /*binary=*/false);
     WriteUnpairedTsv(graph, mined, out.stream());
     out.Commit();
   }
 
-  result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  StageRecord record;
-  record.status = StageStatus::kDone;
-  record.flags = flags;
-  record.inputs = inputs;
   json unpaired_counts = json::object();
   for (const auto& [reason, names] : unpaired_names) unpaired_counts[UnpairedReasonName(reason)] = names.size();
-  record.results = {{"source", CovisibilitySourceName(result.source)},
-                    {"source_path", DisplayPath(ws, result.source_path)},
-                    {"num_views", result.num_views},
-                    {"num_points", result.num_points},
-                    {"num_covisible_pairs", result.num_covisible_pairs},
-                    {"num_candidate_pairs", result.num_candidate_pairs},
-                    {"num_pairs", result.num_pairs},
-                    {"num_views_without_partner", result.unpaired.size()},
-                    {"views_without_partner", unpaired_counts},
-                    {"pairs", layout::kPairsTsv},
-                    {"unpaired", layout::kUnpairedTsv}};
-  record.seconds = result.seconds;
-  record.finished_at = UtcNowIso8601();
-  ws.CommitStage(staging, {layout::kPairsDir}, kPairsStageName, record);
+  const json results = {{"source", CovisibilitySourceName(result.source)},
+                        {"source_path", DisplayPath(ws, result.source_path)},
+                        {"num_views", result.num_views},
+                        {"num_points", result.num_points},
+                        {"num_covisible_pairs", result.num_covisible_pairs},
+                        {"num_candidate_pairs", result.num_candidate_pairs},
+                        {"num_pairs", result.num_pairs},
+                        {"num_views_without_partner", result.unpaired.size()},
+                        {"views_without_partner", unpaired_counts},
+                        {"pairs", layout::kPairsTsv},
+                        {"unpaired", layout::kUnpairedTsv}};
+  result.seconds = run.Commit({layout::kPairsDir}, flags, inputs, results);
   return result;
 }
 
@@ -227,14 +218,7 @@ MinePairsStageResult RunInWorkspace(Workspace& ws, const MinePairsStageOptions& 
 MinePairsStageResult RunMinePairsStage(const MinePairsStageOptions& options) {
   options.mining.Check();  // bad flags fail before the workspace is touched
   Workspace ws = Workspace::Open(options.workspace, options.check ? Workspace::Mode::kReadOnly : Workspace::Mode::kExisting);
-  try {
-    return RunInWorkspace(ws, options);
-  } catch (const StageCheckOutcome&) {
-    throw;  // --check: a report, not a failure
-  } catch (const std::exception& e) {
-    ws.RecordFailure(kPairsStageName, e.what());
-    throw;
-  }
+  return RecordingFailure(ws, kPairsStageName, [&] { return RunInWorkspace(ws, options); });
 }
 
 std::string FormatMinePairsSummary(const MinePairsStageResult& result, const PairMiningOptions& mining) {

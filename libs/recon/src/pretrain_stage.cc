@@ -1,7 +1,6 @@
 #include "carf/recon/pretrain_stage.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -18,7 +17,7 @@
 #include "carf/core/fingerprint.h"
 #include "carf/core/log.h"
 #include "carf/core/test_split.h"
-#include "carf/core/stage_check.h"
+#include "carf/core/stage.h"
 #include "carf/core/workspace.h"
 #include "carf/core/training_loop.h"
 #include "carf/core/workspace_layout.h"
@@ -88,14 +87,11 @@ json EvaluationJson(const Evaluation& ev) {
   return {{"step", ev.step}, {"mean_psnr", ev.mean_psnr}, {"mean_ssim", ev.mean_ssim}, {"views", views}};
 }
 
-}  // namespace
-
-PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
-  const auto start = std::chrono::steady_clock::now();
-  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+// The stage in its opened workspace: decide, train (resumable), evaluate, commit.
+PretrainStageResult PretrainInWorkspace(Workspace& ws, const PretrainStageOptions& options) {
+  StageRun run(ws, kPretrainStageName);
+  auto elapsed = [&] { return run.Seconds(); };
   const PretrainOptions& po = options.pretrain;
-  po.Check();
-  Workspace ws = Workspace::Open(options.workspace, options.check ? Workspace::Mode::kReadOnly : Workspace::Mode::kExisting);
   const fs::path model_dir = ws.Path(layout::kUndistortedModel);
   if (!colmap::IsModelDirectory(model_dir)) {
     ThrowInput("{}: no undistorted sparse model in {}; run carf_sfm first", ws.root().string(), layout::kUndistortedModel);
@@ -120,8 +116,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
   json flags = po.ToJson();
   const json inputs = {{"model", layout::kUndistortedModel}, {"model_fingerprint", ModelFingerprint(model_dir)},
                        {"train_views", TrainViewsKey(views)}};
-  if (StageUpToDate(ws, kPretrainStageName, inputs, flags, ws.Path(layout::kGaussiansPly),
-                    options.force || options.resume, options.check)) {
+  if (run.UpToDate(inputs, flags, ws.Path(layout::kGaussiansPly), options.force || options.resume, options.check)) {
     result.skipped_up_to_date = true;
     const StageRecord rec = ws.Stage(kPretrainStageName);
     result.final_step = rec.results.value("steps", int64_t{0});
@@ -200,8 +195,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
     } catch (const Error& e) {
       const std::string message =
           fmt::format("{}; the last good checkpoint is kept at {}", e.what(), result.checkpoint_path.string());
-      ws.RecordFailure(kPretrainStageName, message);
-      throw Error(message);
+      throw Error(message);  // recorded as the stage's failure by RecordingFailure
     }
     if (report.step % po.log_every == 0 || report.step == po.train.steps) {
       history.rows += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.4f},{},{:.3f}\n", report.step, report.loss, report.l1,
@@ -227,8 +221,7 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
   }
 
   // Outputs, staged and swapped in as one folder.
-  Workspace::Staging staging = ws.MakeStaging(kPretrainStageName);
-  const fs::path out_dir = staging.Path(layout::kGaussiansDir);
+  const fs::path out_dir = run.Staged(layout::kGaussiansDir);
   fs::create_directories(out_dir / "checkpoint");
   const fs::path render_dir = out_dir / "renders";
   const Evaluation final_eval = Evaluate(views, state, eval_raster, po.save_test_renders ? &render_dir : nullptr);
@@ -251,20 +244,22 @@ PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
   result.test_metrics = final_eval.views;
   result.mean_psnr = final_eval.mean_psnr;
   result.mean_ssim = final_eval.mean_ssim;
-  result.seconds = elapsed();
-  StageRecord record;
-  record.status = StageStatus::kDone;
-  record.flags = flags;
-  record.inputs = inputs;
-  record.seconds = result.seconds;
-  record.results = {{"steps", state.step},
-                    {"num_gaussians", state.gaussians.size()},
-                    {"mean_psnr", final_eval.mean_psnr},
-                    {"mean_ssim", final_eval.mean_ssim},
-                    {"random_init", result.random_init},
-                    {"resumed_from", result.start_step}};
-  ws.CommitStage(staging, {layout::kGaussiansDir}, kPretrainStageName, record);
+  const json results = {{"steps", state.step},
+                        {"num_gaussians", state.gaussians.size()},
+                        {"mean_psnr", final_eval.mean_psnr},
+                        {"mean_ssim", final_eval.mean_ssim},
+                        {"random_init", result.random_init},
+                        {"resumed_from", result.start_step}};
+  result.seconds = run.Commit({layout::kGaussiansDir}, flags, inputs, results);
   return result;
+}
+
+}  // namespace
+
+PretrainStageResult RunPretrainStage(const PretrainStageOptions& options) {
+  options.pretrain.Check();
+  Workspace ws = Workspace::Open(options.workspace, options.check ? Workspace::Mode::kReadOnly : Workspace::Mode::kExisting);
+  return RecordingFailure(ws, kPretrainStageName, [&] { return PretrainInWorkspace(ws, options); });
 }
 
 std::string FormatPretrainSummary(const PretrainStageResult& r) {

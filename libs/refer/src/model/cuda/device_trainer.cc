@@ -6,7 +6,7 @@
 #include "carf/core/cuda_memory.h"
 #include "carf/core/error.h"
 #include "carf/recon/device_adam.h"
-#include "cuda/field_kernels.h"
+#include "model/cuda/field_kernels.h"
 
 namespace carf::refer {
 

@@ -4,8 +4,8 @@
 // Gaussian (normalisation: a sum over its d values), blocks of 256.
 #include <cmath>
 
-#include "cuda/field_kernels.h"
-#include "cuda/rows.cuh"
+#include "model/cuda/field_kernels.h"
+#include "model/cuda/rows.cuh"
 
 namespace carf::refer::cuda {
 

@@ -6,7 +6,7 @@
 
 #include "carf/core/error.h"
 #include "carf/core/log.h"
-#include "carf/core/stage_check.h"
+#include "carf/core/stage.h"
 #include "carf/core/workspace_layout.h"
 #include "carf/refer/field_io.h"
 #include "carf/refer/lift.h"
@@ -37,14 +37,9 @@ std::vector<size_t> SupportedQueries(const TrainingSet& set, const std::vector<Q
   return kept;
 }
 
-}  // namespace
-
-TrainStageResult RunLiftStage(const TrainStageOptions& options) {
-  const auto start = std::chrono::steady_clock::now();
-  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
-  if (options.resume) ThrowInput("--method lift: --resume continues a training; the lift has none");
-  if (options.train.max_side < 0) ThrowInput("--max-side must be >= 0");
-  TrainInputs in = LoadTrainInputs(options, /*need_pairs=*/false);
+// The lift once its inputs are loaded: decide, vote, commit.
+TrainStageResult LiftInWorkspace(TrainInputs& in, const TrainStageOptions& options, StageRun& run) {
+  auto elapsed = [&] { return run.Seconds(); };
   Workspace& ws = in.ws;
   const TrainingData& data = in.data;
 
@@ -60,7 +55,7 @@ TrainStageResult RunLiftStage(const TrainStageOptions& options) {
 
   options.train.lift.Check();
   const json flags = {{"method", "lift"}, {"max_side", options.train.max_side}, {"lift", options.train.lift.ToJson()}};
-  if (StageUpToDate(ws, kTrainStageName, in.inputs, flags, ws.Path(layout::kFieldConfig), options.force, options.check)) {
+  if (run.UpToDate(in.inputs, flags, ws.Path(layout::kFieldConfig), options.force, options.check)) {
     result.skipped_up_to_date = true;
     return result;
   }
@@ -106,23 +101,26 @@ TrainStageResult RunLiftStage(const TrainStageOptions& options) {
                         {"unsupported_queries", result.unsupported_queries},
                         {"options", options.train.lift.ToJson()},
                         {"max_side", options.train.max_side}};
-  Workspace::Staging staging = ws.MakeStaging(kTrainStageName);
-  WriteField(staging.Path(layout::kFieldDir), field);
-
-  result.seconds = elapsed();
-  StageRecord record;
-  record.status = StageStatus::kDone;
-  record.flags = flags;
-  record.inputs = in.inputs;
-  record.seconds = result.seconds;
-  record.results = {{"method", "lift"},
-                    {"queries", kept.size()},
-                    {"lift_seconds", lift_seconds},
-                    {"num_gaussians", result.num_gaussians}};
-  ws.CommitStage(staging, {layout::kFieldDir}, kTrainStageName, record);
+  WriteField(run.Staged(layout::kFieldDir), field);
+  const json results = {{"method", "lift"},
+                        {"queries", kept.size()},
+                        {"lift_seconds", lift_seconds},
+                        {"num_gaussians", result.num_gaussians}};
+  result.seconds = run.Commit({layout::kFieldDir}, flags, in.inputs, results);
   log::Info("lift: {} queries over {} training views in {:.1f} s (after {:.1f} s loading)", kept.size(),
             data.set.views.size(), lift_seconds, load_seconds);
   return result;
+}
+
+}  // namespace
+
+TrainStageResult RunLiftStage(const TrainStageOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  if (options.resume) ThrowInput("--method lift: --resume continues a training; the lift has none");
+  if (options.train.max_side < 0) ThrowInput("--max-side must be >= 0");
+  TrainInputs in = LoadTrainInputs(options, /*need_pairs=*/false);
+  StageRun run(in.ws, kTrainStageName, start);
+  return RecordingFailure(in.ws, kTrainStageName, [&] { return LiftInWorkspace(in, options, run); });
 }
 
 }  // namespace carf::refer

@@ -10,8 +10,8 @@
 // (LayerNorm, pooled rows), blocks of 256; one thread per element otherwise.
 #include <cmath>
 
-#include "cuda/field_kernels.h"
-#include "cuda/rows.cuh"
+#include "model/cuda/field_kernels.h"
+#include "model/cuda/rows.cuh"
 
 namespace carf::refer::cuda {
 

@@ -12,8 +12,8 @@
 #include "carf/core/error.h"
 #include "carf/refer/attention_keys.h"
 #include "carf/splat/device_raster.h"
-#include "cuda/blas.h"
-#include "cuda/field_kernels.h"
+#include "model/cuda/blas.h"
+#include "model/cuda/field_kernels.h"
 
 namespace carf::refer {
 

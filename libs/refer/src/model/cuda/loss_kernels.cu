@@ -11,8 +11,8 @@
 
 #include <cmath>
 
-#include "cuda/field_kernels.h"
-#include "cuda/rows.cuh"
+#include "model/cuda/field_kernels.h"
+#include "model/cuda/rows.cuh"
 
 namespace carf::refer::cuda {
 

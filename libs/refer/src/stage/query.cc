@@ -11,7 +11,7 @@
 #include "carf/core/error.h"
 #include "carf/core/files.h"
 #include "carf/core/fingerprint.h"
-#include "carf/core/stage_check.h"
+#include "carf/core/stage.h"
 #include "carf/core/log.h"
 #include "carf/core/progress.h"
 #include "carf/core/test_split.h"
@@ -66,14 +66,10 @@ json RenderFlags(const QueryOptions& o) {
           {"images", o.write_images}};
 }
 
-}  // namespace
-
-QueryResult RunQuery(const QueryOptions& o) {
-  const auto start = std::chrono::steady_clock::now();
-  if (o.texts.empty() && !o.all_queries) ThrowInput("give at least one --text, or --all-queries");
-  const bool stage = o.all_queries && o.out_dir.empty();
-  if (o.check && !stage) ThrowInput("--check asks about the render stage: give --all-queries without --out");
-  Workspace ws = Workspace::Open(o.workspace, stage && !o.check ? Workspace::Mode::kExisting : Workspace::Mode::kReadOnly);
+// The queries in an opened workspace; `run` set when they are the render
+// stage (--all-queries into the workspace), which decides, stages and commits.
+QueryResult QueryInWorkspace(Workspace& ws, const QueryOptions& o, StageRun* run) {
+  const bool stage = run != nullptr;
   QueryResult result;
   json inputs, flags;
   if (stage) {
@@ -82,7 +78,7 @@ QueryResult RunQuery(const QueryOptions& o) {
     }
     inputs = RenderInputs(ws);
     flags = RenderFlags(o);
-    if (StageUpToDate(ws, "render", inputs, flags, ws.Path(layout::kRendersIndex), o.force, o.check)) {
+    if (run->UpToDate(inputs, flags, ws.Path(layout::kRendersIndex), o.force, o.check)) {
       log::Info("render: up to date (same field and flags); use --force to rerun");
       result.out_dir = ws.Path(layout::kRendersDir);
       result.up_to_date = true;
@@ -95,9 +91,7 @@ QueryResult RunQuery(const QueryOptions& o) {
   std::vector<splat::RasterCamera> cameras;
   for (const QueryView& v : views) cameras.push_back(v.camera);
   // The render stage writes into a staging folder swapped in at the end.
-  std::optional<Workspace::Staging> staging;
-  if (stage) staging.emplace(ws.MakeStaging("render"));
-  const fs::path out = stage ? staging->Path(layout::kRendersDir) : (o.out_dir.empty() ? ws.Path("query") : o.out_dir);
+  const fs::path out = stage ? run->Staged(layout::kRendersDir) : (o.out_dir.empty() ? ws.Path("query") : o.out_dir);
   result.out_dir = stage ? ws.Path(layout::kRendersDir) : out;
   const std::vector<Text> texts = QueryTexts(o, *predictor);
   result.views = views.size();
@@ -143,16 +137,20 @@ QueryResult RunQuery(const QueryOptions& o) {
     fs::create_directories(out);
     WriteFileAtomic(out / "index.csv", csv);
   }
-  if (stage) {
-    StageRecord record;
-    record.status = StageStatus::kDone;
-    record.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    record.flags = flags;
-    record.inputs = inputs;
-    record.results["renders"] = result.rows.size();
-    ws.CommitStage(*staging, {layout::kRendersDir}, "render", record);
-  }
+  if (stage) run->Commit({layout::kRendersDir}, flags, inputs, {{"renders", result.rows.size()}});
   return result;
+}
+
+}  // namespace
+
+QueryResult RunQuery(const QueryOptions& o) {
+  if (o.texts.empty() && !o.all_queries) ThrowInput("give at least one --text, or --all-queries");
+  const bool stage = o.all_queries && o.out_dir.empty();
+  if (o.check && !stage) ThrowInput("--check asks about the render stage: give --all-queries without --out");
+  Workspace ws = Workspace::Open(o.workspace, stage && !o.check ? Workspace::Mode::kExisting : Workspace::Mode::kReadOnly);
+  if (!stage) return QueryInWorkspace(ws, o, nullptr);
+  StageRun run(ws, "render");
+  return RecordingFailure(ws, "render", [&] { return QueryInWorkspace(ws, o, &run); });
 }
 
 }  // namespace carf::refer

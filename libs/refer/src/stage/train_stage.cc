@@ -22,7 +22,7 @@
 #include "carf/core/log.h"
 #include "carf/core/test_split.h"
 #include "carf/core/thread_pool.h"
-#include "carf/core/stage_check.h"
+#include "carf/core/stage.h"
 #include "carf/core/workspace.h"
 #include "carf/core/training_loop.h"
 #include "carf/core/workspace_layout.h"
@@ -286,14 +286,11 @@ nlohmann::json BaseFieldInfo(const TrainInputs& in, const std::vector<size_t>& q
   return info;
 }
 
-TrainStageResult RunTrainStage(const TrainStageOptions& options) {
-  if (options.method == TrainMethod::kLift) return RunLiftStage(options);
-  const auto start = std::chrono::steady_clock::now();
-  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
-  options.train.Check();
-  if (options.checkpoint_every < 0 || options.log_every < 1) ThrowInput("bad --checkpoint-every or --log-every");
-  const bool need_pairs = options.train.views > 1;
-  TrainInputs in = LoadTrainInputs(options, need_pairs);
+namespace {
+
+// The stage once its inputs are loaded: decide, train (resumable), commit.
+TrainStageResult TrainInWorkspace(TrainInputs& in, const TrainStageOptions& options, StageRun& run) {
+  auto elapsed = [&] { return run.Seconds(); };
   Workspace& ws = in.ws;
   const auto& encoder = in.encoder;
   const TestSplit& split = in.split;
@@ -320,8 +317,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   result.checkpoint_path = ws.Path(layout::kFieldCheckpoint);
 
   const json flags = {{"model", config.ToJson()}, {"training", options.train.ToJson()}};
-  if (StageUpToDate(ws, kTrainStageName, inputs, flags, ws.Path(layout::kFieldConfig), options.force || options.resume,
-                    options.check)) {
+  if (run.UpToDate(inputs, flags, ws.Path(layout::kFieldConfig), options.force || options.resume, options.check)) {
     result.skipped_up_to_date = true;
     const StageRecord rec = ws.Stage(kTrainStageName);
     result.final_step = rec.results.value("steps", int64_t{0});
@@ -403,8 +399,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
       save_checkpoint();  // the state is the last good one: a failed step leaves it unchanged
       const std::string message =
           fmt::format("{}; the last good state (step {}) is kept at {}", e.what(), state.step, result.checkpoint_path.string());
-      ws.RecordFailure(kTrainStageName, message);
-      throw Error(message);
+      throw Error(message);  // recorded as the stage's failure by RecordingFailure
     }
     result.profile.Add(report.losses.profile);
     ++steps_since_row;
@@ -438,8 +433,7 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   if (result.interrupted) return result;
 
   // Outputs, staged and swapped in as one folder.
-  Workspace::Staging staging = ws.MakeStaging(kTrainStageName);
-  const fs::path out = staging.Path(layout::kFieldDir);
+  const fs::path out = run.Staged(layout::kFieldDir);
   FieldFiles field;
   field.config = config;
   field.num_gaussians = data.gaussians.size();
@@ -460,27 +454,34 @@ TrainStageResult RunTrainStage(const TrainStageOptions& options) {
   WriteFileAtomic(out / "checkpoint" / "log.csv", std::string(kLogHeader) + history.rows);
   WriteFileAtomic(out / "log.csv", std::string(kLogHeader) + history.rows);
 
-  StageRecord record;
-  record.status = StageStatus::kDone;
-  record.flags = flags;
-  record.inputs = inputs;
-  record.seconds = result.seconds;
-  record.results = {{"steps", state.step},
-                    {"final_loss", result.final_loss},
-                    {"steps_per_second", result.steps_per_second},
-                    {"num_gaussians", result.num_gaussians},
-                    {"cached_views", result.cached_views},
-                    {"rasterised_views", result.rasterised_views},
-                    {"resumed_from", result.start_step},
-                    {"clipped_steps", result.clipped_steps}};
+  json results = {{"steps", state.step},
+                  {"final_loss", result.final_loss},
+                  {"steps_per_second", result.steps_per_second},
+                  {"num_gaussians", result.num_gaussians},
+                  {"cached_views", result.cached_views},
+                  {"rasterised_views", result.rasterised_views},
+                  {"resumed_from", result.start_step},
+                  {"clipped_steps", result.clipped_steps}};
   const StepProfile& p = result.profile;
-  record.results["seconds_per_module"] = {
+  results["seconds_per_module"] = {
       {"gaussians_forward", p.gaussians_forward}, {"gaussians_backward", p.gaussians_backward},
       {"interaction_forward", p.interaction_forward}, {"interaction_backward", p.interaction_backward},
       {"render", p.render}, {"contrastive", p.contrastive}, {"text", p.text}, {"camera", p.camera},
       {"optimiser", p.optimiser}};
-  ws.CommitStage(staging, {layout::kFieldDir}, kTrainStageName, record);
+  result.seconds = run.Commit({layout::kFieldDir}, flags, inputs, results);
   return result;
+}
+
+}  // namespace
+
+TrainStageResult RunTrainStage(const TrainStageOptions& options) {
+  if (options.method == TrainMethod::kLift) return RunLiftStage(options);
+  const auto start = std::chrono::steady_clock::now();
+  options.train.Check();
+  if (options.checkpoint_every < 0 || options.log_every < 1) ThrowInput("bad --checkpoint-every or --log-every");
+  TrainInputs in = LoadTrainInputs(options, /*need_pairs=*/options.train.views > 1);
+  StageRun run(in.ws, kTrainStageName, start);
+  return RecordingFailure(in.ws, kTrainStageName, [&] { return TrainInWorkspace(in, options, run); });
 }
 
 std::string FormatTrainSummary(const TrainStageResult& r) {

@@ -1,4 +1,4 @@
-#include "cuda/blas.h"
+#include "model/cuda/blas.h"
 
 #include <limits>
 #include <vector>
