@@ -5,12 +5,14 @@
 
 #include <cmath>
 #include <random>
+#include <set>
 
 #include <Eigen/Geometry>
 
 #include "carf/core/error.h"
 #include "carf/refer/lift.h"
 #include "carf/refer/lift_guard.h"
+#include "carf/refer/trainer.h"
 #include "carf/splat/weight_cache.h"
 #include "recon/synthetic_scene.h"
 
@@ -153,6 +155,44 @@ TEST(LiftTest, MaskAgreementIsHighForConsistentMasksAndLowForAWrongOne) {
   for (float a : s.set.queries[0].agreement) EXPECT_GT(a, 0.9f);
   const std::vector<uint8_t> empty(tq.masks[0].size(), 0);
   EXPECT_EQ(LiftMaskAgreement(votes[0], 0, empty, renderer), 0.0);
+}
+
+// --view-agreement: a drawn view's render term weighs its mask's agreement
+// with the votes, so a view where the segmenter failed (here: an empty mask
+// on view 0) counts for nothing; without the flag every view weighs 1.
+TEST(LiftTest, ViewAgreementWeighsEachDrawnViewByItsMasksAgreement) {
+  LiftScene s = MakeLiftScene();
+  TrainQuery tq = HalfQuery(s);
+  std::fill(tq.masks[0].begin(), tq.masks[0].end(), uint8_t{0});
+  s.set.queries = {tq};
+  ViewRenderer renderer(s.gaussians, s.cameras);
+  const std::vector<QueryVotes> votes = ComputeLiftVotes(s.set, renderer);
+  s.set.votes = MakeVoteTargets(votes, /*balanced=*/false);
+  MeasureMaskAgreement(votes, renderer, &s.set);
+  const std::vector<float>& agreement = s.set.queries[0].agreement;
+  ASSERT_EQ(agreement.size(), 4u);
+  EXPECT_EQ(agreement[0], 0.0f);
+  for (int v = 1; v < 4; ++v) EXPECT_GT(agreement[static_cast<size_t>(v)], 0.5f);
+  for (bool on : {false, true}) {
+    TrainOptions o;
+    o.views = 1;
+    o.queries_per_step = 1;
+    o.view_agreement = on;
+    StepSampler sampler(o, s.set);
+    recon::Rng rng(3);
+    std::set<int> drawn;
+    for (int step = 0; step < 40; ++step) {
+      StepProblem<float> pb;
+      const StepReport r = sampler.Sample(step, rng, &pb);
+      ASSERT_EQ(pb.terms.size(), 1u);
+      ASSERT_EQ(pb.terms[0].views.size(), 1u);
+      const int v = pb.terms[0].views[0].view;
+      drawn.insert(v);
+      EXPECT_DOUBLE_EQ(pb.terms[0].views[0].weight, on ? agreement[static_cast<size_t>(v)] : 1.0) << "view " << v;
+      EXPECT_EQ(r.views[0][0], v);
+    }
+    EXPECT_EQ(drawn.size(), 4u);  // every view drawn: the weight is what changes, not the draw
+  }
 }
 
 // The batched agreements (every query of a view rendered together, both
