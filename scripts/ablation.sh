@@ -12,7 +12,8 @@
 # Variants: carf_train flags on top of --preset quick (and --steps $STEPS when given).
 #   vote        --method lift --lift-revote 0 --lift-pool query   FlashSplat's single vote (no training, no seed)
 #   lift        --method lift                      the default lift (no training, no seed)
-#   The paper's losses ($PAPER below: zero features, lambda_con 1, no average, raw words, no guard):
+#   The paper's losses ($PAPER below: zero features, lambda_con 1, no average, raw words, no guard,
+#   every view weighing the same):
 #   refersplat  $PAPER --no-cam --views 1 --selection lerf    the ReferSplat setting (the paper's baseline row)
 #   gcla        $PAPER --no-cam --views 2 --selection lerf    + GCLA
 #   cam         $PAPER --views 1 --selection lerf             + CAM
@@ -20,7 +21,8 @@
 #   The quick preset and each of its levers taken away:
 #   default     (nothing)
 #   no_vote_init --init-features zero;  no_pool_votes --pool-votes false;  full_con --lambda-con 1;
-#   no_ema --ema 0;  raw_words --text-standardise false;  no_guard --lift-guard false
+#   no_ema --ema 0;  raw_words --text-standardise false;  no_guard --lift-guard false;
+#   no_view_agreement --view-agreement false
 #   post, lang  --cam-fusion post|lang             the other fusions
 #   views1, views3, views4   --views N             1-4 GCLA views
 #   lerf        --selection lerf                   the LERF selection
@@ -34,7 +36,7 @@ build="${1:-$root/build}"
 bin="$build/bin"
 scenes="${SCENES:-11 12 13}"
 seeds="${SEEDS:-0 1 2}"
-variants="${VARIANTS:-vote lift refersplat carf default no_vote_init no_pool_votes full_con no_ema raw_words no_guard}"
+variants="${VARIANTS:-vote lift refersplat carf default no_vote_init no_pool_votes full_con no_ema raw_words no_guard no_view_agreement}"
 steps="${STEPS:-}"
 work="${WORK:-/tmp/carf_ablation}"
 out_md="${OUT:-$root/docs/bench/ablation.md}"
@@ -51,7 +53,7 @@ results="$work/results.jsonl"
 elapsed_before=0
 [[ "${APPEND:-0}" == 1 && -f "$work/elapsed" ]] && elapsed_before="$(cat "$work/elapsed")"
 
-PAPER="--init-features zero --pool-votes false --lambda-con 1 --ema 0 --text-standardise false --lift-guard false"
+PAPER="--init-features zero --pool-votes false --lambda-con 1 --ema 0 --text-standardise false --lift-guard false --view-agreement false"
 flags_of() {
   case "$1" in
     vote) echo "--method lift --lift-revote 0 --lift-pool query" ;;
@@ -67,6 +69,7 @@ flags_of() {
     no_ema) echo "--ema 0" ;;
     raw_words) echo "--text-standardise false" ;;
     no_guard) echo "--lift-guard false" ;;
+    no_view_agreement) echo "--view-agreement false" ;;
     post) echo "--cam-fusion post" ;;
     lang) echo "--cam-fusion lang" ;;
     views1) echo "--views 1" ;;

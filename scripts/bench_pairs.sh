@@ -7,8 +7,8 @@
 #   RUNS=3 IMAGES=10000 POINTS=2000000 THREADS="1 2" INPUTS="tracks model file" NOTE="..." \
 #     scripts/bench_pairs.sh
 #
-# Each run is its own process so that its peak RSS is its own. Target
-# (issue 7): under 5 s and under 2 GB with 2 threads.
+# Each run is its own process so that its peak RSS is its own. Target:
+# under 5 s and under 2 GB with 2 threads.
 set -euo pipefail
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"

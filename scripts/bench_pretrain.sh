@@ -22,7 +22,7 @@
 #   ABLATION=1 SFM_RUNS=3 JOBS=3 VARIANTS="quick=;noreset=--opacity-reset-interval 3000" \
 #     scripts/bench_pretrain.sh build-recon
 #
-# Targets (issue 8, 2 cores): fern --quick held-out PSNR >= 25 dB in under
+# Targets (2 cores): fern --quick held-out PSNR >= 25 dB in under
 # 5 minutes; tabletop --quick under 5 minutes. Both need carf_sfm (COLMAP)
 # first; the script runs it once per work folder (reuse WORK to skip it). Times on shared machines
 # are noisy.

@@ -11,7 +11,7 @@
 # A trained model instead (a fixed scene, e.g. the fern Gaussians of scripts/bench_pretrain.sh):
 #   build/bin/carf_bench_raster --ply WS/gaussians/point_cloud.ply --workspace WS [--runs 5] [--json F]
 #
-# Targets (issue 4, 2 cores): 100k Gaussians at 512x512 RGB forward+backward
+# Targets (2 cores): 100k Gaussians at 512x512 RGB forward+backward
 # under 150 ms; C = 1 at most 70% of the RGB time. Times on shared machines
 # are noisy: compare rows of one run, not across runs.
 set -euo pipefail

@@ -9,7 +9,7 @@
 #   scripts/bench_raster_cuda.sh [BUILD_DIR]     (default: build)
 #   RUNS=10 QUICK=1 scripts/bench_raster_cuda.sh
 #
-# Targets (issue 21, H100): 1M Gaussians at 1920x1080 RGB forward+backward
+# Targets (H100): 1M Gaussians at 1920x1080 RGB forward+backward
 # <= 10 ms; C = 1 with channel-only gradients <= 50 % of that.
 set -euo pipefail
 

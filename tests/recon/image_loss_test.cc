@@ -189,7 +189,7 @@ TEST(PretrainOptionsTest, CheckRejectsBadValues) {
   PretrainOptions o;
   EXPECT_NO_THROW(o.Check());
   EXPECT_NO_THROW(PretrainOptions::Quick().Check());
-  // The quick preset (issue 24): no opacity reset within its 2000 steps, the
+  // The quick preset: no opacity reset within its 2000 steps, the
   // position rate on the reference's 30k-step decay.
   const PretrainOptions quick = PretrainOptions::Quick();
   EXPECT_GT(2 * quick.train.opacity_reset_interval, quick.train.steps);

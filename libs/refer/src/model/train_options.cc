@@ -19,6 +19,7 @@ TrainOptions TrainOptions::Quick() {
   o.lambda_con = 0.1;
   o.ema_decay = 0.95;
   o.lift_guard = true;
+  o.view_agreement = true;  // the field is hurt by the masks' errors far more than the lift (the ceiling runs)
   return o;
 }
 

@@ -1,0 +1,74 @@
+#!/usr/bin/env bash
+# What the labels allow: the lift and the quick field on each carf_synth scene's pseudo masks, and the
+# same on the ground-truth masks of the same training views (scripts/oracle_masks.py), on the same
+# Gaussians. Prints a table of test-view mIoU and writes docs/bench/ceiling.json (docs/refer.md, "The
+# field on the true masks").
+#   scripts/bench_ceiling.sh [BUILD_DIR]            SCENES="11 12 13" WORK=/tmp/carf_ceiling OUT=...
+# The scenes are scripts/ablation.sh's (same sizes and pretraining; WORK may be shared with it).
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+bin="${1:-$root/build}/bin"
+scenes="${SCENES:-11 12 13}"
+work="${WORK:-/tmp/carf_ceiling}"
+out="${OUT:-$root/docs/bench/ceiling.json}"
+for exe in carf_synth carf_sfm carf_mine_pairs carf_import_masks carf_pretrain carf_train carf_eval; do
+  [[ -x "$bin/$exe" ]] || { echo "bench_ceiling.sh: $bin/$exe not found; build first" >&2; exit 2; }
+done
+mkdir -p "$work"
+rows="$work/ceiling.jsonl"
+: > "$rows"
+run() {  # masks scene ws gt variant flags...
+  local masks="$1" scene="$2" ws="$3" gt="$4" variant="$5"; shift 5
+  "$bin/carf_train" --workspace "$ws" --force -q "$@" > "$work/train_${masks}_${scene}_${variant}.log"
+  local ev="$work/eval_${masks}_${scene}_${variant}"
+  "$bin/carf_eval" --workspace "$ws" --ground-truth "$gt" --out "$ev" --max-pairs 8 -q > /dev/null
+  python3 - "$ev/summary.json" "$masks" "$scene" "$variant" >> "$rows" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+print(json.dumps({"masks": sys.argv[2], "scene": sys.argv[3], "variant": sys.argv[4],
+                  "miou": s["field"]["miou_queries"], "pseudo_miou": s["pseudo_masks"]["miou_queries"]}))
+PY
+}
+for scene in $scenes; do
+  data="$work/scene_$scene" ws="$work/ws_$scene" wsg="$work/ws_true_$scene"
+  if [[ ! -f "$ws/gaussians/point_cloud.ply" ]]; then
+    rm -rf "$data" "$ws" "$wsg"
+    "$bin/carf_synth" --seed "$scene" --out "$data" --views 24 --width 240 --height 180 --objects 5 -q
+    "$bin/carf_sfm" --images "$data/images" --workspace "$ws" --single-camera -q
+    "$bin/carf_mine_pairs" --workspace "$ws" -q
+    "$bin/carf_import_masks" --workspace "$ws" --queries "$data/queries.txt" --masks "$data/masks" -q
+    "$bin/carf_pretrain" --workspace "$ws" --test-views "$data/ground_truth/test_views.txt" --quick \
+      --max-gaussians 30000 -q
+  fi
+  if [[ ! -d "$wsg" ]]; then  # the same Gaussians, the true masks in place of the pseudo masks
+    cp -r "$ws" "$wsg"
+    rm -rf "$wsg/field" "$wsg/eval" "$work/true_masks_$scene"
+    python3 "$root/scripts/oracle_masks.py" "$data" "$work/true_masks_$scene" > /dev/null
+    "$bin/carf_import_masks" --workspace "$wsg" --queries "$data/queries.txt" --masks "$work/true_masks_$scene" \
+      --force -q > /dev/null
+  fi
+  gt="$data/ground_truth"
+  for pair in "pseudo $ws" "true $wsg"; do
+    read -r masks w <<< "$pair"
+    run "$masks" "$scene" "$w" "$gt" lift --method lift
+    run "$masks" "$scene" "$w" "$gt" quick --preset quick
+    run "$masks" "$scene" "$w" "$gt" quick_no_view_agreement --preset quick --view-agreement false
+  done
+done
+python3 - "$rows" "$out" "$(nproc)" <<'PY'
+import json, statistics, sys
+rows = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
+scenes = sorted({r["scene"] for r in rows}, key=int)
+get = lambda m, v, s: next(r["miou"] for r in rows if r["masks"] == m and r["variant"] == v and r["scene"] == s)
+print(f"{'masks':8} {'variant':26} " + " ".join(f"{'scene ' + s:>9}" for s in scenes) + f" {'mean':>7}")
+table = {}
+for m in ("pseudo", "true"):
+    for v in ("lift", "quick", "quick_no_view_agreement"):
+        vals = [get(m, v, s) for s in scenes]
+        table[f"{m}/{v}"] = {"per_scene": dict(zip(scenes, vals)), "mean": statistics.mean(vals)}
+        print(f"{m:8} {v:26} " + " ".join(f"{x:9.3f}" for x in vals) + f" {statistics.mean(vals):7.3f}")
+pseudo = {s: next(r["pseudo_miou"] for r in rows if r["masks"] == "pseudo" and r["scene"] == s) for s in scenes}
+json.dump({"scenes": scenes, "machine_cores": int(sys.argv[3]), "pseudo_masks_miou": pseudo, "miou": table},
+          open(sys.argv[2], "w"), indent=1)
+print("wrote", sys.argv[2])
+PY
