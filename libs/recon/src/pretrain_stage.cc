@@ -87,24 +87,112 @@ json EvaluationJson(const Evaluation& ev) {
   return {{"step", ev.step}, {"mean_psnr", ev.mean_psnr}, {"mean_ssim", ev.mean_ssim}, {"views", views}};
 }
 
-// The stage in its opened workspace: decide, train (resumable), evaluate, commit.
-PretrainStageResult PretrainInWorkspace(Workspace& ws, const PretrainStageOptions& options) {
-  StageRun run(ws, kPretrainStageName);
-  auto elapsed = [&] { return run.Seconds(); };
+// The undistorted views, the workspace's test split held out (made, or
+// checked against --test-views, by ResolveTestSplit).
+ViewSet LoadViews(Workspace& ws, const PretrainStageOptions& options) {
   const PretrainOptions& po = options.pretrain;
   const fs::path model_dir = ws.Path(layout::kUndistortedModel);
   if (!colmap::IsModelDirectory(model_dir)) {
     ThrowInput("{}: no undistorted sparse model in {}; run carf_sfm first", ws.root().string(), layout::kUndistortedModel);
   }
   ViewLoadOptions view_options = po.views;
-  {
-    std::vector<std::string> names;
-    for (const auto& [id, image] : colmap::ReadReconstruction(model_dir).images) names.push_back(image.name);
-    const TestSplit split = ResolveTestSplit(ws, names, options.test_views_file, options.force, po.views.test_every);
-    view_options.use_test_views = true;
-    view_options.test_views = split.test_views;
+  std::vector<std::string> names;
+  for (const auto& [id, image] : colmap::ReadReconstruction(model_dir).images) names.push_back(image.name);
+  const TestSplit split = ResolveTestSplit(ws, names, options.test_views_file, options.force, po.views.test_every);
+  view_options.use_test_views = true;
+  view_options.test_views = split.test_views;
+  return ViewSet::Load(ws.Path(layout::kUndistortedImages), model_dir, view_options);
+}
+
+// Where pretraining starts: Gaussians from the sparse model (or a random
+// cloud), or the checkpoint of the same options and views (--resume).
+struct PretrainStart {
+  TrainerState state;
+  TrainingLog history;      // log.csv's rows; with --resume, those of the runs before
+  json checkpoint_options;  // what the checkpoint records and a resume must match
+};
+
+PretrainStart StartOrResume(const PretrainStageOptions& options, const json& flags, const json& inputs,
+                            const ViewSet& views, const std::vector<size_t>& train, double extent,
+                            const Workspace& ws, PretrainStageResult* result) {
+  const PretrainOptions& po = options.pretrain;
+  PretrainStart start;
+  // The step count may grow on a resume; everything else must match.
+  start.checkpoint_options = flags;
+  start.checkpoint_options.erase("steps");
+  start.checkpoint_options["train_views"] = inputs["train_views"];
+  if (options.resume) {
+    if (!fs::is_regular_file(result->checkpoint_path)) {
+      ThrowInput("--resume: no checkpoint at {}", result->checkpoint_path.string());
+    }
+    Checkpoint ckpt = ReadCheckpoint(result->checkpoint_path);
+    if (ckpt.options != start.checkpoint_options) {
+      ThrowInput("--resume: {} was written with other options or views; rerun without --resume or with the same flags",
+                 result->checkpoint_path.string());
+    }
+    start.state = std::move(ckpt.state);
+    start.history = ResumeTrainingLog(ws.Path(layout::kPretrainCheckpointLog), kLogHeader);
+    log::Info("resuming from step {} ({} Gaussians)", start.state.step, start.state.gaussians.size());
+    return start;
   }
-  const ViewSet views = ViewSet::Load(ws.Path(layout::kUndistortedImages), model_dir, view_options);
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+  for (size_t i : train) center += views.views()[i].center;
+  center /= static_cast<double>(train.size());
+  Rng init_rng(po.train.seed ^ 0x9e3779b97f4a7c15ULL);
+  bool random = false;
+  splat::GaussianSet initial = InitialGaussians(views.model(), center, extent, po.train.init, &init_rng, &random);
+  result->random_init = random;
+  if (random) {
+    log::Warn("the sparse model has {} points (< {}); starting from a random cloud of {}",
+              views.model().points3D.size(), po.train.init.min_points, initial.size());
+  }
+  start.state.Initialise(std::move(initial), po.train.seed);
+  return start;
+}
+
+// The Gaussians, their checkpoint and log and the held-out metrics into the
+// staged gaussians/ (the final evaluation runs here); the record's results.
+json WriteOutputs(const fs::path& out_dir, const PretrainOptions& po, const ViewSet& views, const PretrainStart& start,
+                  const splat::RasterOptions& eval_raster, std::vector<Evaluation> evaluations, size_t num_train_views,
+                  PretrainStageResult* result) {
+  const TrainerState& state = start.state;
+  fs::create_directories(out_dir / "checkpoint");
+  const fs::path render_dir = out_dir / "renders";
+  const Evaluation final_eval = Evaluate(views, state, eval_raster, po.save_test_renders ? &render_dir : nullptr);
+  evaluations.push_back(final_eval);
+  splat::WriteGaussiansPly(state.gaussians, out_dir / "point_cloud.ply");
+  WriteCheckpoint(state, start.checkpoint_options, out_dir / "checkpoint" / "state.bin");
+  WriteFileAtomic(out_dir / "checkpoint" / "log.csv", std::string(kLogHeader) + start.history.rows);
+  WriteFileAtomic(out_dir / "log.csv", std::string(kLogHeader) + start.history.rows);
+  json evals = json::array();
+  for (const Evaluation& ev : evaluations) evals.push_back(EvaluationJson(ev));
+  const json metrics = {{"step", state.step},
+                        {"num_gaussians", state.gaussians.size()},
+                        {"num_train_views", num_train_views},
+                        {"num_test_views", result->num_test_views},
+                        {"lpips", nullptr},
+                        {"final", EvaluationJson(final_eval)},
+                        {"evaluations", evals}};
+  WriteFileAtomic(out_dir / "metrics.json", metrics.dump(2) + "\n");
+
+  result->test_metrics = final_eval.views;
+  result->mean_psnr = final_eval.mean_psnr;
+  result->mean_ssim = final_eval.mean_ssim;
+  return {{"steps", state.step},
+          {"num_gaussians", state.gaussians.size()},
+          {"mean_psnr", final_eval.mean_psnr},
+          {"mean_ssim", final_eval.mean_ssim},
+          {"random_init", result->random_init},
+          {"resumed_from", result->start_step}};
+}
+
+// The stage in its opened workspace: decide, train (resumable), evaluate, commit.
+PretrainStageResult PretrainInWorkspace(Workspace& ws, const PretrainStageOptions& options) {
+  StageRun run(ws, kPretrainStageName);
+  auto elapsed = [&] { return run.Seconds(); };
+  const PretrainOptions& po = options.pretrain;
+  const fs::path model_dir = ws.Path(layout::kUndistortedModel);
+  const ViewSet views = LoadViews(ws, options);
   const std::vector<size_t> train = views.TrainIndices();
   if (train.empty()) ThrowInput("no training view: all {} images are held out (--test-every)", views.views().size());
 
@@ -126,40 +214,11 @@ PretrainStageResult PretrainInWorkspace(Workspace& ws, const PretrainStageOption
     return result;
   }
 
-  // The checkpoint records the options and views it was trained with; a
-  // resume must match them (the step count may grow).
-  json ckpt_options = flags;
-  ckpt_options.erase("steps");
-  ckpt_options["train_views"] = inputs["train_views"];
-  TrainerState state;
-  TrainingLog history;  // log.csv's rows; with --resume, those of the runs before
   const double extent = views.SceneExtent();
-  if (options.resume) {
-    if (!fs::is_regular_file(result.checkpoint_path)) {
-      ThrowInput("--resume: no checkpoint at {}", result.checkpoint_path.string());
-    }
-    Checkpoint ckpt = ReadCheckpoint(result.checkpoint_path);
-    if (ckpt.options != ckpt_options) {
-      ThrowInput("--resume: {} was written with other options or views; rerun without --resume or with the same flags",
-                 result.checkpoint_path.string());
-    }
-    state = std::move(ckpt.state);
-    history = ResumeTrainingLog(ws.Path(layout::kPretrainCheckpointLog), kLogHeader);
-    log::Info("resuming from step {} ({} Gaussians)", state.step, state.gaussians.size());
-  } else {
-    Eigen::Vector3d center = Eigen::Vector3d::Zero();
-    for (size_t i : train) center += views.views()[i].center;
-    center /= static_cast<double>(train.size());
-    Rng init_rng(po.train.seed ^ 0x9e3779b97f4a7c15ULL);
-    bool random = false;
-    splat::GaussianSet initial = InitialGaussians(views.model(), center, extent, po.train.init, &init_rng, &random);
-    result.random_init = random;
-    if (random) {
-      log::Warn("the sparse model has {} points (< {}); starting from a random cloud of {}",
-                views.model().points3D.size(), po.train.init.min_points, initial.size());
-    }
-    state.Initialise(std::move(initial), po.train.seed);
-  }
+  PretrainStart start = StartOrResume(options, flags, inputs, views, train, extent, ws, &result);
+  TrainerState& state = start.state;
+  const json& ckpt_options = start.checkpoint_options;
+  TrainingLog& history = start.history;
   result.start_step = state.step;
 
   TrainScratch scratch;
@@ -220,36 +279,8 @@ PretrainStageResult PretrainInWorkspace(Workspace& ws, const PretrainStageOption
     return result;
   }
 
-  // Outputs, staged and swapped in as one folder.
-  const fs::path out_dir = run.Staged(layout::kGaussiansDir);
-  fs::create_directories(out_dir / "checkpoint");
-  const fs::path render_dir = out_dir / "renders";
-  const Evaluation final_eval = Evaluate(views, state, eval_raster, po.save_test_renders ? &render_dir : nullptr);
-  evaluations.push_back(final_eval);
-  splat::WriteGaussiansPly(state.gaussians, out_dir / "point_cloud.ply");
-  WriteCheckpoint(state, ckpt_options, out_dir / "checkpoint" / "state.bin");
-  WriteFileAtomic(out_dir / "checkpoint" / "log.csv", std::string(kLogHeader) + history.rows);
-  WriteFileAtomic(out_dir / "log.csv", std::string(kLogHeader) + history.rows);
-  json evals = json::array();
-  for (const Evaluation& ev : evaluations) evals.push_back(EvaluationJson(ev));
-  const json metrics = {{"step", state.step},
-                        {"num_gaussians", state.gaussians.size()},
-                        {"num_train_views", train.size()},
-                        {"num_test_views", result.num_test_views},
-                        {"lpips", nullptr},
-                        {"final", EvaluationJson(final_eval)},
-                        {"evaluations", evals}};
-  WriteFileAtomic(out_dir / "metrics.json", metrics.dump(2) + "\n");
-
-  result.test_metrics = final_eval.views;
-  result.mean_psnr = final_eval.mean_psnr;
-  result.mean_ssim = final_eval.mean_ssim;
-  const json results = {{"steps", state.step},
-                        {"num_gaussians", state.gaussians.size()},
-                        {"mean_psnr", final_eval.mean_psnr},
-                        {"mean_ssim", final_eval.mean_ssim},
-                        {"random_init", result.random_init},
-                        {"resumed_from", result.start_step}};
+  const json results = WriteOutputs(run.Staged(layout::kGaussiansDir), po, views, start, eval_raster,
+                                    std::move(evaluations), train.size(), &result);
   result.seconds = run.Commit({layout::kGaussiansDir}, flags, inputs, results);
   return result;
 }

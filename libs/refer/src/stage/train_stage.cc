@@ -288,152 +288,136 @@ nlohmann::json BaseFieldInfo(const TrainInputs& in, const std::vector<size_t>& q
 
 namespace {
 
-// The stage once its inputs are loaded: decide, train (resumable), commit.
-TrainStageResult TrainInWorkspace(TrainInputs& in, const TrainStageOptions& options, StageRun& run) {
-  auto elapsed = [&] { return run.Seconds(); };
-  Workspace& ws = in.ws;
-  const auto& encoder = in.encoder;
-  const TestSplit& split = in.split;
-  TrainingData& data = in.data;
-  const json& inputs = in.inputs;
-
-  FieldConfig config = options.model;
-  config.text_hidden = encoder->hidden_size();
-  const FieldLayout layout = FieldLayout::Build(config, data.gaussians.size());
-  const TextStats text_stats = config.text_standardise ? TextStatsOf(data.set) : TextStats{};
-  StandardiseWords(text_stats, &data.set);
-
+// What the inputs alone say about the run (the summary's counts).
+TrainStageResult ResultOfInputs(const TrainInputs& in) {
+  const TrainingData& data = in.data;
   TrainStageResult result;
   result.num_gaussians = data.gaussians.size();
   result.num_train_views = data.set.views.size();
-  result.num_test_views = split.test_views.size();
+  result.num_test_views = in.split.test_views.size();
   result.num_queries = data.set.queries.size();
   result.num_trained_queries = data.set.queries.size() - data.skipped_queries.size();
   result.num_masks = data.num_masks;
   result.num_pairs = data.num_pairs;
   result.skipped_queries = data.skipped_queries;
   result.unpaired_queries = data.unpaired_queries;
-  result.field_dir = ws.Path(layout::kFieldDir);
-  result.checkpoint_path = ws.Path(layout::kFieldCheckpoint);
+  result.field_dir = in.ws.Path(layout::kFieldDir);
+  result.checkpoint_path = in.ws.Path(layout::kFieldCheckpoint);
+  return result;
+}
 
-  const json flags = {{"model", config.ToJson()}, {"training", options.train.ToJson()}};
-  if (run.UpToDate(inputs, flags, ws.Path(layout::kFieldConfig), options.force || options.resume, options.check)) {
-    result.skipped_up_to_date = true;
-    const StageRecord rec = ws.Stage(kTrainStageName);
-    result.final_step = rec.results.value("steps", int64_t{0});
-    result.final_loss = rec.results.value("final_loss", 0.0);
-    return result;
-  }
+// Where training starts: a fresh state, or the checkpoint of the same flags
+// and inputs (--resume), with the log rows of the runs before.
+struct TrainStart {
+  TrainerState state;
+  TrainingLog history;
+  json checkpoint_record;  // what the checkpoints of this run record: flags, inputs, arithmetic
+  bool on_device = false;
+};
 
-  // The state: fresh, or the checkpoint of the same flags and inputs.
+TrainStart StartOrResume(const FieldLayout& layout, const json& flags, const json& inputs,
+                         const TrainStageOptions& options, const Workspace& ws) {
+  TrainStart start;
   // A resume must match everything but the step count, which may grow. The
   // arithmetic (the CPU's block count, or the GPU) is recorded, not matched:
   // a run resumed with another continues as that one rounds.
   json resumable = flags;
   resumable["training"].erase("steps");
-  bool on_device = options.device == splat::RasterDevice::kCuda;
-  if (on_device && (options.train.uses_votes() || options.train.ema_decay > 0)) {
+  start.on_device = options.device == splat::RasterDevice::kCuda;
+  if (start.on_device && (options.train.uses_votes() || options.train.ema_decay > 0)) {
     log::Warn("the vote terms and the weights' average run on the CPU only for now; training on the CPU");
-    on_device = false;
+    start.on_device = false;
   }
   const json match = {{"flags", resumable}, {"inputs", inputs}};
   auto cpu_arithmetic = [](const json& threads) { return json(fmt::format("cpu, {} threads", threads.dump())); };
-  json checkpoint_record = match;
-  checkpoint_record["arithmetic"] = on_device ? json("cuda") : cpu_arithmetic(ThreadPool::Global().num_threads());
-  TrainerState state;
-  TrainingLog history;  // log.csv's rows; with --resume, those of the runs before
-  if (options.resume) {
-    json stored;
-    state = ReadTrainerCheckpoint(result.checkpoint_path, match, layout.params.total(), &stored);
-    // Checkpoints before the arithmetic record noted the CPU's thread count.
-    const json before = stored.contains("arithmetic") ? stored["arithmetic"]
-                        : stored.contains("threads") ? cpu_arithmetic(stored["threads"])
-                                                     : json("unknown");
-    if (before != checkpoint_record["arithmetic"]) {
-      log::Info("resuming a checkpoint written with {} arithmetic on {}: the run continues with this one's rounding",
-                before.is_string() ? before.get<std::string>() : before.dump(),
-                checkpoint_record["arithmetic"].get<std::string>());
-    }
-    history = ResumeTrainingLog(ws.Path(layout::kFieldCheckpointLog), kLogHeader);
-    log::Info("resuming from step {}", state.step);
-  } else {
-    state = InitialTrainerState(layout, options.train.seed);
+  start.checkpoint_record = match;
+  start.checkpoint_record["arithmetic"] =
+      start.on_device ? json("cuda") : cpu_arithmetic(ThreadPool::Global().num_threads());
+  if (!options.resume) {
+    start.state = InitialTrainerState(layout, options.train.seed);
+    return start;
   }
-  result.start_step = state.step;
+  json stored;
+  start.state = ReadTrainerCheckpoint(ws.Path(layout::kFieldCheckpoint), match, layout.params.total(), &stored);
+  // Checkpoints before the arithmetic record noted the CPU's thread count.
+  const json before = stored.contains("arithmetic") ? stored["arithmetic"]
+                      : stored.contains("threads") ? cpu_arithmetic(stored["threads"])
+                                                   : json("unknown");
+  if (before != start.checkpoint_record["arithmetic"]) {
+    log::Info("resuming a checkpoint written with {} arithmetic on {}: the run continues with this one's rounding",
+              before.is_string() ? before.get<std::string>() : before.dump(),
+              start.checkpoint_record["arithmetic"].get<std::string>());
+  }
+  start.history = ResumeTrainingLog(ws.Path(layout::kFieldCheckpointLog), kLogHeader);
+  log::Info("resuming from step {}", start.state.step);
+  return start;
+}
 
-  // Renders: captured weights for as many trained views as the budget holds.
+// The renders (captured weights for as many trained views as the budget
+// holds) and the step of the chosen device.
+StepRunner MakeRunner(const FieldLayout& layout, const TrainStageOptions& options, TrainingData& data,
+                      bool on_device, TrainStageResult* result) {
   std::set<int> used;
   for (const TrainQuery& q : data.set.queries) used.insert(q.mask_views.begin(), q.mask_views.end());
   const std::vector<int> used_views(used.begin(), used.end());
   const size_t budget = on_device && options.cache_mb < 0 ? DeviceBudgetBytes() : CacheBudgetBytes(options.cache_mb);
   StepRunner runner = on_device ? MakeCudaRunner(layout, options.train, data, used_views, budget)
                                 : MakeCpuRunner(layout, options.train, data, used_views, budget);
-  if (options.train.features_from_votes && state.step == 0) {
-    FeaturesFromVotes(data.set.votes, layout.num_gaussians, layout.config.feature_dim, state.params.data() + layout.features);
-  }
-  result.cached_views = runner.cached_views;
-  result.rasterised_views = used_views.size() - result.cached_views;
-  result.cache_bytes = runner.cache_bytes;
+  result->cached_views = runner.cached_views;
+  result->rasterised_views = used_views.size() - result->cached_views;
+  result->cache_bytes = runner.cache_bytes;
   log::Info("renders{}: {} views from captured weights ({:.1f} MB), {} re-rasterised (budget {:.0f} MB)",
-            on_device ? " on the GPU" : "", result.cached_views,
-            static_cast<double>(result.cache_bytes) / 1048576.0, result.rasterised_views,
+            on_device ? " on the GPU" : "", result->cached_views,
+            static_cast<double>(result->cache_bytes) / 1048576.0, result->rasterised_views,
             static_cast<double>(budget) / 1048576.0);
-  auto save_checkpoint = [&] {
-    runner.sync(&state);
-    WriteTrainerCheckpoint(result.checkpoint_path, state, checkpoint_record);
-    WriteFileAtomic(ws.Path(layout::kFieldCheckpointLog), std::string(kLogHeader) + history.rows);
-    KillPoint("checkpoint.written");
-  };
-  int64_t steps_since_row = 0, clipped_since_row = 0;
-  std::deque<double> recent;
-  double recent_sum = 0;
-  const int64_t first_step = state.step;
-  const double loop_start = elapsed();  // steps/s counts training steps only, not loading and capture
-  auto train_step = [&] {
-    StepReport report;
-    try {
-      report = runner.step(&state);
-    } catch (const InputError&) {
-      throw;
-    } catch (const Error& e) {
-      save_checkpoint();  // the state is the last good one: a failed step leaves it unchanged
-      const std::string message =
-          fmt::format("{}; the last good state (step {}) is kept at {}", e.what(), state.step, result.checkpoint_path.string());
-      throw Error(message);  // recorded as the stage's failure by RecordingFailure
+  return runner;
+}
+
+// log.csv's rows and the run's loss, step by step.
+class StepLog {
+ public:
+  StepLog(const TrainStageOptions& options, int64_t first_step, double loop_start, TrainingLog* history)
+      : options_(options), first_step_(first_step), loop_start_(loop_start), history_(history) {}
+
+  void Add(const StepReport& report, double run_seconds, TrainStageResult* result) {
+    result->profile.Add(report.losses.profile);
+    ++steps_since_row_;
+    clipped_since_row_ += report.clipped;
+    result->clipped_steps += report.clipped;
+    recent_.push_back(report.losses.total);
+    recent_sum_ += report.losses.total;
+    if (recent_.size() > 100) {
+      recent_sum_ -= recent_.front();
+      recent_.pop_front();
     }
-    result.profile.Add(report.losses.profile);
-    ++steps_since_row;
-    clipped_since_row += report.clipped;
-    result.clipped_steps += report.clipped;
-    recent.push_back(report.losses.total);
-    recent_sum += report.losses.total;
-    if (recent.size() > 100) {
-      recent_sum -= recent.front();
-      recent.pop_front();
-    }
-    const double run_seconds = elapsed();
-    if (report.step % options.log_every == 0 || report.step == options.train.steps) {
-      const double rate = static_cast<double>(report.step - first_step) / std::max(run_seconds - loop_start, 1e-9);
-      history.rows += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.6f},{:.5f},{:.5f},{:.3f},{:.3f},{:.3f}\n", report.step,
+    if (report.step % options_.log_every != 0 && report.step != options_.train.steps) return;
+    const double rate = static_cast<double>(report.step - first_step_) / std::max(run_seconds - loop_start_, 1e-9);
+    history_->rows += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.6f},{:.5f},{:.5f},{:.3f},{:.3f},{:.3f}\n", report.step,
                                   report.losses.total, report.losses.two_view, report.losses.contrastive, report.vote,
                                   report.tau, report.grad_norm,
-                                  static_cast<double>(clipped_since_row) / static_cast<double>(steps_since_row), rate,
-                                  history.seconds_offset + run_seconds);
-      clipped_since_row = steps_since_row = 0;
-    }
-    if (options.on_step) options.on_step(report, run_seconds);
-  };
-  result.interrupted = !RunTrainingLoop({options.train.steps, options.checkpoint_every, options.stop_requested},
-                                        [&] { return state.step; }, train_step, save_checkpoint);
-  runner.sync(&state);
-  result.final_step = state.step;
-  result.seconds = elapsed();
-  result.steps_per_second = static_cast<double>(state.step - first_step) / std::max(result.seconds - loop_start, 1e-9);
-  result.final_loss = recent.empty() ? 0.0 : recent_sum / static_cast<double>(recent.size());
-  if (result.interrupted) return result;
+                                  static_cast<double>(clipped_since_row_) / static_cast<double>(steps_since_row_),
+                                  rate, history_->seconds_offset + run_seconds);
+    clipped_since_row_ = steps_since_row_ = 0;
+  }
+  // The mean loss of the last 100 steps.
+  double final_loss() const { return recent_.empty() ? 0.0 : recent_sum_ / static_cast<double>(recent_.size()); }
 
-  // Outputs, staged and swapped in as one folder.
-  const fs::path out = run.Staged(layout::kFieldDir);
+ private:
+  const TrainStageOptions& options_;
+  int64_t first_step_;
+  double loop_start_;
+  TrainingLog* history_;
+  int64_t steps_since_row_ = 0, clipped_since_row_ = 0;
+  std::deque<double> recent_;
+  double recent_sum_ = 0;
+};
+
+// The field, its checkpoint and log into the staged field/; the record's results.
+json WriteFieldOutputs(const fs::path& out, const TrainInputs& in, const TrainStageOptions& options,
+                       const FieldConfig& config, const TextStats& text_stats, const TrainStart& start,
+                       StepRunner& runner, const TrainStageResult& result) {
+  const TrainingData& data = in.data;
+  const TrainerState& state = start.state;
   FieldFiles field;
   field.config = config;
   field.num_gaussians = data.gaussians.size();
@@ -450,9 +434,9 @@ TrainStageResult TrainInWorkspace(TrainInputs& in, const TrainStageOptions& opti
                            {"cache_bytes", result.cache_bytes}};
   if (runner.guard) runner.guard(&field);
   WriteField(out, field);
-  WriteTrainerCheckpoint(out / "checkpoint" / "state.bin", state, checkpoint_record);
-  WriteFileAtomic(out / "checkpoint" / "log.csv", std::string(kLogHeader) + history.rows);
-  WriteFileAtomic(out / "log.csv", std::string(kLogHeader) + history.rows);
+  WriteTrainerCheckpoint(out / "checkpoint" / "state.bin", state, start.checkpoint_record);
+  WriteFileAtomic(out / "checkpoint" / "log.csv", std::string(kLogHeader) + start.history.rows);
+  WriteFileAtomic(out / "log.csv", std::string(kLogHeader) + start.history.rows);
 
   json results = {{"steps", state.step},
                   {"final_loss", result.final_loss},
@@ -468,7 +452,73 @@ TrainStageResult TrainInWorkspace(TrainInputs& in, const TrainStageOptions& opti
       {"interaction_forward", p.interaction_forward}, {"interaction_backward", p.interaction_backward},
       {"render", p.render}, {"contrastive", p.contrastive}, {"text", p.text}, {"camera", p.camera},
       {"optimiser", p.optimiser}};
-  result.seconds = run.Commit({layout::kFieldDir}, flags, inputs, results);
+  return results;
+}
+
+// The stage once its inputs are loaded: decide, start or resume, train
+// (checkpoints, stop, log), write and commit.
+TrainStageResult TrainInWorkspace(TrainInputs& in, const TrainStageOptions& options, StageRun& run) {
+  Workspace& ws = in.ws;
+  TrainingData& data = in.data;
+  FieldConfig config = options.model;
+  config.text_hidden = in.encoder->hidden_size();
+  const FieldLayout layout = FieldLayout::Build(config, data.gaussians.size());
+  const TextStats text_stats = config.text_standardise ? TextStatsOf(data.set) : TextStats{};
+  StandardiseWords(text_stats, &data.set);
+
+  TrainStageResult result = ResultOfInputs(in);
+  const json flags = {{"model", config.ToJson()}, {"training", options.train.ToJson()}};
+  if (run.UpToDate(in.inputs, flags, ws.Path(layout::kFieldConfig), options.force || options.resume, options.check)) {
+    result.skipped_up_to_date = true;
+    const StageRecord rec = ws.Stage(kTrainStageName);
+    result.final_step = rec.results.value("steps", int64_t{0});
+    result.final_loss = rec.results.value("final_loss", 0.0);
+    return result;
+  }
+
+  TrainStart start = StartOrResume(layout, flags, in.inputs, options, ws);
+  TrainerState& state = start.state;
+  result.start_step = state.step;
+  StepRunner runner = MakeRunner(layout, options, data, start.on_device, &result);
+  if (options.train.features_from_votes && state.step == 0) {
+    FeaturesFromVotes(data.set.votes, layout.num_gaussians, layout.config.feature_dim, state.params.data() + layout.features);
+  }
+  auto save_checkpoint = [&] {
+    runner.sync(&state);
+    WriteTrainerCheckpoint(result.checkpoint_path, state, start.checkpoint_record);
+    WriteFileAtomic(ws.Path(layout::kFieldCheckpointLog), std::string(kLogHeader) + start.history.rows);
+    KillPoint("checkpoint.written");
+  };
+  const int64_t first_step = state.step;
+  const double loop_start = run.Seconds();  // steps/s counts training steps only, not loading and capture
+  StepLog step_log(options, first_step, loop_start, &start.history);
+  auto train_step = [&] {
+    StepReport report;
+    try {
+      report = runner.step(&state);
+    } catch (const InputError&) {
+      throw;
+    } catch (const Error& e) {
+      save_checkpoint();  // the state is the last good one: a failed step leaves it unchanged
+      throw Error(fmt::format("{}; the last good state (step {}) is kept at {}", e.what(), state.step,
+                              result.checkpoint_path.string()));  // recorded by RecordingFailure
+    }
+    const double run_seconds = run.Seconds();
+    step_log.Add(report, run_seconds, &result);
+    if (options.on_step) options.on_step(report, run_seconds);
+  };
+  result.interrupted = !RunTrainingLoop({options.train.steps, options.checkpoint_every, options.stop_requested},
+                                        [&] { return state.step; }, train_step, save_checkpoint);
+  runner.sync(&state);
+  result.final_step = state.step;
+  result.seconds = run.Seconds();
+  result.steps_per_second = static_cast<double>(state.step - first_step) / std::max(result.seconds - loop_start, 1e-9);
+  result.final_loss = step_log.final_loss();
+  if (result.interrupted) return result;
+
+  const json results = WriteFieldOutputs(run.Staged(layout::kFieldDir), in, options, config, text_stats, start,
+                                         runner, result);
+  result.seconds = run.Commit({layout::kFieldDir}, flags, in.inputs, results);
   return result;
 }
 
