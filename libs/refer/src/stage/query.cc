@@ -1,9 +1,7 @@
 #include "carf/refer/query.h"
 
 #include <algorithm>
-#include <chrono>
 #include <fstream>
-#include <optional>
 
 #include <fmt/format.h>
 
