@@ -44,9 +44,9 @@ out_json="${out_md%.md}.json"
 synth_args="${SYNTH_ARGS:---views 24 --width 240 --height 180 --objects 5}"
 pretrain_args="${PRETRAIN_ARGS:---quick --max-gaussians 30000}"
 train_args="${TRAIN_ARGS:-}"
-for exe in carf_synth carf_sfm carf_mine_pairs carf_import_masks carf_pretrain carf_train carf_eval; do
-  [[ -x "$bin/$exe" ]] || { echo "ablation.sh: $bin/$exe not found; build first" >&2; exit 2; }
-done
+# shellcheck source=synth_scene.sh
+source "$root/scripts/synth_scene.sh"
+require_exes ablation.sh "$bin" carf_synth carf_sfm carf_mine_pairs carf_import_masks carf_pretrain carf_train carf_eval
 mkdir -p "$work"
 results="$work/results.jsonl"
 [[ "${APPEND:-0}" == 1 ]] || : > "$results"
@@ -84,17 +84,7 @@ start=$(date +%s)
 for scene in $scenes; do
   data="$work/scene_$scene"
   ws="$work/ws_$scene"
-  if [[ ! -f "$ws/gaussians/point_cloud.ply" ]]; then
-    echo "== scene $scene: synth, sfm, pairs, masks, pretrain"
-    rm -rf "$data" "$ws"
-    # shellcheck disable=SC2086
-    "$bin/carf_synth" --seed "$scene" --out "$data" $synth_args -q
-    "$bin/carf_sfm" --images "$data/images" --workspace "$ws" --single-camera -q
-    "$bin/carf_mine_pairs" --workspace "$ws" -q
-    "$bin/carf_import_masks" --workspace "$ws" --queries "$data/queries.txt" --masks "$data/masks" -q
-    # shellcheck disable=SC2086
-    "$bin/carf_pretrain" --workspace "$ws" --test-views "$data/ground_truth/test_views.txt" $pretrain_args -q
-  fi
+  prepare_synth_scene "$bin" "$scene" "$data" "$ws" "$synth_args" "$pretrain_args"
   for variant in $variants; do
     run_seeds="$seeds"
     training="--seed"

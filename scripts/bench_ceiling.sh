@@ -11,9 +11,9 @@ bin="${1:-$root/build}/bin"
 scenes="${SCENES:-11 12 13}"
 work="${WORK:-/tmp/carf_ceiling}"
 out="${OUT:-$root/docs/bench/ceiling.json}"
-for exe in carf_synth carf_sfm carf_mine_pairs carf_import_masks carf_pretrain carf_train carf_eval; do
-  [[ -x "$bin/$exe" ]] || { echo "bench_ceiling.sh: $bin/$exe not found; build first" >&2; exit 2; }
-done
+# shellcheck source=synth_scene.sh
+source "$root/scripts/synth_scene.sh"
+require_exes bench_ceiling.sh "$bin" carf_synth carf_sfm carf_mine_pairs carf_import_masks carf_pretrain carf_train carf_eval
 mkdir -p "$work"
 rows="$work/ceiling.jsonl"
 : > "$rows"
@@ -32,14 +32,10 @@ PY
 for scene in $scenes; do
   data="$work/scene_$scene" ws="$work/ws_$scene" wsg="$work/ws_true_$scene"
   if [[ ! -f "$ws/gaussians/point_cloud.ply" ]]; then
-    rm -rf "$data" "$ws" "$wsg"
-    "$bin/carf_synth" --seed "$scene" --out "$data" --views 24 --width 240 --height 180 --objects 5 -q
-    "$bin/carf_sfm" --images "$data/images" --workspace "$ws" --single-camera -q
-    "$bin/carf_mine_pairs" --workspace "$ws" -q
-    "$bin/carf_import_masks" --workspace "$ws" --queries "$data/queries.txt" --masks "$data/masks" -q
-    "$bin/carf_pretrain" --workspace "$ws" --test-views "$data/ground_truth/test_views.txt" --quick \
-      --max-gaussians 30000 -q
+    rm -rf "$wsg"  # new Gaussians: the true-mask copy is rebuilt from them
   fi
+  prepare_synth_scene "$bin" "$scene" "$data" "$ws" "--views 24 --width 240 --height 180 --objects 5" \
+    "--quick --max-gaussians 30000"
   if [[ ! -d "$wsg" ]]; then  # the same Gaussians, the true masks in place of the pseudo masks
     cp -r "$ws" "$wsg"
     rm -rf "$wsg/field" "$wsg/eval" "$work/true_masks_$scene"

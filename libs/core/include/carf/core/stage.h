@@ -1,4 +1,4 @@
-// The frame every stage runs in (docs/pipeline.md, "Stages"): one StageRun
+// The frame every stage runs in (docs/workspace.md, "Rules every stage follows"): one StageRun
 // per run of a stage in a workspace, and RecordingFailure around its work.
 //
 //   StageRun run(ws, "pairs");
