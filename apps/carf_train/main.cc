@@ -76,7 +76,7 @@ int RunTrain(int argc, char** argv) {
                  "default 0)");
   lambda_vote.Add(app, "--lambda-vote", "Weight of the lifted votes' per-Gaussian BCE beside the renders (default 0)");
   view_agreement.Add(app, "--view-agreement",
-                     "Weigh each render view by the IoU of its pseudo mask with the votes' render (true/false, default false)");
+                     "Weigh each render view by the IoU of its pseudo mask with the votes' render (true/false, default false; quick true)");
   vote_balance.Add(app, "--vote-balance",
                    "The vote terms weigh the lift's selected Gaussians and the rest half each, else by support "
                    "(true/false, default false)");
