@@ -195,6 +195,115 @@ void ImportMasksOptions::Check() const {
 
 namespace {
 
+// Every entry's workspace image, resolved serially so that the first bad
+// name in input order is the one reported.
+std::vector<const WorkspaceImage*> ResolveTargets(const MaskSource& source, const WorkspaceImages& images) {
+  std::vector<const WorkspaceImage*> targets(source.entries.size(), nullptr);
+  std::map<std::pair<std::string, std::string>, size_t> seen;
+  for (size_t i = 0; i < source.entries.size(); ++i) {
+    const MaskEntry& e = source.entries[i];
+    const WorkspaceImage* im = images.Find(e.image);
+    if (!im) {
+      ThrowInput("{}: image '{}' is not a registered image of the workspace (images: {})", e.where, e.image,
+                 images.SampleNames());
+    }
+    const auto [it, inserted] = seen.emplace(std::make_pair(e.query_id, im->name), i);
+    if (!inserted) {
+      ThrowInput("{}: a second mask for query {} and image {} (first: {})", e.where, e.query_id, im->name,
+                 source.entries[it->second].where);
+    }
+    targets[i] = im;
+  }
+  return targets;
+}
+
+// Every entry decoded, checked and written into the staged masks/, one task
+// per entry (each writes only its own file and result slot); the first
+// error in entry order is rethrown.
+std::vector<EntryResult> ProcessEntries(const MaskSource& source, const std::vector<const WorkspaceImage*>& targets,
+                                        const WorkspaceImages& images, const ImportMasksOptions& options,
+                                        const Workspace::Staging& staging) {
+  std::vector<std::string> out_rel(source.entries.size());
+  for (size_t i = 0; i < source.entries.size(); ++i) {
+    out_rel[i] = (fs::path(source.entries[i].query_id) / (targets[i]->stem + ".png")).generic_string();
+    fs::create_directories(staging.Path(fs::path("masks") / out_rel[i]).parent_path());
+  }
+  fs::create_directories(staging.Path(layout::kMasksDir));
+  std::vector<EntryResult> results(source.entries.size());
+  ThreadPool::Global().ParallelFor(0, static_cast<std::ptrdiff_t>(source.entries.size()), [&](std::ptrdiff_t i) {
+    EntryResult& r = results[static_cast<size_t>(i)];
+    try {
+      ProcessEntry(source.entries[static_cast<size_t>(i)], *targets[static_cast<size_t>(i)], images, options,
+                   staging.Path(fs::path("masks") / out_rel[static_cast<size_t>(i)]), out_rel[static_cast<size_t>(i)], &r);
+    } catch (const InputError& e) {
+      r.input_error = e.what();
+    } catch (...) {
+      r.other_error = std::current_exception();
+    }
+  });
+  for (const EntryResult& r : results) {
+    if (r.input_error) throw InputError(*r.input_error);
+    if (r.other_error) std::rethrow_exception(r.other_error);
+  }
+  return results;
+}
+
+// The counts of the written masks into *result, their records into
+// *masks_json, and the manifest's per-query coverage.
+json Tally(const MaskSource& source, const std::vector<const WorkspaceImage*>& targets,
+           const std::vector<EntryResult>& results, const QuerySet& queries, const WorkspaceImages& images,
+           json* masks_json, ImportMasksResult* out) {
+  ImportMasksResult& result = *out;
+  for (const std::string& w : source.warnings) result.warnings.push_back(w);
+  std::map<std::string, QueryCoverage> coverage;
+  std::map<std::string, std::set<std::string>> views_with_mask;
+  for (const Query& q : queries.queries()) {
+    coverage[q.id].id = q.id;
+    coverage[q.id].text = q.text;
+  }
+  for (size_t i = 0; i < results.size(); ++i) {
+    const EntryResult& r = results[i];
+    QueryCoverage& c = coverage[source.entries[i].query_id];
+    c.num_warnings += r.warnings.size();
+    for (const std::string& w : r.warnings) result.warnings.push_back(w);
+    switch (r.outcome) {
+      case Outcome::kEmptySkipped: ++result.num_empty_skipped; continue;
+      case Outcome::kNoCandidate: ++result.num_no_candidate; continue;
+      case Outcome::kEmptyKept: ++result.num_empty_kept; ++c.num_empty; break;
+      case Outcome::kWritten: break;
+    }
+    ++result.num_masks;
+    result.num_warped += r.warped;
+    result.num_resized += r.resized;
+    result.num_thresholded += r.thresholded;
+    ++c.num_views;
+    c.mean_area_fraction += r.area_fraction;
+    views_with_mask[c.id].insert(targets[i]->name);
+    masks_json->push_back(r.record);
+  }
+  json per_query = json::object();
+  for (const Query& q : queries.queries()) {
+    QueryCoverage& c = coverage[q.id];
+    if (c.num_views > 0) c.mean_area_fraction /= static_cast<double>(c.num_views);
+    for (const WorkspaceImage& im : images.images()) {
+      if (!views_with_mask[q.id].count(im.name)) c.views_without_mask.push_back(im.name);
+    }
+    if (c.num_views == 0) {
+      result.warnings.push_back(fmt::format("query {} (\"{}\") has no mask in any view", q.id, q.text));
+      ++c.num_warnings;
+    }
+    per_query[q.id] = {{"text", q.text},
+                       {"num_views", c.num_views},
+                       {"coverage", static_cast<double>(c.num_views) / static_cast<double>(result.num_images)},
+                       {"num_empty", c.num_empty},
+                       {"mean_area_fraction", c.mean_area_fraction},
+                       {"num_warnings", c.num_warnings},
+                       {"views_without_mask", c.views_without_mask}};
+    result.queries.push_back(c);
+  }
+  return per_query;
+}
+
 // The stage's work once its inputs are read: decide, import into staging, commit.
 ImportMasksResult ImportIntoWorkspace(Workspace& ws, const ImportMasksOptions& options, MaskFormat format,
                                       MaskSource& source, const QuerySet& queries, ImportMasksResult result) {
@@ -220,102 +329,16 @@ ImportMasksResult ImportIntoWorkspace(Workspace& ws, const ImportMasksOptions& o
 
   DropUnregisteredEntries(ws, images, &source, &result);
 
-  // Resolve every entry to a workspace image, serially, so the first bad
-  // name in input order is the one reported.
-  std::vector<const WorkspaceImage*> targets(source.entries.size(), nullptr);
-  std::map<std::pair<std::string, std::string>, size_t> seen;
-  for (size_t i = 0; i < source.entries.size(); ++i) {
-    const MaskEntry& e = source.entries[i];
-    const WorkspaceImage* im = images.Find(e.image);
-    if (!im) {
-      ThrowInput("{}: image '{}' is not a registered image of the workspace (images: {})", e.where, e.image,
-                 images.SampleNames());
-    }
-    const auto [it, inserted] = seen.emplace(std::make_pair(e.query_id, im->name), i);
-    if (!inserted) {
-      ThrowInput("{}: a second mask for query {} and image {} (first: {})", e.where, e.query_id, im->name,
-                 source.entries[it->second].where);
-    }
-    targets[i] = im;
-  }
+  const std::vector<const WorkspaceImage*> targets = ResolveTargets(source, images);
   result.num_entries = source.entries.size();
   for (const WorkspaceImage* im : targets) images.Warp(*im);  // build the warp maps once, serially
 
   const Workspace::Staging& staging = run.Staging();
-  std::vector<std::string> out_rel(source.entries.size());
-  for (size_t i = 0; i < source.entries.size(); ++i) {
-    out_rel[i] = (fs::path(source.entries[i].query_id) / (targets[i]->stem + ".png")).generic_string();
-    fs::create_directories(staging.Path(fs::path("masks") / out_rel[i]).parent_path());
-  }
-  fs::create_directories(staging.Path(layout::kMasksDir));
-
-  // One entry per task; each writes only its own output file and result slot.
-  std::vector<EntryResult> results(source.entries.size());
-  ThreadPool::Global().ParallelFor(0, static_cast<std::ptrdiff_t>(source.entries.size()), [&](std::ptrdiff_t i) {
-    EntryResult& r = results[static_cast<size_t>(i)];
-    try {
-      ProcessEntry(source.entries[static_cast<size_t>(i)], *targets[static_cast<size_t>(i)], images, options,
-                   staging.Path(fs::path("masks") / out_rel[static_cast<size_t>(i)]), out_rel[static_cast<size_t>(i)], &r);
-    } catch (const InputError& e) {
-      r.input_error = e.what();
-    } catch (...) {
-      r.other_error = std::current_exception();
-    }
-  });
-  for (const EntryResult& r : results) {
-    if (r.input_error) throw InputError(*r.input_error);
-    if (r.other_error) std::rethrow_exception(r.other_error);
-  }
+  const std::vector<EntryResult> results = ProcessEntries(source, targets, images, options, staging);
 
   // Statistics and manifest.
-  for (const std::string& w : source.warnings) result.warnings.push_back(w);
-  std::map<std::string, QueryCoverage> coverage;
-  std::map<std::string, std::set<std::string>> views_with_mask;
-  for (const Query& q : queries.queries()) {
-    coverage[q.id].id = q.id;
-    coverage[q.id].text = q.text;
-  }
   json masks_json = json::array();
-  for (size_t i = 0; i < results.size(); ++i) {
-    const EntryResult& r = results[i];
-    QueryCoverage& c = coverage[source.entries[i].query_id];
-    c.num_warnings += r.warnings.size();
-    for (const std::string& w : r.warnings) result.warnings.push_back(w);
-    switch (r.outcome) {
-      case Outcome::kEmptySkipped: ++result.num_empty_skipped; continue;
-      case Outcome::kNoCandidate: ++result.num_no_candidate; continue;
-      case Outcome::kEmptyKept: ++result.num_empty_kept; ++c.num_empty; break;
-      case Outcome::kWritten: break;
-    }
-    ++result.num_masks;
-    result.num_warped += r.warped;
-    result.num_resized += r.resized;
-    result.num_thresholded += r.thresholded;
-    ++c.num_views;
-    c.mean_area_fraction += r.area_fraction;
-    views_with_mask[c.id].insert(targets[i]->name);
-    masks_json.push_back(r.record);
-  }
-  json per_query = json::object();
-  for (const Query& q : queries.queries()) {
-    QueryCoverage& c = coverage[q.id];
-    if (c.num_views > 0) c.mean_area_fraction /= static_cast<double>(c.num_views);
-    for (const WorkspaceImage& im : images.images()) {
-      if (!views_with_mask[q.id].count(im.name)) c.views_without_mask.push_back(im.name);
-    }
-    if (c.num_views == 0) {
-      result.warnings.push_back(fmt::format("query {} (\"{}\") has no mask in any view", q.id, q.text));
-      ++c.num_warnings;
-    }
-    per_query[q.id] = {{"text", q.text},
-                       {"num_views", c.num_views},
-                       {"coverage", static_cast<double>(c.num_views) / static_cast<double>(result.num_images)},
-                       {"num_empty", c.num_empty},
-                       {"mean_area_fraction", c.mean_area_fraction},
-                       {"num_warnings", c.num_warnings},
-                       {"views_without_mask", c.views_without_mask}};
-    result.queries.push_back(c);
-  }
+  const json per_query = Tally(source, targets, results, queries, images, &masks_json, &result);
   for (size_t i = 0; i < result.warnings.size(); ++i) {
     if (i < kMaxWarningsLogged) log::Warn("{}", result.warnings[i]);
   }
