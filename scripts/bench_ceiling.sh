@@ -34,8 +34,7 @@ for scene in $scenes; do
   if [[ ! -f "$ws/gaussians/point_cloud.ply" ]]; then
     rm -rf "$wsg"  # new Gaussians: the true-mask copy is rebuilt from them
   fi
-  prepare_synth_scene "$bin" "$scene" "$data" "$ws" "--views 24 --width 240 --height 180 --objects 5" \
-    "--quick --max-gaussians 30000"
+  prepare_synth_scene "$bin" "$scene" "$data" "$ws" "$SYNTH_BENCH_ARGS" "$SYNTH_BENCH_PRETRAIN_ARGS"
   if [[ ! -d "$wsg" ]]; then  # the same Gaussians, the true masks in place of the pseudo masks
     cp -r "$ws" "$wsg"
     rm -rf "$wsg/field" "$wsg/eval" "$work/true_masks_$scene"

@@ -1,5 +1,9 @@
 # Sourced by the benchmarks on carf_synth scenes (ablation.sh, bench_ceiling.sh).
 
+# The benchmark scenes' size and pretraining, one definition for every script that shares the scenes.
+SYNTH_BENCH_ARGS="--views 24 --width 240 --height 180 --objects 5"
+SYNTH_BENCH_PRETRAIN_ARGS="--quick --max-gaussians 30000"
+
 # require_exes WHO BIN EXE...: exit 2 naming the first executable not built.
 require_exes() {
   local who="$1" bin="$2" exe
