@@ -234,6 +234,27 @@ TEST(ObjectiveTest, LogitsMatchNaiveReference) {
   }
 }
 
+// Many texts at once (more than one batch of stacked passes, texts of
+// different lengths) give each text's own logits.
+TEST(ObjectiveTest, LogitsOfTextsMatchNaiveReference) {
+  for (CamFusion fusion : {CamFusion::kNone, CamFusion::kMlp, CamFusion::kPost, CamFusion::kLang}) {
+    auto t = MakeTinyProblem(TinyConfig(fusion), 2, 50);
+    FieldObjective<double> objective(*t->layout, 3);
+    std::vector<const Mat<double>*> texts;
+    for (size_t k = 0; k < FieldObjective<double>::kLogitsBatch + 3; ++k) texts.push_back(&t->words[k % t->words.size()]);
+    const RowVec<double> cam = t->problem.terms[0].views[1].camera;
+    const auto got = objective.LogitsOfTexts(t->params.data(), t->positions, texts, cam);
+    ASSERT_EQ(got.size(), texts.size());
+    for (size_t k = 0; k < texts.size(); ++k) {
+      const auto want = testing::RefLogits(*t->layout, t->params.data(), t->positions, *texts[k], {Eigen::RowVectorXd(cam)});
+      ASSERT_EQ(got[k].size(), static_cast<size_t>(want[0].size()));
+      for (size_t i = 0; i < got[k].size(); ++i) {
+        EXPECT_NEAR(got[k][i], want[0][static_cast<int>(i)], 1e-11) << CamFusionName(fusion) << " text " << k;
+      }
+    }
+  }
+}
+
 // With --no-cam the logits do not depend on the camera at all; with mlp the
 // camera moves every Gaussian's logit by the same amount.
 TEST(ObjectiveTest, CameraTermIsOneOffsetPerView) {

@@ -8,13 +8,16 @@
 namespace carf::refer {
 
 GuardDecision GuardByObject(const TrainingSet& set, ViewRenderer& renderer, const std::vector<QueryVotes>& lift,
-                            const std::vector<std::vector<float>>& field_logits) {
+                            const std::vector<std::vector<float>>& field_logits, const MaskWeights* lift_agreement) {
   const size_t nq = set.queries.size();
   CARF_ASSERT(lift.size() == nq && field_logits.size() == nq);
   // The field's logits in the lift's clothes: MaskAgreements renders LiftLogits, the fitted logits when given.
   std::vector<QueryVotes> field(nq);
   for (size_t q = 0; q < nq; ++q) field[q].logit = field_logits[q];
-  const MaskWeights a_field = MaskAgreements(field, set, renderer), a_lift = MaskAgreements(lift, set, renderer);
+  const MaskWeights a_field = MaskAgreements(field, set, renderer);
+  const MaskWeights a_lift = lift_agreement ? *lift_agreement : MaskAgreements(lift, set, renderer);
+  CARF_ASSERT(a_lift.size() == nq);
+  for (size_t q = 0; q < nq; ++q) CARF_ASSERT(a_lift[q].size() == a_field[q].size());
   // Per object, over every mask of its queries: the mean and spread of the
   // lift's agreement minus the field's (a paired difference: the same mask).
   const size_t nobj = std::max<size_t>(set.objects.size(), 1);

@@ -176,6 +176,36 @@ std::vector<std::vector<T>> FieldObjective<T>::Logits(const T* params, const Mat
 }
 
 template <typename T>
+std::vector<std::vector<T>> FieldObjective<T>::LogitsOfTexts(const T* params, const Mat<T>& positions,
+                                                             const std::vector<const Mat<T>*>& word_states,
+                                                             const RowVec<T>& camera) {
+  std::vector<std::vector<T>> out(word_states.size());
+  if (word_states.empty()) return out;
+  CameraForward(params, {camera});
+  model_.GaussiansForward(params, positions, &gaussians_);
+  text_tapes_.resize(kLogitsBatch);
+  std::vector<TermPasses> batch;
+  std::vector<InteractionTape<T>*> passes;
+  for (size_t first = 0; first < word_states.size(); first += kLogitsBatch) {
+    const size_t count = std::min(kLogitsBatch, word_states.size() - first);
+    num_passes_ = 0;
+    batch.clear();
+    for (size_t k = 0; k < count; ++k) {
+      model_.SmallMlpForward(layout_->text_mlp, params, *word_states[first + k], &text_tapes_[k]);
+      batch.push_back(AddQueryPasses(params, text_tapes_[k].output(), 0, 1));  // every text on camera row 0
+    }
+    passes.clear();
+    for (size_t p = 0; p < num_passes_; ++p) passes.push_back(&tapes_[p]);
+    model_.InteractionForward(params, gaussians_, passes, &stack_);
+    for (size_t k = 0; k < count; ++k) {
+      ComputeOffsets(params, batch[k]);  // row 0's offset for this text, read at once
+      ViewLogits(batch[k], 0, &out[first + k]);
+    }
+  }
+  return out;
+}
+
+template <typename T>
 Mat<T> FieldObjective<T>::PoolingUnits(int query, size_t nqueries) const {
   const Index d = layout_->config.dim;
   const size_t ncanon = et_.size() - nqueries;  // et_: the queries, then the canonical phrases

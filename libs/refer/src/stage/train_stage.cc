@@ -100,11 +100,16 @@ void GuardField(const FieldLayout& layout, const TrainingSet& set, const std::ve
                 ViewRenderer& renderer, FieldFiles* field) {
   const auto start = std::chrono::steady_clock::now();
   FieldObjective<float> model(layout);
-  std::vector<std::vector<float>> logits;
-  for (const TrainQuery& q : set.queries) {
-    logits.push_back(model.Logits(field->params.data(), set.positions, q.words, {RowVec<float>::Zero(kCameraDescriptorSize)}).front());
-  }
-  const GuardDecision d = GuardByObject(set, renderer, lift, logits);
+  std::vector<const Mat<float>*> words;
+  for (const TrainQuery& q : set.queries) words.push_back(&q.words);
+  const std::vector<std::vector<float>> logits =
+      model.LogitsOfTexts(field->params.data(), set.positions, words, RowVec<float>::Zero(kCameraDescriptorSize));
+  // With --view-agreement the set holds the lift's agreement with every mask (AddVotes).
+  MaskWeights measured;
+  for (const TrainQuery& q : set.queries) measured.push_back(q.agreement);
+  const bool have = std::all_of(set.queries.begin(), set.queries.end(),
+                                [](const TrainQuery& q) { return q.agreement.size() == q.mask_views.size(); });
+  const GuardDecision d = GuardByObject(set, renderer, lift, logits, have ? &measured : nullptr);
   json rows = json::array();
   for (size_t q = 0; q < set.queries.size(); ++q) {
     rows.push_back({{"id", set.queries[q].id}, {"field_agreement", d.field_agreement[q]},

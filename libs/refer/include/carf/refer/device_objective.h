@@ -54,6 +54,8 @@ class DeviceFieldObjective : public FieldObjective<float> {
   // Inference stays on the CPU (FieldObjective<float>::Logits on host parameters).
   std::vector<std::vector<float>> Logits(const float*, const Mat<float>&, const Mat<float>&,
                                          const std::vector<RowVec<float>>&) = delete;
+  std::vector<std::vector<float>> LogitsOfTexts(const float*, const Mat<float>&, const std::vector<const Mat<float>*>&,
+                                                const RowVec<float>&) = delete;
 
  protected:
   void GaussiansForward(const float* params, const Mat<float>& positions) override;

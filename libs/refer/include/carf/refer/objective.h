@@ -94,6 +94,14 @@ class FieldObjective {
   std::vector<std::vector<T>> Logits(const T* params, const Mat<T>& positions, const Mat<T>& word_states,
                                      const std::vector<RowVec<T>>& cameras);
 
+  // Per-Gaussian logits of several texts (each L_k x H word states) under one
+  // camera: the Gaussian branch runs once and the texts' interactions are
+  // stacked as a training step's queries are (kLogitsBatch at a time, so the
+  // stack's memory stays a step's). Each text's logits are Logits' for it.
+  static constexpr size_t kLogitsBatch = 8;
+  std::vector<std::vector<T>> LogitsOfTexts(const T* params, const Mat<T>& positions,
+                                            const std::vector<const Mat<T>*>& word_states, const RowVec<T>& camera);
+
   FieldModel<T>& model() { return model_; }
 
  protected:
