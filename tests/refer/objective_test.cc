@@ -185,6 +185,21 @@ TEST(ObjectiveTest, GradientAcrossTiles) {
   }
 }
 
+// Gaussians that no view sees get no gradient from the renders (the backward
+// skips their rows pass by pass); the ones among them that the contrastive
+// loss pools still get its share. Runs of unseen rows inside and across tiles.
+TEST(ObjectiveTest, GradientWithUnseenGaussians) {
+  for (CamFusion fusion : {CamFusion::kMlp, CamFusion::kLang}) {
+    auto t = MakeTinyProblem(TinyConfig(fusion, Selection::kCosine), 2, 300, 4, 2);
+    for (MatD& w : t->renderer.weights) {
+      for (Eigen::Index i = 0; i < w.cols(); ++i) {
+        if (i % 5 < 2 || (i >= 120 && i < 200)) w.col(i).setZero();
+      }
+    }
+    ExpectGradientMatchesFiniteDifferences(*t, 2);
+  }
+}
+
 // The float path (what training runs) against the double path (checked above
 // against the reference and finite differences), on several tiles and blocks.
 TEST(ObjectiveTest, FloatMatchesDouble) {

@@ -219,36 +219,68 @@ void FieldModel<T>::InteractionBackward(const T* params, const GaussianTape<T>& 
         const auto B = B_all.middleRows(r0, rows).middleCols(t.word0, t.words());
         const auto V = st.V.middleRows(t.word0, t.words());
         const auto dm = pg.dm->segment(r0, rows);
+        auto dSp = dS.middleCols(t.word0, t.words());
+        // Only the rows with a gradient - a weight in one of the pass's views
+        // (dm != 0; about a third of the Gaussians per query on the sample) or
+        // pooled by the contrastive loss - have work below: gathered, so the
+        // pass's products run over them alone (the others' dS is zero).
+        std::vector<Index>& active = blk.active;
+        std::vector<char>& pooled = blk.pooled;
+        active.clear();
+        pooled.clear();
+        for (Index i = 0; i < rows; ++i) {
+          const bool in_pool = extra[p] != pg.extra.end() && static_cast<Index>(*extra[p]) == r0 + i;
+          if (in_pool) ++extra[p];
+          if (dm[i] != T(0) || in_pool) {
+            active.push_back(i);
+            pooled.push_back(in_pool);
+          }
+        }
+        dSp.setZero();
+        const Index a = static_cast<Index>(active.size());
+        if (a == 0) continue;
+        Mat<T>& Bc = blk.Bc;
+        Mat<T>& Gc = blk.Gc;
+        Bc.resize(a, t.words());
+        Gc.resize(a, d);
+        blk.dmc.resize(a);
+        blk.rstdc.resize(static_cast<size_t>(a));
+        for (Index k = 0; k < a; ++k) {
+          const Index i = active[static_cast<size_t>(k)];
+          Bc.row(k) = B.row(i);
+          Gc.row(k) = Gt.row(i);
+          blk.dmc[k] = dm[i];
+          blk.rstdc[static_cast<size_t>(k)] = t.rstd[r0 + i];
+        }
         Mat<T>& xhat = blk.xhat;
-        RecomputeXhat<T>(B, V, Gt, t.rstd.data() + r0, &xhat);
+        RecomputeXhat<T>(Bc, V, Gc, blk.rstdc.data(), &xhat);
         // debar = sum_i dm_i g_i = gamma * (sum_i dm_i xhat_i) + beta * sum_i dm_i.
-        blk.debar[p].noalias() += dm.transpose() * xhat;
-        blk.dm_sum[p] += dm.sum();
+        blk.debar[p].noalias() += blk.dmc.transpose() * xhat;
+        blk.dm_sum[p] += blk.dmc.sum();
         Mat<T>& dy = blk.dy;
-        dy.noalias() = dm * t.ebar;
-        for (; extra[p] != pg.extra.end() && static_cast<Index>(*extra[p]) < r0 + rows; ++extra[p]) {
-          dy.row(static_cast<Index>(*extra[p]) - r0) += pg.share;
+        dy.noalias() = blk.dmc * t.ebar;
+        for (Index k = 0; k < a; ++k) {
+          if (pooled[static_cast<size_t>(k)]) dy.row(k) += pg.share;
         }
         // LayerNorm: dH = (dxhat - mean(dxhat) - xhat mean(dxhat xhat)) rstd, dxhat = dy gamma.
-        for (Index i = 0; i < rows; ++i) {
-          blk.dgamma += dy.row(i).cwiseProduct(xhat.row(i));
-          blk.dbeta += dy.row(i);
+        for (Index k = 0; k < a; ++k) {
+          blk.dgamma += dy.row(k).cwiseProduct(xhat.row(k));
+          blk.dbeta += dy.row(k);
         }
         Mat<T>& dH = blk.dH;
         dH = dy.array().rowwise() * gamma.array();
-        for (Index i = 0; i < rows; ++i) {
-          const T mean_d = dH.row(i).mean();
-          const T mean_dx = dH.row(i).dot(xhat.row(i)) / static_cast<T>(d);
-          dH.row(i) = (dH.row(i).array() - mean_d - xhat.row(i).array() * mean_dx) * t.rstd[r0 + i];
+        for (Index k = 0; k < a; ++k) {
+          const T mean_d = dH.row(k).mean();
+          const T mean_dx = dH.row(k).dot(xhat.row(k)) / static_cast<T>(d);
+          dH.row(k) = (dH.row(k).array() - mean_d - xhat.row(k).array() * mean_dx) * blk.rstdc[static_cast<size_t>(k)];
         }
-        dGt += dH;
-        blk.dV.middleRows(t.word0, t.words()).noalias() += B.transpose() * dH;
+        for (Index k = 0; k < a; ++k) dGt.row(active[static_cast<size_t>(k)]) += dH.row(k);
+        blk.dV.middleRows(t.word0, t.words()).noalias() += Bc.transpose() * dH;
         blk.dB.noalias() = dH * V.transpose();
         // Softmax over the pass's words: dS = B (dB - sum(B dB)), then the 1 / sqrt(d) scale.
-        auto dSp = dS.middleCols(t.word0, t.words());
-        for (Index i = 0; i < rows; ++i) {
-          const T dot = B.row(i).dot(blk.dB.row(i));
-          dSp.row(i) = (B.row(i).array() * (blk.dB.row(i).array() - dot) * scale).matrix();
+        for (Index k = 0; k < a; ++k) {
+          const T dot = Bc.row(k).dot(blk.dB.row(k));
+          dSp.row(active[static_cast<size_t>(k)]) = (Bc.row(k).array() * (blk.dB.row(k).array() - dot) * scale).matrix();
         }
       }
       dGt.noalias() += dS * st.Kq;

@@ -126,6 +126,12 @@ class FieldModel {
     // Tile scratch (kTile rows).
     Mat<T> dS, A, dA;              // kTile x W
     Mat<T> H, xhat, dy, dH, dB;    // kTile x d (dB: x L)
+    // A pass's rows of the tile that carry a gradient, gathered (backward).
+    std::vector<Eigen::Index> active;
+    std::vector<char> pooled;
+    Mat<T> Bc, Gc;
+    ColVec<T> dmc;
+    std::vector<T> rstdc;
     RowVec<T> dgamma, dbeta;
     MlpScratch<T> mlp;
     Mat<T> dx;
