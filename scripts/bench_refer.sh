@@ -2,6 +2,8 @@
 # Benchmark of the referring field (carf_train / carf_query, docs/refer.md) on
 # the sample scene: prints a table and writes docs/bench/refer.json.
 #
+#   -. carf_pretrain --quick on a copy of the workspace: the time target's
+#      yardstick, measured in the same run (machines differ ~2x);
 #   0. the vote (carf_train --method lift --lift-revote 0 --lift-pool query:
 #      FlashSplat's single vote per query) and the lift with its defaults (the
 #      re-vote weighted by each mask's agreement, phrasings of one object
@@ -30,7 +32,7 @@ src_ws="${WS:-$root/ws_sample}"
 gt="$root/sample_data/tabletop/ground_truth"
 steps="${STEPS:-20}"
 out="${OUT:-$root/docs/bench/refer.json}"
-for exe in carf_train carf_query carf_eval; do
+for exe in carf_pretrain carf_train carf_query carf_eval; do
   [[ -x "$bin/$exe" ]] || { echo "bench_refer.sh: $bin/$exe not found; build first" >&2; exit 2; }
 done
 [[ -f "$src_ws/gaussians/point_cloud.ply" ]] || { echo "bench_refer.sh: $src_ws has no Gaussians; run scripts/run_sample.sh" >&2; exit 2; }
@@ -53,6 +55,13 @@ miou() { python3 -c "import json; print(round(json.load(open('$1/summary.json'))
 sel3d() {  # "precision recall iou" of the 3D selection (scene.json), means over queries
   python3 -c "import json; g = json.load(open('$1/summary.json'))['selection_3d']; print(*(round(g[k], 4) for k in ('precision', 'recall', 'iou')))"
 }
+# The yardstick of the time target, on this machine in this run: carf_pretrain
+# --quick into a copy of the workspace (its own Gaussians; the field below
+# trains on the source workspace's).
+cp -r "$src_ws" "$work/pre"
+/usr/bin/time -f "%e %M" -o "$work/pretrain.time" "$bin/carf_pretrain" -w "$work/pre" --quick --force -q > "$work/pretrain.out"
+read -r p_secs p_kb < "$work/pretrain.time"
+rm -rf "$work/pre"
 read -r v_secs v_rss <<< "$(run vote --method lift --lift-revote 0 --lift-pool query)"
 "$bin/carf_eval" -w "$work/ws" --ground-truth "$gt" --out "$work/eval_vote" -q > /dev/null
 vote_miou="$(miou "$work/eval_vote")"
@@ -76,6 +85,7 @@ r_rate="$(rate)"
 gaussians="$(python3 -c "import json; print(json.load(open('$work/ws/field/config.json'))['num_gaussians'])")"
 
 printf '%-34s %10s %10s %10s %10s\n' run steps seconds "steps/s" "RSS MB"
+printf '%-34s %10s %10s %10s %10s\n' "carf_pretrain --quick" "2000" "$p_secs" "-" "$((p_kb / 1024))"
 printf '%-34s %10s %10s %10s %10s\n' "vote (revote 0, per query)" "-" "$v_secs" "-" "$v_rss"
 printf '%-34s %10s %10s %10s %10s\n' "lift (--method lift)" "-" "$l_secs" "-" "$l_rss"
 printf '%-34s %10s %10s %10s %10s\n' "quick preset" "$q_steps" "$q_secs" "$q_rate" "$q_rss"
@@ -83,6 +93,8 @@ printf '%-34s %10s %10s %10s %10s\n' "captured weights" "$steps" "$c_secs" "$c_r
 printf '%-34s %10s %10s %10s %10s\n' "re-rasterising (--cache-mb 0)" "$steps" "$r_secs" "$r_rate" "$r_rss"
 profile="$(grep -h "time per step" "$work/quick.out" | sed 's/^ *time per step: //' || true)"
 echo "quick preset, time per step: $profile"
+ratio="$(python3 -c "print(round($q_secs / $p_secs, 2))")"
+echo "quick field / carf_pretrain --quick wall time: $ratio (target <= 2)"
 echo "test-view mIoU: vote $vote_miou, lift $lift_miou, quick field $field_miou, pseudo masks $pseudo_miou"
 echo "3D selection precision / recall / IoU: vote $v_p / $v_r / $v_iou, lift $l_p / $l_r / $l_iou, quick field $q_p / $q_r / $q_iou"
 echo
@@ -91,6 +103,7 @@ python3 - "$out" <<PY
 import csv, json, sys
 doc = {
   "scene": "sample_data/tabletop", "gaussians": $gaussians, "machine_cores": $(nproc),
+  "pretrain_quick": {"seconds": $p_secs, "peak_rss_mb": $((p_kb / 1024))},
   "vote": {"seconds": $v_secs, "peak_rss_mb": $v_rss, "test_miou": $vote_miou,
            "selection_3d": {"precision": $v_p, "recall": $v_r, "iou": $v_iou}, "args": "--method lift --lift-revote 0 --lift-pool query"},
   "lift": {"seconds": $l_secs, "peak_rss_mb": $l_rss, "test_miou": $lift_miou,
@@ -101,7 +114,8 @@ doc = {
   "renders": {"steps": $steps,
               "captured_weights": {"seconds": $c_secs, "steps_per_s": $c_rate, "peak_rss_mb": $c_rss},
               "rerasterising": {"seconds": $r_secs, "steps_per_s": $r_rate, "peak_rss_mb": $r_rss}},
-  "targets": {"miou_at_least_0.90": $field_miou >= 0.90, "field_above_lift_plus_0.02": $field_miou >= $lift_miou + 0.02,
+  "quick_over_pretrain": $ratio,
+  "targets": {"field_within_2x_pretrain": $ratio <= 2.0, "miou_at_least_0.90": $field_miou >= 0.90, "field_above_lift_plus_0.02": $field_miou >= $lift_miou + 0.02,
               "field_above_vote_plus_0.02": $field_miou >= $vote_miou + 0.02,
               "field_above_pseudo": $field_miou > $pseudo_miou},
   "per_query": {r["query"]: {"object": r["object"], "miou": float(r["miou"]), "views": int(r["views"])}

@@ -126,6 +126,91 @@ std::string ResolveMatcher(const SfmOptions& o, size_t num_images) {
   return static_cast<int>(num_images) <= o.exhaustive_limit ? "exhaustive" : "sequential";
 }
 
+// The threads every stage uses (CARF_NUM_THREADS, else the CPUs this process
+// may use, within a batch job's allocation), not COLMAP's "all cores of the
+// machine" (its -1).
+std::string ColmapThreads(const SfmOptions& o) {
+  return std::to_string(o.num_threads > 0 ? o.num_threads : ThreadPool::Global().num_threads());
+}
+
+void ExtractFeatures(const ColmapCli& cli, const SfmOptions& o, const fs::path& database, const fs::path& images_dir,
+                     size_t num_images, const std::string& threads) {
+  std::vector<std::string> extract = {
+      "--database_path", database.string(), "--image_path", images_dir.string(),
+      "--ImageReader.camera_model", o.camera_model,
+      "--ImageReader.single_camera", o.single_camera ? "1" : "0",
+      "--SiftExtraction.use_gpu", "0", "--SiftExtraction.num_threads", threads,
+      "--SiftExtraction.max_image_size", std::to_string(o.max_image_size)};
+  if (!o.camera_params.empty()) extract.insert(extract.end(), {"--ImageReader.camera_params", o.camera_params});
+  internal::RunWithProgress(cli, "features", "feature_extractor", extract, static_cast<int>(num_images));
+}
+
+void MatchFeatures(const ColmapCli& cli, const SfmOptions& o, const fs::path& database, size_t num_images,
+                   const std::string& threads) {
+  const std::string matcher = ResolveMatcher(o, num_images);
+  std::vector<std::string> match = {"--database_path", database.string(), "--SiftMatching.use_gpu", "0",
+                                    "--SiftMatching.num_threads", threads};
+  if (matcher == "sequential") {
+    match.insert(match.end(), {"--SequentialMatching.overlap", std::to_string(o.sequential_overlap)});
+  } else if (matcher == "vocab_tree") {
+    match.insert(match.end(), {"--VocabTreeMatching.vocab_tree_path", o.vocab_tree.string()});
+  }
+  log::Info("matching with the {} matcher", matcher);
+  internal::RunWithProgress(cli, "matching", matcher + "_matcher", match, 0);
+}
+
+// COLMAP's mapper into all_models/<k>/, one folder per model it made. Its
+// exit code alone is not the verdict: the models it wrote are (KeepLargestModel).
+void MapImages(const ColmapCli& cli, const SfmOptions& o, const fs::path& database, const fs::path& images_dir,
+               const fs::path& all_models, size_t num_images, const std::string& threads) {
+  fs::create_directories(all_models);
+  std::vector<std::string> map = {"--database_path", database.string(), "--image_path", images_dir.string(),
+                                  "--output_path", all_models.string(), "--Mapper.num_threads", threads};
+  if (o.fix_intrinsics) {
+    map.insert(map.end(), {"--Mapper.ba_refine_focal_length", "0", "--Mapper.ba_refine_principal_point", "0",
+                           "--Mapper.ba_refine_extra_params", "0"});
+  }
+  ProgressBar bar("mapping", static_cast<int64_t>(num_images));
+  int registered = 0;
+  const auto result = cli.Run("mapper", map, [&](const std::string& line) {
+    if (line.rfind("Registering image #", 0) == 0) bar.Set(++registered);
+    if (line.find("Finding good initial image pair") != std::string::npos) registered = 0;
+  });
+  bar.Finish();
+  if (result.exit_code != 0) log::Warn("colmap mapper exited with code {}", result.exit_code);
+}
+
+// The model with the most registered images (then points) moved to `dest`,
+// the others dropped, and summarised; ReconstructionError when none registered any.
+void KeepLargestModel(const fs::path& all_models, size_t num_images, const fs::path& dest, SfmSummary* summary) {
+  fs::path best;
+  size_t best_images = 0, best_points = 0;
+  for (const auto& entry : fs::directory_iterator(all_models)) {
+    if (!entry.is_directory() || !IsModelDirectory(entry.path())) continue;
+    ++summary->num_models;
+    const Reconstruction rec = ReadReconstruction(entry.path());
+    if (rec.images.size() > best_images || (rec.images.size() == best_images && rec.points3D.size() > best_points)) {
+      best = entry.path();
+      best_images = rec.images.size();
+      best_points = rec.points3D.size();
+    }
+  }
+  if (best.empty() || best_images == 0) {
+    throw ReconstructionError(fmt::format(
+        "COLMAP's mapper registered no images of {} (no initial image pair with enough matches and "
+        "baseline); try more overlap between photos, --matcher exhaustive, or a different camera model",
+        num_images));
+  }
+  fs::create_directories(dest.parent_path());
+  fs::rename(best, dest);
+  fs::remove_all(all_models);
+  internal::Summarise(ReadReconstruction(dest), summary);
+  if (summary->num_models > 1) log::Warn("the mapper made {} models; keeping the largest", summary->num_models);
+  if (summary->num_registered_images < summary->num_input_images) {
+    log::Warn("{} of {} images registered", summary->num_registered_images, summary->num_input_images);
+  }
+}
+
 }  // namespace
 
 void SfmOptions::Check() const {
@@ -208,82 +293,13 @@ SfmSummary RunSfm(const SfmOptions& options, const fs::path& workspace_dir) {
     const fs::path colmap_dir = staging.Path("colmap");
     fs::create_directories(colmap_dir);
     const fs::path database = staging.Path(layout::kColmapDatabase);
-    // -1: the threads every stage uses (CARF_NUM_THREADS, else the CPUs this
-    // process may use, within a batch job's allocation), not COLMAP's "all
-    // cores of the machine".
-    const std::string threads =
-        std::to_string(options.num_threads > 0 ? options.num_threads : ThreadPool::Global().num_threads());
-
-    std::vector<std::string> extract = {
-        "--database_path", database.string(), "--image_path", images_dir.string(),
-        "--ImageReader.camera_model", options.camera_model,
-        "--ImageReader.single_camera", options.single_camera ? "1" : "0",
-        "--SiftExtraction.use_gpu", "0", "--SiftExtraction.num_threads", threads,
-        "--SiftExtraction.max_image_size", std::to_string(options.max_image_size)};
-    if (!options.camera_params.empty()) extract.insert(extract.end(), {"--ImageReader.camera_params", options.camera_params});
-    internal::RunWithProgress(cli, "features", "feature_extractor", extract, static_cast<int>(images.size()));
-
-    const std::string matcher = ResolveMatcher(options, images.size());
-    std::vector<std::string> match = {"--database_path", database.string(), "--SiftMatching.use_gpu", "0",
-                                      "--SiftMatching.num_threads", threads};
-    if (matcher == "sequential") {
-      match.insert(match.end(), {"--SequentialMatching.overlap", std::to_string(options.sequential_overlap)});
-    } else if (matcher == "vocab_tree") {
-      match.insert(match.end(), {"--VocabTreeMatching.vocab_tree_path", options.vocab_tree.string()});
-    }
-    log::Info("matching with the {} matcher", matcher);
-    internal::RunWithProgress(cli, "matching", matcher + "_matcher", match, 0);
-
+    const std::string threads = ColmapThreads(options);
+    ExtractFeatures(cli, options, database, images_dir, images.size(), threads);
+    MatchFeatures(cli, options, database, images.size(), threads);
     const fs::path all_models = colmap_dir / "mapper";
-    fs::create_directories(all_models);
-    std::vector<std::string> map = {"--database_path", database.string(), "--image_path", images_dir.string(),
-                                    "--output_path", all_models.string(), "--Mapper.num_threads", threads};
-    if (options.fix_intrinsics) {
-      map.insert(map.end(), {"--Mapper.ba_refine_focal_length", "0", "--Mapper.ba_refine_principal_point", "0",
-                             "--Mapper.ba_refine_extra_params", "0"});
-    }
-    {
-      ProgressBar bar("mapping", static_cast<int64_t>(images.size()));
-      int registered = 0;
-      const auto result = cli.Run("mapper", map, [&](const std::string& line) {
-        if (line.rfind("Registering image #", 0) == 0) bar.Set(++registered);
-        if (line.find("Finding good initial image pair") != std::string::npos) registered = 0;
-      });
-      bar.Finish();
-      if (result.exit_code != 0) {
-        log::Warn("colmap mapper exited with code {}", result.exit_code);
-      }
-    }
-
-    // 3. Keep the largest model (most registered images, then most points).
-    fs::path best;
-    size_t best_images = 0, best_points = 0;
-    for (const auto& entry : fs::directory_iterator(all_models)) {
-      if (!entry.is_directory() || !IsModelDirectory(entry.path())) continue;
-      ++summary.num_models;
-      const Reconstruction rec = ReadReconstruction(entry.path());
-      if (rec.images.size() > best_images || (rec.images.size() == best_images && rec.points3D.size() > best_points)) {
-        best = entry.path();
-        best_images = rec.images.size();
-        best_points = rec.points3D.size();
-      }
-    }
-    if (best.empty() || best_images == 0) {
-      throw ReconstructionError(fmt::format(
-          "COLMAP's mapper registered no images of {} (no initial image pair with enough matches and "
-          "baseline); try more overlap between photos, --matcher exhaustive, or a different camera model",
-          images.size()));
-    }
-    fs::create_directories(colmap_dir / "sparse");
-    fs::rename(best, colmap_dir / "sparse" / "0");
-    fs::remove_all(all_models);
-    const Reconstruction rec = ReadReconstruction(colmap_dir / "sparse" / "0");
-    internal::Summarise(rec, &summary);
-    if (summary.num_models > 1) log::Warn("the mapper made {} models; keeping the largest", summary.num_models);
-    if (summary.num_registered_images < summary.num_input_images) {
-      log::Warn("{} of {} images registered", summary.num_registered_images, summary.num_input_images);
-    }
-
+    MapImages(cli, options, database, images_dir, all_models, images.size(), threads);
+    // 3. Keep the largest model.
+    KeepLargestModel(all_models, images.size(), colmap_dir / "sparse" / "0", &summary);
     internal::UndistortWithColmap(cli, images_dir, colmap_dir / "sparse" / "0", colmap_dir / "undistorted",
                                   options.max_image_size, summary.num_registered_images);
     summary.undistorted_by_colmap = true;
