@@ -2,7 +2,7 @@
 # and (compiled whenever nvcc is found) on the GPU (docs/refer.md, docs/cuda.md).
 carf_add_library(NAME refer_model
   SOURCES src/model/tensor.cc src/model/field_config.cc src/model/field_params.cc src/model/layers.cc
-          src/model/field_model.cc src/model/interaction.cc src/model/attention_keys.cc src/model/objective.cc
+          src/model/field_model.cc src/model/interaction.cc src/model/attention_keys.cc src/model/objective.cc src/model/field_step.cc
           src/model/camera_descriptor.cc src/model/train_options.cc src/model/trainer.cc src/model/view_renderer.cc
           src/model/lift.cc src/model/lift_fit.cc src/model/lift_guard.cc
   CUDA_SOURCES src/model/cuda/device_objective.cc src/model/cuda/device_view_renderer.cc src/model/cuda/device_trainer.cc

@@ -23,10 +23,10 @@
 #include "cuda/device_trainer.h"
 
 namespace carf::recon::detail {
-namespace {
 
 using carf::cuda::DeviceBuffer;
 
+// TrainScratch::device: the state's arrays on the GPU.
 struct DeviceTrainer {
   const TrainerState* owner = nullptr;  // the state these arrays mirror
   int64_t step = -1;
@@ -57,6 +57,8 @@ struct DeviceTrainer {
   }
 };
 
+namespace {
+
 std::vector<float>* HostParams(ParamGroup group, splat::GaussianSet* g) {
   switch (group) {
     case ParamGroup::kMeans: return &g->means;
@@ -69,7 +71,7 @@ std::vector<float>* HostParams(ParamGroup group, splat::GaussianSet* g) {
 
 DeviceTrainer& TrainerOf(TrainScratch* scratch) {
   if (!scratch->device) scratch->device = std::make_shared<DeviceTrainer>();
-  return *static_cast<DeviceTrainer*>(scratch->device.get());
+  return *scratch->device;
 }
 
 bool Attached(const DeviceTrainer& d, const TrainerState& state) {
@@ -116,7 +118,7 @@ void Download(DeviceTrainer& d, TrainerState* state) {
 
 void SyncFromDevice(TrainScratch* scratch, TrainerState* state) {
   if (!scratch->device) return;
-  Download(*static_cast<DeviceTrainer*>(scratch->device.get()), state);
+  Download(*scratch->device, state);
 }
 
 StepReport TrainStepCuda(const TrainOptions& o, double extent, const splat::RasterCamera& camera,

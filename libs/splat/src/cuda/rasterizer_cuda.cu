@@ -15,7 +15,7 @@ namespace {
 // The context's device state, created on first use.
 RasterState& StateOf(RasterContext<float>* ctx) {
   if (!ctx->device_state) ctx->device_state = std::make_shared<RasterState>();
-  return *static_cast<RasterState*>(ctx->device_state.get());
+  return *ctx->device_state;
 }
 
 size_t ChannelValueCount(const RasterInputs<float>& in) {
@@ -151,7 +151,7 @@ void DownloadGradients(const DeviceRasterGradients& d, const RasterInputs<float>
 
 size_t StateBytes(const RasterContext<float>& ctx) {
   if (!ctx.device_state) return 0;
-  return static_cast<const RasterState*>(ctx.device_state.get())->Bytes();
+  return ctx.device_state->Bytes();
 }
 
 }  // namespace carf::splat::cuda

@@ -134,7 +134,7 @@ __global__ void BackwardKernel(size_t n, size_t pixels, int C, const uint64_t* r
 }  // namespace
 
 void CaptureWeightsCuda(const RasterContext<float>& ctx, DeviceCompositingWeights* w) {
-  const RasterState& s = *static_cast<const RasterState*>(ctx.device_state.get());
+  const RasterState& s = *ctx.device_state;
   if (!w->buffers) w->buffers = std::make_shared<DeviceCompositingWeights::Buffers>();
   auto& b = *w->buffers;
   const size_t pixels = s.pixels();

@@ -31,6 +31,10 @@
 
 namespace carf::recon {
 
+namespace detail {
+struct DeviceTrainer;
+}  // namespace detail
+
 struct TrainerState {
   int64_t step = 0;  // completed iterations
   splat::GaussianSet gaussians;
@@ -51,8 +55,9 @@ struct TrainScratch {
   splat::RasterGradients<float> grads;
   std::vector<float> image_grad;
   splat::RasterOptions raster;  // raster.device = kCuda: the steps run on the GPU (below)
-  // The GPU's copy of the state's arrays while training on CUDA (cuda/device_trainer.cc).
-  std::shared_ptr<void> device;
+  // The GPU's copy of the state's arrays while training on CUDA (opaque here:
+  // src/cuda/device_trainer.cc).
+  std::shared_ptr<detail::DeviceTrainer> device;
 };
 
 // With scratch.raster.device = kCuda, TrainStep keeps the parameters, the Adam

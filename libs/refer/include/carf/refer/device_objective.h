@@ -1,6 +1,6 @@
 // The referring field's step on a CUDA device (docs/cuda.md): the same
-// objective as FieldObjective<float> (objective.h), whose orchestration it
-// inherits, with the work over the N Gaussians - the Gaussian MLPs, the
+// objective as FieldObjective<float> (objective.h), whose orchestration
+// (FieldStep) it shares, with the work over the N Gaussians - the Gaussian MLPs, the
 // cross-attention's products and row-wise steps, renders, BCE, the
 // contrastive pooling and every backward over N - on the device through
 // cuBLAS and the kernels of src/cuda/. The host keeps what is word- or
@@ -37,7 +37,7 @@ class DeviceLogitRenderer {
 // Whether this build has the CUDA backend and a device is usable.
 inline bool DeviceFieldAvailable() { return splat::DeviceRasterAvailable(); }
 
-class DeviceFieldObjective : public FieldObjective<float> {
+class DeviceFieldObjective : public FieldStep<float> {
  public:
   explicit DeviceFieldObjective(const FieldLayout& layout);
   ~DeviceFieldObjective() override;
@@ -51,11 +51,7 @@ class DeviceFieldObjective : public FieldObjective<float> {
   // Device bytes held by the step's buffers.
   size_t DeviceBytes() const;
 
-  // Inference stays on the CPU (FieldObjective<float>::Logits on host parameters).
-  std::vector<std::vector<float>> Logits(const float*, const Mat<float>&, const Mat<float>&,
-                                         const std::vector<RowVec<float>>&) = delete;
-  std::vector<std::vector<float>> LogitsOfTexts(const float*, const Mat<float>&, const std::vector<const Mat<float>*>&,
-                                                const RowVec<float>&) = delete;
+  // Inference stays on the CPU: FieldObjective<float>::Logits on host parameters.
 
  protected:
   void GaussiansForward(const float* params, const Mat<float>& positions) override;

@@ -6,6 +6,7 @@
 //
 // Rendering is behind LogitRenderer: the trainer composites with captured
 // weights or the rasterizer; the tests use a dense matrix in double precision.
+// FieldStep orchestrates a step for both backends; FieldObjective is the CPU's.
 #pragma once
 
 #include <cstddef>
@@ -73,61 +74,43 @@ struct StepLosses {
   StepProfile profile;
 };
 
-// Scratch and tapes of a step, reused across steps.
-//
-// Evaluate orchestrates a step; the work over the N Gaussians goes through
-// the protected hooks below, which run on the CPU here and on the GPU in the
-// CUDA backend (carf/refer/device_objective.h), so both share everything else: the
-// text and camera branches, the keys' algebra, the camera offsets and the
-// contrastive loss over the pooled features.
+// The orchestration of one step, shared by both backends: the CPU's
+// FieldObjective (below) and the CUDA backend's DeviceFieldObjective
+// (carf/refer/device_objective.h). Run does what is word- or view-sized - the
+// text and camera branches, the keys' algebra, the camera offsets, the
+// contrastive loss over the pooled features - and hands the work over the N
+// Gaussians to the hooks each backend implements. Each backend has its own
+// Evaluate, taking its own kind of renderer.
 template <typename T>
-class FieldObjective {
+class FieldStep {
  public:
-  FieldObjective(const FieldLayout& layout, int num_blocks = 0);
-  virtual ~FieldObjective() = default;
-
-  // Forward, and with grads != nullptr (a zeroed, full-size vector) the backward too.
-  StepLosses Evaluate(const T* params, const StepProblem<T>& problem, LogitRenderer<T>& renderer, T* grads);
-
-  // Per-Gaussian logits of one text (L x H word states) for each camera
-  // (standardised descriptors; ignored with --no-cam): inference.
-  std::vector<std::vector<T>> Logits(const T* params, const Mat<T>& positions, const Mat<T>& word_states,
-                                     const std::vector<RowVec<T>>& cameras);
-
-  // Per-Gaussian logits of several texts (each L_k x H word states) under one
-  // camera: the Gaussian branch runs once and the texts' interactions are
-  // stacked as a training step's queries are (kLogitsBatch at a time, so the
-  // stack's memory stays a step's). Each text's logits are Logits' for it.
-  static constexpr size_t kLogitsBatch = 8;
-  std::vector<std::vector<T>> LogitsOfTexts(const T* params, const Mat<T>& positions,
-                                            const std::vector<const Mat<T>*>& word_states, const RowVec<T>& camera);
-
-  FieldModel<T>& model() { return model_; }
+  virtual ~FieldStep() = default;
 
  protected:
+  FieldStep(const FieldLayout& layout, int num_blocks);
+
   // A step on `params` (host values of everything but, on the device, the
   // per-Gaussian features) adding into host `grads` (nullptr: forward only).
   StepLosses Run(const T* params, const StepProblem<T>& problem, T* grads);
 
-  // The hooks (CPU versions here). Passes are tapes_[0, num_passes_), their
-  // E, ebar and units set.
-  virtual void GaussiansForward(const T* params, const Mat<T>& positions);
-  virtual void InteractionForward(const T* params);
+  // The hooks. Passes are tapes_[0, num_passes_), their E, ebar and units set.
+  virtual void GaussiansForward(const T* params, const Mat<T>& positions) = 0;
+  virtual void InteractionForward(const T* params) = 0;
   // Zeroes the backward's per-Gaussian accumulators.
-  virtual void BeginBackward();
+  virtual void BeginBackward() = 0;
   // BCE of pass `pass`'s logits (+ offset) rendered in view vt.view against
   // vt.mask; with grads, dL/dlogits (dL/dimage = (sigmoid - y) weight /
   // pixels) is added to the pass's dL/dbase and its sum written to *dlogit_sum.
   virtual double ViewBce(int pass, T offset, const ViewTerm<T>& view, double weight, bool grads,
-                         double* dlogit_sum);
+                         double* dlogit_sum) = 0;
   // The mean of g over the k Gaussians of pass `pass` that rank highest for
   // `units` (column 0 the query; with lerf minus the best of the others),
   // remembered as the pass's pooled rows for the backward.
-  virtual Eigen::RowVectorXd Pool(const T* params, size_t pass, bool lerf, size_t k);
+  virtual Eigen::RowVectorXd Pool(const T* params, size_t pass, bool lerf, size_t k) = 0;
   // From each pass's dL/dbase and pooled share (shares_): adds into grads and
   // fills dE_pass_ (zeroed by the caller) and debar_pass_.
-  virtual void InteractionBackward(const T* params, T* grads);
-  virtual void GaussiansBackward(const T* params, const Mat<T>& positions, T* grads);
+  virtual void InteractionBackward(const T* params, T* grads) = 0;
+  virtual void GaussiansBackward(const T* params, const Mat<T>& positions, T* grads) = 0;
 
   // The interaction passes of one query term: one, or one per view with
   // --cam-fusion lang; its views are camera rows [row0, row0 + views).
@@ -152,13 +135,10 @@ class FieldObjective {
                      Eigen::RowVectorXd* dfg, std::vector<Eigen::RowVectorXd>* det) const;
 
   const FieldLayout* layout_;
-  FieldModel<T> model_;
-  LogitRenderer<T>* renderer_ = nullptr;
-  GaussianTape<T> gaussians_;
+  FieldModel<T> model_;  // the word- and camera-sized MLPs run here on the host for both backends
   MlpTape<T> camera_tape_;
   Mat<T> camera_in_;
   std::vector<MlpTape<T>> text_tapes_;
-  Mat<T> E_;  // Logits: the text's words
   std::vector<Mat<T>> dE_text_;  // per query: dL/dE (L_k x d)
   Mat<T> dfcam_;
   std::vector<Eigen::RowVectorXd> et_;  // mean word embedding per query (+ canonical)
@@ -171,7 +151,51 @@ class FieldObjective {
   std::vector<RowVec<T>> shares_;
   std::vector<Mat<T>> dE_pass_;
   std::vector<RowVec<T>> debar_pass_;
-  // CPU scratch.
+};
+
+// The step on the CPU, with a LogitRenderer, and inference (the field's
+// logits for any text and camera); blocked over Gaussians (num_blocks <= 0:
+// one block per pool thread).
+template <typename T>
+class FieldObjective : public FieldStep<T> {
+ public:
+  FieldObjective(const FieldLayout& layout, int num_blocks = 0);
+
+  // Forward, and with grads != nullptr (a zeroed, full-size vector) the backward too.
+  StepLosses Evaluate(const T* params, const StepProblem<T>& problem, LogitRenderer<T>& renderer, T* grads);
+
+  // Per-Gaussian logits of one text (L x H word states) for each camera
+  // (standardised descriptors; ignored with --no-cam): inference.
+  std::vector<std::vector<T>> Logits(const T* params, const Mat<T>& positions, const Mat<T>& word_states,
+                                     const std::vector<RowVec<T>>& cameras);
+
+  // Per-Gaussian logits of several texts (each L_k x H word states) under one
+  // camera: the Gaussian branch runs once and the texts' interactions are
+  // stacked as a training step's queries are (kLogitsBatch at a time, so the
+  // stack's memory stays a step's). Each text's logits are Logits' for it.
+  static constexpr size_t kLogitsBatch = 8;
+  std::vector<std::vector<T>> LogitsOfTexts(const T* params, const Mat<T>& positions,
+                                            const std::vector<const Mat<T>*>& word_states, const RowVec<T>& camera);
+
+ protected:
+  void GaussiansForward(const T* params, const Mat<T>& positions) override;
+  void InteractionForward(const T* params) override;
+  void BeginBackward() override;
+  double ViewBce(int pass, T offset, const ViewTerm<T>& view, double weight, bool grads, double* dlogit_sum) override;
+  Eigen::RowVectorXd Pool(const T* params, size_t pass, bool lerf, size_t k) override;
+  void InteractionBackward(const T* params, T* grads) override;
+  void GaussiansBackward(const T* params, const Mat<T>& positions, T* grads) override;
+
+ private:
+  using Base = FieldStep<T>;
+  using typename Base::TermPasses;
+  using Base::layout_, Base::model_, Base::text_tapes_, Base::tapes_, Base::num_passes_, Base::stack_,
+      Base::offsets_, Base::shares_, Base::dE_pass_, Base::debar_pass_;
+  using Base::Run, Base::CameraForward, Base::AddQueryPasses, Base::ComputeOffsets, Base::ViewLogits;
+
+  LogitRenderer<T>* renderer_ = nullptr;
+  GaussianTape<T> gaussians_;
+  Mat<T> E_;  // Logits: the text's words
   Mat<T> dG_, dP_;
   std::vector<ColVec<T>> dm_;
   std::vector<InteractionGrad<T>> pass_grads_;

@@ -75,7 +75,7 @@ struct DeviceFieldObjective::Buffers {
   }
 };
 
-DeviceFieldObjective::DeviceFieldObjective(const FieldLayout& layout) : FieldObjective<float>(layout, 1) {
+DeviceFieldObjective::DeviceFieldObjective(const FieldLayout& layout) : FieldStep<float>(layout, 1) {
   if (!DeviceFieldAvailable())
     ThrowInput("the referring field on the GPU: no usable CUDA device on this machine; use --device cpu");
   buf_ = std::make_unique<Buffers>(layout.feature_mlp.size(), layout.position_mlp.size());

@@ -120,6 +120,10 @@ struct RasterGradients {
 // State of one forward pass that its backward needs, plus scratch reused
 // across calls. Fields are the backend's; callers only keep the object alive
 // between RasterizeForward and RasterizeBackward (same inputs and camera).
+namespace cuda {
+struct RasterState;  // the CUDA backend's state of a pass (src/cuda/raster_state.h)
+}  // namespace cuda
+
 template <typename T>
 struct RasterContext {
   int width = 0, height = 0, tiles_x = 0, tiles_y = 0, channels = 0;
@@ -155,9 +159,10 @@ struct RasterContext {
   std::vector<uint32_t> num_contrib;   // H x W: Gaussians of the tile list walked up to the last contributor
   std::vector<T> slot_grads;           // backward: slots x ranks x (7 + C)
   // The device the forward ran on (its backward must run there too) and the
-  // CUDA backend's device buffers (cuda/raster_state.h), created on its first use.
+  // CUDA backend's device buffers (opaque here: src/cuda/raster_state.h),
+  // created on its first use.
   RasterDevice forward_device = RasterDevice::kCpu;
-  std::shared_ptr<void> device_state;
+  std::shared_ptr<cuda::RasterState> device_state;
 };
 
 // Renders. `context` receives what the backward needs; `output` is resized.
