@@ -339,6 +339,21 @@ TEST(LiftTest, TheGuardGivesALostObjectToTheLift) {
   const GuardDecision e = GuardByObject(s.set, renderer, worse, field);
   EXPECT_EQ(e.use_lift[2], 0);
   EXPECT_LT(e.lift_agreement[2], e.field_agreement[2]);
+  // The lift's agreements measured beforehand (as --view-agreement leaves them
+  // in the training set) decide exactly as the guard's own measurement.
+  const MaskWeights measured = MaskAgreements(worse, s.set, renderer);
+  const GuardDecision f = GuardByObject(s.set, renderer, worse, field, &measured);
+  EXPECT_EQ(f.use_lift, e.use_lift);
+  EXPECT_EQ(f.z, e.z);
+  EXPECT_EQ(f.lift_agreement, e.lift_agreement);
+  // ... and they are what the guard uses: the lost object of the first case
+  // stays with the field when the lift is said to agree with none of its masks.
+  std::vector<std::vector<float>> lost = field;
+  lost[2].assign(s.gaussians.size(), -1.0f);
+  MaskWeights none = MaskAgreements(lift, s.set, renderer);
+  for (std::vector<float>& a : none) std::fill(a.begin(), a.end(), 0.0f);
+  EXPECT_EQ(GuardByObject(s.set, renderer, lift, lost).use_lift[2], 1);
+  EXPECT_EQ(GuardByObject(s.set, renderer, lift, lost, &none).use_lift[2], 0);
 }
 
 // The fit's first Adam step moves each logit by lr against the sign of the

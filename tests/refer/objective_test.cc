@@ -191,9 +191,12 @@ TEST(ObjectiveTest, GradientAcrossTiles) {
 TEST(ObjectiveTest, GradientWithUnseenGaussians) {
   for (CamFusion fusion : {CamFusion::kMlp, CamFusion::kLang}) {
     auto t = MakeTinyProblem(TinyConfig(fusion, Selection::kCosine), 2, 300, 4, 2);
-    for (MatD& w : t->renderer.weights) {
+    // Each view misses its own Gaussians (so lang's passes, one per view, have
+    // different rows), and all miss a run across a tile and a block boundary.
+    for (size_t v = 0; v < t->renderer.weights.size(); ++v) {
+      MatD& w = t->renderer.weights[v];
       for (Eigen::Index i = 0; i < w.cols(); ++i) {
-        if (i % 5 < 2 || (i >= 120 && i < 200)) w.col(i).setZero();
+        if ((i + static_cast<Eigen::Index>(v)) % 5 < 2 || (i >= 120 && i < 200)) w.col(i).setZero();
       }
     }
     ExpectGradientMatchesFiniteDifferences(*t, 2);

@@ -117,13 +117,13 @@ struct RasterGradients {
   std::vector<T> features;         // N x C (feature inputs) or empty
 };
 
-// State of one forward pass that its backward needs, plus scratch reused
-// across calls. Fields are the backend's; callers only keep the object alive
-// between RasterizeForward and RasterizeBackward (same inputs and camera).
 namespace cuda {
 struct RasterState;  // the CUDA backend's state of a pass (src/cuda/raster_state.h)
 }  // namespace cuda
 
+// State of one forward pass that its backward needs, plus scratch reused
+// across calls. Fields are the backend's; callers only keep the object alive
+// between RasterizeForward and RasterizeBackward (same inputs and camera).
 template <typename T>
 struct RasterContext {
   int width = 0, height = 0, tiles_x = 0, tiles_y = 0, channels = 0;
