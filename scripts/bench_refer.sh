@@ -2,8 +2,8 @@
 # Benchmark of the referring field (carf_train / carf_query, docs/refer.md) on
 # the sample scene: prints a table and writes docs/bench/refer.json.
 #
-#   -. carf_pretrain --quick on a copy of the workspace: the time target's
-#      yardstick, measured in the same run (machines differ ~2x);
+# First carf_pretrain --quick on a copy of the workspace: the time target's
+# yardstick, measured in the same run (machines differ ~2x). Then:
 #   0. the vote (carf_train --method lift --lift-revote 0 --lift-pool query:
 #      FlashSplat's single vote per query) and the lift with its defaults (the
 #      re-vote weighted by each mask's agreement, phrasings of one object
@@ -59,6 +59,7 @@ sel3d() {  # "precision recall iou" of the 3D selection (scene.json), means over
 # --quick into a copy of the workspace (its own Gaussians; the field below
 # trains on the source workspace's).
 cp -r "$src_ws" "$work/pre"
+rm -rf "$work/pre/field"
 /usr/bin/time -f "%e %M" -o "$work/pretrain.time" "$bin/carf_pretrain" -w "$work/pre" --quick --force -q > "$work/pretrain.out"
 read -r p_secs p_kb < "$work/pretrain.time"
 rm -rf "$work/pre"
