@@ -86,7 +86,7 @@ r_rate="$(rate)"
 gaussians="$(python3 -c "import json; print(json.load(open('$work/ws/field/config.json'))['num_gaussians'])")"
 
 printf '%-34s %10s %10s %10s %10s\n' run steps seconds "steps/s" "RSS MB"
-printf '%-34s %10s %10s %10s %10s\n' "carf_pretrain --quick" "2000" "$p_secs" "-" "$((p_kb / 1024))"
+printf '%-34s %10s %10s %10s %10s\n' "carf_pretrain --quick" "-" "$p_secs" "-" "$((p_kb / 1024))"
 printf '%-34s %10s %10s %10s %10s\n' "vote (revote 0, per query)" "-" "$v_secs" "-" "$v_rss"
 printf '%-34s %10s %10s %10s %10s\n' "lift (--method lift)" "-" "$l_secs" "-" "$l_rss"
 printf '%-34s %10s %10s %10s %10s\n' "quick preset" "$q_steps" "$q_secs" "$q_rate" "$q_rss"

@@ -77,8 +77,11 @@ struct StepRunner {
 };
 
 // The lifted votes of every query into the training set (the vote terms'
-// targets, and with view_agreement each mask's agreement with them).
-std::vector<QueryVotes> AddVotes(const TrainOptions& options, ViewRenderer& renderer, TrainingSet* set) {
+// targets), and where view agreement or the guard use it the votes'
+// agreement with every mask (MaskAgreements), measured once into *agreement
+// (with view_agreement also into each query's TrainQuery::agreement).
+std::vector<QueryVotes> AddVotes(const TrainOptions& options, ViewRenderer& renderer, TrainingSet* set,
+                                 MaskWeights* agreement) {
   const auto start = std::chrono::steady_clock::now();
   const std::vector<QueryVotes> votes = Lift(*set, renderer, options.lift);
   set->votes = MakeVoteTargets(votes, options.vote_balance);
@@ -88,28 +91,29 @@ std::vector<QueryVotes> AddVotes(const TrainOptions& options, ViewRenderer& rend
                 set->queries[q].id, set->queries[q].text);
     }
   }
-  if (options.view_agreement) MeasureMaskAgreement(votes, renderer, set);
+  if (options.view_agreement || options.lift_guard) {
+    *agreement = MaskAgreements(votes, *set, renderer);
+    if (options.view_agreement) {
+      for (size_t q = 0; q < set->queries.size(); ++q) set->queries[q].agreement = (*agreement)[q];
+    }
+  }
   log::Info("lifted votes of {} queries in {:.1f} s", set->queries.size(),
             std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
   return votes;
 }
 
 // The guard's step (lift_guard.h): the field's logits under the mean camera
-// against the lift on the training masks; the objects the lift wins answered by it.
+// against the lift (its agreement with each mask: AddVotes's) on the training
+// masks; the objects the lift wins answered by it.
 void GuardField(const FieldLayout& layout, const TrainingSet& set, const std::vector<QueryVotes>& lift,
-                ViewRenderer& renderer, FieldFiles* field) {
+                const MaskWeights& lift_agreement, ViewRenderer& renderer, FieldFiles* field) {
   const auto start = std::chrono::steady_clock::now();
   FieldObjective<float> model(layout);
   std::vector<const Mat<float>*> words;
   for (const TrainQuery& q : set.queries) words.push_back(&q.words);
   const std::vector<std::vector<float>> logits =
       model.LogitsOfTexts(field->params.data(), set.positions, words, RowVec<float>::Zero(kCameraDescriptorSize));
-  // With --view-agreement the set holds the lift's agreement with every mask (AddVotes).
-  MaskWeights measured;
-  for (const TrainQuery& q : set.queries) measured.push_back(q.agreement);
-  const bool have = std::all_of(set.queries.begin(), set.queries.end(),
-                                [](const TrainQuery& q) { return q.agreement.size() == q.mask_views.size(); });
-  const GuardDecision d = GuardByObject(set, renderer, lift, logits, have ? &measured : nullptr);
+  const GuardDecision d = GuardByObject(set, renderer, lift, logits, &lift_agreement);
   json rows = json::array();
   for (size_t q = 0; q < set.queries.size(); ++q) {
     rows.push_back({{"id", set.queries[q].id}, {"field_agreement", d.field_agreement[q]},
@@ -135,6 +139,7 @@ StepRunner MakeCpuRunner(const FieldLayout& layout, const TrainOptions& options,
     std::unique_ptr<VoteViews> vote_views;
     std::unique_ptr<Trainer> trainer;
     std::vector<QueryVotes> lift;
+    MaskWeights lift_agreement;  // with view agreement or the guard (AddVotes)
     Owner(const TrainingData& d) : renderer(d.gaussians, d.cameras, splat::RasterDevice::kCpu) {}
   };
   auto owner = std::make_shared<Owner>(data);
@@ -159,7 +164,7 @@ StepRunner MakeCpuRunner(const FieldLayout& layout, const TrainOptions& options,
   }
   LogitRenderer<float>* renderer = &owner->renderer;
   if (options.uses_votes()) {
-    owner->lift = AddVotes(options, owner->renderer, &data.set);
+    owner->lift = AddVotes(options, owner->renderer, &data.set, &owner->lift_agreement);
     owner->vote_views = std::make_unique<VoteViews>(owner->renderer, data.set.views.size(), data.set.votes,
                                                     data.gaussians.size());
     renderer = owner->vote_views.get();
@@ -167,7 +172,7 @@ StepRunner MakeCpuRunner(const FieldLayout& layout, const TrainOptions& options,
   owner->trainer = std::make_unique<Trainer>(layout, options, data.set, *renderer);
   r.step = [o = owner.get()](TrainerState* s) { return o->trainer->Step(s); };
   if (options.lift_guard) {
-    r.guard = [o = owner.get(), &layout, &set = data.set](FieldFiles* field) { GuardField(layout, set, o->lift, o->renderer, field); };
+    r.guard = [o = owner.get(), &layout, &set = data.set](FieldFiles* field) { GuardField(layout, set, o->lift, o->lift_agreement, o->renderer, field); };
   }
   r.owner = owner;
   return r;

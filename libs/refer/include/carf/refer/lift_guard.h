@@ -32,7 +32,7 @@ struct GuardDecision {
 // same masks; an object both answer alike differs by noise and keeps the
 // field). Queries without masks, or of objects with one mask, keep the field.
 // `lift_agreement`, when given, is MaskAgreements(lift, set, renderer) already
-// measured (with --view-agreement the training set holds it), not rendered again.
+// measured (the train stage measures it once, with the votes), not rendered again.
 GuardDecision GuardByObject(const TrainingSet& set, ViewRenderer& renderer, const std::vector<QueryVotes>& lift,
                             const std::vector<std::vector<float>>& field_logits,
                             const MaskWeights* lift_agreement = nullptr);
