@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Benchmark of RGB 3DGS pretraining (carf_pretrain, docs/recon.md): the
+# Benchmark of RGB 3DGS pretraining (carf_pretrain, docs/gs_train.md): the
 # --quick preset on sample_data/tabletop and on the fern scene, a 600-step fern
 # run capped at 6k Gaussians (per-step time against OpenSplat's), optionally the
 # full 30k-step schedule on fern (held-out PSNR at 7k and 30k). Prints a table
@@ -8,9 +8,9 @@
 #
 #   scripts/bench_pretrain.sh [BUILD_DIR]        (default: build)
 #   SCENES=tabletop,fern FULL=0 THREADS=2 SHARED_DATA=../shared/data WORK=/tmp/x CARF_SFM=build/bin/carf_sfm \
-#     scripts/bench_pretrain.sh build-recon
+#     scripts/bench_pretrain.sh build-pretrain
 #
-# ABLATION=1 instead compares schedules on fern (docs/recon.md, "The quick
+# ABLATION=1 instead compares schedules on fern (docs/gs_train.md, "The quick
 # preset: ablation on fern"): SFM_RUNS (3) separate carf_sfm runs of fern
 # (COLMAP differs run to run), then every variant of VARIANTS on a copy of each
 # SfM workspace (SFM_SELECT=2,3: only those), JOBS (1) trainings at a time; prints per variant the held-out
@@ -20,7 +20,7 @@
 # in WORK/ablation.jsonl across invocations with the same WORK.
 #
 #   ABLATION=1 SFM_RUNS=3 JOBS=3 VARIANTS="quick=;noreset=--opacity-reset-interval 3000" \
-#     scripts/bench_pretrain.sh build-recon
+#     scripts/bench_pretrain.sh build-pretrain
 #
 # Targets (2 cores): fern --quick held-out PSNR >= 25 dB in under
 # 5 minutes; tabletop --quick under 5 minutes. Both need carf_sfm (COLMAP)

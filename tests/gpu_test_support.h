@@ -1,5 +1,5 @@
 // Helpers of the GPU tests (tests/splat/cuda_parity_test.cc,
-// tests/recon/cuda_pretrain_test.cc): the skip without a device, the error
+// tests/gs_train/cuda_pretrain_test.cc): the skip without a device, the error
 // measure they compare CUDA with the CPU by, and device copies of arrays.
 #pragma once
 

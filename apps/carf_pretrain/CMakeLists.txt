@@ -1,1 +1,1 @@
-carf_add_app(NAME carf_pretrain SOURCES main.cc DEPS carf::recon CLI11::CLI11)
+carf_add_app(NAME carf_pretrain SOURCES main.cc DEPS carf::gs_train CLI11::CLI11)

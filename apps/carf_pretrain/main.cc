@@ -1,5 +1,5 @@
 // carf_pretrain: RGB 3DGS pretraining on the workspace's undistorted COLMAP
-// model (docs/recon.md). Writes WS/gaussians/.
+// model (docs/gs_train.md). Writes WS/gaussians/.
 #include <atomic>
 #include <algorithm>
 #include <csignal>
@@ -15,7 +15,7 @@
 #include "carf/core/flag_override.h"
 #include "carf/core/log.h"
 #include "carf/core/progress.h"
-#include "carf/recon/pretrain_stage.h"
+#include "carf/gs_train/pretrain_stage.h"
 #include "carf/splat/device_raster.h"
 
 namespace {
@@ -95,16 +95,16 @@ int RunPretrain(int argc, char** argv) {
   if (!carf::ParseCommandLine(app, argc, argv, &exit_code)) return exit_code;
   common.Apply();
 
-  carf::recon::PretrainStageOptions options;
+  carf::gs_train::PretrainStageOptions options;
   options.workspace = workspace;
   options.resume = resume;
   options.force = force;
   options.check = check;
   options.test_views_file = test_views;
   options.device = carf::splat::ResolveRasterDevice(device);
-  carf::recon::PretrainOptions& p = options.pretrain;
-  p = quick ? carf::recon::PretrainOptions::Quick() : carf::recon::PretrainOptions::Default();
-  carf::recon::TrainOptions& t = p.train;
+  carf::gs_train::PretrainOptions& p = options.pretrain;
+  p = quick ? carf::gs_train::PretrainOptions::Quick() : carf::gs_train::PretrainOptions::Default();
+  carf::gs_train::TrainOptions& t = p.train;
   steps.ApplyTo(&t.steps);
   if (steps.option->count() > 0 && !quick) p.eval_steps = {7000, t.steps};
   // Without --quick the position rate decays over the run, as the reference's
@@ -139,7 +139,7 @@ int RunPretrain(int argc, char** argv) {
   carf::ProgressBar bar("pretrain", t.steps);
   std::optional<int64_t> first_step;
   options.stop_requested = &g_stop;
-  options.on_step = [&](const carf::recon::StepReport& r, double) {
+  options.on_step = [&](const carf::gs_train::StepReport& r, double) {
     if (!first_step) {
       first_step = r.step - 1;
       bar.SetTotal(t.steps - *first_step);
@@ -147,9 +147,9 @@ int RunPretrain(int argc, char** argv) {
     bar.Set(r.step - *first_step);
     bar.SetStatus(fmt::format("step {} loss {:.4f} PSNR {:.2f} #G {}", r.step, r.loss, r.psnr, r.num_gaussians));
   };
-  const carf::recon::PretrainStageResult result = carf::recon::RunPretrainStage(options);
+  const carf::gs_train::PretrainStageResult result = carf::gs_train::RunPretrainStage(options);
   bar.Finish();
-  std::cout << carf::recon::FormatPretrainSummary(result) << std::flush;
+  std::cout << carf::gs_train::FormatPretrainSummary(result) << std::flush;
   return result.interrupted ? 130 : 0;
 }
 

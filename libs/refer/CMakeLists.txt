@@ -8,7 +8,7 @@ carf_add_library(NAME refer_model
   CUDA_SOURCES src/model/cuda/device_objective.cc src/model/cuda/device_view_renderer.cc src/model/cuda/device_trainer.cc
                src/model/cuda/blas.cc src/model/cuda/gaussian_kernels.cu src/model/cuda/attention_kernels.cu
                src/model/cuda/loss_kernels.cu
-  DEPS carf::core carf::splat carf::recon Eigen3::Eigen nlohmann_json::nlohmann_json)
+  DEPS carf::core carf::splat carf::fitting Eigen3::Eigen nlohmann_json::nlohmann_json)
 if(CARF_CUDA_ENABLED)
   target_link_libraries(carf_refer_model PUBLIC ${CARF_CUDART})
   if(NOT CARF_CUDA_EMULATION)
@@ -20,7 +20,7 @@ endif()
 carf_add_library(NAME refer
   SOURCES src/stage/field_io.cc src/stage/training_data.cc src/stage/train_stage.cc src/stage/field_predictor.cc
           src/stage/query_images.cc src/stage/query_views.cc src/stage/query.cc src/stage/lift_stage.cc
-  DEPS carf::refer_model carf::core carf::colmap carf::splat carf::recon carf::masks carf::pairs carf::text
+  DEPS carf::refer_model carf::core carf::colmap carf::splat carf::fitting carf::masks carf::pairs carf::text
        Eigen3::Eigen nlohmann_json::nlohmann_json ${OpenCV_LIBS})
 
 if(CARF_CUDA_ENABLED)

@@ -1,7 +1,8 @@
 carf_add_library(NAME splat
   SOURCES src/gaussians.cc src/ply_io.cc src/raster_camera.cc src/rasterizer.cc
           src/cpu/preprocess.cc src/cpu/binning.cc src/cpu/tiles.cc
-          src/cpu/preprocess_backward.cc src/weight_cache.cc src/device_weights.cc
+          src/cpu/preprocess_backward.cc src/weight_cache.cc
+          src/cuda/device_weights.cc  # host dispatch, in every build (no CUDA: one clear error)
   # The CUDA backend (docs/splat.md), compiled whenever nvcc is found.
   CUDA_SOURCES src/cuda/preprocess.cu src/cuda/binning.cu src/cuda/forward.cu
                src/cuda/backward.cu src/cuda/preprocess_backward.cu src/cuda/rasterizer_cuda.cu

@@ -5,7 +5,7 @@
 file(GLOB carf_fuzz_target_sources ${CMAKE_CURRENT_SOURCE_DIR}/targets/*.cc)
 add_library(carf_fuzz_targets OBJECT fuzz_support.cc seed_models.cc ${carf_fuzz_target_sources})
 target_include_directories(carf_fuzz_targets PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_SOURCE_DIR}/tests)
-target_link_libraries(carf_fuzz_targets PUBLIC carf::colmap carf::core carf::masks carf::pairs carf::recon
+target_link_libraries(carf_fuzz_targets PUBLIC carf::colmap carf::core carf::masks carf::pairs carf::gs_train
                       carf::refer carf::splat carf::text carf::pipelines ${OpenCV_LIBS} GTest::gtest)
 target_compile_definitions(carf_fuzz_targets PRIVATE CARF_TEXT_TEST_DIR="${CMAKE_SOURCE_DIR}/tests/text")
 target_compile_options(carf_fuzz_targets PRIVATE ${CARF_WARNINGS})

@@ -15,8 +15,8 @@
 #include "carf/colmap/reconstruction_io.h"
 #include "carf/core/files.h"
 #include "carf/core/workspace.h"
+#include "carf/gs_train/checkpoint_io.h"
 #include "carf/masks/coco_rle.h"
-#include "carf/recon/checkpoint_io.h"
 #include "carf/refer/field_io.h"
 #include "carf/splat/ply_io.h"
 #include "colmap/model_factory.h"
@@ -233,13 +233,13 @@ const std::string& TinyWorkspaceManifest() {
 
 const std::string& TinyPretrainCheckpoint() {
   static const std::string bytes = [] {
-    recon::TrainerState state;
+    gs_train::TrainerState state;
     state.Initialise(ThreeGaussians(), 5);
     state.step = 10;
     state.view_order = {2, 0, 1};
     state.view_cursor = 1;
     std::ostringstream out;
-    recon::WriteCheckpoint(state, {{"steps", 2000}}, out);
+    gs_train::WriteCheckpoint(state, {{"steps", 2000}}, out);
     return out.str();
   }();
   return bytes;

@@ -14,7 +14,7 @@
 #include "carf/refer/lift_guard.h"
 #include "carf/refer/trainer.h"
 #include "carf/splat/weight_cache.h"
-#include "recon/synthetic_scene.h"
+#include "gs_train/synthetic_scene.h"
 
 namespace carf::refer {
 namespace {
@@ -46,9 +46,9 @@ LiftScene MakeLiftScene() {
   const int w = 24, h = 18;
   for (int v = 0; v < 4; ++v) {
     const double a = 2 * M_PI * v / 4;
-    s.cameras.push_back(recon::testing::LookAtCamera(Eigen::Vector3d(3 * std::cos(a), -0.5, 3 * std::sin(a)), w, h, 40));
+    s.cameras.push_back(gs_train::testing::LookAtCamera(Eigen::Vector3d(3 * std::cos(a), -0.5, 3 * std::sin(a)), w, h, 40));
   }
-  splat::RasterCamera away = recon::testing::LookAtCamera(Eigen::Vector3d(3, 0, 0), w, h, 40);
+  splat::RasterCamera away = gs_train::testing::LookAtCamera(Eigen::Vector3d(3, 0, 0), w, h, 40);
   away.cam_from_world_translation[2] -= 10;  // everything behind the camera
   s.cameras.push_back(away);
   s.set.positions = Mat<float>::Zero(static_cast<Eigen::Index>(n), 3);
@@ -179,7 +179,7 @@ TEST(LiftTest, ViewAgreementWeighsEachDrawnViewByItsMasksAgreement) {
     o.queries_per_step = 1;
     o.view_agreement = on;
     StepSampler sampler(o, s.set);
-    recon::Rng rng(3);
+    fitting::Rng rng(3);
     std::set<int> drawn;
     for (int step = 0; step < 40; ++step) {
       StepProblem<float> pb;

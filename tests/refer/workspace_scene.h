@@ -17,12 +17,12 @@
 #include "carf/colmap/reconstruction_io.h"
 #include "carf/core/files.h"
 #include "carf/core/workspace.h"
+#include "carf/fitting/random.h"
 #include "carf/masks/mask_io.h"
 #include "carf/masks/queries.h"
-#include "carf/recon/random.h"
 #include "carf/splat/ply_io.h"
-#include "recon/synthetic_scene.h"
-#include "recon/workspace_fixture.h"
+#include "gs_train/synthetic_scene.h"
+#include "gs_train/view_png.h"
 #include "text/text_test_util.h"
 
 namespace carf::refer::testing {
@@ -58,8 +58,8 @@ inline SceneWorkspace MakeSceneWorkspace(const fs::path& root, int num_views = 1
   s.ws = root / "ws";
   s.text_model = root / "tiny_bert";
   text::testing::WriteTinyBert(s.text_model);
-  recon::Rng rng(11);
-  auto u = [&] { return recon::Uniform01(rng); };
+  fitting::Rng rng(11);
+  auto u = [&] { return fitting::Uniform01(rng); };
   splat::GaussianSet& g = s.gaussians;
   g.sh_degree = 0;
   const Eigen::Vector3d centres[3] = {{-0.7, 0.0, 0.0}, {0.7, 0.0, 0.0}, {0.0, 0.0, 0.75}};
@@ -100,12 +100,12 @@ inline SceneWorkspace MakeSceneWorkspace(const fs::path& root, int num_views = 1
   for (int v = 0; v < num_views; ++v) {
     const double theta = 2 * M_PI * v / num_views;
     const Eigen::Vector3d c(3.2 * std::cos(theta), -1.4, 3.2 * std::sin(theta));
-    const splat::RasterCamera cam = recon::testing::LookAtCamera(c, width, height, 50);
+    const splat::RasterCamera cam = gs_train::testing::LookAtCamera(c, width, height, 50);
     char name[32];
     std::snprintf(name, sizeof(name), "view_%02d.png", v);
     s.view_names.push_back(name);
     s.cameras.push_back(cam);
-    recon::testing::WritePng(s.ws / "colmap/undistorted/images" / name, recon::testing::Render(g, cam));
+    gs_train::testing::WritePng(s.ws / "colmap/undistorted/images" / name, gs_train::testing::Render(g, cam));
     colmap::Image image;
     image.image_id = static_cast<colmap::image_t>(v + 1);
     image.camera_id = 1;

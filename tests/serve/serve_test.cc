@@ -22,7 +22,7 @@
 #include "carf/serve/http_server.h"
 #include "carf/serve/scene_service.h"
 #include "carf/splat/ply_io.h"
-#include "recon/synthetic_scene.h"
+#include "gs_train/synthetic_scene.h"
 #include "refer/workspace_scene.h"
 #include "testing/test_util.h"
 
@@ -362,7 +362,7 @@ TEST(OrbitRigTest, CamerasOnACircleGiveTheirCentreRadiusAndPoses) {
     const double a = 2 * M_PI * k / 8;
     // COLMAP convention, world up = -y (as the stage tests' scene): eyes on a circle 3 away, 1 above.
     const Eigen::Vector3d eye = target + Eigen::Vector3d(3 * std::cos(a), -1.0, 3 * std::sin(a));
-    cams.push_back(recon::testing::LookAtCamera(eye - target, 64, 48, 50));
+    cams.push_back(gs_train::testing::LookAtCamera(eye - target, 64, 48, 50));
     // LookAtCamera looks at the origin: shift the world so that it looks at `target`.
     splat::RasterCamera& c = cams.back();
     Eigen::Matrix3d r;

@@ -6,8 +6,8 @@
 
 #include "carf/core/test_split.h"
 #include "carf/core/workspace.h"
+#include "carf/gs_train/checkpoint_io.h"
 #include "carf/pairs/pairs_io.h"
-#include "carf/recon/checkpoint_io.h"
 #include "carf/refer/field_io.h"
 #include "carf/refer/query_views.h"
 #include "fuzz_target.h"
@@ -53,7 +53,7 @@ CARF_FUZZ_TARGET(view_list) {
 
 CARF_FUZZ_TARGET(pretrain_checkpoint) {
   const fs::path file = input.WriteFile("state.bin");
-  ExpectValueOrInputError(file, [&] { recon::ReadCheckpoint(file); });
+  ExpectValueOrInputError(file, [&] { gs_train::ReadCheckpoint(file); });
 }
 
 CARF_FUZZ_TARGET(field_config_json) { FuzzFieldFile(input, refer::kFieldConfigFile); }

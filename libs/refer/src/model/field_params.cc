@@ -3,7 +3,7 @@
 #include <cmath>
 #include <string>
 
-#include "carf/recon/random.h"
+#include "carf/fitting/random.h"
 
 namespace carf::refer {
 
@@ -63,7 +63,7 @@ FieldLayout FieldLayout::Build(const FieldConfig& config, size_t num_gaussians) 
 template <typename T>
 void InitialiseParams(const FieldLayout& layout, uint64_t seed, AlignedVector<T>* params) {
   params->assign(layout.params.total(), T(0));
-  recon::Rng rng(seed ^ 0x5eedf1e1dULL);
+  fitting::Rng rng(seed ^ 0x5eedf1e1dULL);
   // Slots in layout order: each linear layer's weight then bias uses bound 1/sqrt(in).
   for (const TensorSlot& s : layout.params.slots()) {
     const bool weight = s.name.size() > 7 && s.name.compare(s.name.size() - 7, 7, ".weight") == 0;
@@ -76,7 +76,7 @@ void InitialiseParams(const FieldLayout& layout, uint64_t seed, AlignedVector<T>
       // The fan-in is the weight's first axis; a bias follows its weight.
       const TensorSlot* w = weight ? &s : layout.params.Find(s.name.substr(0, s.name.size() - 5) + ".weight");
       const double bound = 1.0 / std::sqrt(static_cast<double>(w->shape[0]));
-      for (size_t i = 0; i < s.size; ++i) out[i] = static_cast<T>((2.0 * recon::Uniform01(rng) - 1.0) * bound);
+      for (size_t i = 0; i < s.size; ++i) out[i] = static_cast<T>((2.0 * fitting::Uniform01(rng) - 1.0) * bound);
     }
   }
 }

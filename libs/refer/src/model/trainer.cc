@@ -36,11 +36,11 @@ StepSampler::StepSampler(const TrainOptions& options, const TrainingSet& data) :
   if (options_.warm_start_steps > 0 && voted_.empty()) ThrowInput("--warm-start: no query has lifted votes");
 }
 
-std::vector<int> StepSampler::SampleViews(const TrainQuery& q, recon::Rng& rng) const {
+std::vector<int> StepSampler::SampleViews(const TrainQuery& q, fitting::Rng& rng) const {
   if (options_.views == 1 || q.pairs.empty()) {
-    return {q.mask_views[recon::UniformIndex(rng, q.mask_views.size())]};
+    return {q.mask_views[fitting::UniformIndex(rng, q.mask_views.size())]};
   }
-  const auto& pair = q.pairs[recon::UniformIndex(rng, q.pairs.size())];
+  const auto& pair = q.pairs[fitting::UniformIndex(rng, q.pairs.size())];
   std::vector<int> chosen = (rng() & 1) ? std::vector<int>{pair.first, pair.second}
                                         : std::vector<int>{pair.second, pair.first};
   while (static_cast<int>(chosen.size()) < options_.views) {
@@ -55,12 +55,12 @@ std::vector<int> StepSampler::SampleViews(const TrainQuery& q, recon::Rng& rng) 
     }
     if (candidates.empty()) break;
     std::sort(candidates.begin(), candidates.end());
-    chosen.push_back(candidates[recon::UniformIndex(rng, candidates.size())]);
+    chosen.push_back(candidates[fitting::UniformIndex(rng, candidates.size())]);
   }
   return chosen;
 }
 
-StepReport StepSampler::Sample(int64_t step, recon::Rng& rng, StepProblem<float>* out) {
+StepReport StepSampler::Sample(int64_t step, fitting::Rng& rng, StepProblem<float>* out) {
   StepReport report;
   report.step = step + 1;
   report.tau = options_.TauAt(step);
@@ -69,7 +69,7 @@ StepReport StepSampler::Sample(int64_t step, recon::Rng& rng, StepProblem<float>
   std::vector<int> pool = report.warm ? voted_ : trainable_;
   const size_t count = std::min<size_t>(static_cast<size_t>(options_.queries_per_step), pool.size());
   for (size_t k = 0; k < count; ++k) {
-    const size_t pick = recon::UniformIndex(rng, pool.size());
+    const size_t pick = fitting::UniformIndex(rng, pool.size());
     report.queries.push_back(pool[pick]);
     pool.erase(pool.begin() + static_cast<std::ptrdiff_t>(pick));
     report.views.push_back(SampleViews(data_->queries[static_cast<size_t>(report.queries.back())], rng));
@@ -176,8 +176,8 @@ void UpdateAverage(const TrainOptions& o, TrainerState* state) {
   }
 }
 
-recon::AdamOptions FieldAdamOptions() {
-  recon::AdamOptions adam;
+fitting::AdamOptions FieldAdamOptions() {
+  fitting::AdamOptions adam;
   adam.epsilon = 1e-8;  // torch's default (the field's optimiser is torch.optim.Adam)
   return adam;
 }
@@ -199,7 +199,7 @@ Trainer::Trainer(const FieldLayout& layout, const TrainOptions& options, const T
 }
 
 StepReport Trainer::Step(TrainerState* state) {
-  recon::Rng rng = state->rng;  // committed only after a good step
+  fitting::Rng rng = state->rng;  // committed only after a good step
   StepProblem<float> pb;
   StepReport report = sampler_.Sample(state->step, rng, &pb);
 
@@ -218,10 +218,10 @@ StepReport Trainer::Step(TrainerState* state) {
     const float s = static_cast<float>(options_.clip_norm / report.grad_norm);
     for (float& g : grads_) g *= s;
   }
-  const recon::AdamOptions adam = FieldAdamOptions();
+  const fitting::AdamOptions adam = FieldAdamOptions();
   const std::array<double, kNumLrGroups> lrs = LearningRates(options_, report.step);
   layout_->params.ForEachGroup([&](size_t g, size_t begin, size_t end) {
-    recon::AdamUpdate(adam, lrs[g], grads_.data() + begin, end - begin, state->params.data() + begin, &state->adam[g]);
+    fitting::AdamUpdate(adam, lrs[g], grads_.data() + begin, end - begin, state->params.data() + begin, &state->adam[g]);
   });
   UpdateAverage(options_, state);
   report.losses.profile.optimiser += std::chrono::duration<double>(t1 - t0).count() +

@@ -314,7 +314,7 @@ void WriteTrainerCheckpoint(const fs::path& path, const TrainerState& state, con
   Put(out, static_cast<int64_t>(state.step));
   PutFloats(out, state.params);
   PutFloats(out, state.average);
-  for (const recon::AdamMoments& m : state.adam) {
+  for (const fitting::AdamMoments& m : state.adam) {
     PutFloats(out, m.m);
     PutFloats(out, m.v);
     Put(out, static_cast<int64_t>(m.step));
@@ -346,7 +346,7 @@ TrainerState ReadTrainerCheckpoint(const fs::path& path, const json& match, size
     if (!a.empty() && a.size() != num_params) ThrowInput("{}: the average holds {} values, not {}", path.string(), a.size(), num_params);
     s.average.assign(a.begin(), a.end());
   }
-  for (recon::AdamMoments& m : s.adam) {
+  for (fitting::AdamMoments& m : s.adam) {
     m.m = r.Floats(std::nullopt);  // sized by its group
     m.v = r.Floats(m.m.size());
     m.step = r.Get<int64_t>();

@@ -7,7 +7,7 @@
 #include "carf/core/error.h"
 #include "carf/core/test_split.h"
 #include "carf/core/workspace_layout.h"
-#include "carf/recon/training_views.h"
+#include "carf/fitting/training_views.h"
 #include "carf/refer/training_data.h"
 
 namespace carf::refer {
@@ -24,11 +24,11 @@ const char* ViewChoiceName(ViewChoice choice) {
 namespace fs = std::filesystem;
 
 std::vector<QueryView> LoadWorkspaceViews(Workspace& ws, const std::vector<std::string>& names, ViewChoice choice) {
-  recon::ViewLoadOptions vo;
+  fitting::ViewLoadOptions vo;
   vo.max_side = 0;
   vo.use_test_views = true;
   vo.test_views = ResolveTestSplit(ws, WorkspaceImageNames(ws), {}, false).test_views;
-  const recon::ViewSet set = recon::ViewSet::Load(ws.Path(layout::kUndistortedImages),
+  const fitting::ViewSet set = fitting::ViewSet::Load(ws.Path(layout::kUndistortedImages),
                                                   ws.Path(layout::kUndistortedModel), vo);
   std::vector<size_t> chosen;
   if (!names.empty()) {

@@ -16,9 +16,9 @@
 #include "carf/core/log.h"
 #include "carf/core/workspace.h"
 #include "carf/core/workspace_layout.h"
+#include "carf/fitting/training_views.h"
 #include "carf/masks/queries.h"
 #include "carf/pairs/pairs_io.h"
-#include "carf/recon/training_views.h"
 #include "carf/splat/ply_io.h"
 #include "carf/text/embedding_cache.h"
 #include "carf/text/text_encoder.h"
@@ -122,17 +122,17 @@ TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& optio
   if (data.gaussians.size() == 0) ThrowInput("{}: no Gaussians", ws.Path(layout::kGaussiansPly).string());
 
   // Training views at the training resolution.
-  recon::ViewLoadOptions vo;
+  fitting::ViewLoadOptions vo;
   vo.use_test_views = true;
   vo.test_views = options.test_views;
   vo.max_side = options.max_side;
-  const recon::ViewSet views = recon::ViewSet::Load(ws.Path(layout::kUndistortedImages), ws.Path(layout::kUndistortedModel), vo);
+  const fitting::ViewSet views = fitting::ViewSet::Load(ws.Path(layout::kUndistortedImages), ws.Path(layout::kUndistortedModel), vo);
   std::map<std::string, int> view_index;  // name -> TrainingSet view
-  std::map<std::string, const recon::TrainingView*> source_of;  // name -> its view at the source size
+  std::map<std::string, const fitting::TrainingView*> source_of;  // name -> its view at the source size
   std::vector<CameraDescriptor> descriptors;
   std::set<std::string> test_names(options.test_views.begin(), options.test_views.end());
   for (size_t i : views.TrainIndices()) {
-    const recon::TrainingView& v = views.views()[i];
+    const fitting::TrainingView& v = views.views()[i];
     TrainView tv;
     tv.name = v.name;
     tv.width = v.camera.width;
@@ -208,7 +208,7 @@ TrainingData LoadTrainingData(const Workspace& ws, const TrainDataOptions& optio
     const auto vit = view_index.find(image);
     if (vit == view_index.end()) ThrowInput("{}: mask of unknown image '{}'", manifest_path.string(), image);
     const int v = vit->second;
-    const recon::TrainingView* source = source_of.at(image);
+    const fitting::TrainingView* source = source_of.at(image);
     TrainQuery& tq = data.set.queries[static_cast<size_t>(qit->second)];
     const TrainView& view = data.set.views[static_cast<size_t>(v)];
     tq.masks.push_back(LoadMask(ws.Path(layout::kMasksDir) / file, source->source_width, source->source_height, view.width,

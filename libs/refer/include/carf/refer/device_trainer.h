@@ -1,7 +1,7 @@
 // The referring field's training loop on a CUDA device (docs/cuda.md): the
 // CPU Trainer's sampling (StepSampler), the objective on the device
 // (device_objective.h), the gradient's norm and clip, and Adam
-// (recon/device_adam.h), with the parameters, gradient and moments resident
+// (fitting/device_adam.h), with the parameters, gradient and moments resident
 // on the device between steps. A step reads back only the losses, the norm
 // and the small arrays of the objective; TrainerState is the CPU's, so a
 // checkpoint from either resumes on the other. CUDA builds only.

@@ -21,8 +21,8 @@
 #include <utility>
 #include <vector>
 
-#include "carf/recon/adam.h"
-#include "carf/recon/random.h"
+#include "carf/fitting/adam.h"
+#include "carf/fitting/random.h"
 #include "carf/refer/objective.h"
 #include "carf/refer/train_options.h"
 
@@ -72,8 +72,8 @@ struct TrainerState {
   // The exponential moving average of params (--ema; empty when off): what
   // the field is written with.
   AlignedVector<float> average;
-  std::array<recon::AdamMoments, kNumLrGroups> adam;
-  recon::Rng rng;
+  std::array<fitting::AdamMoments, kNumLrGroups> adam;
+  fitting::Rng rng;
 };
 
 struct StepReport {
@@ -99,10 +99,10 @@ class StepSampler {
   StepSampler(const TrainOptions& options, const TrainingSet& data);
   // The step after `step`, drawn from rng: the report's step, tau, queries
   // and views, and *pb (pointing into the data and this sampler's targets).
-  StepReport Sample(int64_t step, recon::Rng& rng, StepProblem<float>* pb);
+  StepReport Sample(int64_t step, fitting::Rng& rng, StepProblem<float>* pb);
 
  private:
-  std::vector<int> SampleViews(const TrainQuery& q, recon::Rng& rng) const;
+  std::vector<int> SampleViews(const TrainQuery& q, fitting::Rng& rng) const;
 
   TrainOptions options_;
   const TrainingSet* data_;
@@ -121,7 +121,7 @@ double MeanVoteBce(const StepProblem<float>& pb, const StepLosses& losses, size_
 // the parameters, started from the parameters the first time.
 void UpdateAverage(const TrainOptions& options, TrainerState* state);
 // Adam's options and the groups' learning rates for the step `step` (after it).
-recon::AdamOptions FieldAdamOptions();
+fitting::AdamOptions FieldAdamOptions();
 std::array<double, kNumLrGroups> LearningRates(const TrainOptions& options, int64_t step);
 
 class Trainer {

@@ -5,7 +5,7 @@
 
 #include "carf/core/cuda_memory.h"
 #include "carf/core/error.h"
-#include "carf/recon/device_adam.h"
+#include "carf/fitting/device_adam.h"
 #include "model/cuda/field_kernels.h"
 
 namespace carf::refer {
@@ -53,7 +53,7 @@ StepReport DeviceTrainer::Step(TrainerState* state) {
     }
     b.uploaded = true;
   }
-  recon::Rng rng = state->rng;  // committed only after a good step
+  fitting::Rng rng = state->rng;  // committed only after a good step
   StepProblem<float> pb;
   StepReport report = sampler_.Sample(state->step, rng, &pb);
 
@@ -71,10 +71,10 @@ StepReport DeviceTrainer::Step(TrainerState* state) {
   if (report.clipped) {
     refer::cuda::Scale(b.grads.data(), total, static_cast<float>(options_.clip_norm / report.grad_norm));
   }
-  const recon::AdamOptions adam = FieldAdamOptions();
+  const fitting::AdamOptions adam = FieldAdamOptions();
   const std::array<double, kNumLrGroups> lrs = LearningRates(options_, report.step);
   layout_->params.ForEachGroup([&](size_t g, size_t begin, size_t end) {
-    recon::DeviceAdamStep(adam, lrs[g], lrs[g], 0, b.grads.data() + begin, end - begin, b.params.data() + begin,
+    fitting::DeviceAdamStep(adam, lrs[g], lrs[g], 0, b.grads.data() + begin, end - begin, b.params.data() + begin,
                           b.m[g].data(), b.v[g].data(), &state->adam[g]);
   });
   CARF_CUDA_CHECK(cudaDeviceSynchronize());  // the step's time includes its kernels

@@ -1,0 +1,1 @@
+carf_add_test(NAME fitting SOURCES adam_test.cc DEPS carf::fitting)
