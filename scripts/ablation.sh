@@ -104,7 +104,8 @@ print(json.dumps({"scene": int(sys.argv[2]), "variant": sys.argv[3], "seed": int
                   "train_seconds": int(sys.argv[5]), "miou": s["field"]["miou_queries"],
                   "miou_objects": s["field"]["miou_objects"], "by_level": s["field"]["miou_by_level"],
                   "pseudo_miou": s["pseudo_masks"]["miou_queries"], "gv_iou": s["cross_view"]["gv_iou"],
-                  "pearson": s["cross_view"]["pearson"]}))
+                  "pearson": s["cross_view"]["pearson"],
+                  "selection_3d": {k: s.get("selection_3d", {}).get(k) for k in ("precision", "recall", "iou")}}))
 PY
       tail -n 1 "$results"
     done
@@ -127,17 +128,19 @@ for r in rows:
 scenes = sorted({r["scene"] for r in rows})
 lines = ["# Ablation on synthetic scenes (scripts/ablation.sh)", "",
          f"carf_synth seeds {', '.join(map(str, scenes))} ({synth}); carf_pretrain {pretrain}; "
-         f"carf_train --preset quick{' --steps ' + steps if steps else ''} (variants: scripts/ablation.sh); test-view mIoU over queries (carf_eval, logit >= 0), "
+         f"carf_train --preset quick{' --steps ' + steps if steps else ''} (variants: scripts/ablation.sh); test-view mIoU over queries (carf_eval, logit >= 0) and the 3D selection's precision / recall against the solids (carf_eval selection_3d), "
          f"mean ± standard deviation over scenes x training seeds; {len(rows)} runs in {int(elapsed) / 3600:.2f} h on {cores} cores.", "",
-         "| variant | runs | mIoU | mIoU noun | mIoU attribute | mIoU spatial | GV-IoU | Pearson | " +
+         "| variant | runs | mIoU | mIoU noun | mIoU attribute | mIoU spatial | GV-IoU | Pearson | 3D precision | 3D recall | " +
          " | ".join(f"scene {s}" for s in scenes) + " |",
-         "|---" * (8 + len(scenes)) + "|"]
+         "|---" * (10 + len(scenes)) + "|"]
 for v in order:
     rs = [r for r in rows if r["variant"] == v]
     lvl = lambda k: ms([r["by_level"].get(k) for r in rs])
     per_scene = [ms([r["miou"] for r in rs if r["scene"] == s]) for s in scenes]
     lines.append(f"| {v} | {len(rs)} | {ms([r['miou'] for r in rs])} | {lvl('noun')} | {lvl('attribute')} | {lvl('spatial')} | "
-                 f"{ms([r['gv_iou'] for r in rs])} | {ms([r['pearson'] for r in rs])} | " + " | ".join(per_scene) + " |")
+                 f"{ms([r['gv_iou'] for r in rs])} | {ms([r['pearson'] for r in rs])} | "
+                 f"{ms([r.get('selection_3d', {}).get('precision') for r in rs])} | "
+                 f"{ms([r.get('selection_3d', {}).get('recall') for r in rs])} | " + " | ".join(per_scene) + " |")
 pseudo = ms([r["pseudo_miou"] for r in rows if r["variant"] == order[0]])
 lines += ["", f"Pseudo masks on the training views against the same ground truth: {pseudo}."]
 mean_of = lambda v: statistics.mean([r["miou"] for r in rows if r["variant"] == v])

@@ -25,8 +25,10 @@ run() {  # masks scene ws gt variant flags...
   python3 - "$ev/summary.json" "$masks" "$scene" "$variant" >> "$rows" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
+sel = s.get("selection_3d", {})
 print(json.dumps({"masks": sys.argv[2], "scene": sys.argv[3], "variant": sys.argv[4],
-                  "miou": s["field"]["miou_queries"], "pseudo_miou": s["pseudo_masks"]["miou_queries"]}))
+                  "miou": s["field"]["miou_queries"], "pseudo_miou": s["pseudo_masks"]["miou_queries"],
+                  "selection_3d": {k: sel[k] for k in ("precision", "recall", "iou") if k in sel}}))
 PY
 }
 for scene in $scenes; do
@@ -62,8 +64,20 @@ for m in ("pseudo", "true"):
         vals = [get(m, v, s) for s in scenes]
         table[f"{m}/{v}"] = {"per_scene": dict(zip(scenes, vals)), "mean": statistics.mean(vals)}
         print(f"{m:8} {v:26} " + " ".join(f"{x:9.3f}" for x in vals) + f" {statistics.mean(vals):7.3f}")
+# The 3D selection (carf_eval's selection_3d: precision / recall of the Gaussians kept, against the
+# scene's solids), where the ground truth has geometry.
+sel3d = {}
+sel_of = lambda m, v, s: next(r.get("selection_3d", {}) for r in rows if r["masks"] == m and r["variant"] == v and r["scene"] == s)
+if all(sel_of(m, v, s) for m in ("pseudo", "true") for v in ("lift", "quick") for s in scenes):
+    print(f"\n3D selection, precision / recall per scene")
+    for m in ("pseudo", "true"):
+        for v in ("lift", "quick", "quick_no_view_agreement"):
+            per = {s: sel_of(m, v, s) for s in scenes}
+            sel3d[f"{m}/{v}"] = per
+            print(f"{m:8} {v:26} " + " ".join(f"{per[s]['precision']:.3f}/{per[s]['recall']:.3f}" for s in scenes))
 pseudo = {s: next(r["pseudo_miou"] for r in rows if r["masks"] == "pseudo" and r["scene"] == s) for s in scenes}
-json.dump({"scenes": scenes, "machine_cores": int(sys.argv[3]), "pseudo_masks_miou": pseudo, "miou": table},
+json.dump({"scenes": scenes, "machine_cores": int(sys.argv[3]), "pseudo_masks_miou": pseudo, "miou": table,
+           "selection_3d": sel3d},
           open(sys.argv[2], "w"), indent=1)
 print("wrote", sys.argv[2])
 PY
