@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cmath>
 #include <iostream>
+#include <iterator>
 
 #include "carf/core/error.h"
 #include "carf/core/files.h"
@@ -16,6 +17,7 @@
 #include "carf/masks/mask_io.h"
 #include "carf/refer/field_io.h"
 #include "carf/refer/field_predictor.h"
+#include "carf/refer/lift.h"
 #include "carf/refer/lift_guard.h"
 #include "carf/refer/query.h"
 #include "carf/refer/train_stage.h"
@@ -321,6 +323,51 @@ TEST_F(TrainStageTest, GuardedQueriesAreAnsweredByTheStoredLiftLogits) {
   field.info["guard"]["lifted"] = {field.info["queries"].size()};
   WriteField(scene_.ws / "field", field);
   EXPECT_THROW(ReadField(scene_.ws / "field"), InputError);
+}
+
+// The 3D selection (FieldPredictor::Selection) is the lift of the field's own
+// masks on its training views: the same set as the lift's votes (lift.h,
+// checked against a naive loop in lift_test.cc) of those masks, taken as
+// pseudo masks; a batch of texts gives what each text gives alone.
+TEST_F(TrainStageTest, TheSelectionIsTheLiftOfTheFieldsOwnMasks) {
+  TrainStageOptions o = SmallRun(scene_, 60);
+  o.train.lr_field = 1e-2;  // started from the votes (the quick preset's recipe), so that 60 steps segment
+  o.train.features_from_votes = true;
+  o.train.pool_votes = true;
+  o.train.lambda_con = 0.1;
+  RunTrainStage(o);
+  const Workspace ws = Workspace::Open(scene_.ws, Workspace::Mode::kReadOnly);
+  auto p = FieldPredictor::Load(ws, scene_.text_model);
+  const std::vector<splat::RasterCamera>& cameras = p->TrainingCameras();
+  ASSERT_EQ(cameras.size(), 14u);  // 16 views, 2 held out
+  const std::vector<std::string> texts = {"the red chair", "the wooden table", "a lamp standing in the corner"};
+  const std::vector<std::vector<uint32_t>> batch = p->Selections(texts);
+  ASSERT_EQ(batch.size(), texts.size());
+  for (size_t t = 0; t < texts.size(); ++t) EXPECT_EQ(batch[t], p->Selection(texts[t])) << texts[t];
+
+  for (size_t t = 0; t < 2; ++t) {
+    TrainingSet set;
+    set.positions = Mat<float>::Zero(static_cast<Eigen::Index>(p->gaussians().size()), 3);
+    TrainQuery query;
+    const std::vector<std::vector<float>> logits = p->Logits(texts[t], cameras);
+    for (size_t v = 0; v < cameras.size(); ++v) {
+      set.views.push_back({"v" + std::to_string(v), cameras[v].width, cameras[v].height, RowVec<float>::Zero(kCameraDescriptorSize)});
+      query.mask_views.push_back(static_cast<int>(v));
+      query.masks.push_back(p->Render(logits[v], cameras[v]).Mask().pixels);
+    }
+    set.queries.push_back(std::move(query));
+    ViewRenderer renderer(p->gaussians(), cameras);
+    const QueryVotes votes = ComputeLiftVotes(set, renderer).front();
+    std::vector<uint32_t> want;
+    for (size_t i = 0; i < votes.vote.size(); ++i) {
+      if (votes.support[i] > 0 && votes.vote[i] > kLiftThreshold) want.push_back(static_cast<uint32_t>(i));
+    }
+    std::vector<uint32_t> differ;
+    std::set_symmetric_difference(batch[t].begin(), batch[t].end(), want.begin(), want.end(), std::back_inserter(differ));
+    EXPECT_GT(want.size(), 30u) << texts[t];
+    // Only Gaussians at t = 0.5 within float rounding may fall either way.
+    EXPECT_LE(differ.size(), std::max<size_t>(2, want.size() / 100)) << texts[t] << ": " << want.size() << " kept";
+  }
 }
 
 TEST_F(TrainStageTest, ALiftWithoutSupportIsRefused) {

@@ -129,11 +129,12 @@ TEST_F(TrainStageTest, TrainingSegmentsTheQueriedObjectOnTestViews) {
       }
     }
   }
-  // (0.68-0.9 over 1-4 threads: the run's rounding moves it.)
-  EXPECT_GT(static_cast<double>(recalled) / chair_total, 0.6) << recalled << " of " << chair_total;
-  // Precision in 3D is lower (about 0.6 here: ground Gaussians beside the chair pass the mean
-  // camera's threshold), but the set must be mostly the chair, not the scene.
-  EXPECT_GT(static_cast<double>(recalled) / chair_set.size(), 0.5) << recalled << " of " << chair_set.size();
+  // The lift of the field's own training-view masks (FieldPredictor::Selection):
+  // recall 0.97-1.0 and precision 1.0 over 1-4 threads (the mean camera's
+  // threshold, before it, kept ground Gaussians beside the chair: precision
+  // about 0.6, recall 0.68-0.9).
+  EXPECT_GT(static_cast<double>(recalled) / chair_total, 0.9) << recalled << " of " << chair_total;
+  EXPECT_GT(static_cast<double>(recalled) / chair_set.size(), 0.9) << recalled << " of " << chair_set.size();
   const splat::RasterCamera& cam = scene_.cameras[0];
   int inside = 0, seen = 0;
   for (size_t i = 0; i < chair_set.size(); ++i) {

@@ -149,8 +149,6 @@ struct FieldScores {
   size_t skipped_no_truth = 0, skipped_empty_truth = 0;
   double false_positive_area = 0;  // summed, / skipped_empty_truth
   size_t queries_without_truth = 0;
-  // Per scored query, its 3D selection (from the same logits pass, the mean camera's).
-  std::map<std::string, std::vector<uint32_t>> selections;
 };
 
 // The pseudo masks of the training views against the same ground truth.
@@ -191,9 +189,9 @@ void ScoreField(const FieldInputs& in, const EvalOptions& o, const fs::path& out
       bar.Advance();
       continue;
     }
-    // The evaluated and pair cameras, then the mean camera (the 3D selection), in one pass.
-    const std::vector<std::vector<float>> logits = p.LogitsAndMeanCamera(q.text, cameras);
-    s->selections[q.id] = refer::FieldPredictor::SelectionOf(logits.back());
+    // The evaluated and pair cameras in one pass.
+    const std::vector<std::vector<float>> logits = p.Logits(q.text, cameras);
+
     for (size_t v = 0; v < in.views.size(); ++v) {
       const refer::QueryView& view = in.views[v];
       const auto truth = in.truth_masks.find({q.id, view.name});
@@ -271,7 +269,7 @@ struct Selection3d {
   std::vector<std::pair<const QueryInfo*, SelectionScore>> rows, unseen_rows;  // trained queries; unseen phrasings
 };
 
-std::optional<Selection3d> ScoreSelections(Workspace& ws, const FieldInputs& in, const FieldScores& scores, const EvalOptions& o,
+std::optional<Selection3d> ScoreSelections(Workspace& ws, const FieldInputs& in, const EvalOptions& o,
                                            const std::optional<PoseAlignment>& poses, std::vector<std::string>* warnings) {
   const fs::path scene = o.ground_truth / "scene.json";
   if (!fs::is_regular_file(scene)) return std::nullopt;
@@ -290,18 +288,24 @@ std::optional<Selection3d> ScoreSelections(Workspace& ws, const FieldInputs& in,
   Selection3d out;
   out.owners = LabelGaussians(p.gaussians(), shapes, *alignment, o.margin_3d);
   const std::vector<std::string>& objects = out.owners.objects;
+  // Every scored query's and unseen phrasing's selection in one batch
+  // (FieldPredictor::Selections shares each training view's renders).
+  std::vector<std::pair<const QueryInfo*, int>> scored;  // (query, its object); unseen phrasings from `trained` on
   for (const QueryInfo& q : in.queries) {
     const auto it = std::find(objects.begin(), objects.end(), q.object);
-    if (it == objects.end()) continue;
-    const auto known = scores.selections.find(q.id);  // absent for queries without mask truth
-    const std::vector<uint32_t> selection = known != scores.selections.end() ? known->second : p.Selection(q.text);
-    out.rows.emplace_back(&q, ScoreSelection(selection, out.owners, static_cast<int>(it - objects.begin())));
+    if (it != objects.end()) scored.emplace_back(&q, static_cast<int>(it - objects.begin()));
   }
+  const size_t trained = scored.size();
   for (const QueryInfo& q : in.unseen_infos) {  // answered as any text (--unseen-text)
     const auto it = std::find(objects.begin(), objects.end(), q.object);
-    if (it != objects.end()) {
-      out.unseen_rows.emplace_back(&q, ScoreSelection(p.Selection(q.text), out.owners, static_cast<int>(it - objects.begin())));
-    }
+    if (it != objects.end()) scored.emplace_back(&q, static_cast<int>(it - objects.begin()));
+  }
+  std::vector<std::string> texts;
+  for (const auto& [q, object] : scored) texts.push_back(q->text);
+  const std::vector<std::vector<uint32_t>> selections = p.Selections(texts);
+  for (size_t k = 0; k < scored.size(); ++k) {
+    auto& rows = k < trained ? out.rows : out.unseen_rows;
+    rows.emplace_back(scored[k].first, ScoreSelection(selections[k], out.owners, scored[k].second));
   }
   return out;
 }
@@ -526,7 +530,7 @@ EvalResult EvalInWorkspace(Workspace& ws, const EvalOptions& o, StageRun& run) {
     report.views = std::move(s.report_views);
     if (fs::is_regular_file(ws.Path(layout::kFieldLog))) report.curves = ReadTrainingCurves(ReadFile(ws.Path(layout::kFieldLog)));
     const size_t warned = result.warnings.size();
-    if (const std::optional<Selection3d> sel = ScoreSelections(ws, *field, s, o, poses, &result.warnings)) {
+    if (const std::optional<Selection3d> sel = ScoreSelections(ws, *field, o, poses, &result.warnings)) {
       summary["selection_3d"] = Selection3dJson(*sel);
       if (summary.contains("unseen")) summary["unseen"]["selection_3d"] = SelectionMeans(sel->unseen_rows);
       WriteFileAtomic(out / "selection_3d.csv", Selection3dCsv(*sel));

@@ -156,7 +156,7 @@ void SceneService::CheckText(const std::string& text) {
   if (masks::FoldQueryText(text).empty()) ThrowInput("text is empty");
 }
 
-const SceneService::Phrase& SceneService::PhraseFor(const std::string& text, bool* cached) {
+SceneService::Phrase& SceneService::PhraseFor(const std::string& text, bool* cached) {
   const std::string key = masks::FoldQueryText(text);
   for (auto it = cache_.begin(); it != cache_.end(); ++it) {
     if (it->key != key) continue;
@@ -167,14 +167,18 @@ const SceneService::Phrase& SceneService::PhraseFor(const std::string& text, boo
   *cached = false;
   Phrase p;
   p.key = key;
+  p.text = text;
   std::vector<splat::RasterCamera> cameras;
   for (const refer::QueryView& v : views_) cameras.push_back(v.camera);
-  p.logits = predictor_->LogitsAndMeanCamera(text, cameras);
-  p.selection = refer::FieldPredictor::SelectionOf(p.logits.back());
-  p.logits.pop_back();
+  p.logits = predictor_->Logits(text, cameras);
   cache_.push_front(std::move(p));
   if (cache_.size() > kCachedPhrases) cache_.pop_back();
   return cache_.front();
+}
+
+const std::vector<uint32_t>& SceneService::SelectionOf(Phrase& phrase) {
+  if (!phrase.selection) phrase.selection = predictor_->Selection(phrase.text);
+  return *phrase.selection;
 }
 
 QueryAnswer SceneService::Query(const std::string& text) {
@@ -184,8 +188,8 @@ QueryAnswer SceneService::Query(const std::string& text) {
   QueryAnswer a;
   a.text = text;
   a.trained_id = predictor_->TrainedId(text);
-  const Phrase& p = PhraseFor(text, &a.cached);
-  a.selected = p.selection.size();
+  Phrase& p = PhraseFor(text, &a.cached);
+  a.selected = SelectionOf(p).size();
   for (size_t v = 0; v < views_.size(); ++v) {
     const refer::LogitImage image = StripImage(v, p.logits[v]);
     ViewAnswer va;
@@ -252,9 +256,9 @@ std::string SceneService::OrbitPng(const std::string& text, const OrbitPose& pos
   std::vector<float> rgb = std::move(out.image);
   if (!text.empty()) {
     bool cached = false;
-    const Phrase& p = PhraseFor(text, &cached);
+    Phrase& p = PhraseFor(text, &cached);
     std::vector<float> indicator(g.size(), 0.0f);
-    for (uint32_t i : p.selection) indicator[i] = 1.0f;
+    for (uint32_t i : SelectionOf(p)) indicator[i] = 1.0f;
     splat::RasterizeForward(splat::FeatureInputs(g, indicator.data(), 1), cam, raster, &ctx, &out);
     // Each pixel moves towards red by the share of its weight the selection carries.
     const size_t plane = static_cast<size_t>(width) * height;
@@ -270,9 +274,9 @@ std::string SceneService::SelectionPly(const std::string& text) {
   CheckText(text);
   std::lock_guard<std::mutex> lock(mu_);
   bool cached = false;
-  const Phrase& p = PhraseFor(text, &cached);
+  Phrase& p = PhraseFor(text, &cached);
   std::ostringstream out;
-  splat::WriteGaussiansPly(refer::GaussianSubset(predictor_->gaussians(), p.selection), out);
+  splat::WriteGaussiansPly(refer::GaussianSubset(predictor_->gaussians(), SelectionOf(p)), out);
   return out.str();
 }
 

@@ -5,6 +5,7 @@
 #include "carf/core/error.h"
 #include "carf/core/log.h"
 #include "carf/core/workspace_layout.h"
+#include "carf/fitting/training_views.h"
 #include "carf/masks/queries.h"
 #include "carf/refer/training_data.h"
 #include "carf/splat/ply_io.h"
@@ -21,6 +22,8 @@ masks::MaskImage LogitImage::Mask() const {
 std::unique_ptr<FieldPredictor> FieldPredictor::Load(const Workspace& ws, const fs::path& text_model_dir) {
   std::unique_ptr<FieldPredictor> p(new FieldPredictor());
   p->field_ = ReadField(ws.Path(layout::kFieldDir));
+  p->images_dir_ = ws.Path(layout::kUndistortedImages);
+  p->model_dir_ = ws.Path(layout::kUndistortedModel);
   p->encoder_ = text::TextEncoder::Load(text::ResolveTextModelDir(text_model_dir.string()));
   const auto& info = p->field_.info;
   const std::string trained_with = info.value("text_model", nlohmann::json::object()).value("fingerprint", "");
@@ -127,22 +130,23 @@ size_t FieldPredictor::AnsweringQuery(const std::string& text, double* score) {
   return last_unseen_query_;
 }
 
+std::optional<std::vector<float>> FieldPredictor::CameraFreeLogits(const std::string& text) {
+  if (field_.lift) return LiftLogits(lift_[AnsweringQuery(text)]);
+  if (field_.guarded.empty()) return std::nullopt;
+  std::optional<size_t> q = TrainedIndex(text);
+  if (!q && unseen_ == UnseenText::kClosestObject) q = AnsweringQuery(text);  // the guard applies to its answer
+  if (!q) return std::nullopt;
+  // A trained query of an object the guard gave to the lift (lift_guard.h).
+  const auto it = std::find(field_.guarded.begin(), field_.guarded.end(), *q);
+  if (it == field_.guarded.end()) return std::nullopt;
+  const float* row = field_.guard_logit.data() + static_cast<size_t>(it - field_.guarded.begin()) * field_.num_gaussians;
+  return std::vector<float>(row, row + field_.num_gaussians);
+}
+
 std::vector<std::vector<float>> FieldPredictor::LogitsFor(const std::string& text,
                                                           const std::vector<RowVec<float>>& cameras) {
-  if (field_.lift) {
-    const std::vector<float> logits = LiftLogits(lift_[AnsweringQuery(text)]);
-    return std::vector<std::vector<float>>(std::max<size_t>(cameras.size(), 1), logits);
-  }
-  if (!field_.guarded.empty()) {
-    // A trained query of an object the guard gave to the lift (lift_guard.h).
-    if (const std::optional<size_t> q = TrainedIndex(text)) {
-      const auto it = std::find(field_.guarded.begin(), field_.guarded.end(), *q);
-      if (it != field_.guarded.end()) {
-        const float* row = field_.guard_logit.data() + static_cast<size_t>(it - field_.guarded.begin()) * field_.num_gaussians;
-        return std::vector<std::vector<float>>(std::max<size_t>(cameras.size(), 1),
-                                               std::vector<float>(row, row + field_.num_gaussians));
-      }
-    }
+  if (std::optional<std::vector<float>> fixed = CameraFreeLogits(text)) {
+    return std::vector<std::vector<float>>(std::max<size_t>(cameras.size(), 1), *fixed);
   }
   if (unseen_ == UnseenText::kClosestObject && !TrainedIndex(text)) {
     const std::string answer = field_.info["queries"][AnsweringQuery(text)].value("text", "");
@@ -160,19 +164,90 @@ std::vector<std::vector<float>> FieldPredictor::Logits(const std::string& text,
   return LogitsFor(text, descriptors);
 }
 
-std::vector<std::vector<float>> FieldPredictor::LogitsAndMeanCamera(const std::string& text,
-                                                                   const std::vector<splat::RasterCamera>& cameras) {
-  std::vector<RowVec<float>> descriptors;
-  for (const splat::RasterCamera& c : cameras) descriptors.push_back(StandardisedCamera(field_.camera_stats, c));
-  descriptors.push_back(RowVec<float>::Zero(kCameraDescriptorSize));
-  return LogitsFor(text, descriptors);
-}
-
 std::vector<float> FieldPredictor::MeanCameraLogits(const std::string& text) {
   return LogitsFor(text, {RowVec<float>::Zero(kCameraDescriptorSize)}).front();
 }
 
-std::vector<uint32_t> FieldPredictor::Selection(const std::string& text) { return SelectionOf(MeanCameraLogits(text)); }
+std::vector<uint32_t> FieldPredictor::Selection(const std::string& text) { return Selections({text}).front(); }
+
+std::vector<std::vector<uint32_t>> FieldPredictor::Selections(const std::vector<std::string>& texts) {
+  std::vector<std::vector<uint32_t>> out(texts.size());
+  std::vector<size_t> lifted;  // the texts whose answers depend on the camera
+  for (size_t t = 0; t < texts.size(); ++t) {
+    if (std::optional<std::vector<float>> fixed = CameraFreeLogits(texts[t])) {
+      out[t] = SelectionOf(*fixed);
+    } else {
+      lifted.push_back(t);
+    }
+  }
+  for (size_t begin = 0; begin < lifted.size(); begin += kSelectionChannels) {
+    const size_t end = std::min(lifted.size(), begin + kSelectionChannels);
+    std::vector<std::vector<std::vector<float>>> logits;  // [text][view]: N
+    for (size_t k = begin; k < end; ++k) logits.push_back(Logits(texts[lifted[k]], TrainingCameras()));
+    std::vector<std::vector<uint32_t>> chunk = LiftedSelections(logits);
+    for (size_t k = begin; k < end; ++k) out[lifted[k]] = std::move(chunk[k - begin]);
+  }
+  return out;
+}
+
+const std::vector<splat::RasterCamera>& FieldPredictor::TrainingCameras() {
+  if (training_cameras_) return *training_cameras_;
+  // The field's split and resolution (config.json), so that the selection
+  // weighs the views as training saw them.
+  fitting::ViewLoadOptions vo;
+  vo.use_test_views = true;
+  for (const auto& v : field_.info.value("split", nlohmann::json::object()).value("test_views", nlohmann::json::array())) {
+    vo.test_views.push_back(v.get<std::string>());
+  }
+  vo.max_side = field_.info.value("training", nlohmann::json::object()).value("max_side", 0);
+  const fitting::ViewSet set = fitting::ViewSet::Load(images_dir_, model_dir_, vo);
+  std::vector<splat::RasterCamera> cameras;
+  for (size_t i : set.TrainIndices()) cameras.push_back(set.views()[i].camera);
+  if (cameras.empty()) ThrowInput("the workspace has none of the field's training views left");
+  training_cameras_ = std::move(cameras);
+  return *training_cameras_;
+}
+
+std::vector<std::vector<uint32_t>> FieldPredictor::LiftedSelections(
+    const std::vector<std::vector<std::vector<float>>>& logits) {
+  const std::vector<splat::RasterCamera>& cameras = TrainingCameras();
+  const size_t n = gaussians_.size(), texts = logits.size(), c = texts + 1;
+  CARF_ASSERT(c <= static_cast<size_t>(splat::kMaxChannels));
+  // Channels: each text's logit, then a constant 1. The forward gives each
+  // text's mask M_t (logit >= 0; an uncovered pixel has no weight, so its
+  // value does not matter); the backward of sum_p [M_1(p) .. M_T(p), 1] .
+  // image(p) gives sum_p w_i(p) M_t(p) and sum_p w_i(p) per Gaussian.
+  std::vector<float> channels(c * n, 1.0f), image_grad;
+  std::vector<double> inside(texts * n, 0.0), weight(n, 0.0);
+  splat::RasterOptions raster;
+  raster.render_depth = false;
+  raster.channel_grads_only = true;
+  for (size_t v = 0; v < cameras.size(); ++v) {
+    for (size_t t = 0; t < texts; ++t) {
+      const float* l = logits[t][v].data();
+      for (size_t i = 0; i < n; ++i) channels[i * c + t] = l[i];
+    }
+    const splat::RasterInputs<float> inputs = splat::FeatureInputs(gaussians_, channels.data(), static_cast<int>(c));
+    splat::RasterizeForward(inputs, cameras[v], raster, &context_, &output_);
+    const size_t plane = static_cast<size_t>(output_.width) * static_cast<size_t>(output_.height);
+    image_grad.assign(c * plane, 1.0f);
+    for (size_t p = 0; p < texts * plane; ++p) image_grad[p] = output_.image[p] >= 0 ? 1.0f : 0.0f;
+    splat::RasterOutputGrads<float> og;
+    og.image = image_grad.data();
+    splat::RasterizeBackward(inputs, cameras[v], raster, og, &context_, &grads_);
+    for (size_t i = 0; i < n; ++i) {
+      for (size_t t = 0; t < texts; ++t) inside[t * n + i] += grads_.features[i * c + t];
+      weight[i] += grads_.features[i * c + texts];
+    }
+  }
+  std::vector<std::vector<uint32_t>> keep(texts);
+  for (size_t t = 0; t < texts; ++t) {
+    for (size_t i = 0; i < n; ++i) {
+      if (weight[i] > 0 && inside[t * n + i] > kLiftThreshold * weight[i]) keep[t].push_back(static_cast<uint32_t>(i));
+    }
+  }
+  return keep;
+}
 
 std::vector<uint32_t> FieldPredictor::SelectionOf(const std::vector<float>& logits) {
   std::vector<uint32_t> keep;

@@ -78,14 +78,25 @@ class FieldPredictor {
   std::vector<std::vector<float>> Logits(const std::string& text, const std::vector<splat::RasterCamera>& cameras);
   // Under the training cameras' mean camera (standardised descriptor 0).
   std::vector<float> MeanCameraLogits(const std::string& text);
-  // Logits(text, cameras) with MeanCameraLogits(text) appended, in one pass
-  // of the Gaussian branch (what a server needs for a new phrase).
-  std::vector<std::vector<float>> LogitsAndMeanCamera(const std::string& text, const std::vector<splat::RasterCamera>& cameras);
   LogitImage Render(const std::vector<float>& logits, const splat::RasterCamera& camera);
-  // The query's 3D selection (--export-ply, carf_eval's 3D scores): the
-  // indices, ascending, of the Gaussians whose MeanCameraLogits are >= 0.
+  // The query's 3D selection (--export-ply, carf_eval's 3D scores, carf_serve's
+  // download; docs/refer.md, "The 3D selection"): the indices, ascending, of
+  // the Gaussians that the field's own answers on its training views select.
+  // Each training view's mask (logit >= 0 on covered pixels, the logits under
+  // that view's camera) is taken back onto the Gaussians as the lift takes the
+  // pseudo masks (lift.h): t_i = sum_v sum_p w_i(p) M_v(p) / sum_v sum_p w_i(p),
+  // kept where t_i > 0.5; a Gaussian no training view sees is not kept. An
+  // answer that does not depend on the camera (a lift's votes, a query the
+  // guard gave to the lift) keeps its own label: SelectionOf its logits.
   std::vector<uint32_t> Selection(const std::string& text);
-  static std::vector<uint32_t> SelectionOf(const std::vector<float>& mean_camera_logits);
+  // Selection of each text; the texts share each view's renders (up to
+  // kSelectionChannels at a time), so many cost little more than one.
+  std::vector<std::vector<uint32_t>> Selections(const std::vector<std::string>& texts);
+  static constexpr size_t kSelectionChannels = 8;
+  // The Gaussians whose logits are >= 0 (a camera-free answer's own label).
+  static std::vector<uint32_t> SelectionOf(const std::vector<float>& logits);
+  // The cameras of the field's training views at its training resolution (loaded on first use).
+  const std::vector<splat::RasterCamera>& TrainingCameras();
 
   // The rendered mask logit of `camera` taken back onto the Gaussians: for each
   // Gaussian i, weight[i] = sum over pixels of its compositing weight w_i(p),
@@ -102,10 +113,18 @@ class FieldPredictor {
  private:
   FieldPredictor() = default;
   std::vector<std::vector<float>> LogitsFor(const std::string& text, const std::vector<RowVec<float>>& cameras);
+  // The logits of an answer that does not depend on the camera (a lift's, a
+  // guarded query's; unseen text through the query that answers it), else none.
+  std::optional<std::vector<float>> CameraFreeLogits(const std::string& text);
+  // The lifted rule of Selection for texts' logits under the training cameras
+  // (logits[t][v]: N floats), one render and one backward per view.
+  std::vector<std::vector<uint32_t>> LiftedSelections(const std::vector<std::vector<std::vector<float>>>& logits);
   // The trained queries as phrases, grouped by object (encoded on first use).
   const text::PhraseMatcher& Matcher();
 
   FieldFiles field_;
+  fs::path images_dir_, model_dir_;  // the workspace's undistorted views (TrainingCameras)
+  std::optional<std::vector<splat::RasterCamera>> training_cameras_;
   splat::GaussianSet gaussians_;
   std::unique_ptr<text::TextEncoder> encoder_;
   std::unique_ptr<FieldLayout> layout_;

@@ -87,12 +87,16 @@ class SceneService {
  private:
   struct Phrase {
     std::string key;  // the folded text
+    std::string text;
     std::vector<std::vector<float>> logits;  // per view
-    std::vector<uint32_t> selection;
+    // FieldPredictor::Selection, computed on first use: it renders every
+    // training view, which a phrase's first mask does not wait for.
+    std::optional<std::vector<uint32_t>> selection;
   };
   SceneService() = default;
   // The phrase's entry, computed and cached when new (the caller holds mu_).
-  const Phrase& PhraseFor(const std::string& text, bool* cached);
+  Phrase& PhraseFor(const std::string& text, bool* cached);
+  const std::vector<uint32_t>& SelectionOf(Phrase& phrase);
   static void CheckText(const std::string& text);
   void CaptureStrip();
   // The view's render of `logits` at the strip's size, through its captured weights.
