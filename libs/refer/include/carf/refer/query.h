@@ -7,9 +7,9 @@
 //   <view>_mask.png     255 where the rendered logit >= 0 (pixels no Gaussian covers are outside)
 //   <view>_heat.png     sigmoid(logit) through a colour map
 //   <view>_overlay.png  the photo with the mask tinted (a black photo for cameras without one)
-// --export-ply writes the Gaussians whose logit is >= 0 under the training
-// cameras' mean camera (standardised descriptor 0): the object in 3D, in the
-// Inria layout.
+// --export-ply writes the query's 3D selection (FieldPredictor::Selection:
+// the lift of the field's own masks on its training views) in the Inria
+// layout.
 //
 // The render stage (--all-queries without --out): every trained query on the
 // chosen views into WS/renders/ (the same files, and index.csv with one row
