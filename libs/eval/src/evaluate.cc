@@ -191,7 +191,6 @@ void ScoreField(const FieldInputs& in, const EvalOptions& o, const fs::path& out
     }
     // The evaluated and pair cameras in one pass.
     const std::vector<std::vector<float>> logits = p.Logits(q.text, cameras);
-
     for (size_t v = 0; v < in.views.size(); ++v) {
       const refer::QueryView& view = in.views[v];
       const auto truth = in.truth_masks.find({q.id, view.name});
