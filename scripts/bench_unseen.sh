@@ -4,9 +4,11 @@
 # object on the sample) is held out of training (carf_train
 # --hold-out-queries) and scored as unseen text by carf_eval, beside the
 # trained queries, for the single vote, the lift and the quick field at each
-# of SEEDS (its unseen text answered both ways: as the closest object's
-# phrasing, the default, and through its own text branch, "_own"). Prints a
-# table and writes docs/bench/unseen.json.
+# of SEEDS (unseen text answered as a phrasing of the object it refers to, the
+# default; "_words": of the object whose phrasings it is closest to, the words
+# alone; "_own": through the field's own text branch). Prints a table and
+# writes docs/bench/unseen.json. SEEDS="" scores the lifts alone; GT is the
+# scene's ground truth (a carf_synth scene's DATA/ground_truth).
 #
 #   scripts/bench_unseen.sh [BUILD_DIR]                 (default: build)
 #   WS=ws_sample SEEDS="0 1 2" QUICK_ARGS="..." scripts/bench_unseen.sh
@@ -21,7 +23,7 @@ bin="$build/bin"
 src_ws="${WS:-$root/ws_sample}"
 gt="${GT:-$root/sample_data/tabletop/ground_truth}"
 every="${HOLD_EVERY:-4}"
-seeds="${SEEDS:-0}"
+seeds="${SEEDS-0}"
 out="${OUT:-$root/docs/bench/unseen.json}"
 for exe in carf_train carf_eval; do
   [[ -x "$bin/$exe" ]] || { echo "bench_unseen.sh: $bin/$exe not found; build first" >&2; exit 2; }
@@ -52,10 +54,13 @@ train() {  # name args...: train with the held-out list; prints the seconds
   cat "$work/$name.time"
 }
 score vote "$(train vote --method lift --lift-revote 0 --lift-pool query)"
-score lift "$(train lift --method lift)"
+secs="$(train lift --method lift)"
+score lift "$secs"                                              # unseen text: the object it refers to
+score lift_words "$secs" --unseen-text words                    # the object whose phrasings it is closest to
 for seed in $seeds; do
   secs="$(train "quick_seed$seed" --preset quick --seed "$seed" ${QUICK_ARGS:-})"
-  score "quick_seed$seed" "$secs"                               # unseen text as the closest object's phrasing
+  score "quick_seed$seed" "$secs"                               # unseen text: the object it refers to
+  score "quick_seed${seed}_words" "$secs" --unseen-text words   # by the words alone
   score "quick_seed${seed}_own" "$secs" --unseen-text field     # through the field's own text branch
 done
 

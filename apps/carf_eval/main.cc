@@ -91,9 +91,11 @@ int main(int argc, char** argv) {
                    "Further phrasings to score as unseen text (queries.txt format; the object column names the "
                    "ground truth's object); the field's held-out queries are scored as such without it");
     app.add_option("--unseen-text", o.unseen_text,
-                   "How unseen phrasings are answered: object (as the closest trained phrasing of the closest "
-                   "object) or field (the field's own text branch)")
-        ->check(CLI::IsMember({"object", "field"}))
+                   "How text no query was trained on is answered: object (as a trained phrasing of the object it "
+                   "refers to, read against the phrasings and the objects' colour, size and place; named in a log "
+                   "line), words (of the object whose phrasings it is closest to) or field (the field's own text "
+                   "branch; not for a lift)")
+        ->check(CLI::IsMember({"object", "words", "field"}))
         ->capture_default_str();
     app.add_option("--out", out, "Output folder (default WS/eval, recorded in workspace.json)");
     app.add_option("--text-model", text_model, "Text model folder (must be the one the field was trained with)");

@@ -37,9 +37,11 @@ int main(int argc, char** argv) {
     app.add_option("--export-ply", ply, "Write the Gaussians the query selects (Inria PLY)");
     app.add_option("--text-model", text_model, "Text model folder (must be the one the field was trained with)");
     app.add_option("--unseen-text", o.unseen_text,
-                   "How text no query was trained on is answered: object (as the closest trained phrasing of the "
-                   "closest object, named in a log line) or field (the field's own text branch; not for a lift)")
-        ->check(CLI::IsMember({"object", "field"}))
+                   "How text no query was trained on is answered: object (as a trained phrasing of the object it "
+                   "refers to, read against the phrasings and the objects' colour, size and place; named in a log "
+                   "line), words (of the object whose phrasings it is closest to) or field (the field's own text "
+                   "branch; not for a lift)")
+        ->check(CLI::IsMember({"object", "words", "field"}))
         ->capture_default_str();
     app.add_flag("--no-images", no_images, "Print the area fractions only");
     app.add_flag("--force", o.force, "Render stage: rerun even when up to date");

@@ -20,6 +20,7 @@ endif()
 carf_add_library(NAME refer
   SOURCES src/stage/field_io.cc src/stage/training_data.cc src/stage/train_stage.cc src/stage/field_predictor.cc
           src/stage/query_images.cc src/stage/query_views.cc src/stage/query.cc src/stage/lift_stage.cc
+          src/stage/object_traits.cc
   DEPS carf::refer_model carf::core carf::colmap carf::splat carf::fitting carf::masks carf::pairs carf::text
        Eigen3::Eigen nlohmann_json::nlohmann_json ${OpenCV_LIBS})
 

@@ -12,4 +12,6 @@ carf_add_library(NAME text
     src/model_location.cc
     src/embedding_cache.cc
     src/phrase_match.cc
+    src/colour_terms.cc
+    src/grounded_match.cc
   DEPS carf::core Eigen3::Eigen nlohmann_json::nlohmann_json)

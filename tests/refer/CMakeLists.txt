@@ -1,4 +1,4 @@
-carf_add_test(NAME refer SOURCES objective_test.cc lift_test.cc DEPS carf::refer_model)
+carf_add_test(NAME refer SOURCES objective_test.cc lift_test.cc object_traits_test.cc DEPS carf::refer carf::refer_model)
 carf_add_test(NAME refer_stage SOURCES train_stage_test.cc query_stage_test.cc cli_test.cc DEPS carf::refer ${OpenCV_LIBS} TIMEOUT 600)
 target_compile_definitions(test_refer_stage PRIVATE CARF_TEXT_TEST_DIR="${CMAKE_SOURCE_DIR}/tests/text")
 add_dependencies(test_refer_stage carf_train carf_query)

@@ -209,6 +209,31 @@ TEST_F(TrainStageTest, TheLiftAnswersUnseenTextWithTheClosestLiftedQuery) {
   EXPECT_THROW(predictor->SetUnseenText(UnseenText::kField), InputError);
 }
 
+// Unseen text that names what no phrasing says: the objects' colours are
+// measured from their Gaussians (red chair, brown-orange table, yellow lamp;
+// no trained phrasing names yellow or orange), so the colour word finds its
+// object; with the words alone (kClosestWords) the same texts are still answered.
+TEST_F(TrainStageTest, UnseenTextFindsItsObjectByTheColourOfItsGaussians) {
+  const fs::path model = scene_.ws.parent_path() / "colour_bert";  // the tiny model knows these words too
+  text::testing::TinyBertSpec spec;
+  spec.extra_words = {"yellow", "orange", "thing", "object", "one"};
+  text::testing::WriteTinyBert(model, spec);
+  TrainStageOptions o = SmallRun(scene_, 1);
+  o.method = TrainMethod::kLift;
+  o.text_model_dir = model;
+  RunTrainStage(o);
+  const Workspace ws = Workspace::Open(scene_.ws, Workspace::Mode::kReadOnly);
+  auto predictor = FieldPredictor::Load(ws, model);
+  const auto& queries = predictor->field().info["queries"];
+  auto object = [&](const std::string& text) { return queries[predictor->AnsweringQuery(text)].value("object", ""); };
+  EXPECT_EQ(object("the yellow thing"), "lamp");
+  EXPECT_EQ(object("the orange object"), "table");
+  EXPECT_EQ(object("the red one"), "chair");
+  predictor->SetUnseenText(UnseenText::kClosestWords);
+  EXPECT_FALSE(object("the yellow thing").empty());
+  EXPECT_EQ(ParseUnseenText(UnseenTextName(UnseenText::kClosestWords)), UnseenText::kClosestWords);
+}
+
 // Unseen text through a field: by default as the trained phrasing the
 // matcher picks (the same logits as that text's), with UnseenText::kField
 // through the field's own text branch (other logits).

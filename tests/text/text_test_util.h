@@ -65,6 +65,7 @@ struct TinyBertSpec {
   int hidden = 16, heads = 2, intermediate = 32, layers = 2, max_positions = 12;
   int vocab_size = 0;  // embedding rows; 0: one per line of the vocabulary
   uint32_t seed = 7;
+  std::vector<std::string> extra_words;  // appended to the vocabulary
 };
 
 // A random BERT on tests/text/data/tiny_vocab.txt: config.json, vocab.txt,
@@ -72,6 +73,10 @@ struct TinyBertSpec {
 inline void WriteTinyBert(const fs::path& dir, const TinyBertSpec& spec = {}) {
   fs::create_directories(dir);
   fs::copy_file(TestDataDir() / "tiny_vocab.txt", dir / "vocab.txt", fs::copy_options::overwrite_existing);
+  if (!spec.extra_words.empty()) {
+    std::ofstream out(dir / "vocab.txt", std::ios::app);
+    for (const std::string& w : spec.extra_words) out << w << "\n";
+  }
   int vocab_size = 0;
   {
     std::ifstream in(dir / "vocab.txt");

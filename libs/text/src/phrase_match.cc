@@ -37,15 +37,18 @@ PhraseMatcher::PhraseMatcher(std::vector<Phrase> references, std::vector<std::st
   for (const Phrase& p : references_) reference_weights_.push_back(Weights(p));
 }
 
+double PhraseMatcher::Idf(const std::string& piece) const {
+  const auto it = std::lower_bound(idf_.begin(), idf_.end(), piece,
+                                   [](const auto& e, const std::string& s) { return e.first < s; });
+  if (it != idf_.end() && it->first == piece) return it->second;
+  return std::log(static_cast<double>(references_.size()) + 1);  // a piece no reference has
+}
+
 std::vector<double> PhraseMatcher::Weights(const Phrase& p) const {
-  const double unseen = std::log(static_cast<double>(references_.size()) + 1);  // a piece no reference has
   std::vector<double> w(p.pieces.size());
   double sum = 0;
   for (size_t k = 0; k < w.size(); ++k) {
-    const auto it = std::lower_bound(idf_.begin(), idf_.end(), p.pieces[k],
-                                     [](const auto& e, const std::string& s) { return e.first < s; });
-    const double idf = it != idf_.end() && it->first == p.pieces[k] ? it->second : unseen;
-    w[k] = idf * static_cast<double>(p.head[k]);
+    w[k] = Idf(p.pieces[k]) * static_cast<double>(p.head[k]);
     sum += w[k];
   }
   if (!(sum > 0)) std::fill(w.begin(), w.end(), 1.0);
@@ -74,11 +77,14 @@ double PhraseMatcher::Similarity(const Phrase& a, const std::vector<double>& wa,
   return recall + precision > 0 ? 2 * recall * precision / (recall + precision) : 0.0;
 }
 
-PhraseMatcher::Match PhraseMatcher::Closest(const Phrase& a) const {
-  std::vector<double> sim(references_.size());
+PhraseMatcher::Match PhraseMatcher::Closest(const Phrase& a) const { return Closest(a, {}); }
+
+PhraseMatcher::Match PhraseMatcher::Closest(const Phrase& a, const std::vector<std::string>& allowed) const {
+  std::vector<double> sim(references_.size(), -1e300);
   std::map<std::string, std::pair<double, size_t>> by_group;
   const std::vector<double> wa = Weights(a);
   for (size_t k = 0; k < references_.size(); ++k) {
+    if (!allowed.empty() && std::find(allowed.begin(), allowed.end(), groups_[k]) == allowed.end()) continue;
     sim[k] = Similarity(a, wa, k);
     auto& [sum, count] = by_group[groups_[k]];
     sum += sim[k];

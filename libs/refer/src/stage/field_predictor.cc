@@ -1,12 +1,14 @@
 #include "carf/refer/field_predictor.h"
 
 #include <algorithm>
+#include <chrono>
 
 #include "carf/core/error.h"
 #include "carf/core/log.h"
 #include "carf/core/workspace_layout.h"
 #include "carf/fitting/training_views.h"
 #include "carf/masks/queries.h"
+#include "carf/refer/object_traits.h"
 #include "carf/refer/training_data.h"
 #include "carf/splat/ply_io.h"
 #include "carf/text/model_location.h"
@@ -79,33 +81,69 @@ std::string FieldPredictor::TrainedId(const std::string& text) const {
 
 UnseenText ParseUnseenText(const std::string& name) {
   if (name == "object") return UnseenText::kClosestObject;
+  if (name == "words") return UnseenText::kClosestWords;
   if (name == "field") return UnseenText::kField;
-  ThrowInput("unseen text is answered by 'object' (the closest trained object's phrasing) or 'field', not '{}'", name);
+  ThrowInput("unseen text is answered by 'object' (the trained object it refers to), 'words' (the object whose "
+             "phrasings it is closest to) or 'field', not '{}'", name);
 }
 
-const char* UnseenTextName(UnseenText rule) { return rule == UnseenText::kField ? "field" : "object"; }
+const char* UnseenTextName(UnseenText rule) {
+  return rule == UnseenText::kField ? "field" : rule == UnseenText::kClosestWords ? "words" : "object";
+}
 
 void FieldPredictor::SetUnseenText(UnseenText rule) {
   if (rule == UnseenText::kField && field_.lift) {
     ThrowInput("this field is a lift (carf_train --method lift): it has no text branch to answer unseen text with");
   }
+  if (rule != unseen_) last_unseen_text_.clear();  // the answer may change with the rule
   unseen_ = rule;
 }
 
-const text::PhraseMatcher& FieldPredictor::Matcher() {
-  if (!matcher_) {
+const text::GroundedMatcher& FieldPredictor::Matcher() {
+  if (!matcher_ || matcher_rule_ != unseen_) {
     std::vector<text::Phrase> phrases;
-    std::vector<std::string> objects;
+    std::vector<std::string> references_objects, objects;
     for (const auto& q : field_.info.value("queries", nlohmann::json::array())) {
       phrases.push_back(text::PhraseOf(encoder_->Encode(q.value("text", ""))));
       // A query without an object is its own (as in training).
-      objects.push_back(q.contains("object") && q["object"].is_string() ? q["object"].get<std::string>()
-                                                                         : "query:" + q.value("id", ""));
+      references_objects.push_back(q.contains("object") && q["object"].is_string() ? q["object"].get<std::string>()
+                                                                                   : "query:" + q.value("id", ""));
+      if (std::find(objects.begin(), objects.end(), references_objects.back()) == objects.end()) {
+        objects.push_back(references_objects.back());
+      }
     }
     CARF_ASSERT(!phrases.empty());
-    matcher_.emplace(std::move(phrases), std::move(objects));
+    std::vector<text::ObjectTraits> traits;
+    if (unseen_ == UnseenText::kClosestObject) traits = MeasureObjects(objects, references_objects);
+    matcher_.emplace(std::move(phrases), std::move(references_objects), std::move(objects), std::move(traits));
+    matcher_rule_ = unseen_;
   }
   return *matcher_;
+}
+
+std::vector<text::ObjectTraits> FieldPredictor::MeasureObjects(const std::vector<std::string>& objects,
+                                                               const std::vector<std::string>& reference_objects) {
+  const auto& queries = field_.info["queries"];
+  std::vector<std::string> texts;
+  for (const std::string& o : objects) {
+    const size_t q = static_cast<size_t>(std::find(reference_objects.begin(), reference_objects.end(), o) -
+                                         reference_objects.begin());
+    texts.push_back(queries[q].value("text", ""));
+  }
+  const auto start = std::chrono::steady_clock::now();
+  const std::vector<std::vector<uint32_t>> selections = Selections(texts);
+  const SceneFrame frame = SceneFrameOf(TrainingCameras());
+  std::vector<text::ObjectTraits> traits;
+  for (size_t k = 0; k < objects.size(); ++k) {
+    traits.push_back(ObjectTraitsOf(gaussians_, selections[k], frame));
+    const text::ObjectTraits& t = traits.back();
+    log::Debug("object {}: {} Gaussians, height {:.3g}, volume {:.3g}, colour {} ({:.2f})", objects[k],
+               selections[k].size(), t.height, t.volume, t.colours.empty() ? "?" : t.colours.front().first,
+               t.colours.empty() ? 0.0 : t.colours.front().second);
+  }
+  log::Info("measured {} objects for unseen text in {:.1f} s", objects.size(),
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+  return traits;
 }
 
 size_t FieldPredictor::AnsweringQuery(const std::string& text, double* score) {
@@ -117,11 +155,13 @@ size_t FieldPredictor::AnsweringQuery(const std::string& text, double* score) {
   if (last_unseen_text_.empty() || want != last_unseen_text_) {
     const text::TextEmbedding e = encoder_->Encode(text);
     if (e.num_tokens() <= 2) ThrowInput("query '{}' has no word the text model knows", text);
-    const text::PhraseMatcher::Match m = Matcher().Closest(text::PhraseOf(e));
+    const text::Phrase phrase = text::PhraseOf(e);
+    const text::GroundedMatcher::Match m = Matcher().Closest(phrase);
     const auto& queries = field_.info["queries"];
-    log::Info("\"{}\" is not a trained query; answering as the closest phrasing of the closest object: {} (\"{}\", "
-              "object {}, score {:.3f})",
-              text, queries[m.reference].value("id", ""), queries[m.reference].value("text", ""), m.group, m.score);
+    log::Info("\"{}\" is not a trained query; answering as the closest phrasing of object {} ({}): {} (\"{}\", "
+              "score {:.3f})",
+              text, m.group, m.reason, queries[m.reference].value("id", ""), queries[m.reference].value("text", ""),
+              m.score);
     last_unseen_text_ = want;  // one log line per text, however many calls ask
     last_unseen_query_ = m.reference;
     last_unseen_score_ = m.score;
@@ -134,7 +174,7 @@ std::optional<std::vector<float>> FieldPredictor::CameraFreeLogits(const std::st
   if (field_.lift) return LiftLogits(lift_[AnsweringQuery(text)]);
   if (field_.guarded.empty()) return std::nullopt;
   std::optional<size_t> q = TrainedIndex(text);
-  if (!q && unseen_ == UnseenText::kClosestObject) q = AnsweringQuery(text);  // the guard applies to its answer
+  if (!q && unseen_ != UnseenText::kField) q = AnsweringQuery(text);  // the guard applies to its answer
   if (!q) return std::nullopt;
   // A trained query of an object the guard gave to the lift (lift_guard.h).
   const auto it = std::find(field_.guarded.begin(), field_.guarded.end(), *q);
@@ -148,7 +188,7 @@ std::vector<std::vector<float>> FieldPredictor::LogitsFor(const std::string& tex
   if (std::optional<std::vector<float>> fixed = CameraFreeLogits(text)) {
     return std::vector<std::vector<float>>(std::max<size_t>(cameras.size(), 1), *fixed);
   }
-  if (unseen_ == UnseenText::kClosestObject && !TrainedIndex(text)) {
+  if (unseen_ != UnseenText::kField && !TrainedIndex(text)) {
     const std::string answer = field_.info["queries"][AnsweringQuery(text)].value("text", "");
     return LogitsFor(answer, cameras);  // a trained text: the guard applies to it as to any
   }

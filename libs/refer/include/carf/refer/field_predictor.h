@@ -11,8 +11,12 @@
 //
 // Unseen text (no trained query's): by default (UnseenText::kClosestObject)
 // it is answered as the trained phrasing it means - the closest phrasing of
-// the object whose phrasings it is closest to (text/phrase_match.h, on the
-// text model's word states) - and a log line says which. A field can
+// the object it refers to, read against the trained phrasings and against
+// what each object is, its colour, height, size and place
+// (text/grounded_match.h; the objects' traits measured once, on first use,
+// from one 3D selection per object: object_traits.h) - and a log line says
+// which and why. UnseenText::kClosestWords reads the words alone (the
+// object whose phrasings it is closest to: text/phrase_match.h). A field can
 // instead answer it through its own text branch (UnseenText::kField); a lift
 // has no other way.
 #pragma once
@@ -30,7 +34,7 @@
 #include "carf/refer/objective.h"
 #include "carf/splat/gaussians.h"
 #include "carf/splat/rasterizer.h"
-#include "carf/text/phrase_match.h"
+#include "carf/text/grounded_match.h"
 #include "carf/text/text_encoder.h"
 
 namespace carf::refer {
@@ -46,8 +50,8 @@ struct LogitImage {
   masks::MaskImage Mask() const;
 };
 
-enum class UnseenText { kClosestObject, kField };
-UnseenText ParseUnseenText(const std::string& name);  // "object" | "field"; InputError otherwise
+enum class UnseenText { kClosestObject, kClosestWords, kField };
+UnseenText ParseUnseenText(const std::string& name);  // "object" | "words" | "field"; InputError otherwise
 const char* UnseenTextName(UnseenText rule);
 
 class FieldPredictor {
@@ -119,8 +123,12 @@ class FieldPredictor {
   // The lifted rule of Selection for texts' logits under the training cameras
   // (logits[t][v]: N floats), one render and one backward per view.
   std::vector<std::vector<uint32_t>> LiftedSelections(const std::vector<std::vector<std::vector<float>>>& logits);
-  // The trained queries as phrases, grouped by object (encoded on first use).
-  const text::PhraseMatcher& Matcher();
+  // The trained queries as phrases, grouped by object (encoded on first use),
+  // with the objects' traits for kClosestObject (measured on first use).
+  const text::GroundedMatcher& Matcher();
+  // Each object's traits, from the 3D selection of its first trained phrasing.
+  std::vector<text::ObjectTraits> MeasureObjects(const std::vector<std::string>& objects,
+                                                 const std::vector<std::string>& reference_objects);
 
   FieldFiles field_;
   fs::path images_dir_, model_dir_;  // the workspace's undistorted views (TrainingCameras)
@@ -132,7 +140,8 @@ class FieldPredictor {
   Mat<float> positions_;
   std::vector<QueryVotes> lift_;  // a lift's votes, per query of the field
   UnseenText unseen_ = UnseenText::kClosestObject;
-  std::optional<text::PhraseMatcher> matcher_;
+  std::optional<text::GroundedMatcher> matcher_;
+  UnseenText matcher_rule_ = UnseenText::kClosestObject;  // the rule matcher_ was built for
   std::string last_unseen_text_;  // the last match, so repeated calls log once
   size_t last_unseen_query_ = 0;
   double last_unseen_score_ = 0;
