@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Unseen phrasings on the sample scene (docs/eval.md "Unseen phrasings"):
 # every HOLD_EVERY-th query of queries.json (file order; default 4, one per
-# object on the sample) is held out of training (carf_train
+# object on the sample; HOLD_OFFSET=1..HOLD_EVERY-1 shifts which) is held out of training (carf_train
 # --hold-out-queries) and scored as unseen text by carf_eval, beside the
 # trained queries, for the single vote, the lift and the quick field at each
 # of SEEDS (unseen text answered as a phrasing of the object it refers to, the
@@ -23,6 +23,7 @@ bin="$build/bin"
 src_ws="${WS:-$root/ws_sample}"
 gt="${GT:-$root/sample_data/tabletop/ground_truth}"
 every="${HOLD_EVERY:-4}"
+offset="${HOLD_OFFSET:-0}"  # 0..HOLD_EVERY-1: which of the interleaved held-out sets
 seeds="${SEEDS-0}"
 out="${OUT:-$root/docs/bench/unseen.json}"
 for exe in carf_train carf_eval; do
@@ -36,7 +37,7 @@ rm -rf "$work/ws/field" "$work/ws/eval"
 python3 -c "
 import json
 qs = json.load(open('$work/ws/queries.json'))['queries']
-print('\n'.join(q['id'] for k, q in enumerate(qs) if (k + 1) % $every == 0))" > "$work/held.txt"
+print('\n'.join(q['id'] for k, q in enumerate(qs) if (k + 1 + $offset) % $every == 0))" > "$work/held.txt"
 [[ -s "$work/held.txt" ]] || { echo "bench_unseen.sh: fewer than $every queries: none to hold out" >&2; exit 2; }
 
 rows=()
@@ -69,7 +70,7 @@ for r in "${rows[@]}"; do read -r n s t u <<< "$r"; printf '%-20s %9s %14s %14s\
 python3 - "$out" "$work" "${rows[@]}" <<PY
 import json, sys
 out, work, rows = sys.argv[1], sys.argv[2], sys.argv[3:]
-doc = {"scene": "$src_ws", "hold_every": $every, "held_out": open(work + "/held.txt").read().split(),
+doc = {"scene": "$src_ws", "hold_every": $every, "hold_offset": $offset, "held_out": open(work + "/held.txt").read().split(),
        "quick_args": "${QUICK_ARGS:-}", "runs": {}}
 for r in rows:
     name, secs, trained, unseen = r.split()

@@ -113,6 +113,24 @@ TEST(ObjectTraitsTest, HeightVolumeFootprintAndColourOfSurfaceSamples) {
   EXPECT_EQ(ty.colours[0].first, "blue");
   EXPECT_NEAR(ty.colours[0].second, 2402.0 / 3002.0, 1e-6);
   EXPECT_EQ(ty.colours[1].first, "white");
+  // A ball on a table, its underside unseen (no Gaussians below a third of
+  // its height): its height runs from the table around it, not from its
+  // lowest Gaussian.
+  Shapes t(rot);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int i = 0; i < 2000; ++i) {
+    const Eigen::Vector3d d = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+    if (d.z() > -0.33) t.Add(Eigen::Vector3d(0, 0, 0.25) + 0.25 * d, {0.9f, 0.9f, 0.1f});
+  }
+  const std::vector<uint32_t> ball = t.Take();
+  for (int i = 0; i < 3000; ++i) t.Add({1.5 * u(rng), 1.5 * u(rng), 0.0}, {0.5f, 0.5f, 0.5f});
+  const text::ObjectTraits tb = ObjectTraitsOf(t.gaussians(), ball, frame);
+  EXPECT_NEAR(tb.height, 0.5 * 0.95, 0.03);  // table to the 95th percentile (uniform in height on a sphere)
+  EXPECT_EQ(tb.colours[0].first, "yellow");
+  t.Take();
+  const text::ObjectTraits alone = ObjectTraitsOf(Shapes(rot).gaussians(), {}, frame);
+  EXPECT_FALSE(alone.known);
   // Too few Gaussians to say anything.
   EXPECT_FALSE(ObjectTraitsOf(s.gaussians(), {cone[0], cone[1], cone[2]}, frame).known);
   // No cameras: the world's z.

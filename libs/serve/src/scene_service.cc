@@ -106,6 +106,7 @@ std::unique_ptr<SceneService> SceneService::Load(const fs::path& workspace, cons
   }
   s->rig_ = std::make_unique<OrbitRig>(train_cameras.empty() ? all : train_cameras);
   s->CaptureStrip();
+  s->predictor_->PrepareUnseenText();  // measured once here, not on a user's first unseen phrase
   log::Info("serving {}: {} Gaussians, {} views ({} test), ground truth {}", ws.root().string(),
             s->predictor_->gaussians().size(), s->views_.size(), s->views_.size() - train_cameras.size(),
             s->truth_ ? truth_dir : std::string("none"));

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <optional>
 
 #include <Eigen/Geometry>
 
@@ -39,6 +40,29 @@ double HullArea(std::vector<Eigen::Vector2d> p) {
   double area = 0;
   for (size_t i = 0; i + 1 < k; ++i) area += h[i].x() * h[i + 1].y() - h[i + 1].x() * h[i].y();
   return std::abs(area) / 2;
+}
+
+// The level of what the object stands on: the median height of the Gaussians
+// in a ring around its footprint (1.5 to 3 times its radius) that are not its
+// own and lie no higher than its top nor further below its bottom than its
+// own height; none with fewer than kMinGround of them.
+constexpr size_t kMinGround = 16;
+std::optional<double> GroundAround(const splat::GaussianSet& g, const std::vector<uint32_t>& selection,
+                                   const SceneFrame& frame, const Eigen::Vector2d& footprint, double radius,
+                                   double bottom, double top) {
+  std::vector<char> own(g.size(), 0);
+  for (uint32_t i : selection) own[i] = 1;
+  std::vector<double> levels;
+  for (size_t i = 0; i < g.size(); ++i) {
+    if (own[i]) continue;
+    const Eigen::Vector3d x(g.means[3 * i], g.means[3 * i + 1], g.means[3 * i + 2]);
+    const double u = x.dot(frame.up);
+    if (u > top || u < bottom - (top - bottom)) continue;
+    const double d = (Eigen::Vector2d(x.dot(frame.ground_x), x.dot(frame.ground_y)) - footprint).norm();
+    if (d >= 1.5 * radius && d <= 3 * radius) levels.push_back(u);
+  }
+  if (levels.size() < kMinGround) return std::nullopt;
+  return Percentile(levels, 0.5);
 }
 
 }  // namespace
@@ -79,17 +103,20 @@ text::ObjectTraits ObjectTraitsOf(const splat::GaussianSet& gaussians, const std
   }
   t.known = true;
   t.footprint = {Percentile(gx, 0.5), Percentile(gy, 0.5)};
-  const double lo = Percentile(u, 0.05), hi = Percentile(u, 0.95);
-  t.height = hi - lo;
   // A stray Gaussian far from the object would widen a hull: those farther from
   // the footprint than twice the 90th percentile of the distances are left out.
   std::vector<double> r(u.size());
   for (size_t j = 0; j < u.size(); ++j) r[j] = (Eigen::Vector2d(gx[j], gy[j]) - t.footprint).norm();
-  const double reach = 2 * Percentile(r, 0.9);
+  const double radius = Percentile(r, 0.9), reach = 2 * radius;
+  const double top = Percentile(u, 0.95);
+  double bottom = Percentile(u, 0.05);
+  const std::optional<double> ground = GroundAround(gaussians, selection, frame, t.footprint, radius, bottom, top);
+  if (ground && *ground < top) bottom = std::min(bottom, *ground);
+  t.height = top - bottom;
   std::vector<std::vector<Eigen::Vector2d>> slices(kVolumeSlices);
   for (size_t j = 0; j < u.size(); ++j) {
-    if (u[j] < lo || u[j] > hi || !(hi > lo) || r[j] > reach) continue;
-    const int s = std::min(kVolumeSlices - 1, static_cast<int>((u[j] - lo) / (hi - lo) * kVolumeSlices));
+    if (u[j] < bottom || u[j] > top || !(top > bottom) || r[j] > reach) continue;
+    const int s = std::min(kVolumeSlices - 1, static_cast<int>((u[j] - bottom) / (top - bottom) * kVolumeSlices));
     slices[static_cast<size_t>(s)].emplace_back(gx[j], gy[j]);
   }
   for (const auto& s : slices) t.volume += HullArea(s) * t.height / kVolumeSlices;

@@ -73,6 +73,12 @@ class FieldPredictor {
   // `text` under the closest-object rule, and its match's score (1 for a
   // trained query's own text; phrase_match.h's F1 otherwise).
   size_t AnsweringQuery(const std::string& text, double* score = nullptr);
+  // Readies the answer to unseen text now (the trained phrasings encoded and,
+  // for kClosestObject, the objects measured: one batch of 3D selections)
+  // rather than on the first unseen text; a server calls it at start.
+  void PrepareUnseenText() {
+    if (unseen_ != UnseenText::kField) Matcher();
+  }
   // How unseen text is answered (default kClosestObject). InputError: kField for a lift.
   void SetUnseenText(UnseenText rule);
   UnseenText unseen_text() const { return unseen_; }

@@ -7,14 +7,19 @@
 // as Nerfstudio's "up" orientation does): people photograph standing
 // objects upright. The ground plane is orthogonal to it.
 //   footprint  the per-axis median of the Gaussians' centres in the ground plane
-//   height     the 5th to 95th percentile range of their heights along up
-//              (a selection holds a few strays above and below the object)
-//   volume     the centres within that range, in kVolumeSlices slices along
+//   height     from what it stands on to its top (the 95th percentile of its
+//              centres along up; a selection holds a few strays): the median
+//              level of the other Gaussians in a ring around it (1.5 to 3 times
+//              its radius, the 90th percentile distance from the footprint),
+//              where there are enough of them and they are lower than its own
+//              5th percentile, else that percentile. The underside of an
+//              object on a table is seen little or not at all, so its own
+//              lowest Gaussians say little about where it ends.
+//   volume     its centres within that range, in kVolumeSlices slices along
 //              up: the sum of each slice's convex-hull area x its thickness
 //              (3DGS puts Gaussians on surfaces: a hull fills the object in;
 //              slicing keeps a cone a third of its cylinder; centres farther
-//              from the footprint than twice the 90th percentile distance,
-//              strays of the selection, are left out)
+//              from the footprint than twice its radius, strays, are left out)
 //   colours    each Gaussian's base colour (0.5 + C0 x its SH DC term) named
 //              by colour_terms.h, weighted by opacity; shares, largest first
 #pragma once
