@@ -104,6 +104,8 @@ TEST_F(GroundedMatchTest, TheRelationDecidesByTheLandmarksPlaces) {
   EXPECT_EQ(Group({"the", "cone", "next", "to", "the", "plain", "cone"}), "a");
   const GroundedMatcher::Match m = Matcher().Closest(w_.Of({"the", "cone", "next", "to", "the", "ball"}));
   EXPECT_EQ(m.reason, "next d (nearest of 3)");
+  // A landmark nothing answers to (no object shows pink) places nothing.
+  EXPECT_EQ(Matcher().Closest(w_.Of({"the", "cone", "next", "to", "the", "pink", "thing"})).reason, "words");
 }
 
 TEST_F(GroundedMatchTest, SynonymsAndTheNounComeBeforeTheOtherWords) {

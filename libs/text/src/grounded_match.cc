@@ -266,6 +266,8 @@ GroundedMatcher::Match GroundedMatcher::Closest(const Phrase& a) const {
     std::vector<size_t> pool(groups_.size());
     for (size_t g = 0; g < pool.size(); ++g) pool[g] = g;
     for (const std::string& c : l.colours) pool = OfColour(pool, c);
+    // A landmark its words do not single out (a colour no object shows, no content) is no landmark.
+    if (l.content.empty() && pool.size() == groups_.size()) continue;
     const size_t anchor = *std::max_element(pool.begin(), pool.end(), [&](size_t x, size_t y) {
       return content_score(x, l.content) < content_score(y, l.content);
     });
