@@ -227,140 +227,158 @@ std::vector<size_t> GroundedMatcher::OfColour(const std::vector<size_t>& cands, 
   return cands;
 }
 
-GroundedMatcher::Match GroundedMatcher::Closest(const Phrase& a) const {
-  const Reading r = Read(a);
-  const std::vector<std::vector<double>> recall = PieceRecall(a);
-  std::vector<size_t> cands(groups_.size());
-  for (size_t g = 0; g < cands.size(); ++g) cands[g] = g;
-  std::string reason;
-  auto note = [&](const std::string& s) { reason += (reason.empty() ? "" : "; ") + s; };
-  for (const std::string& c : r.colours) {
-    cands = OfColour(cands, c);
-    note("colour " + c);
-  }
-  if (!r.size.empty()) {
-    std::vector<double> volumes;
-    for (size_t g = 0; g < groups_.size(); ++g) {
-      if (const ObjectTraits* t = TraitsOf(g)) volumes.push_back(t->volume);
-    }
-    if (!volumes.empty()) {
-      std::nth_element(volumes.begin(), volumes.begin() + static_cast<std::ptrdiff_t>(volumes.size() / 2), volumes.end());
-      const double median = volumes[volumes.size() / 2];
-      std::vector<size_t> kept;
-      for (size_t g : cands) {
-        const ObjectTraits* t = TraitsOf(g);
-        if (t && (r.size == "small" ? t->volume <= median : t->volume >= median)) kept.push_back(g);
-      }
-      if (!kept.empty()) cands = kept, note(r.size);
-    }
-  }
-  auto content_score = [&](size_t g, const std::vector<size_t>& pieces) {
-    double s = 0;
-    for (size_t k : pieces) s += text_.Idf(a.pieces[k]) * recall[g][k];
-    return s;
-  };
-  // The landmarks first: an object is not its own landmark.
-  std::vector<size_t> anchors;
-  std::string names;
-  for (const Reading::Landmark& l : r.landmarks) {
-    std::vector<size_t> pool(groups_.size());
-    for (size_t g = 0; g < pool.size(); ++g) pool[g] = g;
-    for (const std::string& c : l.colours) pool = OfColour(pool, c);
-    // A landmark its words do not single out (a colour no object shows, no content) is no landmark.
-    if (l.content.empty() && pool.size() == groups_.size()) continue;
-    const size_t anchor = *std::max_element(pool.begin(), pool.end(), [&](size_t x, size_t y) {
-      return content_score(x, l.content) < content_score(y, l.content);
-    });
-    if (!TraitsOf(anchor)) continue;
-    anchors.push_back(anchor);
-    names += (names.empty() ? "" : " and ") + groups_[anchor];
-  }
-  if (!anchors.empty()) {
-    std::vector<size_t> kept;
-    for (size_t g : cands) {
-      if (std::find(anchors.begin(), anchors.end(), g) == anchors.end()) kept.push_back(g);
-    }
+// One text being resolved: its reading, its pieces' recall per object, the
+// candidates left and what decided so far.
+struct GroundedMatcher::Context {
+  const Phrase& a;
+  Reading r;
+  std::vector<std::vector<double>> recall;  // [group][piece]
+  std::vector<size_t> cands;
+  std::vector<size_t> anchors;  // the landmarks' objects
+  std::string anchor_names, reason;
+
+  void Note(const std::string& s) { reason += (reason.empty() ? "" : "; ") + s; }
+  void Keep(const std::vector<size_t>& kept) {
     if (!kept.empty()) cands = kept;
   }
-  auto best_of = [&](size_t k) {
+  double BestOf(size_t k) const {
     double best = -1;
     for (size_t g : cands) best = std::max(best, recall[g][k]);
     return best;
-  };
-  for (size_t k : r.noun) {  // the objects whose phrasings hold the noun nearly as well as the best
-    const double best = best_of(k);
+  }
+};
+
+double GroundedMatcher::WordScore(const Context& c, size_t group, const std::vector<size_t>& pieces) const {
+  double s = 0;
+  for (size_t k : pieces) s += text_.Idf(c.a.pieces[k]) * c.recall[group][k];
+  return s;
+}
+
+void GroundedMatcher::NarrowByTraits(Context& c) const {
+  for (const std::string& colour : c.r.colours) {
+    c.cands = OfColour(c.cands, colour);
+    c.Note("colour " + colour);
+  }
+  if (c.r.size.empty()) return;
+  std::vector<double> volumes;
+  for (size_t g = 0; g < groups_.size(); ++g) {
+    if (const ObjectTraits* t = TraitsOf(g)) volumes.push_back(t->volume);
+  }
+  if (volumes.empty()) return;
+  std::nth_element(volumes.begin(), volumes.begin() + static_cast<std::ptrdiff_t>(volumes.size() / 2), volumes.end());
+  const double median = volumes[volumes.size() / 2];
+  std::vector<size_t> kept;
+  for (size_t g : c.cands) {
+    const ObjectTraits* t = TraitsOf(g);
+    if (t && (c.r.size == "small" ? t->volume <= median : t->volume >= median)) kept.push_back(g);
+  }
+  if (!kept.empty()) c.Note(c.r.size);
+  c.Keep(kept);
+}
+
+void GroundedMatcher::FindAnchors(Context& c) const {
+  for (const Reading::Landmark& l : c.r.landmarks) {
+    std::vector<size_t> pool(groups_.size());
+    for (size_t g = 0; g < pool.size(); ++g) pool[g] = g;
+    for (const std::string& colour : l.colours) pool = OfColour(pool, colour);
+    // A landmark its words do not single out (a colour no object shows, no content) is no landmark.
+    if (l.content.empty() && pool.size() == groups_.size()) continue;
+    const size_t anchor = *std::max_element(pool.begin(), pool.end(), [&](size_t x, size_t y) {
+      return WordScore(c, x, l.content) < WordScore(c, y, l.content);
+    });
+    if (!TraitsOf(anchor)) continue;
+    c.anchors.push_back(anchor);
+    c.anchor_names += (c.anchor_names.empty() ? "" : " and ") + groups_[anchor];
+  }
+  std::vector<size_t> kept;  // an object is not its own landmark
+  for (size_t g : c.cands) {
+    if (std::find(c.anchors.begin(), c.anchors.end(), g) == c.anchors.end()) kept.push_back(g);
+  }
+  c.Keep(kept);
+}
+
+void GroundedMatcher::NarrowByWords(Context& c) const {
+  for (size_t k : c.r.noun) {  // the objects whose phrasings hold the noun nearly as well as the best
+    const double best = c.BestOf(k);
     std::vector<size_t> kept;
-    for (size_t g : cands) {
-      if (recall[g][k] >= best - kContentMargin) kept.push_back(g);
+    for (size_t g : c.cands) {
+      if (c.recall[g][k] >= best - kContentMargin) kept.push_back(g);
     }
-    cands = kept;
+    c.cands = kept;
   }
   std::vector<size_t> modifiers;
-  for (size_t k : r.content) {
-    if (std::find(r.noun.begin(), r.noun.end(), k) == r.noun.end()) modifiers.push_back(k);
+  for (size_t k : c.r.content) {
+    if (std::find(c.r.noun.begin(), c.r.noun.end(), k) == c.r.noun.end()) modifiers.push_back(k);
   }
-  if (!modifiers.empty() && cands.size() > 1) {  // then those holding the most of the other words (idf-weighted)
-    std::vector<double> held(cands.size(), 0.0);
-    for (size_t k : modifiers) {
-      const double best = best_of(k);
-      for (size_t c = 0; c < cands.size(); ++c) {
-        if (recall[cands[c]][k] >= best - kContentMargin) held[c] += text_.Idf(a.pieces[k]);
-      }
+  if (modifiers.empty() || c.cands.size() < 2) return;
+  // Then those holding the most of the other words (idf-weighted).
+  std::vector<double> held(c.cands.size(), 0.0);
+  for (size_t k : modifiers) {
+    const double best = c.BestOf(k);
+    for (size_t i = 0; i < c.cands.size(); ++i) {
+      if (c.recall[c.cands[i]][k] >= best - kContentMargin) held[i] += text_.Idf(c.a.pieces[k]);
     }
-    const double top = *std::max_element(held.begin(), held.end());
-    std::vector<size_t> kept;
-    for (size_t c = 0; c < cands.size(); ++c) {
-      if (held[c] >= top) kept.push_back(cands[c]);
-    }
-    cands = kept;
   }
-  size_t chosen = cands.front();
+  const double top = *std::max_element(held.begin(), held.end());
+  std::vector<size_t> kept;
+  for (size_t i = 0; i < c.cands.size(); ++i) {
+    if (held[i] >= top) kept.push_back(c.cands[i]);
+  }
+  c.cands = kept;
+}
+
+size_t GroundedMatcher::Decide(Context& c) const {
+  if (c.cands.size() == 1) return c.cands.front();
   std::vector<size_t> known;
-  for (size_t g : cands) {
+  for (size_t g : c.cands) {
     if (TraitsOf(g)) known.push_back(g);
   }
-  if (cands.size() > 1 && r.superlative.key != Key::kNone && !known.empty()) {
+  if (c.r.superlative.key != Key::kNone && !known.empty()) {
     auto key = [&](size_t g) {
       const ObjectTraits& t = *TraitsOf(g);
-      return r.superlative.sign * (r.superlative.key == Key::kHeight ? t.height : t.volume);
+      return c.r.superlative.sign * (c.r.superlative.key == Key::kHeight ? t.height : t.volume);
     };
-    chosen = *std::max_element(known.begin(), known.end(), [&](size_t x, size_t y) { return key(x) < key(y); });
-    note(r.superlative.word + " of " + std::to_string(known.size()));
-  } else if (cands.size() > 1 && !anchors.empty() && !known.empty()) {
-    std::vector<size_t> targets;
-    for (size_t g : known) {
-      if (std::find(anchors.begin(), anchors.end(), g) == anchors.end()) targets.push_back(g);
-    }
-    if (!anchors.empty() && !targets.empty()) {
-      auto distance = [&](size_t g) {
-        const Eigen::Vector2d& x = TraitsOf(g)->footprint;
-        if (anchors.size() >= 2) return SegmentDistance(x, TraitsOf(anchors[0])->footprint, TraitsOf(anchors[1])->footprint);
-        return (x - TraitsOf(anchors[0])->footprint).norm();
-      };
-      chosen = *std::min_element(targets.begin(), targets.end(), [&](size_t x, size_t y) { return distance(x) < distance(y); });
-      note(r.relation + " " + names + " (nearest of " + std::to_string(targets.size()) + ")");
-    } else {
-      chosen = *std::max_element(cands.begin(), cands.end(), [&](size_t x, size_t y) {
-        return content_score(x, r.content) < content_score(y, r.content);
-      });
-    }
-  } else if (cands.size() > 1) {
-    double weight = 0;
-    for (size_t k : r.content) weight += text_.Idf(a.pieces[k]);
-    if (weight > 0) {
-      chosen = *std::max_element(cands.begin(), cands.end(), [&](size_t x, size_t y) {
-        return content_score(x, r.content) < content_score(y, r.content);
-      });
-    } else {
-      std::vector<std::string> allowed;
-      for (size_t g : cands) allowed.push_back(groups_[g]);
-      const PhraseMatcher::Match m = text_.Closest(a, allowed);
-      chosen = static_cast<size_t>(std::find(groups_.begin(), groups_.end(), m.group) - groups_.begin());
-    }
+    c.Note(c.r.superlative.word + " of " + std::to_string(known.size()));
+    return *std::max_element(known.begin(), known.end(), [&](size_t x, size_t y) { return key(x) < key(y); });
   }
+  std::vector<size_t> targets;  // the anchors are out of the candidates unless nothing else was left
+  for (size_t g : known) {
+    if (std::find(c.anchors.begin(), c.anchors.end(), g) == c.anchors.end()) targets.push_back(g);
+  }
+  if (!c.anchors.empty() && !targets.empty()) {
+    auto distance = [&](size_t g) {
+      const Eigen::Vector2d& x = TraitsOf(g)->footprint;
+      if (c.anchors.size() >= 2) {
+        return SegmentDistance(x, TraitsOf(c.anchors[0])->footprint, TraitsOf(c.anchors[1])->footprint);
+      }
+      return (x - TraitsOf(c.anchors[0])->footprint).norm();
+    };
+    c.Note(c.r.relation + " " + c.anchor_names + " (nearest of " + std::to_string(targets.size()) + ")");
+    return *std::min_element(targets.begin(), targets.end(), [&](size_t x, size_t y) { return distance(x) < distance(y); });
+  }
+  double weight = 0;
+  for (size_t k : c.r.content) weight += text_.Idf(c.a.pieces[k]);
+  if (weight > 0) {
+    return *std::max_element(c.cands.begin(), c.cands.end(), [&](size_t x, size_t y) {
+      return WordScore(c, x, c.r.content) < WordScore(c, y, c.r.content);
+    });
+  }
+  std::vector<std::string> allowed;
+  for (size_t g : c.cands) allowed.push_back(groups_[g]);
+  const PhraseMatcher::Match m = text_.Closest(c.a, allowed);
+  return static_cast<size_t>(std::find(groups_.begin(), groups_.end(), m.group) - groups_.begin());
+}
+
+GroundedMatcher::Match GroundedMatcher::Closest(const Phrase& a) const {
+  Context c{a, Read(a), PieceRecall(a), {}, {}, {}, {}};
+  for (size_t g = 0; g < groups_.size(); ++g) c.cands.push_back(g);
+  NarrowByTraits(c);
+  FindAnchors(c);
+  NarrowByWords(c);
+  const size_t chosen = Decide(c);
   Match m;
   static_cast<PhraseMatcher::Match&>(m) = text_.Closest(a, {groups_[chosen]});
-  m.reason = reason.empty() ? "words" : reason;
+  m.reason = c.reason.empty() ? "words" : c.reason;
   return m;
 }
 

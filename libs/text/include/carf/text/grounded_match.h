@@ -64,7 +64,17 @@ class GroundedMatcher {
 
  private:
   struct Reading;
+  struct Context;
   Reading Read(const Phrase& a) const;
+  // The steps of Closest, in order: colour and size; the landmarks' objects
+  // (and the candidates without them); the noun, then the other words; the
+  // superlative, the relation or the words among those left.
+  void NarrowByTraits(Context& c) const;
+  void FindAnchors(Context& c) const;
+  void NarrowByWords(Context& c) const;
+  size_t Decide(Context& c) const;
+  // The idf-weighted recall of `pieces` by `group`'s phrasings.
+  double WordScore(const Context& c, size_t group, const std::vector<size_t>& pieces) const;
   // Per group, per piece of `a`: the best cosine of the piece with the group's head pieces.
   std::vector<std::vector<double>> PieceRecall(const Phrase& a) const;
   const ObjectTraits* TraitsOf(size_t group) const;
