@@ -119,7 +119,16 @@ text::ObjectTraits ObjectTraitsOf(const splat::GaussianSet& gaussians, const std
     const int s = std::min(kVolumeSlices - 1, static_cast<int>((u[j] - bottom) / (top - bottom) * kVolumeSlices));
     slices[static_cast<size_t>(s)].emplace_back(gx[j], gy[j]);
   }
-  for (const auto& s : slices) t.volume += HullArea(s) * t.height / kVolumeSlices;
+  // The underside of an object on a table is seen little: the slices below the
+  // lowest one holding a quarter of the mean count are taken as wide as it.
+  size_t kept = 0;
+  for (const auto& s : slices) kept += s.size();
+  size_t first = 0;
+  while (first + 1 < slices.size() && 4 * kVolumeSlices * slices[first].size() < kept) ++first;
+  const double first_area = HullArea(slices[first]);
+  for (size_t k = 0; k < slices.size(); ++k) {
+    t.volume += (k < first ? first_area : HullArea(slices[k])) * t.height / kVolumeSlices;
+  }
   for (const auto& [name, w] : colour) t.colours.emplace_back(name, total > 0 ? w / total : 0.0);
   std::stable_sort(t.colours.begin(), t.colours.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
   return t;

@@ -19,7 +19,9 @@
 //              up: the sum of each slice's convex-hull area x its thickness
 //              (3DGS puts Gaussians on surfaces: a hull fills the object in;
 //              slicing keeps a cone a third of its cylinder; centres farther
-//              from the footprint than twice its radius, strays, are left out)
+//              from the footprint than twice its radius, strays, are left out;
+//              the slices below the lowest one holding a quarter of the mean
+//              count, an underside hardly seen, are taken as wide as it)
 //   colours    each Gaussian's base colour (0.5 + C0 x its SH DC term) named
 //              by colour_terms.h, weighted by opacity; shares, largest first
 #pragma once
