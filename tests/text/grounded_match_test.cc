@@ -124,7 +124,7 @@ TEST_F(GroundedMatchTest, WithoutTraitsTheWordsAloneAnswer) {
   // is never the answer for "cone", and colour words are words like others.
   EXPECT_NE(Group({"the", "tallest", "cone"}, false), "d");
   EXPECT_EQ(Matcher(false).Closest(w_.Of({"the", "tallest", "cone"})).reason, "words");
-  EXPECT_EQ(Group({"the", "cone", "next", "to", "the", "ball"}, false) == "d", false);
+  EXPECT_NE(Group({"the", "cone", "next", "to", "the", "ball"}, false), "d");
   // An object without traits (empty selection) takes no part in what needs them.
   std::vector<ObjectTraits> t = traits_;
   t[1] = ObjectTraits{};

@@ -212,20 +212,35 @@ std::vector<uint32_t> FieldPredictor::Selection(const std::string& text) { retur
 
 std::vector<std::vector<uint32_t>> FieldPredictor::Selections(const std::vector<std::string>& texts) {
   std::vector<std::vector<uint32_t>> out(texts.size());
-  std::vector<size_t> lifted;  // the texts whose answers depend on the camera
+  std::vector<std::string> keys(texts.size());  // the folded trained text that answers ("" for the field's own branch)
+  std::vector<size_t> lifted;                   // one text per key still to compute
   for (size_t t = 0; t < texts.size(); ++t) {
     if (std::optional<std::vector<float>> fixed = CameraFreeLogits(texts[t])) {
       out[t] = SelectionOf(*fixed);
-    } else {
-      lifted.push_back(t);
+      continue;
     }
+    std::optional<size_t> q = TrainedIndex(texts[t]);
+    if (!q && unseen_ != UnseenText::kField) q = AnsweringQuery(texts[t]);
+    if (q) keys[t] = masks::FoldQueryText(field_.info["queries"][*q].value("text", ""));
+    const bool queued = !keys[t].empty() && std::any_of(lifted.begin(), lifted.end(), [&](size_t k) { return keys[k] == keys[t]; });
+    if (!queued && (keys[t].empty() || !selections_.count(keys[t]))) lifted.push_back(t);
   }
   for (size_t begin = 0; begin < lifted.size(); begin += kSelectionChannels) {
     const size_t end = std::min(lifted.size(), begin + kSelectionChannels);
     std::vector<std::vector<std::vector<float>>> logits;  // [text][view]: N
     for (size_t k = begin; k < end; ++k) logits.push_back(Logits(texts[lifted[k]], TrainingCameras()));
     std::vector<std::vector<uint32_t>> chunk = LiftedSelections(logits);
-    for (size_t k = begin; k < end; ++k) out[lifted[k]] = std::move(chunk[k - begin]);
+    for (size_t k = begin; k < end; ++k) {
+      const size_t t = lifted[k];
+      if (keys[t].empty()) {
+        out[t] = std::move(chunk[k - begin]);
+      } else {
+        selections_[keys[t]] = std::move(chunk[k - begin]);
+      }
+    }
+  }
+  for (size_t t = 0; t < texts.size(); ++t) {
+    if (!keys[t].empty()) out[t] = selections_.at(keys[t]);
   }
   return out;
 }

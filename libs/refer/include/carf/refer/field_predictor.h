@@ -22,6 +22,7 @@
 #pragma once
 
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -100,7 +101,11 @@ class FieldPredictor {
   // guard gave to the lift) keeps its own label: SelectionOf its logits.
   std::vector<uint32_t> Selection(const std::string& text);
   // Selection of each text; the texts share each view's renders (up to
-  // kSelectionChannels at a time), so many cost little more than one.
+  // kSelectionChannels at a time), so many cost little more than one. A
+  // selection is kept by the trained text that answers it (an unseen text
+  // answered as a trained phrasing shares its entry), so that no text's is
+  // rendered twice (carf_eval scores every query after the unseen-text rule
+  // measured one per object).
   std::vector<std::vector<uint32_t>> Selections(const std::vector<std::string>& texts);
   static constexpr size_t kSelectionChannels = 8;
   // The Gaussians whose logits are >= 0 (a camera-free answer's own label).
@@ -139,6 +144,7 @@ class FieldPredictor {
   FieldFiles field_;
   fs::path images_dir_, model_dir_;  // the workspace's undistorted views (TrainingCameras)
   std::optional<std::vector<splat::RasterCamera>> training_cameras_;
+  std::map<std::string, std::vector<uint32_t>> selections_;  // by the folded trained text that answers
   splat::GaussianSet gaussians_;
   std::unique_ptr<text::TextEncoder> encoder_;
   std::unique_ptr<FieldLayout> layout_;

@@ -55,13 +55,12 @@ class PhraseMatcher {
   Match Closest(const Phrase& a, const std::vector<std::string>& allowed) const;
 
   const Phrase& reference(size_t k) const { return references_[k]; }
-  const std::string& group(size_t k) const { return groups_[k]; }
-  // Piece weights: idf over the references x head, uniform when they sum to nothing.
-  std::vector<double> Weights(const Phrase& p) const;
   // A piece's idf over the references (a piece no reference has: log(n + 1)).
   double Idf(const std::string& piece) const;
 
  private:
+  // Piece weights: idf over the references x head, uniform when they sum to nothing.
+  std::vector<double> Weights(const Phrase& p) const;
   // Similarity with `a`'s weights given (Closest computes them once).
   double Similarity(const Phrase& a, const std::vector<double>& wa, size_t k) const;
 
